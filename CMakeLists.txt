@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.25)
+project(i2x_rt VERSION 0.1.0 LANGUAGES C CXX)
+
+# C++20 for std::span and designated initializers; nothing newer than GCC 12 offers.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(I2X_BUILD_TESTS "Build the test suite" ON)
+option(I2X_BUILD_BENCH "Build Google Benchmark targets" ON)
+option(I2X_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+# The code generator runs on the build host. A cross build points at a generator
+# built natively before: -DI2X_HOST_CODEGEN=/path/to/i2x-codegen.
+set(I2X_HOST_CODEGEN "" CACHE FILEPATH "Host-built i2x-codegen for cross builds")
+
+# Debian's Python carries torch, onnx and numpy; another python3 may come first on PATH.
+set(I2X_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with torch, onnx and numpy")
+# Real recordings no one here wrote, beside the checkout.
+set(I2X_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real recordings")
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
+include(I2xTargets)
+
+if(I2X_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+# Data flows one way: io (inputs) -> runtime -> io (payloads). Parts are added in
+# dependency order; each owns its CMakeLists.txt.
+foreach(part io quant runtime codegen sim model bench tests)
+  if(EXISTS "${CMAKE_SOURCE_DIR}/${part}/CMakeLists.txt")
+    add_subdirectory(${part})
+  endif()
+endforeach()

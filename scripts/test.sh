@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it: installs what is missing, then builds and
+# tests the host release build (every label but `slow`), the sanitizer build's
+# unit tests, and the aarch64 cross build's unit tests under qemu-aarch64.
+#
+#   scripts/test.sh                 everything above
+#   scripts/test.sh host-release    one preset only (host-release, host-debug-asan, aarch64, armv7)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+jobs=$(nproc)
+bash scripts/install-deps.sh
+
+presets=("$@")
+[ ${#presets[@]} -gt 0 ] || presets=(host-release host-debug-asan aarch64)
+
+failed=()
+for preset in "${presets[@]}"; do
+  echo "=== ${preset}: configure and build"
+  cmake --preset "$preset" >/dev/null
+  cmake --build --preset "$preset" -j "$jobs"
+  echo "=== ${preset}: test"
+  if ! ctest --preset "$preset" -j "$jobs"; then failed+=("$preset"); fi
+done
+
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "FAILED presets: ${failed[*]}"
+  exit 1
+fi
+echo "all presets passed: ${presets[*]}"
