@@ -50,3 +50,30 @@ function(i2x_test name)
     DISCOVERY_TIMEOUT 120
     PROPERTIES LABELS ${A_LABELS} TIMEOUT ${A_TIMEOUT})
 endfunction()
+
+# i2x_fuzz_target(name SOURCES ... [DEPS ...] [SECONDS s])
+# A libFuzzer target (clang, preset host-fuzz). Registered with ctest under the
+# `fuzz` label as a run bounded to SECONDS (default 20), so CI fuzzes every
+# decoder for a fixed time. A corpus of seeds may sit in <dir>/<name>_corpus.
+function(i2x_fuzz_target name)
+  if(NOT I2X_FUZZ)
+    return()
+  endif()
+  cmake_parse_arguments(A "" "SECONDS" "SOURCES;DEPS" ${ARGN})
+  if(NOT A_SECONDS)
+    set(A_SECONDS 20)
+  endif()
+  add_executable(${name} ${A_SOURCES})
+  target_link_libraries(${name} PRIVATE ${A_DEPS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  i2x_warnings(${name})
+  set(corpus_args "")
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${name}_corpus")
+    set(work_corpus "${CMAKE_CURRENT_BINARY_DIR}/${name}_corpus")
+    file(MAKE_DIRECTORY "${work_corpus}")
+    set(corpus_args "${work_corpus}" "${CMAKE_CURRENT_SOURCE_DIR}/${name}_corpus")
+  endif()
+  add_test(NAME ${name} COMMAND ${name} -max_total_time=${A_SECONDS} -rss_limit_mb=2048
+                                     -print_final_stats=1 ${corpus_args})
+  set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 600)
+endfunction()

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The whole test suite, as CI runs it: installs what is missing, then builds and
 # tests the host release build (every label but `slow`), the sanitizer build's
-# unit tests, and the aarch64 cross build's unit tests under qemu-aarch64.
+# unit tests, the aarch64 cross build's unit tests under qemu-aarch64, and a
+# bounded libFuzzer run of every decoder (clang).
 #
 #   scripts/test.sh                 everything above
-#   scripts/test.sh host-release    one preset only (host-release, host-debug-asan, aarch64, armv7)
+#   scripts/test.sh host-release    one preset only (host-release, host-debug-asan, aarch64, armv7, host-fuzz)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,7 +13,7 @@ jobs=$(nproc)
 bash scripts/install-deps.sh
 
 presets=("$@")
-[ ${#presets[@]} -gt 0 ] || presets=(host-release host-debug-asan aarch64)
+[ ${#presets[@]} -gt 0 ] || presets=(host-release host-debug-asan aarch64 host-fuzz)
 
 failed=()
 for preset in "${presets[@]}"; do
