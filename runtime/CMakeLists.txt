@@ -1,6 +1,8 @@
-i2x_library(i2x_runtime SOURCES src/cv_predictor.cc)
+i2x_library(i2x_runtime SOURCES src/cv_predictor.cc src/track_table.cc)
 
 i2x_test(cv_predictor_test SOURCES src/cv_predictor_test.cc DEPS i2x_runtime LABELS unit)
+i2x_test(track_table_test SOURCES src/track_table_test.cc
+         DEPS i2x_runtime i2x_allocation_counter LABELS unit)
 
 # Float and fixed-point kernels the generated models call.
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/kernels/CMakeLists.txt")
