@@ -22,6 +22,7 @@ set(I2X_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real r
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
 include(I2xTargets)
+include(I2xBoard)
 
 if(I2X_BUILD_TESTS)
   enable_testing()

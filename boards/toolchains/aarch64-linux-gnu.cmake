@@ -1,5 +1,6 @@
 # Cross build for 64-bit ARM Linux with Debian's g++-aarch64-linux-gnu; target
 # libraries come from Debian multiarch (:arm64 packages). Tests run under qemu.
+# CPU tuning comes from the board profile (-DI2X_BOARD=<name>), not from here.
 set(CMAKE_SYSTEM_NAME Linux)
 set(CMAKE_SYSTEM_PROCESSOR aarch64)
 set(CMAKE_C_COMPILER aarch64-linux-gnu-gcc)
@@ -11,5 +12,3 @@ set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)
 set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE BOTH)
 set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE BOTH)
 set(CMAKE_CROSSCOMPILING_EMULATOR qemu-aarch64;-L;/usr/aarch64-linux-gnu)
-set(I2X_CPU_FLAGS "" CACHE STRING "-mcpu tuning for the board")
-add_compile_options(${I2X_CPU_FLAGS})

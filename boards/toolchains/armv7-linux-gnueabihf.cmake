@@ -11,5 +11,4 @@ set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)
 set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE BOTH)
 set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE BOTH)
 set(CMAKE_CROSSCOMPILING_EMULATOR qemu-arm;-L;/usr/arm-linux-gnueabihf)
-set(I2X_CPU_FLAGS "-mfpu=neon-vfpv4" CACHE STRING "-mcpu tuning for the board")
-add_compile_options(${I2X_CPU_FLAGS})
+# Debian armhf is ARMv7 + VFPv3-D16; NEON comes from the board profile (-DI2X_BOARD).
