@@ -30,7 +30,7 @@ host_packages=(
   # cross builds and emulation
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user
   # hardware-in-the-loop VM
-  qemu-system-x86 qemu-system-arm busybox-static cpio
+  qemu-system-x86 qemu-system-arm busybox-static cpio xz-utils
 )
 
 cross_arches=(arm64 armhf)
