@@ -19,7 +19,7 @@ host_packages=(
   libeigen3-dev libflatbuffers-dev flatbuffers-compiler
   libgtest-dev libgmock-dev libbenchmark-dev
   libonnx-dev libprotobuf-dev protobuf-compiler
-  libcli11-dev nlohmann-json3-dev libfmt-dev libboost-dev
+  libcli11-dev nlohmann-json3-dev libtomlplusplus-dev libfmt-dev libboost-dev
   # Python: model, data, plots (always run as /usr/bin/python3)
   python3 python3-numpy python3-torch python3-onnx python3-matplotlib
   python3-tqdm python3-can python3-scipy python3-pytest libopenblas0-pthread

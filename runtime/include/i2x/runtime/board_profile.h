@@ -1,0 +1,29 @@
+// A board profile (boards/profiles/<name>.toml): what one RSU board runs.
+// Read once at start-up.
+#pragma once
+
+#include <string>
+
+namespace i2x::runtime {
+
+enum class NumericPath { kFloat, kFixed };
+
+struct BoardProfile {
+  std::string name;
+  std::string arch;
+  std::string cpu_flags;
+  int n_max = 256;
+  NumericPath numeric = NumericPath::kFloat;
+  int threads = 1;
+  std::string can_interface = "can0";
+  int mtu = 1200;
+  int period_ms = 100;
+  int deadline_ms = 100;
+};
+
+// Parses the profile at `path`. On failure returns false and says in `error`
+// which file, key and value were wrong. Limits: n_max 1..1024, threads 1..16,
+// mtu 256..65507 (a UDP datagram), 1 <= deadline_ms <= period_ms <= 10000.
+bool load_board_profile(const std::string& path, BoardProfile* profile, std::string* error);
+
+}  // namespace i2x::runtime
