@@ -2,6 +2,10 @@
 # place a board's CPU tuning is written. Its cpu_flags go on every target; the
 # runtime reads the rest of the profile (N_max, numeric path, MTU, deadline).
 set(I2X_BOARD "" CACHE STRING "Board profile name (boards/profiles/<name>.toml)")
+# A native x86-64 build is for this host: its profile tunes for this CPU.
+if(NOT I2X_BOARD AND NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR STREQUAL "x86_64")
+  set(I2X_BOARD host-x86_64)
+endif()
 if(I2X_BOARD)
   set(I2X_BOARD_PROFILE "${CMAKE_SOURCE_DIR}/boards/profiles/${I2X_BOARD}.toml")
   if(NOT EXISTS "${I2X_BOARD_PROFILE}")
@@ -22,6 +26,4 @@ if(I2X_BOARD)
   separate_arguments(board_flags UNIX_COMMAND "${board_flags}")
   add_compile_options(${board_flags})
   message(STATUS "i2x board ${I2X_BOARD}: ${board_arch} ${board_flags}")
-else()
-  set(I2X_BOARD_PROFILE "${CMAKE_SOURCE_DIR}/boards/profiles/host-x86_64.toml")
 endif()

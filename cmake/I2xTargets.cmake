@@ -3,6 +3,11 @@
 # Project code builds warning-free; generated and third-party code may opt out.
 function(i2x_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  # GCC 12 reports false maybe-uninitialized warnings inside its own AVX-512
+  # intrinsics once Eigen is inlined with -march=native (GCC PR 105593).
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+  endif()
 endfunction()
 
 # i2x_library(name SOURCES ... [DEPS ...] [PUBLIC_DEPS ...])
