@@ -16,7 +16,7 @@ void note() {
 
 // Without sanitizers, malloc itself is replaced (below) and counts; operator
 // new goes through it. Sanitizers own malloc, so then only operator new counts.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#if I2X_HAS_SANITIZER
 constexpr bool kMallocCounts = false;
 #else
 constexpr bool kMallocCounts = true;
@@ -65,7 +65,7 @@ void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 
-#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+#if !I2X_HAS_SANITIZER
 // glibc's own entry points, so C code (and Eigen's aligned_malloc) is counted too.
 extern "C" {
 void* __libc_malloc(std::size_t);

@@ -28,7 +28,7 @@ TEST(AllocationCounter, ReservedVectorDoesNotAllocate) {
   EXPECT_GE(scope.count(), 1u);
 }
 
-#if !defined(__SANITIZE_ADDRESS__)
+#if !I2X_HAS_SANITIZER
 void* volatile g_sink = nullptr;  // keeps the compiler from eliding malloc/free
 
 TEST(AllocationCounter, CountsMalloc) {

@@ -6,6 +6,19 @@
 
 #include <cstdint>
 
+// 1 when ASan or TSan own malloc (GCC's and clang's spellings): then only
+// operator new is counted, since malloc cannot be replaced under them.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define I2X_HAS_SANITIZER 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define I2X_HAS_SANITIZER 1
+#endif
+#endif
+#ifndef I2X_HAS_SANITIZER
+#define I2X_HAS_SANITIZER 0
+#endif
+
 namespace i2x::testing {
 
 // Allocations counted since the process started while counting was enabled.
