@@ -3,3 +3,26 @@
 add_library(i2x_signal_types INTERFACE)
 target_include_directories(i2x_signal_types INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+
+# Decoders and sources for every signal-controller input: DBC-described CAN
+# (SocketCAN, candump replay), the serial framing, NTCIP 1202 TSCBM over UDP.
+i2x_library(i2x_io_signal
+  SOURCES
+    src/dbc.cc
+    src/signal_can_codec.cc
+    src/signal_tracker.cc
+  PUBLIC_DEPS i2x_signal_types)
+
+# The DBC every test and tool reads; the decoder follows it, never a copy of it.
+set(I2X_SIGNAL_DBC "${CMAKE_CURRENT_SOURCE_DIR}/../signal_controller.dbc" CACHE INTERNAL "")
+
+function(i2x_signal_test name)
+  i2x_test(${name} SOURCES src/${name}.cc DEPS i2x_io_signal LABELS unit)
+  if(TARGET ${name})
+    target_compile_definitions(${name} PRIVATE I2X_SIGNAL_DBC="${I2X_SIGNAL_DBC}")
+  endif()
+endfunction()
+
+i2x_signal_test(dbc_test)
+i2x_signal_test(signal_can_codec_test)
+i2x_signal_test(signal_tracker_test)
