@@ -18,8 +18,8 @@ enum class EventState : uint8_t {
   kPreMovement = 4,      // red + amber
   kPermissiveMovementAllowed = 5,
   kProtectedMovementAllowed = 6,
-  kPermissiveClearance = 7,        // yellow
-  kProtectedClearance = 8,         // yellow
+  kPermissiveClearance = 7,  // yellow
+  kProtectedClearance = 8,   // yellow
   kCautionConflictingTraffic = 9,  // flashing yellow
 };
 
