@@ -8,8 +8,10 @@ target_include_directories(i2x_signal_types INTERFACE
 # (SocketCAN, candump replay), the serial framing, NTCIP 1202 TSCBM over UDP.
 i2x_library(i2x_io_signal
   SOURCES
+    src/candump.cc
     src/dbc.cc
     src/signal_can_codec.cc
+    src/socketcan_source.cc
     src/signal_tracker.cc
   PUBLIC_DEPS i2x_signal_types)
 
@@ -26,3 +28,5 @@ endfunction()
 i2x_signal_test(dbc_test)
 i2x_signal_test(signal_can_codec_test)
 i2x_signal_test(signal_tracker_test)
+i2x_signal_test(candump_test)
+i2x_signal_test(socketcan_source_test)
