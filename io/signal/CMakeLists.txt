@@ -10,6 +10,8 @@ i2x_library(i2x_io_signal
   SOURCES
     src/candump.cc
     src/dbc.cc
+    src/serial_port.cc
+    src/serial_protocol.cc
     src/signal_can_codec.cc
     src/socketcan_source.cc
     src/signal_tracker.cc
@@ -22,6 +24,7 @@ function(i2x_signal_test name)
   i2x_test(${name} SOURCES src/${name}.cc DEPS i2x_io_signal LABELS unit)
   if(TARGET ${name})
     target_compile_definitions(${name} PRIVATE I2X_SIGNAL_DBC="${I2X_SIGNAL_DBC}")
+    target_link_libraries(${name} PRIVATE util)  # openpty
   endif()
 endfunction()
 
@@ -30,3 +33,5 @@ i2x_signal_test(signal_can_codec_test)
 i2x_signal_test(signal_tracker_test)
 i2x_signal_test(candump_test)
 i2x_signal_test(socketcan_source_test)
+i2x_signal_test(serial_protocol_test)
+i2x_signal_test(serial_port_test)
