@@ -14,6 +14,8 @@ i2x_library(i2x_io_signal
     src/serial_protocol.cc
     src/signal_can_codec.cc
     src/socketcan_source.cc
+    src/tscbm.cc
+    src/udp_receiver.cc
     src/signal_tracker.cc
   PUBLIC_DEPS i2x_signal_types)
 
@@ -35,3 +37,4 @@ i2x_signal_test(candump_test)
 i2x_signal_test(socketcan_source_test)
 i2x_signal_test(serial_protocol_test)
 i2x_signal_test(serial_port_test)
+i2x_signal_test(tscbm_test)
