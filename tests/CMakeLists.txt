@@ -8,14 +8,20 @@ i2x_warnings(i2x_allocation_counter)
 i2x_test(allocation_counter_test SOURCES support/allocation_counter_test.cc
          DEPS i2x_allocation_counter LABELS unit)
 
-# Hardware in the loop: a Debian kernel under qemu-system with vcan (tests/hil/).
-# Only host builds boot VMs; a cross build's binaries ride inside them.
-if(NOT CMAKE_CROSSCOMPILING)
-  foreach(arch x86_64 aarch64)
-    add_test(NAME hil_can_replay_${arch}
-             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/hil/hil_can_replay.sh ${arch}
-                     ${CMAKE_BINARY_DIR}/hil)
-    set_tests_properties(hil_can_replay_${arch} PROPERTIES
+# Hardware in the loop: a Debian kernel under qemu-system with vcan (tests/hil/),
+# booted for the architecture this build targets, with this build's binaries.
+if(I2X_BUILD_TESTS AND TARGET i2x_io_signal)
+  add_executable(socketcan_probe hil/socketcan_probe.cc)
+  target_link_libraries(socketcan_probe PRIVATE i2x_io_signal)
+  target_link_options(socketcan_probe PRIVATE -static)
+  i2x_warnings(socketcan_probe)
+  if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|aarch64)$")
+    set(arch ${CMAKE_SYSTEM_PROCESSOR})
+    add_test(NAME hil_socketcan_${arch}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/hil/hil_socketcan.sh ${arch}
+                     ${CMAKE_BINARY_DIR}/hil $<TARGET_FILE:socketcan_probe> ${I2X_SIGNAL_DBC}
+                     ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:i2x-inspect>)
+    set_tests_properties(hil_socketcan_${arch} PROPERTIES
       LABELS "hil;tests" TIMEOUT 600 RESOURCE_LOCK hil_vm)
-  endforeach()
+  endif()
 endif()

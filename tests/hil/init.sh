@@ -8,7 +8,8 @@ mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
 mount -t tmpfs tmp /tmp
 for m in can can-raw can-dev vcan; do insmod /lib/modules/$m.ko || echo "HIL: insmod $m failed"; done
-ip link add dev vcan0 type vcan && ip link set vcan0 up && echo "HIL: vcan0 up"
+# MTU 72: vcan0 carries CAN FD frames too.
+ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 && ip link set vcan0 up && echo "HIL: vcan0 up"
 cd /payload
 sh ./run.sh > /tmp/run.log 2>&1
 echo "HIL: run.sh exit $?"

@@ -8,7 +8,7 @@ set -euo pipefail
 arch=$1 vm=$(realpath "$2") result=$(realpath -m "$3") timeout_s=${4:-240}
 mkdir -p "$result"
 case "$arch" in
-  x86_64) qemu=(qemu-system-x86_64 -m 512 -append "console=ttyS0 panic=-1 quiet") ;;
+  x86_64) qemu=(qemu-system-x86_64 -cpu max -m 512 -append "console=ttyS0 panic=-1 quiet") ;;
   aarch64) qemu=(qemu-system-aarch64 -M virt -cpu cortex-a72 -m 512 -append "console=ttyAMA0 panic=-1 quiet") ;;
   *) echo "run-vm: unknown arch $arch" >&2; exit 2 ;;
 esac
