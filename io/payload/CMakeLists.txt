@@ -1,0 +1,39 @@
+# V2X prediction payloads: the FlatBuffers schema, the encoder + fragmenter
+# (RSU), the verifying receiver + reassembly (vehicle), UDP and capture files.
+
+# The host's flatc generates the headers, also for cross builds.
+find_program(I2X_FLATC flatc REQUIRED)
+set(generated_dir "${CMAKE_CURRENT_BINARY_DIR}/generated")
+add_custom_command(
+  OUTPUT "${generated_dir}/prediction_generated.h"
+  COMMAND "${I2X_FLATC}" --cpp --gen-mutable --scoped-enums -o "${generated_dir}"
+          "${CMAKE_CURRENT_SOURCE_DIR}/prediction.fbs"
+  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/prediction.fbs"
+  COMMENT "flatc prediction.fbs")
+add_custom_target(i2x_payload_schema DEPENDS "${generated_dir}/prediction_generated.h")
+
+find_package(nlohmann_json REQUIRED)
+i2x_library(i2x_io_payload
+  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/udp.cc src/capture.cc
+  DEPS nlohmann_json::nlohmann_json
+  PUBLIC_DEPS i2x_signal_types)
+add_dependencies(i2x_io_payload i2x_payload_schema)
+# Tests and the fuzz target build broken buffers with the generated API.
+target_include_directories(i2x_io_payload PUBLIC
+  $<BUILD_INTERFACE:${generated_dir}> $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)
+
+add_executable(i2x-payload-listen src/payload_listen_main.cc)
+find_package(CLI11 REQUIRED)
+target_link_libraries(i2x-payload-listen PRIVATE i2x_io_payload CLI11::CLI11)
+i2x_warnings(i2x-payload-listen)
+
+i2x_test(payload_test
+  SOURCES src/prediction_encoder_test.cc src/prediction_receiver_test.cc src/udp_test.cc
+          src/capture_test.cc src/real_motion_test.cc src/test_frames.cc
+  DEPS i2x_io_payload LABELS unit)
+# Counts heap allocations by replacing the global operator new: its own binary.
+i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
+  DEPS i2x_io_payload LABELS unit)
+
+i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS i2x_io_payload
+  SECONDS 30)

@@ -1,0 +1,341 @@
+#include "i2x/payload/prediction_encoder.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numbers>
+#include <vector>
+
+#include "fixed_arena_allocator.h"
+#include "prediction_generated.h"
+#include "wire_units.h"
+
+namespace i2x::payload {
+namespace {
+
+// Bytes an agent may need in a fragment beyond its size built alone: its
+// offset in the agents vector plus alignment padding.
+constexpr size_t kPerAgentSlack = 8;
+// Root offset, identifier and alignment of the fragment itself.
+constexpr size_t kPerFragmentSlack = 16;
+// Fragment count is patched in after all fragments are built; a non-default
+// placeholder makes FlatBuffers store the field so it can be mutated.
+constexpr uint8_t kFragmentCountPlaceholder = 0xFF;
+// Bounds the per-fragment offset table on the stack; the planner never puts more in one.
+constexpr int kMaxAgentsPerFragment = 256;
+
+bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+
+// Positions travel as int32 centimetres; anything farther is not a track.
+bool plausible(Point p) { return finite(p) && std::fabs(p.x) < 1e6f && std::fabs(p.y) < 1e6f; }
+
+}  // namespace
+
+struct PredictionEncoder::Impl {
+  EncoderConfig config;
+  bool ok = false;
+  int resolution_mm = 100;
+  detail::FixedArenaAllocator fragment_arena;
+  detail::FixedArenaAllocator sizing_arena;
+  flatbuffers::FlatBufferBuilder builder;
+  flatbuffers::FlatBufferBuilder sizing;  // builds one agent alone to learn its size
+
+  std::vector<uint8_t> fragments;  // kMaxFragments slots of config.mtu bytes
+  std::array<size_t, kMaxFragments> fragment_sizes{};
+  std::array<int, kMaxFragments + 1> fragment_begin{};  // into `order`
+  int fragment_count = 0;
+
+  std::vector<int> order;                            // agent indices, priority order
+  std::vector<float> priority_distance;              // per agent
+  std::vector<std::array<size_t, 4>> size_at_level;  // per agent, bytes at each DetailLevel
+  std::vector<int8_t> level;                         // per agent; -1 = not sent
+  std::vector<size_t> reserve_after;                 // per position in `order`
+
+  explicit Impl(const EncoderConfig& c)
+      : config(c),
+        fragment_arena(c.mtu + 16384),
+        sizing_arena(16384),
+        builder(c.mtu + 16384, &fragment_arena, false),
+        sizing(16384, &sizing_arena, false) {
+    ok = c.num_modes >= 1 && c.num_modes <= kMaxModes && c.future_steps >= 1 &&
+         c.future_steps <= kMaxFutureSteps && c.future_steps <= 255 && c.dt_s > 0.0f &&
+         c.dt_s * 1000.0f <= 65535.0f && c.resolution_m >= 0.001f && c.resolution_m <= 65.0f &&
+         c.mtu >= 256 && c.mtu <= kMaxMtu && c.max_agents >= 1 && c.num_conflict_zones >= 0 &&
+         c.num_conflict_zones <= static_cast<int>(c.conflict_zones.size());
+    if (!ok) return;
+    resolution_mm = static_cast<int>(std::lround(c.resolution_m * 1000.0f));
+    const auto n = static_cast<size_t>(c.max_agents);
+    fragments.resize(static_cast<size_t>(kMaxFragments) * c.mtu);
+    order.resize(n);
+    priority_distance.resize(n);
+    size_at_level.resize(n);
+    level.resize(n);
+    reserve_after.resize(n + 1);
+  }
+
+  float distance_to_conflict(Point p) const {
+    if (config.num_conflict_zones == 0) return std::hypot(p.x, p.y);
+    float best = std::numeric_limits<float>::max();
+    for (int z = 0; z < config.num_conflict_zones; ++z) {
+      const ConflictZone& zone = config.conflict_zones[static_cast<size_t>(z)];
+      const float d = std::hypot(p.x - zone.centre.x, p.y - zone.centre.y) - zone.radius_m;
+      best = std::min(best, std::max(d, 0.0f));
+    }
+    return best;
+  }
+
+  bool agent_valid(const AgentPrediction& a) const {
+    if (!plausible(a.pose.position) || !std::isfinite(a.pose.heading_rad) ||
+        !std::isfinite(a.pose.speed_m_s)) {
+      return false;
+    }
+    for (int k = 0; k < config.num_modes; ++k) {
+      const ModePrediction& m = a.modes[static_cast<size_t>(k)];
+      if (!std::isfinite(m.probability)) return false;
+      for (int t = 0; t < config.future_steps; ++t) {
+        if (!plausible(m.points[static_cast<size_t>(t)])) return false;
+      }
+    }
+    return true;
+  }
+
+  flatbuffers::Offset<fb::Agent> build_agent(flatbuffers::FlatBufferBuilder& fbb,
+                                             const AgentPrediction& a, DetailLevel detail) const {
+    // Modes most probable first; ties keep the model's order.
+    std::array<int, kMaxModes> by_probability{};
+    for (int k = 0; k < config.num_modes; ++k) by_probability[static_cast<size_t>(k)] = k;
+    std::stable_sort(by_probability.begin(), by_probability.begin() + config.num_modes,
+                     [&a](int l, int r) {
+                       return a.modes[static_cast<size_t>(l)].probability >
+                              a.modes[static_cast<size_t>(r)].probability;
+                     });
+    const int n_modes = std::min(detail.max_modes, config.num_modes);
+    const int n_points = config.future_steps / detail.stride;
+    const int32_t x_cm = wire::to_cm(a.pose.position.x);
+    const int32_t y_cm = wire::to_cm(a.pose.position.y);
+
+    std::array<flatbuffers::Offset<fb::Mode>, kMaxModes> modes{};
+    std::array<int8_t, 2 * kMaxFutureSteps> deltas{};
+    for (int m = 0; m < n_modes; ++m) {
+      const int k = by_probability[static_cast<size_t>(m)];
+      const ModePrediction& mode = a.modes[static_cast<size_t>(k)];
+      // Each delta is taken from the previous *reconstructed* point, so the
+      // quantisation error never accumulates along the path.
+      int64_t x_mm = int64_t{x_cm} * 10;
+      int64_t y_mm = int64_t{y_cm} * 10;
+      for (int j = 0; j < n_points; ++j) {
+        const Point& p = mode.points[static_cast<size_t>((j + 1) * detail.stride - 1)];
+        const int8_t dx = wire::delta_units(p.x, x_mm, resolution_mm);
+        const int8_t dy = wire::delta_units(p.y, y_mm, resolution_mm);
+        x_mm += int64_t{dx} * resolution_mm;
+        y_mm += int64_t{dy} * resolution_mm;
+        deltas[static_cast<size_t>(2 * j)] = dx;
+        deltas[static_cast<size_t>(2 * j + 1)] = dy;
+      }
+      const auto deltas_offset = fbb.CreateVector(deltas.data(), static_cast<size_t>(2 * n_points));
+      modes[static_cast<size_t>(m)] =
+          fb::CreateMode(fbb, static_cast<uint8_t>(k), wire::to_unit_byte(mode.probability),
+                         static_cast<uint8_t>(detail.stride), deltas_offset);
+    }
+    const auto modes_offset = fbb.CreateVector(modes.data(), static_cast<size_t>(n_modes));
+    return fb::CreateAgent(fbb, a.track_id, static_cast<fb::AgentType>(a.type), x_cm, y_cm,
+                           wire::to_bam(a.pose.heading_rad), wire::to_cm_s(a.pose.speed_m_s),
+                           modes_offset);
+  }
+
+  size_t agent_size(const AgentPrediction& a, DetailLevel detail) {
+    sizing.Clear();
+    build_agent(sizing, a, detail);
+    return sizing.GetSize() + kPerAgentSlack;
+  }
+
+  // Builds fragment `index` from order[begin, end) into its slot.
+  size_t build_fragment(const PredictionFrame& frame, int index, int begin, int end) {
+    builder.Clear();
+    std::array<flatbuffers::Offset<fb::Agent>, kMaxAgentsPerFragment> agents_small{};
+    const int count = end - begin;
+    for (int i = 0; i < count; ++i) {
+      const int agent = order[static_cast<size_t>(begin + i)];
+      const int lvl = level[static_cast<size_t>(agent)];
+      agents_small[static_cast<size_t>(i)] =
+          build_agent(builder, frame.agents[static_cast<size_t>(agent)],
+                      effective(kDetailLevels[static_cast<size_t>(lvl)]));
+    }
+    const auto agents = builder.CreateVector(agents_small.data(), static_cast<size_t>(count));
+    const auto root = build_header(frame, index, agents);
+    builder.Finish(root, fb::PredictionIdentifier());
+    return builder.GetSize();
+  }
+
+  flatbuffers::Offset<fb::Prediction> build_header(
+      const PredictionFrame& frame, int index,
+      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Agent>>> agents) {
+    std::array<fb::SignalGroup, io::kMaxSignalGroups> groups{};
+    size_t n_groups = 0;
+    bool stale = true;
+    int32_t age_ms = -1;
+    if (frame.signal != nullptr) {
+      for (const io::SignalGroupState& g : frame.signal->groups) {
+        if (g.group_id == 0) continue;
+        groups[n_groups++] = fb::SignalGroup(
+            g.group_id, static_cast<uint8_t>(g.event_state), static_cast<uint8_t>(g.color),
+            static_cast<uint8_t>(g.movement), wire::to_ds(g.likely_end_s), wire::to_ds(g.min_end_s),
+            wire::to_ds(g.max_end_s));
+      }
+      stale = frame.signal->controller_stale;
+      age_ms = wire::to_age_ms(frame.signal->age_ns);
+    }
+    const auto groups_offset = builder.CreateVectorOfStructs(groups.data(), n_groups);
+    const auto signal = fb::CreateSignal(builder, groups_offset, stale, age_ms);
+    std::array<uint8_t, kMaxModes> scenes{};
+    for (int k = 0; k < config.num_modes; ++k) {
+      scenes[static_cast<size_t>(k)] =
+          wire::to_unit_byte(frame.scene_probabilities[static_cast<size_t>(k)]);
+    }
+    const auto scenes_offset =
+        builder.CreateVector(scenes.data(), static_cast<size_t>(config.num_modes));
+    return fb::CreatePrediction(
+        builder, config.rsu_id, frame.cycle, frame.time_ms, static_cast<uint8_t>(index),
+        kFragmentCountPlaceholder, static_cast<uint16_t>(std::lround(config.dt_s * 1000.0f)),
+        static_cast<uint8_t>(config.future_steps), static_cast<uint16_t>(resolution_mm),
+        scenes_offset, signal, agents);
+  }
+
+  DetailLevel effective(DetailLevel d) const {
+    return {std::min(d.max_modes, config.num_modes), std::min(d.stride, config.future_steps)};
+  }
+};
+
+PredictionEncoder::PredictionEncoder(const EncoderConfig& config)
+    : impl_(std::make_unique<Impl>(config)) {}
+PredictionEncoder::~PredictionEncoder() = default;
+
+bool PredictionEncoder::ok() const { return impl_->ok; }
+int PredictionEncoder::fragment_count() const { return impl_->fragment_count; }
+
+std::span<const uint8_t> PredictionEncoder::fragment(int index) const {
+  if (index < 0 || index >= impl_->fragment_count) return {};
+  const size_t i = static_cast<size_t>(index);
+  return {impl_->fragments.data() + i * impl_->config.mtu, impl_->fragment_sizes[i]};
+}
+
+EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats* stats) {
+  Impl& s = *impl_;
+  EncodeStats local;
+  EncodeStats& st = stats != nullptr ? *stats : local;
+  st = EncodeStats{};
+  s.fragment_count = 0;
+  if (!s.ok) return EncodeError::kBadConfig;
+  if (frame.agents.size() > static_cast<size_t>(s.config.max_agents)) {
+    return EncodeError::kTooManyAgents;
+  }
+  const auto n = static_cast<int>(frame.agents.size());
+
+  // 1. Priority: nearest to a conflict zone first; track id breaks ties so the
+  //    order is the same on every run.
+  int n_valid = 0;
+  for (int i = 0; i < n; ++i) {
+    const AgentPrediction& a = frame.agents[static_cast<size_t>(i)];
+    s.level[static_cast<size_t>(i)] = -1;
+    if (!s.agent_valid(a)) {
+      ++st.agents_invalid;
+      continue;
+    }
+    s.priority_distance[static_cast<size_t>(i)] = s.distance_to_conflict(a.pose.position);
+    s.order[static_cast<size_t>(n_valid++)] = i;
+  }
+  std::sort(s.order.begin(), s.order.begin() + n_valid, [&](int l, int r) {
+    const float dl = s.priority_distance[static_cast<size_t>(l)];
+    const float dr = s.priority_distance[static_cast<size_t>(r)];
+    if (dl != dr) return dl < dr;
+    return frame.agents[static_cast<size_t>(l)].track_id <
+           frame.agents[static_cast<size_t>(r)].track_id;
+  });
+
+  // 2. Sizes: every agent at every detail level, and the header alone.
+  for (int p = 0; p < n_valid; ++p) {
+    const int agent = s.order[static_cast<size_t>(p)];
+    for (size_t l = 0; l < kDetailLevels.size(); ++l) {
+      s.size_at_level[static_cast<size_t>(agent)][l] =
+          s.agent_size(frame.agents[static_cast<size_t>(agent)], s.effective(kDetailLevels[l]));
+    }
+  }
+  const size_t header = s.build_fragment(frame, 0, 0, 0) + kPerFragmentSlack;
+  const size_t mtu = s.config.mtu;
+  const size_t budget = s.config.cycle_byte_budget;
+  const size_t coarsest = kDetailLevels.size() - 1;
+  s.reserve_after[static_cast<size_t>(n_valid)] = 0;
+  for (int p = n_valid - 1; p >= 0; --p) {
+    const int agent = s.order[static_cast<size_t>(p)];
+    s.reserve_after[static_cast<size_t>(p)] = s.reserve_after[static_cast<size_t>(p + 1)] +
+                                              s.size_at_level[static_cast<size_t>(agent)][coarsest];
+  }
+
+  // 3. Plan: walk agents in priority order and give each the richest level
+  //    that still leaves room for every later agent at the coarsest level. A
+  //    fragment closes when the next agent does not fit; its unused room is
+  //    lost from the budget. An agent that fits nowhere, and all after it,
+  //    are dropped (lowest priority first by construction).
+  size_t spent = 0;      // bytes of closed fragments
+  size_t open = header;  // bytes of the open fragment
+  int sent = 0;
+  s.fragment_begin[0] = 0;
+  int fragments = 1;
+  for (int p = 0; p < n_valid; ++p) {
+    const int agent = s.order[static_cast<size_t>(p)];
+    const auto& sizes = s.size_at_level[static_cast<size_t>(agent)];
+    const size_t room_in_budget = budget > spent + open ? budget - spent - open : 0;
+    int chosen = -1;
+    for (size_t l = 0; l < kDetailLevels.size(); ++l) {
+      const bool fits_mtu = sizes[l] + header <= mtu;
+      const bool leaves_reserve =
+          sizes[l] + s.reserve_after[static_cast<size_t>(p + 1)] <= room_in_budget;
+      if (fits_mtu && (leaves_reserve || l == coarsest)) {
+        chosen = static_cast<int>(l);
+        break;
+      }
+    }
+    if (chosen < 0) break;  // larger than a fragment even at the coarsest level
+    const size_t size = sizes[static_cast<size_t>(chosen)];
+    const int in_open = p - s.fragment_begin[static_cast<size_t>(fragments - 1)];
+    if (open + size > mtu || in_open >= kMaxAgentsPerFragment) {
+      if (fragments == kMaxFragments) break;
+      spent += open;
+      open = header;
+      s.fragment_begin[static_cast<size_t>(fragments++)] = p;
+    }
+    if (spent + open + size > budget) break;
+    open += size;
+    s.level[static_cast<size_t>(agent)] = static_cast<int8_t>(chosen);
+    ++st.agents_at_level[static_cast<size_t>(chosen)];
+    ++sent;
+  }
+  // A fragment opened for an agent that then did not fit the budget is empty.
+  if (fragments > 1 && s.fragment_begin[static_cast<size_t>(fragments - 1)] == sent) --fragments;
+  s.fragment_begin[static_cast<size_t>(fragments)] = sent;
+  st.agents_sent = sent;
+  st.agents_dropped = n_valid - sent;
+
+  // 4. Build every fragment into its slot, then patch in the count.
+  for (int f = 0; f < fragments; ++f) {
+    const size_t size = s.build_fragment(frame, f, s.fragment_begin[static_cast<size_t>(f)],
+                                         s.fragment_begin[static_cast<size_t>(f + 1)]);
+    // The sizes above are upper bounds, so this holds; the check keeps a
+    // broken bound from ever putting an oversized datagram on the air.
+    if (size > mtu) return EncodeError::kFragmentOverflow;
+    std::memcpy(s.fragments.data() + static_cast<size_t>(f) * mtu, s.builder.GetBufferPointer(),
+                size);
+    s.fragment_sizes[static_cast<size_t>(f)] = size;
+    st.bytes += size;
+  }
+  for (int f = 0; f < fragments; ++f) {
+    fb::GetMutablePrediction(s.fragments.data() + static_cast<size_t>(f) * mtu)
+        ->mutate_fragment_count(static_cast<uint8_t>(fragments));
+  }
+  s.fragment_count = fragments;
+  st.fragments = fragments;
+  return EncodeError::kOk;
+}
+
+}  // namespace i2x::payload

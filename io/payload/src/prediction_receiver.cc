@@ -1,0 +1,337 @@
+#include "i2x/payload/prediction_receiver.h"
+
+#include <algorithm>
+#include <vector>
+
+#include "fragment_reader.h"
+#include "prediction_generated.h"
+#include "wire_units.h"
+
+namespace i2x::payload {
+namespace {
+
+// Smallest FlatBuffer with an identifier: root offset + identifier.
+constexpr size_t kMinBytes = 8;
+
+// Positive when `a` is a later cycle than `b` (serial-number arithmetic, so
+// the counter may wrap).
+int32_t cycle_diff(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b); }
+
+FragmentStatus check_signal(const fb::Signal* signal) {
+  if (signal == nullptr || signal->groups() == nullptr) return FragmentStatus::kAccepted;
+  uint32_t seen = 0;
+  for (const fb::SignalGroup* g : *signal->groups()) {
+    if (g->group_id() < 1 || g->group_id() > io::kMaxSignalGroups || g->event_state() > 9 ||
+        g->color() > 3 || g->movement() > 6) {
+      return FragmentStatus::kOutOfRange;
+    }
+    const uint32_t bit = 1u << (g->group_id() - 1);
+    if ((seen & bit) != 0) return FragmentStatus::kOutOfRange;
+    seen |= bit;
+  }
+  return FragmentStatus::kAccepted;
+}
+
+FragmentStatus check_agents(const fb::Prediction& p, const ReceiverConfig& config) {
+  if (p.agents() == nullptr) return FragmentStatus::kAccepted;
+  if (p.agents()->size() > static_cast<uint32_t>(config.max_agents)) {
+    return FragmentStatus::kTooManyAgents;
+  }
+  const uint32_t scenes = p.scene_probabilities()->size();
+  for (uint32_t i = 0; i < p.agents()->size(); ++i) {
+    const fb::Agent* a = p.agents()->Get(i);
+    if (static_cast<uint8_t>(a->type()) > static_cast<uint8_t>(fb::AgentType::MAX) ||
+        a->modes() == nullptr || a->modes()->size() > scenes) {
+      return FragmentStatus::kOutOfRange;
+    }
+    uint32_t scenes_seen = 0;
+    for (const fb::Mode* m : *a->modes()) {
+      if (m->scene() >= scenes || m->stride() == 0 || m->deltas() == nullptr ||
+          m->deltas()->size() % 2 != 0 || (scenes_seen & (1u << m->scene())) != 0) {
+        return FragmentStatus::kOutOfRange;
+      }
+      scenes_seen |= 1u << m->scene();
+      if (m->deltas()->size() / 2 * m->stride() > p.horizon_steps()) {
+        return FragmentStatus::kOutOfRange;
+      }
+    }
+    for (uint32_t j = 0; j < i; ++j) {
+      if (p.agents()->Get(j)->track_id() == a->track_id()) return FragmentStatus::kDuplicateAgent;
+    }
+  }
+  return FragmentStatus::kAccepted;
+}
+
+}  // namespace
+
+namespace detail {
+
+FragmentStatus check(std::span<const uint8_t> bytes, const ReceiverConfig& config,
+                     const fb::Prediction** out) {
+  if (bytes.size() < kMinBytes) return FragmentStatus::kTooShort;
+  if (bytes.size() > config.max_fragment_bytes) return FragmentStatus::kOversized;
+  if (!flatbuffers::BufferHasIdentifier(bytes.data(), fb::PredictionIdentifier())) {
+    return FragmentStatus::kBadIdentifier;
+  }
+  flatbuffers::Verifier verifier(bytes.data(), bytes.size(), /*max_depth=*/16,
+                                 /*max_tables=*/100000);
+  if (!fb::VerifyPredictionBuffer(verifier)) return FragmentStatus::kVerifyFailed;
+  const fb::Prediction* p = fb::GetPrediction(bytes.data());
+  if (p->fragment_count() < 1 || p->fragment_count() > kMaxFragments ||
+      p->fragment_index() >= p->fragment_count() || p->dt_ms() == 0 || p->horizon_steps() == 0 ||
+      p->horizon_steps() > config.max_steps || p->resolution_mm() == 0 ||
+      p->scene_probabilities() == nullptr || p->scene_probabilities()->size() == 0 ||
+      p->scene_probabilities()->size() > static_cast<uint32_t>(config.max_modes)) {
+    return FragmentStatus::kOutOfRange;
+  }
+  if (const FragmentStatus s = check_signal(p->signal()); s != FragmentStatus::kAccepted) return s;
+  if (const FragmentStatus s = check_agents(*p, config); s != FragmentStatus::kAccepted) return s;
+  *out = p;
+  return FragmentStatus::kAccepted;
+}
+
+void read_signal(const fb::Prediction& p, io::SignalSnapshot* out) {
+  *out = io::SignalSnapshot{};
+  out->time_ns = static_cast<int64_t>(p.time_ms()) * 1'000'000;
+  const fb::Signal* s = p.signal();
+  if (s == nullptr) return;
+  out->controller_stale = s->controller_stale();
+  out->age_ns = s->age_ms() < 0 ? -1 : int64_t{s->age_ms()} * 1'000'000;
+  if (s->groups() == nullptr) return;
+  for (const fb::SignalGroup* g : *s->groups()) {
+    io::SignalGroupState& state = out->groups[static_cast<size_t>(g->group_id() - 1)];
+    state.group_id = g->group_id();
+    state.event_state = static_cast<io::EventState>(g->event_state());
+    state.color = static_cast<io::SignalColor>(g->color());
+    state.movement = static_cast<io::Movement>(g->movement());
+    state.likely_end_s = wire::from_ds(g->likely_end_ds());
+    state.min_end_s = wire::from_ds(g->min_end_ds());
+    state.max_end_s = wire::from_ds(g->max_end_ds());
+    state.updated_ns = out->time_ns;
+  }
+}
+
+void read_agent(const fb::Agent& a, int resolution_mm, int fragment_index, ReceivedAgent* out) {
+  out->track_id = a.track_id();
+  out->type = static_cast<AgentType>(a.type());
+  out->pose.position = {static_cast<float>(a.x_cm()) / 100.0f,
+                        static_cast<float>(a.y_cm()) / 100.0f};
+  out->pose.heading_rad = wire::from_bam(a.heading_bam());
+  out->pose.speed_m_s = static_cast<float>(a.speed_cm_s()) / 100.0f;
+  out->fragment_index = fragment_index;
+  out->num_modes = static_cast<int>(a.modes()->size());
+  for (int m = 0; m < out->num_modes; ++m) {
+    const fb::Mode* mode = a.modes()->Get(static_cast<uint32_t>(m));
+    ReceivedMode& r = out->modes[static_cast<size_t>(m)];
+    r.scene = mode->scene();
+    r.probability = static_cast<float>(mode->probability()) / 255.0f;
+    r.stride = mode->stride();
+    r.num_points = static_cast<int>(mode->deltas()->size() / 2);
+    int64_t x_mm = int64_t{a.x_cm()} * 10;
+    int64_t y_mm = int64_t{a.y_cm()} * 10;
+    for (int j = 0; j < r.num_points; ++j) {
+      x_mm += int64_t{mode->deltas()->Get(static_cast<uint32_t>(2 * j))} * resolution_mm;
+      y_mm += int64_t{mode->deltas()->Get(static_cast<uint32_t>(2 * j + 1))} * resolution_mm;
+      r.points[static_cast<size_t>(j)] = {static_cast<float>(static_cast<double>(x_mm) / 1000.0),
+                                          static_cast<float>(static_cast<double>(y_mm) / 1000.0)};
+    }
+  }
+}
+
+}  // namespace detail
+
+using detail::check;
+
+const char* fragment_status_name(FragmentStatus status) {
+  static constexpr std::array<const char*, kFragmentStatusCount> kNames{
+      "accepted",      "too_short",    "oversized",       "bad_identifier",
+      "verify_failed", "out_of_range", "too_many_agents", "duplicate_agent",
+      "inconsistent",  "stale",        "duplicate",       "too_many_sources"};
+  const auto i = static_cast<size_t>(status);
+  return i < kNames.size() ? kNames[i] : "unknown";
+}
+
+FragmentStatus verify_fragment(std::span<const uint8_t> bytes, const ReceiverConfig& config) {
+  const fb::Prediction* p = nullptr;
+  return check(bytes, config, &p);
+}
+
+struct PredictionReceiver::Impl {
+  struct Slot {
+    bool in_use = false;
+    int64_t first_seen_ns = 0;
+    int num_agents = 0;
+    ReceivedCycle cycle;
+    std::vector<ReceivedAgent> agents;
+  };
+  struct Source {
+    bool in_use = false;
+    uint32_t rsu_id = 0;
+    uint32_t newest_cycle = 0;
+  };
+
+  ReceiverConfig config;
+  CycleHandler on_cycle;
+  ReceiverCounters counters;
+  std::array<Slot, kMaxCyclesInFlight> slots;
+  std::array<Source, kMaxSources> sources;
+  int n_slots;
+
+  Impl(const ReceiverConfig& c, CycleHandler handler)
+      : config(c),
+        on_cycle(std::move(handler)),
+        n_slots(std::clamp(c.cycles_in_flight, 1, kMaxCyclesInFlight)) {
+    config.max_modes = std::clamp(config.max_modes, 1, kMaxModes);
+    config.max_steps = std::clamp(config.max_steps, 1, kMaxFutureSteps);
+    config.max_agents = std::max(config.max_agents, 0);
+    for (int i = 0; i < n_slots; ++i) {
+      slots[static_cast<size_t>(i)].agents.resize(static_cast<size_t>(config.max_agents));
+    }
+  }
+
+  void deliver(Slot& slot) {
+    ReceivedCycle& c = slot.cycle;
+    c.complete = c.fragments_received ==
+                 (c.fragment_count >= 64 ? ~uint64_t{0} : (uint64_t{1} << c.fragment_count) - 1);
+    c.agents = {slot.agents.data(), static_cast<size_t>(slot.num_agents)};
+    ++(c.complete ? counters.cycles_complete : counters.cycles_incomplete);
+    if (on_cycle) on_cycle(c);
+    slot.in_use = false;
+  }
+
+  Slot* find_slot(uint32_t rsu, uint32_t cycle) {
+    for (int i = 0; i < n_slots; ++i) {
+      Slot& s = slots[static_cast<size_t>(i)];
+      if (s.in_use && s.cycle.rsu_id == rsu && s.cycle.cycle == cycle) return &s;
+    }
+    return nullptr;
+  }
+
+  Slot& free_slot() {
+    Slot* oldest = nullptr;
+    for (int i = 0; i < n_slots; ++i) {
+      Slot& s = slots[static_cast<size_t>(i)];
+      if (!s.in_use) return s;
+      if (oldest == nullptr || s.first_seen_ns < oldest->first_seen_ns) oldest = &s;
+    }
+    deliver(*oldest);  // evicted before it completed
+    return *oldest;
+  }
+
+  Source* source(uint32_t rsu) {
+    Source* unused = nullptr;
+    for (Source& s : sources) {
+      if (s.in_use && s.rsu_id == rsu) return &s;
+      if (!s.in_use && unused == nullptr) unused = &s;
+    }
+    return unused;
+  }
+
+  FragmentStatus accept(std::span<const uint8_t> bytes, int64_t now_ns) {
+    expire(now_ns);
+    const fb::Prediction* p = nullptr;
+    const FragmentStatus status = place(bytes, now_ns, &p);
+    ++counters.fragments[static_cast<size_t>(status)];
+    return status;
+  }
+
+  FragmentStatus place(std::span<const uint8_t> bytes, int64_t now_ns, const fb::Prediction** pp) {
+    if (const FragmentStatus s = check(bytes, config, pp); s != FragmentStatus::kAccepted) return s;
+    const fb::Prediction& p = **pp;
+    Source* src = source(p.rsu_id());
+    if (src == nullptr) return FragmentStatus::kTooManySources;
+
+    Slot* slot = find_slot(p.rsu_id(), p.cycle());
+    if (slot == nullptr) {
+      // Every cycle not in a slot at or before the newest was delivered or
+      // expired: a fragment of it comes too late to be used.
+      if (src->in_use && cycle_diff(p.cycle(), src->newest_cycle) <= 0) {
+        return FragmentStatus::kStale;
+      }
+    } else {
+      const ReceivedCycle& c = slot->cycle;
+      if (p.fragment_count() != c.fragment_count || p.time_ms() != c.time_ms ||
+          p.horizon_steps() != c.horizon_steps ||
+          static_cast<int>(p.scene_probabilities()->size()) != c.num_scenes ||
+          static_cast<float>(p.dt_ms()) / 1000.0f != c.dt_s ||
+          static_cast<float>(p.resolution_mm()) / 1000.0f != c.resolution_m) {
+        return FragmentStatus::kInconsistent;
+      }
+      if ((c.fragments_received & (uint64_t{1} << p.fragment_index())) != 0) {
+        return FragmentStatus::kDuplicate;
+      }
+    }
+    const uint32_t n_new = p.agents() == nullptr ? 0 : p.agents()->size();
+    if (slot != nullptr) {
+      if (slot->num_agents + static_cast<int>(n_new) > config.max_agents) {
+        return FragmentStatus::kTooManyAgents;
+      }
+      for (uint32_t i = 0; i < n_new; ++i) {
+        const uint32_t id = p.agents()->Get(i)->track_id();
+        for (int j = 0; j < slot->num_agents; ++j) {
+          if (slot->agents[static_cast<size_t>(j)].track_id == id) {
+            return FragmentStatus::kDuplicateAgent;
+          }
+        }
+      }
+    } else {
+      slot = &free_slot();
+      start_cycle(p, now_ns, slot);
+      if (!src->in_use || cycle_diff(p.cycle(), src->newest_cycle) > 0) {
+        *src = {true, p.rsu_id(), p.cycle()};
+      }
+    }
+    for (uint32_t i = 0; i < n_new; ++i) {
+      detail::read_agent(*p.agents()->Get(i), p.resolution_mm(), p.fragment_index(),
+                         &slot->agents[static_cast<size_t>(slot->num_agents++)]);
+    }
+    slot->cycle.fragments_received |= uint64_t{1} << p.fragment_index();
+    if (__builtin_popcountll(slot->cycle.fragments_received) == slot->cycle.fragment_count) {
+      deliver(*slot);
+    }
+    return FragmentStatus::kAccepted;
+  }
+
+  static void start_cycle(const fb::Prediction& p, int64_t now_ns, Slot* slot) {
+    slot->in_use = true;
+    slot->first_seen_ns = now_ns;
+    slot->num_agents = 0;
+    ReceivedCycle& c = slot->cycle;
+    c.rsu_id = p.rsu_id();
+    c.cycle = p.cycle();
+    c.time_ms = p.time_ms();
+    c.dt_s = static_cast<float>(p.dt_ms()) / 1000.0f;
+    c.horizon_steps = p.horizon_steps();
+    c.resolution_m = static_cast<float>(p.resolution_mm()) / 1000.0f;
+    c.num_scenes = static_cast<int>(p.scene_probabilities()->size());
+    c.scene_probabilities.fill(0.0f);
+    for (int k = 0; k < c.num_scenes; ++k) {
+      c.scene_probabilities[static_cast<size_t>(k)] =
+          static_cast<float>(p.scene_probabilities()->Get(static_cast<uint32_t>(k))) / 255.0f;
+    }
+    detail::read_signal(p, &c.signal);
+    c.fragment_count = p.fragment_count();
+    c.fragments_received = 0;
+    c.complete = false;
+    c.agents = {};
+  }
+
+  void expire(int64_t now_ns) {
+    for (int i = 0; i < n_slots; ++i) {
+      Slot& s = slots[static_cast<size_t>(i)];
+      if (s.in_use && now_ns - s.first_seen_ns > config.assembly_timeout_ns) deliver(s);
+    }
+  }
+};
+
+PredictionReceiver::PredictionReceiver(const ReceiverConfig& config, CycleHandler on_cycle)
+    : impl_(std::make_unique<Impl>(config, std::move(on_cycle))) {}
+PredictionReceiver::~PredictionReceiver() = default;
+
+FragmentStatus PredictionReceiver::accept(std::span<const uint8_t> bytes, int64_t now_ns) {
+  return impl_->accept(bytes, now_ns);
+}
+void PredictionReceiver::expire(int64_t now_ns) { impl_->expire(now_ns); }
+const ReceiverCounters& PredictionReceiver::counters() const { return impl_->counters; }
+
+}  // namespace i2x::payload
