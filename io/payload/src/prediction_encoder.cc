@@ -19,8 +19,7 @@ namespace {
 constexpr size_t kPerAgentSlack = 8;
 // Root offset, identifier and alignment of the fragment itself.
 constexpr size_t kPerFragmentSlack = 16;
-// Fragment count is patched in after all fragments are built; a non-default
-// placeholder makes FlatBuffers store the field so it can be mutated.
+// Fragment count is patched in after all fragments are built.
 constexpr uint8_t kFragmentCountPlaceholder = 0xFF;
 // Bounds the per-fragment offset table on the stack; the planner never puts more in one.
 constexpr int kMaxAgentsPerFragment = 256;
@@ -64,6 +63,10 @@ struct PredictionEncoder::Impl {
          c.mtu >= 256 && c.mtu <= kMaxMtu && c.max_agents >= 1 && c.num_conflict_zones >= 0 &&
          c.num_conflict_zones <= static_cast<int>(c.conflict_zones.size());
     if (!ok) return;
+    // Every field on the wire, defaults included: fragments all have one
+    // layout, and tools can patch any field in place.
+    builder.ForceDefaults(true);
+    sizing.ForceDefaults(true);
     resolution_mm = static_cast<int>(std::lround(c.resolution_m * 1000.0f));
     const auto n = static_cast<size_t>(c.max_agents);
     fragments.resize(static_cast<size_t>(kMaxFragments) * c.mtu);

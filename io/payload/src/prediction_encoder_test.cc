@@ -123,13 +123,14 @@ TEST(PredictionEncoder, FragmentsFitTheMtuAndEachDecodesAlone) {
       EXPECT_LE(encoder.fragment(f).size(), mtu);
       // Alone: a receiver that only ever hears this fragment delivers its agents.
       int delivered = 0;
-      PredictionReceiver alone({.max_agents = 64, .assembly_timeout_ns = 1}, [&](const ReceivedCycle& c) {
-        EXPECT_FALSE(c.complete);
-        EXPECT_EQ(c.num_scenes, kModes);
-        EXPECT_EQ(c.signal.groups[0].group_id, 1);
-        for (const ReceivedAgent& a : c.agents) ++seen[a.track_id];
-        delivered += static_cast<int>(c.agents.size());
-      });
+      PredictionReceiver alone({.max_agents = 64, .assembly_timeout_ns = 1},
+                               [&](const ReceivedCycle& c) {
+                                 EXPECT_FALSE(c.complete);
+                                 EXPECT_EQ(c.num_scenes, kModes);
+                                 EXPECT_EQ(c.signal.groups[0].group_id, 1);
+                                 for (const ReceivedAgent& a : c.agents) ++seen[a.track_id];
+                                 delivered += static_cast<int>(c.agents.size());
+                               });
       ASSERT_EQ(alone.accept(encoder.fragment(f), 0), FragmentStatus::kAccepted);
       alone.expire(10);
       EXPECT_GT(delivered, 0);
