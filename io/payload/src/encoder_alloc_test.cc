@@ -1,1 +1,107 @@
+// Encode + fragment and receive run in the 10 Hz cycle: after start-up they
+// must not touch the heap. This binary replaces the global operator new to
+// count every allocation made while a counting window is open.
 #include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "i2x/payload/prediction_encoder.h"
+#include "i2x/payload/prediction_receiver.h"
+#include "test_frames.h"
+
+namespace {
+std::atomic<bool> counting{false};
+std::atomic<long> allocations{0};
+
+void* counted_alloc(std::size_t size) {
+  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+}  // namespace
+
+void* operator new(std::size_t size) { return counted_alloc(size); }
+void* operator new[](std::size_t size) { return counted_alloc(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1);
+  return std::malloc(size == 0 ? 1 : size);
+}
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
+  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1);
+  return std::malloc(size == 0 ? 1 : size);
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace i2x::payload {
+namespace {
+
+struct CountingWindow {
+  CountingWindow() {
+    allocations = 0;
+    counting = true;
+  }
+  ~CountingWindow() { counting = false; }
+};
+
+TEST(PayloadAllocations, CounterSeesAnAllocation) {
+  long seen = 0;
+  {
+    CountingWindow window;
+    auto* p = new int(3);
+    seen = allocations.load();
+    delete p;
+  }
+  EXPECT_EQ(seen, 1);  // the window works, so a zero below means something
+}
+
+TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
+  const auto agents = testing::example_agents(256, 6, 50, 0.1f);
+  const io::SignalSnapshot signal = testing::example_signal();
+  EncoderConfig config;
+  config.cycle_byte_budget = 32 * 1200;  // forces every detail level and drops
+  PredictionEncoder encoder(config);
+  EncodeStats stats;
+  long during = -1;
+  {
+    CountingWindow window;
+    for (uint32_t cycle = 0; cycle < 20; ++cycle) {
+      encoder.encode(testing::example_frame(agents, &signal, cycle, 6), &stats);
+    }
+    during = allocations.load();
+  }
+  EXPECT_EQ(during, 0);
+  EXPECT_GT(stats.fragments, 1);
+  EXPECT_GT(stats.agents_dropped, 0);
+}
+
+TEST(PayloadAllocations, ReceiveAndReassembleAllocateNothingAfterStartUp) {
+  const auto agents = testing::example_agents(60, 6, 50, 0.1f);
+  EncoderConfig config;
+  config.cycle_byte_budget = 64 * 1200;
+  PredictionEncoder encoder(config);
+  size_t delivered = 0;
+  PredictionReceiver receiver(
+      {.max_agents = 64}, [&delivered](const ReceivedCycle& c) { delivered += c.agents.size(); });
+  long during = -1;
+  {
+    CountingWindow window;
+    for (uint32_t cycle = 0; cycle < 5; ++cycle) {
+      encoder.encode(testing::example_frame(agents, nullptr, cycle, 6), nullptr);
+      for (int f = 0; f < encoder.fragment_count(); ++f) {
+        receiver.accept(encoder.fragment(f), cycle * 100'000'000ll);
+        receiver.accept(encoder.fragment(f), cycle * 100'000'000ll);  // duplicate path too
+      }
+    }
+    during = allocations.load();
+  }
+  EXPECT_EQ(during, 0);
+  EXPECT_EQ(delivered, 5 * agents.size());
+}
+
+}  // namespace
+}  // namespace i2x::payload

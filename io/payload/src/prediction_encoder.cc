@@ -105,14 +105,19 @@ struct PredictionEncoder::Impl {
 
   flatbuffers::Offset<fb::Agent> build_agent(flatbuffers::FlatBufferBuilder& fbb,
                                              const AgentPrediction& a, DetailLevel detail) const {
-    // Modes most probable first; ties keep the model's order.
+    // Modes most probable first; ties keep the model's order. Insertion sort:
+    // K is tiny, and std::stable_sort may allocate a buffer.
     std::array<int, kMaxModes> by_probability{};
-    for (int k = 0; k < config.num_modes; ++k) by_probability[static_cast<size_t>(k)] = k;
-    std::stable_sort(by_probability.begin(), by_probability.begin() + config.num_modes,
-                     [&a](int l, int r) {
-                       return a.modes[static_cast<size_t>(l)].probability >
-                              a.modes[static_cast<size_t>(r)].probability;
-                     });
+    for (int k = 0; k < config.num_modes; ++k) {
+      int i = k;
+      for (; i > 0 &&
+             a.modes[static_cast<size_t>(by_probability[static_cast<size_t>(i - 1)])].probability <
+                 a.modes[static_cast<size_t>(k)].probability;
+           --i) {
+        by_probability[static_cast<size_t>(i)] = by_probability[static_cast<size_t>(i - 1)];
+      }
+      by_probability[static_cast<size_t>(i)] = k;
+    }
     const int n_modes = std::min(detail.max_modes, config.num_modes);
     const int n_points = config.future_steps / detail.stride;
     const int32_t x_cm = wire::to_cm(a.pose.position.x);
