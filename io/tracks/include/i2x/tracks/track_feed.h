@@ -1,0 +1,61 @@
+// The UDP track feed (io/tracks/tracks.fbs): what a roadside perception stack
+// sends every frame. The encoder serves the sender side and tests; the decoder
+// verifies every datagram and drops bad tracks one by one, counted by cause.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "i2x/tracks/track_frame.h"
+
+namespace i2x::tracks {
+
+enum class FeedStatus : uint8_t {
+  kAccepted = 0,  // possibly with some tracks dropped (see FeedCounters)
+  kTooShort,
+  kOversized,
+  kBadIdentifier,
+  kVerifyFailed,
+  kStale,  // sequence not newer than the last accepted frame
+};
+inline constexpr int kFeedStatusCount = 6;
+const char* feed_status_name(FeedStatus status);
+
+struct FeedCounters {
+  std::array<uint64_t, kFeedStatusCount> frames{};  // by FeedStatus
+  uint64_t tracks_accepted = 0;
+  uint64_t tracks_non_finite = 0;
+  uint64_t tracks_duplicate_id = 0;
+  uint64_t tracks_bad_type = 0;  // kept as kUnknown
+  uint64_t tracks_too_many = 0;  // beyond kMaxTracksPerFrame
+};
+
+class TrackFeedEncoder {
+ public:
+  explicit TrackFeedEncoder(uint32_t sensor_id);
+  ~TrackFeedEncoder();
+  // The datagram stays valid until the next encode(). Buffers are sized for
+  // kMaxTracksPerFrame in the constructor; encode() allocates nothing.
+  std::span<const uint8_t> encode(const TrackFrame& frame, uint64_t time_ms);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+class TrackFeedDecoder {
+ public:
+  static constexpr size_t kMaxDatagram = 65000;
+  // Decodes into `out` (timestamp_s from time_ms). Allocates nothing.
+  FeedStatus decode(std::span<const uint8_t> bytes, TrackFrame* out);
+  const FeedCounters& counters() const { return counters_; }
+
+ private:
+  bool have_sequence_ = false;
+  uint32_t last_sequence_ = 0;
+  FeedCounters counters_;
+};
+
+}  // namespace i2x::tracks

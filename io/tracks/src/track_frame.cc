@@ -1,0 +1,14 @@
+#include "i2x/tracks/track_frame.h"
+
+#include <cmath>
+
+namespace i2x::tracks {
+
+bool track_is_finite(const Track& t) {
+  for (const float v : {t.x, t.y, t.z, t.length, t.width, t.height, t.theta, t.v_x, t.v_y}) {
+    if (!std::isfinite(v)) return false;
+  }
+  return true;
+}
+
+}  // namespace i2x::tracks

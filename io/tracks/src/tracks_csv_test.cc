@@ -1,0 +1,139 @@
+#include "i2x/tracks/tracks_csv.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+namespace i2x::tracks {
+namespace {
+
+const std::string kTestData = std::string(I2X_SOURCE_DIR) + "/io/tracks/testdata/";
+
+const Track* find(const TrackFrame& f, uint32_t id) {
+  for (int i = 0; i < f.num_tracks; ++i) {
+    if (f.tracks[static_cast<size_t>(i)].id == id) return &f.tracks[static_cast<size_t>(i)];
+  }
+  return nullptr;
+}
+
+TEST(TracksCsv, BadRowsAreCountedByCauseAndGoodRowsBesideThemKept) {
+  TracksCsvReplay replay;
+  std::string error;
+  ASSERT_TRUE(replay.load(kTestData + "bad_rows.csv", &error)) << error;
+  const CsvCounters& c = replay.counters();
+  EXPECT_EQ(c.rows, 11u);
+  EXPECT_EQ(c.non_finite, 2u);    // nan x, inf theta
+  EXPECT_EQ(c.duplicate_id, 1u);  // id 1 twice at .1
+  EXPECT_EQ(c.bad_rows, 2u);      // short row, id "six"
+  EXPECT_EQ(c.unknown_type, 1u);  // UFO, kept
+
+  // Frames in time order even though the file is not.
+  ASSERT_EQ(replay.frame_count(), 3u);
+  const TrackFrame* f0 = replay.next();
+  EXPECT_NEAR(f0->timestamp_s, 1626159700.0, 1e-6);
+  ASSERT_EQ(f0->num_tracks, 1);
+  EXPECT_EQ(f0->tracks[0].type, AgentType::kBicycle);
+
+  const TrackFrame* f1 = replay.next();
+  ASSERT_EQ(f1->num_tracks, 2);  // ids 1 and 2; the bus with NaN x and the duplicate dropped
+  const Track* car = find(*f1, 1);
+  ASSERT_NE(car, nullptr);
+  EXPECT_EQ(car->x, 10.0f);  // the first row of id 1, not the duplicate
+  EXPECT_EQ(car->type, AgentType::kCar);
+  EXPECT_FLOAT_EQ(car->v_x, 5.0f);
+  EXPECT_FLOAT_EQ(car->length, 4.5f);
+  EXPECT_EQ(find(*f1, 2)->type, AgentType::kPedestrian);
+
+  const TrackFrame* f2 = replay.next();
+  EXPECT_EQ(f2->num_tracks, 3);  // 1, 2, and the UFO as unknown
+  EXPECT_EQ(find(*f2, 7)->type, AgentType::kUnknown);
+  EXPECT_EQ(find(*f2, 4), nullptr);
+  EXPECT_EQ(f2->sequence, 2u);
+  EXPECT_EQ(replay.next(), nullptr);
+  replay.rewind();
+  EXPECT_EQ(replay.next(), f0);
+}
+
+TEST(TracksCsv, TypeNamesFollowV2xSeq) {
+  EXPECT_EQ(agent_type_from_names("VEHICLE", "BUS"), AgentType::kBus);
+  EXPECT_EQ(agent_type_from_names("VEHICLE", "TRUCK"), AgentType::kTruck);
+  EXPECT_EQ(agent_type_from_names("VEHICLE", "VAN"), AgentType::kCar);
+  EXPECT_EQ(agent_type_from_names("VEHICLE", ""), AgentType::kCar);
+  EXPECT_EQ(agent_type_from_names("BICYCLE", "TRICYCLIST"), AgentType::kBicycle);
+  EXPECT_EQ(agent_type_from_names("motorcyclist", ""), AgentType::kMotorcycle);
+  EXPECT_EQ(agent_type_from_names("PEDESTRIAN", "PEDESTRIAN"), AgentType::kPedestrian);
+  EXPECT_EQ(agent_type_from_names("", ""), AgentType::kUnknown);
+}
+
+TEST(TracksCsv, WrongHeaderOrMissingFileIsAClearError) {
+  std::string error;
+  TracksCsvReplay replay;
+  EXPECT_FALSE(replay.load("/nonexistent.csv", &error));
+  EXPECT_NE(error.find("cannot open"), std::string::npos);
+  const auto path = std::filesystem::temp_directory_path() / "i2x_tracks_bad_header.csv";
+  std::ofstream(path) << "track_id,frame_id,x,y\n1,0,1,2\n";
+  EXPECT_FALSE(replay.load(path.string(), &error));
+  EXPECT_NE(error.find("V2X-Seq"), std::string::npos);
+  std::filesystem::remove(path);
+}
+
+// Real pedestrians (SinD, Changchun) written in the V2X-Seq schema and read
+// back: every track at every frame, positions unchanged.
+TEST(TracksCsv, ReplaysRealSindPedestriansWrittenAsV2xSeq) {
+  std::ifstream in(std::string(I2X_SHARED_DATA) +
+                   "/sind/Changchun/changchun_pudong_507_009/Ped_smoothed_tracks.csv");
+  ASSERT_TRUE(in);
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("i2x_sind_as_v2xseq_" + std::to_string(::getpid()) + ".csv");
+  std::ofstream out(path);
+  out << "city,timestamp,id,type,sub_type,tag,x,y,z,length,width,height,theta,v_x,v_y,"
+         "intersect_id\n";
+  std::string line;
+  std::getline(in, line);
+  std::map<int, int> tracks_per_frame;
+  std::map<std::pair<int, int>, std::pair<double, double>> position;  // (frame, id)
+  while (std::getline(in, line)) {
+    std::istringstream row(line);
+    std::string id, frame, ts, type, x, y, vx, vy;
+    for (std::string* field : {&id, &frame, &ts, &type, &x, &y, &vx, &vy})
+      std::getline(row, *field, ',');
+    const int track = std::stoi(id.substr(1));  // "P12" -> 12
+    const int f = std::stoi(frame);
+    ++tracks_per_frame[f];
+    position[{f, track}] = {std::stod(x), std::stod(y)};
+    out << "changchun," << f / 10 << '.' << f % 10 << ',' << track
+        << ",PEDESTRIAN,PEDESTRIAN,OTHERS," << x << ',' << y << ",0,0.5,0.5,1.7,"
+        << std::atan2(std::stod(vy), std::stod(vx)) << ',' << vx << ',' << vy << ",changchun#1\n";
+  }
+  out.close();
+  TracksCsvReplay replay;
+  std::string error;
+  ASSERT_TRUE(replay.load(path.string(), &error)) << error;
+  std::filesystem::remove(path);
+  EXPECT_EQ(replay.counters().bad_rows + replay.counters().non_finite +
+                replay.counters().duplicate_id + replay.counters().unknown_type,
+            0u);
+  ASSERT_EQ(replay.frame_count(), tracks_per_frame.size());
+  size_t checked = 0;
+  for (size_t i = 0; i < replay.frame_count(); ++i) {
+    const TrackFrame& f = replay.frame(i);
+    const int frame = static_cast<int>(std::lround(f.timestamp_s * 10));
+    ASSERT_EQ(f.num_tracks, tracks_per_frame.at(frame)) << "frame " << frame;
+    for (int t = 0; t < f.num_tracks; ++t) {
+      const Track& track = f.tracks[static_cast<size_t>(t)];
+      const auto [x, y] = position.at({frame, static_cast<int>(track.id)});
+      EXPECT_NEAR(track.x, x, 1e-3);
+      EXPECT_NEAR(track.y, y, 1e-3);
+      EXPECT_EQ(track.type, AgentType::kPedestrian);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, position.size());
+}
+
+}  // namespace
+}  // namespace i2x::tracks
