@@ -1,6 +1,7 @@
 #include "i2x/payload/prediction_receiver.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <vector>
 
 #include "fragment_reader.h"
@@ -12,6 +13,9 @@ namespace {
 
 // Smallest FlatBuffer with an identifier: root offset + identifier.
 constexpr size_t kMinBytes = 8;
+// Times become int64 nanoseconds in SignalSnapshot: anything later than 2262
+// would overflow.
+constexpr uint64_t kMaxTimeMs = INT64_MAX / 1'000'000;
 
 // Positive when `a` is a later cycle than `b` (serial-number arithmetic, so
 // the counter may wrap).
@@ -77,7 +81,7 @@ FragmentStatus check(std::span<const uint8_t> bytes, const ReceiverConfig& confi
                                  /*max_tables=*/100000);
   if (!fb::VerifyPredictionBuffer(verifier)) return FragmentStatus::kVerifyFailed;
   const fb::Prediction* p = fb::GetPrediction(bytes.data());
-  if (p->fragment_count() < 1 || p->fragment_count() > kMaxFragments ||
+  if (p->time_ms() > kMaxTimeMs || p->fragment_count() < 1 || p->fragment_count() > kMaxFragments ||
       p->fragment_index() >= p->fragment_count() || p->dt_ms() == 0 || p->horizon_steps() == 0 ||
       p->horizon_steps() > config.max_steps || p->resolution_mm() == 0 ||
       p->scene_probabilities() == nullptr || p->scene_probabilities()->size() == 0 ||

@@ -172,7 +172,11 @@ TEST(PredictionReceiver, FieldsOutOfRangeAreRejected) {
         p->mutable_agents()->GetMutableObject(0)->mutate_type(static_cast<fb::AgentType>(77)));
   });
   EXPECT_EQ(receiver.accept(bad_type, 0), FragmentStatus::kOutOfRange);
-  EXPECT_EQ(receiver.counters().of(FragmentStatus::kOutOfRange), 6u);
+  // A time whose nanoseconds do not fit int64 (found by the fuzzer).
+  const Bytes far_future =
+      mutated([](fb::Prediction* p) { ASSERT_TRUE(p->mutate_time_ms(UINT64_MAX)); });
+  EXPECT_EQ(receiver.accept(far_future, 0), FragmentStatus::kOutOfRange);
+  EXPECT_EQ(receiver.counters().of(FragmentStatus::kOutOfRange), 7u);
   EXPECT_EQ(receiver.accept(fragments[0], 0), FragmentStatus::kAccepted);
 }
 

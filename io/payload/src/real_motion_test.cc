@@ -22,6 +22,7 @@
 
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
+#include "test_frames.h"
 
 namespace i2x::payload {
 namespace {
@@ -153,6 +154,8 @@ Measured measure(const std::vector<Window>& windows, const char* seed_prefix) {
   config.cycle_byte_budget = kMaxFragments * config.mtu;
   PredictionEncoder encoder(config);
   std::map<uint32_t, const AgentPrediction*> by_id;
+  // Four signal groups ride in every fragment, as they would at a real crossing.
+  const io::SignalSnapshot signal = testing::example_signal();
   PredictionReceiver receiver({.max_agents = 64}, [&](const ReceivedCycle& c) {
     EXPECT_TRUE(c.complete);
     for (const ReceivedAgent& got : c.agents) {
@@ -183,6 +186,7 @@ Measured measure(const std::vector<Window>& windows, const char* seed_prefix) {
     frame.cycle = cycle;
     frame.scene_probabilities = {0.5f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f};
     frame.agents = agents;
+    frame.signal = &signal;
     EncodeStats stats;
     EXPECT_EQ(encoder.encode(frame, &stats), EncodeError::kOk);
     EXPECT_EQ(stats.agents_sent, 32);
