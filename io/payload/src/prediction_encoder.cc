@@ -128,28 +128,74 @@ struct PredictionEncoder::Impl {
     for (int m = 0; m < n_modes; ++m) {
       const int k = by_probability[static_cast<size_t>(m)];
       const ModePrediction& mode = a.modes[static_cast<size_t>(k)];
-      // Each delta is taken from the previous *reconstructed* point, so the
-      // quantisation error never accumulates along the path.
-      int64_t x_mm = int64_t{x_cm} * 10;
-      int64_t y_mm = int64_t{y_cm} * 10;
-      for (int j = 0; j < n_points; ++j) {
-        const Point& p = mode.points[static_cast<size_t>((j + 1) * detail.stride - 1)];
-        const int8_t dx = wire::delta_units(p.x, x_mm, resolution_mm);
-        const int8_t dy = wire::delta_units(p.y, y_mm, resolution_mm);
-        x_mm += int64_t{dx} * resolution_mm;
-        y_mm += int64_t{dy} * resolution_mm;
-        deltas[static_cast<size_t>(2 * j)] = dx;
-        deltas[static_cast<size_t>(2 * j + 1)] = dy;
+      const auto point = [&](int j) -> const Point& {
+        return mode.points[static_cast<size_t>((j + 1) * detail.stride - 1)];
+      };
+      size_t n_bytes = encode_acceleration(point, n_points, x_cm, y_cm, deltas);
+      fb::DeltaCoding coding = fb::DeltaCoding::Acceleration;
+      if (n_bytes == 0) {
+        n_bytes = encode_steps(point, n_points, x_cm, y_cm, deltas);
+        coding = fb::DeltaCoding::Step;
       }
-      const auto deltas_offset = fbb.CreateVector(deltas.data(), static_cast<size_t>(2 * n_points));
+      const auto deltas_offset = fbb.CreateVector(deltas.data(), n_bytes);
       modes[static_cast<size_t>(m)] =
           fb::CreateMode(fbb, static_cast<uint8_t>(k), wire::to_unit_byte(mode.probability),
-                         static_cast<uint8_t>(detail.stride), deltas_offset);
+                         static_cast<uint8_t>(detail.stride), coding, deltas_offset);
     }
     const auto modes_offset = fbb.CreateVector(modes.data(), static_cast<size_t>(n_modes));
     return fb::CreateAgent(fbb, a.track_id, static_cast<fb::AgentType>(a.type), x_cm, y_cm,
                            wire::to_bam(a.pose.heading_rad), wire::to_cm_s(a.pose.speed_m_s),
                            modes_offset);
+  }
+
+  // Each step is taken from the previous *reconstructed* point, so the
+  // quantisation error never accumulates along the path.
+  template <typename PointAt>
+  size_t encode_steps(const PointAt& point, int n_points, int32_t x_cm, int32_t y_cm,
+                      std::span<int8_t> out) const {
+    int64_t x_mm = int64_t{x_cm} * 10;
+    int64_t y_mm = int64_t{y_cm} * 10;
+    for (int j = 0; j < n_points; ++j) {
+      const int8_t dx = wire::delta_units(point(j).x, x_mm, resolution_mm);
+      const int8_t dy = wire::delta_units(point(j).y, y_mm, resolution_mm);
+      x_mm += int64_t{dx} * resolution_mm;
+      y_mm += int64_t{dy} * resolution_mm;
+      out[static_cast<size_t>(2 * j)] = dx;
+      out[static_cast<size_t>(2 * j + 1)] = dy;
+    }
+    return static_cast<size_t>(2 * n_points);
+  }
+
+  // The same closed loop on the change of the step. Returns 0 when a change
+  // does not fit a nibble (or the first step a byte): then only Step coding is
+  // exact.
+  template <typename PointAt>
+  size_t encode_acceleration(const PointAt& point, int n_points, int32_t x_cm, int32_t y_cm,
+                             std::span<int8_t> out) const {
+    int64_t x_mm = int64_t{x_cm} * 10;
+    int64_t y_mm = int64_t{y_cm} * 10;
+    int64_t step_x = 0;
+    int64_t step_y = 0;
+    for (int j = 0; j < n_points; ++j) {
+      const int64_t want_x = wire::exact_units(point(j).x, x_mm, resolution_mm);
+      const int64_t want_y = wire::exact_units(point(j).y, y_mm, resolution_mm);
+      if (j == 0) {
+        if (want_x < -128 || want_x > 127 || want_y < -128 || want_y > 127) return 0;
+        out[0] = static_cast<int8_t>(want_x);
+        out[1] = static_cast<int8_t>(want_y);
+      } else {
+        const int64_t ax = want_x - step_x;
+        const int64_t ay = want_y - step_y;
+        if (ax < -8 || ax > 7 || ay < -8 || ay > 7) return 0;
+        out[static_cast<size_t>(j + 1)] =
+            wire::pack_nibbles(static_cast<int>(ax), static_cast<int>(ay));
+      }
+      step_x = want_x;
+      step_y = want_y;
+      x_mm += step_x * resolution_mm;
+      y_mm += step_y * resolution_mm;
+    }
+    return n_points == 0 ? 0 : static_cast<size_t>(n_points + 1);
   }
 
   size_t agent_size(const AgentPrediction& a, DetailLevel detail) {

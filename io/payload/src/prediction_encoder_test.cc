@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "i2x/payload/prediction_receiver.h"
+#include "prediction_generated.h"
 #include "test_frames.h"
 
 namespace i2x::payload {
@@ -259,6 +260,52 @@ TEST(PredictionEncoder, RuntimeSizesAreBoundedByTheMaxima) {
   EXPECT_EQ(cycle.horizon_steps, 30);
   EXPECT_FLOAT_EQ(cycle.dt_s, 0.2f);
   EXPECT_EQ(got.at(short_agents[0].track_id).modes[0].num_points, 30);
+}
+
+}  // namespace
+}  // namespace i2x::payload
+
+namespace i2x::payload {
+namespace {
+
+TEST(PredictionEncoder, SmoothPathsUseAccelerationCodingJerkyOnesFallBackExactly) {
+  auto agents = testing::example_agents(2, kModes, kSteps, kDt);
+  // Agent 1, mode 3: a 2 m jump half-way, which no nibble can carry.
+  for (int t = 25; t < kSteps; ++t) agents[1].modes[3].points[static_cast<size_t>(t)].x += 2.0f;
+  PredictionEncoder encoder(default_config());
+  ASSERT_EQ(encoder.encode(testing::example_frame(agents, nullptr, 1, kModes), nullptr),
+            EncodeError::kOk);
+  int step_coded = 0;
+  for (int f = 0; f < encoder.fragment_count(); ++f) {
+    for (const fb::Agent* a : *fb::GetPrediction(encoder.fragment(f).data())->agents()) {
+      for (const fb::Mode* m : *a->modes()) {
+        const bool jerky = a->track_id() == agents[1].track_id && m->scene() == 3;
+        EXPECT_EQ(m->coding(), jerky ? fb::DeltaCoding::Step : fb::DeltaCoding::Acceleration);
+        EXPECT_EQ(m->deltas()->size(), jerky ? 2u * kSteps : kSteps + 1u);
+        step_coded += jerky ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_EQ(step_coded, 1);
+  // Both codings reconstruct within half a unit per axis.
+  PredictionReceiver receiver({.max_agents = 8}, [&](const ReceivedCycle& c) {
+    for (const ReceivedAgent& r : c.agents) {
+      const AgentPrediction& a = r.track_id == agents[0].track_id ? agents[0] : agents[1];
+      for (int m = 0; m < r.num_modes; ++m) {
+        const ReceivedMode& mode = r.modes[static_cast<size_t>(m)];
+        for (int t = 0; t < mode.num_points; ++t) {
+          const Point& want =
+              a.modes[static_cast<size_t>(mode.scene)].points[static_cast<size_t>(t)];
+          EXPECT_NEAR(mode.points[static_cast<size_t>(t)].x, want.x, 0.0501f);
+          EXPECT_NEAR(mode.points[static_cast<size_t>(t)].y, want.y, 0.0501f);
+        }
+      }
+    }
+  });
+  for (int f = 0; f < encoder.fragment_count(); ++f) {
+    EXPECT_EQ(receiver.accept(encoder.fragment(f), 0), FragmentStatus::kAccepted);
+  }
+  EXPECT_EQ(receiver.counters().cycles_complete, 1u);
 }
 
 }  // namespace

@@ -51,13 +51,20 @@ FragmentStatus check_agents(const fb::Prediction& p, const ReceiverConfig& confi
     uint32_t scenes_seen = 0;
     for (const fb::Mode* m : *a->modes()) {
       if (m->scene() >= scenes || m->stride() == 0 || m->deltas() == nullptr ||
-          m->deltas()->size() % 2 != 0 || (scenes_seen & (1u << m->scene())) != 0) {
+          (scenes_seen & (1u << m->scene())) != 0) {
         return FragmentStatus::kOutOfRange;
       }
       scenes_seen |= 1u << m->scene();
-      if (m->deltas()->size() / 2 * m->stride() > p.horizon_steps()) {
+      const uint32_t n = m->deltas()->size();
+      uint32_t points = 0;
+      if (m->coding() == fb::DeltaCoding::Step && n % 2 == 0) {
+        points = n / 2;
+      } else if (m->coding() == fb::DeltaCoding::Acceleration && n >= 2) {
+        points = n - 1;
+      } else {
         return FragmentStatus::kOutOfRange;
       }
+      if (points * m->stride() > p.horizon_steps()) return FragmentStatus::kOutOfRange;
     }
     for (uint32_t j = 0; j < i; ++j) {
       if (p.agents()->Get(j)->track_id() == a->track_id()) return FragmentStatus::kDuplicateAgent;
@@ -130,12 +137,27 @@ void read_agent(const fb::Agent& a, int resolution_mm, int fragment_index, Recei
     r.scene = mode->scene();
     r.probability = static_cast<float>(mode->probability()) / 255.0f;
     r.stride = mode->stride();
-    r.num_points = static_cast<int>(mode->deltas()->size() / 2);
+    const auto& d = *mode->deltas();
+    const bool acceleration = mode->coding() == fb::DeltaCoding::Acceleration;
+    r.num_points = static_cast<int>(acceleration ? d.size() - 1 : d.size() / 2);
     int64_t x_mm = int64_t{a.x_cm()} * 10;
     int64_t y_mm = int64_t{a.y_cm()} * 10;
+    int64_t step_x = 0;
+    int64_t step_y = 0;
     for (int j = 0; j < r.num_points; ++j) {
-      x_mm += int64_t{mode->deltas()->Get(static_cast<uint32_t>(2 * j))} * resolution_mm;
-      y_mm += int64_t{mode->deltas()->Get(static_cast<uint32_t>(2 * j + 1))} * resolution_mm;
+      const auto u = static_cast<uint32_t>(j);
+      if (!acceleration) {
+        step_x = d.Get(2 * u);
+        step_y = d.Get(2 * u + 1);
+      } else if (j == 0) {
+        step_x = d.Get(0);
+        step_y = d.Get(1);
+      } else {
+        step_x += wire::low_nibble(d.Get(u + 1));
+        step_y += wire::high_nibble(d.Get(u + 1));
+      }
+      x_mm += step_x * resolution_mm;
+      y_mm += step_y * resolution_mm;
       r.points[static_cast<size_t>(j)] = {static_cast<float>(static_cast<double>(x_mm) / 1000.0),
                                           static_cast<float>(static_cast<double>(y_mm) / 1000.0)};
     }

@@ -176,7 +176,15 @@ TEST(PredictionReceiver, FieldsOutOfRangeAreRejected) {
   const Bytes far_future =
       mutated([](fb::Prediction* p) { ASSERT_TRUE(p->mutate_time_ms(UINT64_MAX)); });
   EXPECT_EQ(receiver.accept(far_future, 0), FragmentStatus::kOutOfRange);
-  EXPECT_EQ(receiver.counters().of(FragmentStatus::kOutOfRange), 7u);
+  const Bytes unknown_coding = mutated([](fb::Prediction* p) {
+    ASSERT_TRUE(p->mutable_agents()
+                    ->GetMutableObject(0)
+                    ->mutable_modes()
+                    ->GetMutableObject(0)
+                    ->mutate_coding(static_cast<fb::DeltaCoding>(9)));
+  });
+  EXPECT_EQ(receiver.accept(unknown_coding, 0), FragmentStatus::kOutOfRange);
+  EXPECT_EQ(receiver.counters().of(FragmentStatus::kOutOfRange), 8u);
   EXPECT_EQ(receiver.accept(fragments[0], 0), FragmentStatus::kAccepted);
 }
 

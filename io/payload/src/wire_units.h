@@ -54,4 +54,23 @@ inline int8_t delta_units(float target_m, int64_t from_mm, int resolution_mm) {
   return clamp_round<int8_t>((target_mm - static_cast<double>(from_mm)) / resolution_mm);
 }
 
+// The same delta, unsaturated.
+inline int64_t exact_units(float target_m, int64_t from_mm, int resolution_mm) {
+  const double target_mm = double{target_m} * 1000.0;
+  return std::llround((target_mm - static_cast<double>(from_mm)) / resolution_mm);
+}
+
+// Two values in -8..7 as one byte: x in the low nibble, y in the high one.
+inline int8_t pack_nibbles(int x, int y) {
+  return static_cast<int8_t>(static_cast<uint8_t>((x & 0xF) | ((y & 0xF) << 4)));
+}
+inline int low_nibble(int8_t b) {
+  const int v = static_cast<uint8_t>(b) & 0xF;
+  return v >= 8 ? v - 16 : v;
+}
+inline int high_nibble(int8_t b) {
+  const int v = (static_cast<uint8_t>(b) >> 4) & 0xF;
+  return v >= 8 ? v - 16 : v;
+}
+
 }  // namespace i2x::payload::wire
