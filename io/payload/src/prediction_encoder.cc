@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
-#include <numbers>
 #include <vector>
 
 #include "fixed_arena_allocator.h"
@@ -23,6 +22,10 @@ constexpr size_t kPerFragmentSlack = 16;
 constexpr uint8_t kFragmentCountPlaceholder = 0xFF;
 // Bounds the per-fragment offset table on the stack; the planner never puts more in one.
 constexpr int kMaxAgentsPerFragment = 256;
+
+// Room for the largest agent (kMaxModes x kMaxFutureSteps in Step coding, about
+// 1.6 kB) several times over, so a builder never outgrows its arena.
+constexpr size_t kAgentArenaBytes = 16384;
 
 bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 
@@ -45,18 +48,19 @@ struct PredictionEncoder::Impl {
   std::array<int, kMaxFragments + 1> fragment_begin{};  // into `order`
   int fragment_count = 0;
 
-  std::vector<int> order;                            // agent indices, priority order
-  std::vector<float> priority_distance;              // per agent
-  std::vector<std::array<size_t, 4>> size_at_level;  // per agent, bytes at each DetailLevel
-  std::vector<int8_t> level;                         // per agent; -1 = not sent
-  std::vector<size_t> reserve_after;                 // per position in `order`
+  std::vector<int> order;                // agent indices, priority order
+  std::vector<float> priority_distance;  // per agent
+  std::vector<std::array<size_t, kDetailLevels.size()>>
+      size_at_level;                  // per agent, bytes at each DetailLevel
+  std::vector<int8_t> level;          // per agent; -1 = not sent
+  std::vector<size_t> reserve_after;  // per position in `order`
 
   explicit Impl(const EncoderConfig& c)
       : config(c),
-        fragment_arena(c.mtu + 16384),
-        sizing_arena(16384),
-        builder(c.mtu + 16384, &fragment_arena, false),
-        sizing(16384, &sizing_arena, false) {
+        fragment_arena(std::min(c.mtu, kMaxMtu) + kAgentArenaBytes),
+        sizing_arena(kAgentArenaBytes),
+        builder(std::min(c.mtu, kMaxMtu) + kAgentArenaBytes, &fragment_arena, false),
+        sizing(kAgentArenaBytes, &sizing_arena, false) {
     ok = c.num_modes >= 1 && c.num_modes <= kMaxModes && c.future_steps >= 1 &&
          c.future_steps <= kMaxFutureSteps && c.future_steps <= 255 && c.dt_s > 0.0f &&
          c.dt_s * 1000.0f <= 65535.0f && c.resolution_m >= 0.001f && c.resolution_m <= 65.0f &&

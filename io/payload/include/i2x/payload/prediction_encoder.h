@@ -88,14 +88,17 @@ struct DetailLevel {
   int max_modes;  // the most probable modes
   int stride;     // every stride-th point
 };
+// The order of io/payload/README.md: all modes, 3 modes, 3 thinned, 1 thinned.
+inline constexpr std::array<DetailLevel, 4> kDetailLevels{{{kMaxModes, 1}, {3, 1}, {3, 2}, {1, 5}}};
 
 struct EncodeStats {
   int fragments = 0;
   size_t bytes = 0;  // all fragments together
   int agents_sent = 0;
-  int agents_dropped = 0;                // over the budget (lowest priority)
-  int agents_invalid = 0;                // non-finite pose or points: never sent
-  std::array<int, 4> agents_at_level{};  // how many agents went at each DetailLevel
+  int agents_dropped = 0;  // over the budget (lowest priority)
+  int agents_invalid = 0;  // non-finite pose or points: never sent
+  std::array<int, kDetailLevels.size()>
+      agents_at_level{};  // how many agents went at each DetailLevel
 };
 
 // kFragmentOverflow means a size bound in the planner is wrong: a bug, never input.
@@ -104,9 +107,6 @@ enum class EncodeError : uint8_t { kOk, kBadConfig, kTooManyAgents, kFragmentOve
 // Allocates its buffers once in the constructor; encode() allocates nothing.
 class PredictionEncoder {
  public:
-  static constexpr std::array<DetailLevel, 4> kDetailLevels{
-      {{kMaxModes, 1}, {3, 1}, {3, 2}, {1, 5}}};
-
   explicit PredictionEncoder(const EncoderConfig& config);
   ~PredictionEncoder();
   PredictionEncoder(const PredictionEncoder&) = delete;
