@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <new>
 
@@ -67,13 +69,19 @@ TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
   PredictionEncoder encoder(config);
   EncodeStats stats;
   long during = -1;
+  const auto start = std::chrono::steady_clock::now();
+  constexpr int kCycles = 20;
   {
     CountingWindow window;
-    for (uint32_t cycle = 0; cycle < 20; ++cycle) {
+    for (uint32_t cycle = 0; cycle < kCycles; ++cycle) {
       encoder.encode(testing::example_frame(agents, &signal, cycle, 6), &stats);
     }
     during = allocations.load();
   }
+  const std::chrono::duration<double, std::milli> elapsed =
+      std::chrono::steady_clock::now() - start;
+  std::printf("[encode] 256 agents, K=6, T_f=50, budget 32 x 1200 B: %.2f ms per cycle\n",
+              elapsed.count() / kCycles);
   EXPECT_EQ(during, 0);
   EXPECT_GT(stats.fragments, 1);
   EXPECT_GT(stats.agents_dropped, 0);

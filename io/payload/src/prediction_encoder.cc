@@ -311,18 +311,24 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
            frame.agents[static_cast<size_t>(r)].track_id;
   });
 
-  // 2. Sizes: every agent at every detail level, and the header alone.
+  // 2. Sizes: every agent at the coarsest level (the reserve), the others
+  //    only when the plan asks (0 = not built yet); and the header alone.
+  const size_t coarsest = kDetailLevels.size() - 1;
+  const auto size_of = [&](int agent, size_t l) {
+    size_t& size = s.size_at_level[static_cast<size_t>(agent)][l];
+    if (size == 0) {
+      size = s.agent_size(frame.agents[static_cast<size_t>(agent)], s.effective(kDetailLevels[l]));
+    }
+    return size;
+  };
   for (int p = 0; p < n_valid; ++p) {
     const int agent = s.order[static_cast<size_t>(p)];
-    for (size_t l = 0; l < kDetailLevels.size(); ++l) {
-      s.size_at_level[static_cast<size_t>(agent)][l] =
-          s.agent_size(frame.agents[static_cast<size_t>(agent)], s.effective(kDetailLevels[l]));
-    }
+    s.size_at_level[static_cast<size_t>(agent)].fill(0);
+    size_of(agent, coarsest);
   }
   const size_t header = s.build_fragment(frame, 0, 0, 0) + kPerFragmentSlack;
   const size_t mtu = s.config.mtu;
   const size_t budget = s.config.cycle_byte_budget;
-  const size_t coarsest = kDetailLevels.size() - 1;
   s.reserve_after[static_cast<size_t>(n_valid)] = 0;
   for (int p = n_valid - 1; p >= 0; --p) {
     const int agent = s.order[static_cast<size_t>(p)];
@@ -342,20 +348,20 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   int fragments = 1;
   for (int p = 0; p < n_valid; ++p) {
     const int agent = s.order[static_cast<size_t>(p)];
-    const auto& sizes = s.size_at_level[static_cast<size_t>(agent)];
     const size_t room_in_budget = budget > spent + open ? budget - spent - open : 0;
     int chosen = -1;
     for (size_t l = 0; l < kDetailLevels.size(); ++l) {
-      const bool fits_mtu = sizes[l] + header <= mtu;
+      const size_t size = size_of(agent, l);
+      const bool fits_mtu = size + header <= mtu;
       const bool leaves_reserve =
-          sizes[l] + s.reserve_after[static_cast<size_t>(p + 1)] <= room_in_budget;
+          size + s.reserve_after[static_cast<size_t>(p + 1)] <= room_in_budget;
       if (fits_mtu && (leaves_reserve || l == coarsest)) {
         chosen = static_cast<int>(l);
         break;
       }
     }
     if (chosen < 0) break;  // larger than a fragment even at the coarsest level
-    const size_t size = sizes[static_cast<size_t>(chosen)];
+    const size_t size = size_of(agent, static_cast<size_t>(chosen));
     const int in_open = p - s.fragment_begin[static_cast<size_t>(fragments - 1)];
     if (open + size > mtu || in_open >= kMaxAgentsPerFragment) {
       if (fragments == kMaxFragments) break;

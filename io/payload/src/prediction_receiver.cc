@@ -177,6 +177,14 @@ const char* fragment_status_name(FragmentStatus status) {
   return i < kNames.size() ? kNames[i] : "unknown";
 }
 
+const ReceivedMode* mode_in_scene(const ReceivedAgent& agent, int scene) {
+  for (int m = 0; m < agent.num_modes; ++m) {
+    if (agent.modes[static_cast<size_t>(m)].scene == scene)
+      return &agent.modes[static_cast<size_t>(m)];
+  }
+  return nullptr;
+}
+
 FragmentStatus verify_fragment(std::span<const uint8_t> bytes, const ReceiverConfig& config) {
   const fb::Prediction* p = nullptr;
   return check(bytes, config, &p);

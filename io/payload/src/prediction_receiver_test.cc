@@ -65,6 +65,36 @@ TEST(PredictionReceiver, ReassemblesFragmentsInAnyOrder) {
   EXPECT_EQ(receiver.counters().of(FragmentStatus::kAccepted), fragments.size());
 }
 
+TEST(PredictionReceiver, JointScenesCollectEveryAgentsModeOfThatScene) {
+  const auto agents = testing::example_agents(5, kModes, 50, 0.1f);
+  // Agent 2 prefers scene 4: its modes arrive in another order, scenes intact.
+  auto reordered = agents;
+  reordered[2].modes[4].probability = 0.99f;
+  EncoderConfig config;
+  config.cycle_byte_budget = 64 * 1200;
+  PredictionEncoder encoder(config);
+  ASSERT_EQ(encoder.encode(testing::example_frame(reordered, nullptr, 1, kModes), nullptr),
+            EncodeError::kOk);
+  int checked = 0;
+  PredictionReceiver receiver(small_config(), [&](const ReceivedCycle& c) {
+    for (int scene = 0; scene < c.num_scenes; ++scene) {
+      for (const ReceivedAgent& a : c.agents) {
+        const ReceivedMode* mode = mode_in_scene(a, scene);
+        ASSERT_NE(mode, nullptr);
+        const auto& source = *std::find_if(reordered.begin(), reordered.end(),
+                                           [&](const auto& s) { return s.track_id == a.track_id; });
+        const Point want = source.modes[static_cast<size_t>(scene)].points[49];
+        EXPECT_NEAR(mode->points[49].x, want.x, 0.051f);
+        EXPECT_NEAR(mode->points[49].y, want.y, 0.051f);
+        ++checked;
+      }
+    }
+    EXPECT_EQ(mode_in_scene(c.agents[0], kModes), nullptr);
+  });
+  for (int f = 0; f < encoder.fragment_count(); ++f) receiver.accept(encoder.fragment(f), 0);
+  EXPECT_EQ(checked, kModes * 5);
+}
+
 TEST(PredictionReceiver, DuplicateFragmentIsCountedAndIgnored) {
   const auto fragments = encode_cycle(5);
   Collector got;

@@ -65,6 +65,10 @@ struct ReceivedCycle {
   std::span<const ReceivedAgent> agents;
 };
 
+// Joint scene k is every agent's mode with scene == k. Returns the agent's
+// future in `scene`, or nullptr when the RSU thinned that mode away.
+const ReceivedMode* mode_in_scene(const ReceivedAgent& agent, int scene);
+
 struct ReceiverConfig {
   int max_agents = 256;  // per cycle
   int max_modes = kMaxModes;
