@@ -108,6 +108,18 @@ TEST(PredictionEncoder, RoundTripKeepsEveryFieldWithinResolution) {
   }
 }
 
+TEST(PredictionEncoder, NoAgentsStillSendsTheSignalAndScenes) {
+  const io::SignalSnapshot signal = example_signal();
+  PredictionEncoder encoder(default_config());
+  EncodeStats stats;
+  ASSERT_EQ(encoder.encode(example_frame({}, &signal, 2, kModes), &stats), EncodeError::kOk);
+  EXPECT_EQ(stats.fragments, 1);
+  ReceivedCycle cycle;
+  EXPECT_TRUE(decode_all(encoder, &cycle).empty());
+  EXPECT_TRUE(cycle.complete);
+  EXPECT_EQ(cycle.signal.groups[2].group_id, 3);
+}
+
 TEST(PredictionEncoder, FragmentsFitTheMtuAndEachDecodesAlone) {
   const auto agents = example_agents(40, kModes, kSteps, kDt);
   const io::SignalSnapshot signal = example_signal();
