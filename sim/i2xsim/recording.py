@@ -1,0 +1,68 @@
+"""A recording on disk: one folder with
+  tracks.csv           V2X-Seq tracks, 10 Hz
+  traffic_lights.csv   V2X-Seq lights, 10 Hz, remaining times from the program
+  map.json             lanes, intersection centre and diameter D, crosswalks
+  can.log              the controller's CAN traffic (candump), aligned with the tracks
+  meta.json            geometry, demand, seed, signal plan, agent counts
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import canlog, mapjson, v2xseq
+from .intersections import group_id
+from .scene import Scene
+from .simulate import Recording
+
+FILES = ("tracks.csv", "traffic_lights.csv", "map.json", "can.log", "meta.json")
+
+
+def meta_of(rec: Recording) -> dict:
+    inter = rec.inter
+    sc = rec.scene
+    dist = np.linalg.norm(sc.states[:, :, :2] - sc.map.center, axis=2)
+    near = ((dist < 100.0) & sc.valid).sum(axis=0)
+    return {
+        "scene_id": sc.scene_id, "intersection_id": inter.intersection_id,
+        "geometry": inter.geometry, "demand": rec.demand, "seed": rec.seed,
+        "start_epoch": rec.start_epoch, "duration_s": round((sc.num_steps - 1) * sc.dt, 1),
+        "num_steps": sc.num_steps, "num_agents": sc.num_agents,
+        "agents_within_100m": {"mean": round(float(near.mean()), 1), "max": int(near.max())},
+        "cycle_s": inter.cycle_s, "offset_s": inter.offset_s,
+        "lane_width_m": inter.lane_width_m, "speed_limit_mps": inter.speed_mps,
+        "arms": [asdict(a) for a in inter.arms], "bypass_right": inter.bypass_right,
+        "signal_groups": [{"group_id": group_id(g), "arm": g[0], "kind": g[1]}
+                          for g in rec.schedule.groups],
+        "phases": [{"duration_s": p.duration,
+                    "groups": {str(group_id(g)): s for g, s in p.group_states.items()}}
+                   for p in rec.schedule.phases],
+        "program_time_of_first_step_s": rec.first_tenths / 10.0,
+        "extra": inter.extra,
+    }
+
+
+def write(rec: Recording, folder: Path) -> Path:
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    v2xseq.write_tracks(rec.scene, folder / "tracks.csv")
+    v2xseq.write_lights(rec.scene, folder / "traffic_lights.csv")
+    mapjson.write(rec.scene.map, folder / "map.json", rec.inter.intersection_id, rec.map_extra)
+    frames = canlog.controller_frames(rec.schedule, rec.first_tenths, rec.scene.num_steps,
+                                      rec.start_epoch)
+    canlog.write(frames, folder / "can.log")
+    (folder / "meta.json").write_text(json.dumps(meta_of(rec), indent=1) + "\n")
+    return folder
+
+
+def load(folder: Path, report: Optional[v2xseq.LoadReport] = None) -> Scene:
+    folder = Path(folder)
+    meta = json.loads((folder / "meta.json").read_text()) if (folder / "meta.json").exists() else {}
+    scene = v2xseq.load_scene(folder / "tracks.csv", folder / "traffic_lights.csv",
+                              folder / "map.json", report, geometry=meta.get("geometry", "v2x-seq"),
+                              scene_id=meta.get("scene_id", folder.name))
+    return scene
