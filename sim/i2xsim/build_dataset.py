@@ -36,6 +36,7 @@ class Spec:
     duration_s: float
     sumo_seed: int
     start_epoch: float
+    observed: bool
 
 
 def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float) -> List[Spec]:
@@ -55,7 +56,10 @@ def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float
     for n, (prefix, g, v, d, r, dur) in enumerate(specs):
         name = f"{prefix + '_' if prefix else ''}{g}_{v}_{d}_r{r}"
         sumo_seed = int(np.random.SeedSequence([seed, n]).generate_state(1)[0] % 2**31)
-        result.append(Spec(name, g, v, d, r, dur, sumo_seed, 1_700_000_000.0 + 3600.0 * n))
+        # The sample keeps one observed track file (the demo's) to stay small.
+        observed = prefix != "sample"
+        result.append(Spec(name, g, v, d, r, dur, sumo_seed, 1_700_000_000.0 + 3600.0 * n,
+                           observed))
     return result
 
 
@@ -79,7 +83,7 @@ def build_one(spec: Spec, seed: int, out: Path, stride: int) -> Dict:
         rec = simulate.run(inter, Path(work), spec.demand, spec.sumo_seed, spec.duration_s,
                            start_epoch=spec.start_epoch)
     rec.scene.scene_id = spec.name
-    folder = recording.write(rec, out / "recordings" / spec.name)
+    folder = recording.write(rec, out / "recordings" / spec.name, observed=spec.observed)
     meta = json.loads((folder / "meta.json").read_text())
     meta["window_agents_50+50"] = _window_agents(rec.scene.valid, "50+50", stride)
     (folder / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")

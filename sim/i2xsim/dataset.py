@@ -15,14 +15,16 @@ def split_entries(root: Path, split: str, task: str = "50+50") -> List[Tuple[str
     return [(name, int(start)) for name, start in splits["tasks"][task][split]]
 
 
-def load_split(root: Path, split: str, task: str = "50+50") -> Iterator[Scene]:
-    """Every window of a split ("train", "val" or "test"), recording by recording."""
+def load_split(root: Path, split: str, task: str = "50+50",
+               observed: bool = False) -> Iterator[Scene]:
+    """Every window of a split ("train", "val" or "test"), recording by recording;
+    observed=True cuts them from the perception-like tracks instead of the truth."""
     root = Path(root)
     history, future = slicing.TASKS[task]
 
     @lru_cache(maxsize=2)
     def load(name: str) -> Scene:
-        return recording.load(root / "recordings" / name)
+        return recording.load(root / "recordings" / name, observed=observed)
 
     for name, start in split_entries(root, split, task):
         yield slicing.window(load(name), start, history, future)

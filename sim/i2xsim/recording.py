@@ -4,6 +4,7 @@
   map.json             lanes, intersection centre and diameter D, crosswalks
   can.log              the controller's CAN traffic (candump), aligned with the tracks
   meta.json            geometry, demand, seed, signal plan, agent counts
+  tracks_observed.csv  optional: the tracks as roadside perception sees them (observe.py)
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from typing import Optional
 
 import numpy as np
 
-from . import canlog, mapjson, v2xseq
+from . import canlog, mapjson, observe, v2xseq
 from .intersections import group_id
 from .scene import Scene
 from .simulate import Recording
@@ -46,10 +47,12 @@ def meta_of(rec: Recording) -> dict:
     }
 
 
-def write(rec: Recording, folder: Path) -> Path:
+def write(rec: Recording, folder: Path, observed: bool = False) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     v2xseq.write_tracks(rec.scene, folder / "tracks.csv")
+    if observed:
+        v2xseq.write_tracks(observe.observe(rec.scene, seed=rec.seed), folder / "tracks_observed.csv")
     v2xseq.write_lights(rec.scene, folder / "traffic_lights.csv")
     mapjson.write(rec.scene.map, folder / "map.json", rec.inter.intersection_id, rec.map_extra)
     frames = canlog.controller_frames(rec.schedule, rec.first_tenths, rec.scene.num_steps,
@@ -59,10 +62,13 @@ def write(rec: Recording, folder: Path) -> Path:
     return folder
 
 
-def load(folder: Path, report: Optional[v2xseq.LoadReport] = None) -> Scene:
+def load(folder: Path, report: Optional[v2xseq.LoadReport] = None, observed: bool = False) -> Scene:
+    """The recording as a Scene; observed=True reads the perception-like tracks."""
     folder = Path(folder)
     meta = json.loads((folder / "meta.json").read_text()) if (folder / "meta.json").exists() else {}
-    scene = v2xseq.load_scene(folder / "tracks.csv", folder / "traffic_lights.csv",
+    tracks = folder / ("tracks_observed.csv" if observed else "tracks.csv")
+    scene = v2xseq.load_scene(tracks, folder / "traffic_lights.csv",
                               folder / "map.json", report, geometry=meta.get("geometry", "v2x-seq"),
-                              scene_id=meta.get("scene_id", folder.name))
+                              scene_id=meta.get("scene_id", folder.name),
+                              t0=meta.get("start_epoch"), n_steps=meta.get("num_steps"))
     return scene

@@ -162,8 +162,11 @@ class _Grid:
         return k if abs(ts - (self.t0 + k * DT)) < 1e-3 else None
 
 
-def load_tracks(path: Path, report: Optional[LoadReport] = None):
-    """Parses a tracks CSV; returns (t0, {track id: {k: row}}, {id: type}, intersection, city)."""
+def load_tracks(path: Path, report: Optional[LoadReport] = None, t0: Optional[float] = None,
+                n_steps: Optional[int] = None):
+    """Parses a tracks CSV; returns (t0, {track id: {k: row}}, {id: type}, intersection, city).
+    The 10 Hz grid starts at the first row, or at t0 and spans n_steps when given
+    (rows outside it are reported and skipped)."""
     report = report if report is not None else LoadReport()
     name = str(path)
     numeric = ["timestamp", "x", "y", "length", "width", "theta", "v_x", "v_y"]
@@ -171,7 +174,7 @@ def load_tracks(path: Path, report: Optional[LoadReport] = None):
     types: Dict[int, int] = {}
     seen_ids: Dict[int, int] = {}  # id -> first line, to notice lost tracks
     last_k: Dict[int, int] = {}
-    grid: Optional[_Grid] = None
+    grid: Optional[_Grid] = None if t0 is None else _Grid(t0)
     intersection, city = "", ""
     for line, row, raw in _read_rows(Path(path), TRACK_COLUMNS):
         report.rows_read += 1
@@ -207,9 +210,10 @@ def load_tracks(path: Path, report: Optional[LoadReport] = None):
             continue
         if grid is None:
             grid = _Grid(ts)
+        if not intersection:
             intersection, city = row["intersect_id"].strip(), row["city"].strip()
         k = grid.index(ts)
-        if k is None:
+        if k is None or k < 0 or (n_steps is not None and k >= n_steps):
             report.add(name, line, "off-grid timestamp", f"{ts} is not on the 10 Hz grid from {grid.t0}")
             continue
         if tid in last_k and k <= last_k[tid]:
@@ -223,7 +227,7 @@ def load_tracks(path: Path, report: Optional[LoadReport] = None):
     for tid, line in seen_ids.items():
         if tid not in tracks:
             report.add(name, line, "track lost", f"every row of track {tid} was rejected")
-    if grid is None:
+    if not tracks:
         raise LoadError(f"{path}: no usable track row")
     return grid.t0, tracks, types, intersection, city
 
@@ -287,12 +291,15 @@ def load_lights(path: Path, t0: float, n_steps: int, report: Optional[LoadReport
 
 def load_scene(tracks_path: Path, lights_path: Optional[Path] = None, map_path: Optional[Path] = None,
                report: Optional[LoadReport] = None, geometry: str = "v2x-seq",
-               scene_id: Optional[str] = None) -> Scene:
-    """One recording (ours or real V2X-Seq) as a Scene on its 10 Hz grid."""
+               scene_id: Optional[str] = None, t0: Optional[float] = None,
+               n_steps: Optional[int] = None) -> Scene:
+    """One recording (ours or real V2X-Seq) as a Scene on its 10 Hz grid (from the
+    first row, or fixed by t0 and n_steps)."""
     from . import mapjson
     report = report if report is not None else LoadReport()
-    t0, tracks, types, intersection, _ = load_tracks(tracks_path, report)
-    n_steps = 1 + max(max(steps) for steps in tracks.values())
+    t0, tracks, types, intersection, _ = load_tracks(tracks_path, report, t0, n_steps)
+    if n_steps is None:
+        n_steps = 1 + max(max(steps) for steps in tracks.values())
     ids = sorted(tracks)
     states = np.zeros((len(ids), n_steps, STATE_DIM), dtype=np.float32)
     valid = np.zeros((len(ids), n_steps), dtype=bool)
