@@ -12,7 +12,7 @@ function(i2x_py_test file label)
 endfunction()
 
 if(I2X_BUILD_TESTS)
-  foreach(file test_dbc.py test_signals.py test_sample.py test_loaders.py test_generate.py test_observe.py)
+  foreach(file test_dbc.py test_signals.py test_sample.py test_loaders.py test_generate.py test_observe.py test_real.py)
     i2x_py_test(${file} unit)
   endforeach()
 endif()

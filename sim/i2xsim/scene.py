@@ -8,7 +8,10 @@ Contract (sim owns this file; fields may be added, meanings never change):
 - positions in metres in the intersection's map frame, headings in radians
   (counter-clockwise from +x), velocities in m/s;
 - signal heads run along axis L, one per (stop line, direction) as in the
-  V2X-Seq traffic-light CSV; colours use LIGHT_* codes.
+  V2X-Seq traffic-light CSV; colours use LIGHT_* codes;
+- what a real recording does not tell is marked, never guessed: a light position
+  of NaN (unknown), a remaining time of -1 with colour LIGHT_UNKNOWN, an agent
+  length/width of 0.
 """
 from __future__ import annotations
 
@@ -29,6 +32,9 @@ LIGHT_COLOR_NAMES = ["UNKNOWN", "RED", "YELLOW", "GREEN"]
 # DBC's `movement` signal (io/signal_controller.dbc).
 MOVE_UNKNOWN, MOVE_STRAIGHT, MOVE_LEFT, MOVE_RIGHT, MOVE_UTURN = range(5)
 MOVE_NAMES = ["UNKNOWN", "STRAIGHT", "LEFT", "RIGHT", "UTURN"]
+# Signal heads for crossings (real data, e.g. SinD's pedestrian lights); DBC numbers too.
+MOVE_PEDESTRIAN, MOVE_BICYCLE = 5, 6
+MOVE_NAMES += ["PEDESTRIAN", "BICYCLE"]
 
 # Columns of Scene.states.
 STATE_X, STATE_Y, STATE_HEADING, STATE_VX, STATE_VY, STATE_LENGTH, STATE_WIDTH = range(7)
@@ -75,6 +81,9 @@ class Scene:
     map: Optional[MapData] = None
     history_steps: int = 50  # steps up to and including "now" (index history_steps - 1)
     future_steps: int = 50
+    # Length unit of positions, sizes and speeds: "m", or "px" for image-space data
+    # (VTP-TL) whose metric scale is unknown.
+    units: str = "m"
 
     @property
     def num_agents(self) -> int:

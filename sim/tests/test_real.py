@@ -1,0 +1,141 @@
+"""Loaders of the real recordings in ${I2X_SHARED_DATA}, and their bad input."""
+import numpy as np
+import pytest
+
+from conftest import SHARED_DATA
+from i2xsim import real, slicing, v2xseq
+from i2xsim.scene import (AGENT_PEDESTRIAN, LIGHT_GREEN, LIGHT_RED, LIGHT_UNKNOWN, LIGHT_YELLOW,
+                          MOVE_PEDESTRIAN)
+
+SIND = SHARED_DATA / "sind"
+VTP = SHARED_DATA / "vtp-tl" / "DJI_0590_0.txt"
+
+
+@pytest.fixture(scope="module")
+def chongqing():
+    report = v2xseq.LoadReport()
+    return real.load_sind(SIND / "Chongqing" / "6_22_NR_1", report), report
+
+
+def test_sind_pedestrians_load_at_10hz_with_lights_and_map(chongqing):
+    scene, report = chongqing
+    assert report.errors == [] and report.rows_used == report.rows_read
+    assert scene.num_agents == 40 and np.all(scene.agent_types == AGENT_PEDESTRIAN)
+    assert np.allclose(np.diff(scene.timestamps), 0.1001, atol=1e-4)
+    # Eight heads: four vehicle lights, four pedestrian lights.
+    assert scene.light_colors.shape[1] == 8
+    assert (scene.light_directions == MOVE_PEDESTRIAN).sum() == 4
+    assert set(np.unique(scene.light_colors[:, :, 0])) <= {LIGHT_RED, LIGHT_GREEN, LIGHT_YELLOW}
+    # The map lies over the tracks: most pedestrian positions are within 40 m of its centre.
+    xy = scene.states[..., :2][scene.valid]
+    assert np.mean(np.linalg.norm(xy - scene.map.center, axis=1) < 40) > 0.9
+    assert len(scene.map.lanes) > 20
+
+
+def test_sind_remaining_time_counts_down_to_the_next_change(chongqing):
+    scene, _ = chongqing
+    colour, remain = scene.light_colors[:, 0, 0], scene.light_remaining[:, 0, 0]
+    known = remain >= 0
+    k = np.flatnonzero(known[:-1] & known[1:] & (colour[:-1] == colour[1:]))
+    assert len(k) > 1000
+    assert np.allclose(remain[k] - remain[k + 1], scene.dt, atol=1e-4)
+    changes = np.flatnonzero(colour[1:] != colour[:-1])
+    assert len(changes) > 10
+    assert np.allclose(remain[changes], scene.dt, atol=1e-4)
+
+
+def test_sind_windows_for_the_pedestrian_tasks(chongqing):
+    scene, _ = chongqing
+    for task in ("12+12", "12+18"):
+        history, future = slicing.TASKS[task]
+        w = next(slicing.windows(scene, history, future, stride=200))
+        assert w.num_steps == history + future and w.num_agents > 0
+
+
+def test_sind_bad_rows_are_reported_and_skipped(tmp_path):
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    head = "track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy,ax,ay"
+    rows = ["P1,0,0.0,pedestrian,1.0,2.0,0.5,0.0,0,0",
+            "P1,1,100.1,pedestrian,nan,2.0,0.5,0.0,0,0",
+            "P1,2,200.2,pedestrian,1.1,2.0,0.5,0.0,0,0",
+            "P1,2,200.2,pedestrian,1.1,2.0,0.5,0.0,0,0",
+            "P2,0,0.0,alien,1.0,2.0,0.5,0.0,0,0",
+            "P3,0,0.0,pedestrian,1.0",
+            "P4,3,300.3,pedestrian,5,5,0,0,0,0"]
+    (folder / "Ped_smoothed_tracks.csv").write_text("\n".join([head] + rows) + "\n")
+    (folder / "Traffic_Lights.csv").write_text(
+        "RawFrameID,timestamp(ms),Traffic light 1\n0,-500,0\n3,100.1,7\n6,200.2,1\n6,200.2,1\n")
+    report = v2xseq.LoadReport()
+    scene = real.load_sind(folder, report)
+    assert report.counts == {"non-finite value": 1, "duplicate id in frame": 1, "unknown type": 1,
+                             "malformed row": 1, "track lost": 1, "unknown name": 1}
+    assert {e.line for e in report.errors} == {3, 5, 6, 7}
+    assert [e.message for e in report.errors if e.cause == "track lost"] == [
+        "every row of track 2 was rejected"]
+    assert scene.agent_ids.tolist() == [1, 4]
+    assert scene.valid[0].tolist() == [True, False, True, False]
+    # Red from before the start, green from frame 2; nothing known after that change.
+    assert scene.light_colors[:, 0, 0].tolist() == [LIGHT_RED, LIGHT_RED, LIGHT_GREEN, LIGHT_GREEN]
+    assert scene.light_remaining[0, 0, 0] == pytest.approx(2 * real.SIND_DT)
+    assert scene.light_remaining[3, 0, 0] == -1 and scene.light_colors[3, 0, 1] == LIGHT_UNKNOWN
+
+
+def test_sind_without_tracks_or_with_a_missing_column_stops(tmp_path):
+    with pytest.raises(v2xseq.LoadError, match="no Ped_smoothed_tracks.csv"):
+        real.load_sind(SIND / "Tianjin" / "8_2_1")
+    (tmp_path / "Ped_smoothed_tracks.csv").write_text("track_id,frame_id,x,y\nP1,0,1,2\n")
+    with pytest.raises(v2xseq.LoadError, match="missing column"):
+        real.load_sind(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def vtp():
+    report = v2xseq.LoadReport()
+    return real.load_vtp_tl(VTP, report), report
+
+
+def test_vtp_tl_pixel_tracks_with_light_state(vtp):
+    scene, report = vtp
+    # The recording itself disagrees with itself on a light's state in 5 frames.
+    assert report.counts == {"conflicting light state": 5}
+    assert all(e.file.endswith("DJI_0590_0.txt") and e.line > 0 for e in report.errors)
+    assert scene.units == "px" and scene.num_agents == 85
+    assert scene.dt == pytest.approx(1 / 30)
+    assert scene.light_colors.shape[1] == 4 and np.all(np.isfinite(scene.light_positions))
+    speed = np.hypot(scene.states[..., 3], scene.states[..., 4])[scene.valid]
+    assert 0 < np.median(speed) < 500  # px/s
+    # Yellow lasts 3 s.
+    c = scene.light_colors[:, 0, 0]
+    yellow = np.flatnonzero((c[1:] == LIGHT_YELLOW) & (c[:-1] != LIGHT_YELLOW))
+    assert len(yellow) >= 1
+    k = yellow[0] + 1
+    assert scene.light_remaining[k, 0, 0] == pytest.approx(3.0, abs=0.5)
+
+
+def test_vtp_tl_every_ninth_frame_and_metric_scale():
+    scene = real.load_vtp_tl(VTP, metres_per_px=0.05, frame_step=9)
+    assert scene.dt == pytest.approx(0.3) and scene.units == "m"
+    assert np.allclose(np.diff(scene.timestamps), 0.3)
+    xy = scene.states[..., :2][scene.valid]
+    assert xy.max() < 0.05 * 2000
+
+
+def test_vtp_tl_bad_rows(tmp_path):
+    rows = ["0\t1\t10\t10\t0\t0\t0\t0\t5",
+            "1\t1\t11\t10\t0\t0\t0\t0\t5",
+            "1\t1\t11\t10\t0\t0\t0\t0\t5",
+            "2\t1\tx\t10\t0\t0\t0\t0\t5",
+            "2\t2\t10\t10",
+            "3\t1\t13\t10\t0\t0\t0\t7\t5",
+            "4\t1\t14\t1e9\t0\t0\t0\t0\t5",
+            "5\t1\t15\t10\t0\t0\t0\t2\t0"]
+    path = tmp_path / "t.txt"
+    path.write_text("\n".join(rows) + "\n")
+    report = v2xseq.LoadReport()
+    scene = real.load_vtp_tl(path, report)
+    assert report.counts == {"duplicate id in frame": 1, "bad number": 1, "malformed row": 1,
+                             "unknown name": 1, "absurd value": 1}
+    assert [e.line for e in report.errors] == [3, 4, 5, 6, 7]
+    assert scene.valid[0].tolist() == [True, True, False, False, False, True]
+    assert scene.light_colors[0, 0, 0] == LIGHT_GREEN and scene.light_colors[5, 0, 0] == LIGHT_YELLOW
