@@ -11,8 +11,11 @@ function(i2x_py_test file label)
     ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR};I2X_SHARED_DATA=${I2X_SHARED_DATA};SUMO_HOME=/usr/share/sumo;PYTHONDONTWRITEBYTECODE=1")
 endfunction()
 
-if(I2X_BUILD_TESTS)
+# Python does not depend on the target: cross builds would only run the same
+# host tests again.
+if(I2X_BUILD_TESTS AND NOT CMAKE_CROSSCOMPILING)
   foreach(file test_dbc.py test_signals.py test_sample.py test_loaders.py test_generate.py test_observe.py test_real.py)
     i2x_py_test(${file} unit)
   endforeach()
+  i2x_py_test(test_build_dataset.py slow)
 endif()

@@ -111,6 +111,19 @@ def geometry_table(built: List[Dict]) -> List[Dict]:
     return rows
 
 
+def markdown_table(summary: Dict) -> str:
+    lines = ["| geometry | sites | recordings | scenes (50+50) | agents per scene, mean | max | "
+             "peak agents within 100 m | light cycle (s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in summary["geometries"]:
+        lo, hi = row["cycle_s"]
+        cycle = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+        lines.append(f"| {row['geometry']} | {row['intersections']} | {row['recordings']} | "
+                     f"{row['scenes_50+50']} | {row['agents_mean']} | {row['agents_max']} | "
+                     f"{row['peak_within_100m']} | {cycle} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=1)
@@ -153,6 +166,8 @@ def main(argv=None) -> int:
         "windows": {t: {s: len(w) for s, w in splits["tasks"][t].items()} for t in slicing.TASKS},
     }
     (args.out / "dataset.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (args.out / "dataset.md").write_text(markdown_table(summary))
+    print(markdown_table(summary))
     wall = time.time() - started
     print(f"{len(built)} recordings, {summary['windows']['50+50']} windows (50+50), "
           f"{size / 1e6:.1f} MB in {args.out}, {wall:.0f} s wall")

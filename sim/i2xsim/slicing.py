@@ -1,6 +1,6 @@
 """Scene windows (history + future steps) cut from a recording, and the
-train/val/test splits: whole intersections held out for test, and within the
-training intersections a held-out time range for val."""
+splits: whole intersections held out for test, and within the training
+intersections held-out time ranges for val and test_time."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -44,22 +44,24 @@ def windows(scene: Scene, history: int, future: int, stride: int) -> Iterable[Sc
 
 
 def split_windows(recordings: List[Dict], held_out: Iterable[str], task: str, stride: int,
-                  val_fraction: float = 0.2) -> Dict[str, List[Tuple[str, int]]]:
-    """recordings: dicts with 'name', 'intersection_id', 'num_steps'. Test takes
-    every window of a held-out intersection; on the others the last val_fraction
-    of each recording's steps is val, the rest train, and no window straddles
-    the boundary."""
+                  val_fraction: float = 0.15,
+                  test_time_fraction: float = 0.15) -> Dict[str, List[Tuple[str, int]]]:
+    """recordings: dicts with 'name', 'intersection_id', 'num_steps'.
+    - test: every window of a held-out intersection (a site never seen in training);
+    - on the other intersections each recording's steps are cut in time: train
+      first, then val (val_fraction), then test_time (test_time_fraction, a time
+      range never seen in training); no window straddles a cut."""
     history, future = TASKS[task]
     held = set(held_out)
-    splits: Dict[str, List[Tuple[str, int]]] = {"train": [], "val": [], "test": []}
+    splits: Dict[str, List[Tuple[str, int]]] = {"train": [], "val": [], "test": [], "test_time": []}
     for rec in recordings:
-        n = rec["num_steps"]
+        n, name = rec["num_steps"], rec["name"]
         if rec["intersection_id"] in held:
-            splits["test"] += [(rec["name"], s) for s in window_starts(n, history, future, stride)]
+            splits["test"] += [(name, s) for s in window_starts(n, history, future, stride)]
             continue
-        boundary = int(round(n * (1.0 - val_fraction)))
-        splits["train"] += [(rec["name"], s)
-                            for s in window_starts(n, history, future, stride, 0, boundary)]
-        splits["val"] += [(rec["name"], s)
-                          for s in window_starts(n, history, future, stride, boundary, n)]
+        cut_val = int(round(n * (1.0 - val_fraction - test_time_fraction)))
+        cut_test = int(round(n * (1.0 - test_time_fraction)))
+        for part, first, last in (("train", 0, cut_val), ("val", cut_val, cut_test),
+                                  ("test_time", cut_test, n)):
+            splits[part] += [(name, s) for s in window_starts(n, history, future, stride, first, last)]
     return splits

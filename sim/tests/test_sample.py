@@ -1,5 +1,6 @@
 """Checks the committed sample (sim/sample) against the data contract."""
 import csv
+import functools
 import json
 from collections import defaultdict
 
@@ -9,12 +10,18 @@ from matplotlib.path import Path as PolygonPath
 from scipy.spatial import cKDTree
 
 from conftest import SAMPLE_DIR
-from i2xsim import canlog, dataset, dbc, mapjson, recording, v2xseq
+from i2xsim import canlog, dataset, dbc, mapjson, recording, slicing, v2xseq
 from i2xsim.scene import AGENT_PEDESTRIAN, LIGHT_COLOR_NAMES, MOVE_NAMES
 from i2xsim.signals import COLOR_OF_EVENT
 
 RECORDINGS = sorted(p for p in (SAMPLE_DIR / "recordings").iterdir() if p.is_dir())
 NAMES = [p.name for p in RECORDINGS]
+
+
+@functools.lru_cache(maxsize=None)
+def load(folder):
+    """Loads each recording once per test run (strictly: any bad row fails)."""
+    return recording.load(folder, v2xseq.LoadReport(strict=True))
 
 
 def test_sample_has_every_geometry_and_a_60s_recording():
@@ -46,7 +53,7 @@ def test_loads_without_a_single_rejected_row_on_a_10hz_grid(folder):
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_remaining_times_count_down_and_roll_over_to_the_next_colour(folder):
-    scene = recording.load(folder)
+    scene = load(folder)
     colors, remain = scene.light_colors, np.round(scene.light_remaining * 10).astype(int)
     assert scene.light_positions.shape[0] > 0 and np.all(colors > 0)
     changes = 0
@@ -75,7 +82,7 @@ def _head_groups(folder, scene):
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_can_log_agrees_with_the_light_csv_frame_by_frame(folder):
-    scene = recording.load(folder)
+    scene = load(folder)
     frames = list(canlog.decode(canlog.read(folder / "can.log")))
     beats = [f for f in frames if f["name"] == "CTRL_HEARTBEAT"]
     assert len(beats) == scene.num_steps
@@ -122,7 +129,7 @@ def test_can_log_agrees_with_the_light_csv_frame_by_frame(folder):
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_every_vehicle_in_the_intersection_is_within_2m_of_a_lane(folder):
-    scene = recording.load(folder)
+    scene = load(folder)
     extra = mapjson.load_extra(folder / "map.json")
     polygon = PolygonPath(np.asarray(extra["junction_polygon"]))
     points = []
@@ -142,7 +149,7 @@ def test_every_vehicle_in_the_intersection_is_within_2m_of_a_lane(folder):
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_map_lanes_are_dense_connected_and_controlled(folder):
-    scene = recording.load(folder)
+    scene = load(folder)
     lanes = scene.map.lanes
     for lane in lanes.values():
         steps = np.linalg.norm(np.diff(lane.centerline, axis=0), axis=1)
@@ -165,13 +172,20 @@ def test_held_out_intersections_never_appear_in_training():
     for task, parts in splits["tasks"].items():
         assert parts["test"], task
         assert {site[name] for name, _ in parts["test"]} <= held
-        for part in ("train", "val"):
+        for part in ("train", "val", "test_time"):
             assert not {site[name] for name, _ in parts[part]} & held
-    # Train and val windows of one recording never share a step.
-    parts = splits["tasks"]["50+50"]
-    for name in {n for n, _ in parts["val"]}:
-        last_train_end = max((s + 100 for n, s in parts["train"] if n == name), default=0)
-        assert last_train_end <= min(s for n, s in parts["val"] if n == name)
+    # Train, val and test_time windows of one recording never share a step.
+    full_cuts = 0
+    for task, parts in splits["tasks"].items():
+        length = sum(slicing.TASKS[task])
+        for name in site:
+            spans = [[(s, s + length) for n, s in parts[p] if n == name]
+                     for p in ("train", "val", "test_time")]
+            present = [sp for sp in spans if sp]
+            for earlier, later in zip(present, present[1:]):
+                assert max(e for _, e in earlier) <= min(b for b, _ in later), (task, name)
+            full_cuts += len(present) == 3
+    assert full_cuts > 0
 
 
 def test_windows_load_as_valid_scenes():
