@@ -22,7 +22,7 @@ from typing import Dict, List
 
 import numpy as np
 
-from . import recording, simulate, slicing
+from . import checks, recording, simulate, slicing
 from .intersections import GEOMETRIES, make_intersection
 
 
@@ -77,7 +77,7 @@ def _window_agents(valid: np.ndarray, task: str, stride: int) -> List[int]:
     return [int(valid[:, s + history - 1].sum()) for s in starts]
 
 
-def build_one(spec: Spec, seed: int, out: Path, stride: int) -> Dict:
+def build_one(spec: Spec, seed: int, out: Path, stride: int, check: bool = False) -> Dict:
     inter = make_intersection(spec.geometry, spec.variant, seed)
     with tempfile.TemporaryDirectory(prefix="i2xsim_") as work:
         rec = simulate.run(inter, Path(work), spec.demand, spec.sumo_seed, spec.duration_s,
@@ -87,6 +87,8 @@ def build_one(spec: Spec, seed: int, out: Path, stride: int) -> Dict:
     meta = json.loads((folder / "meta.json").read_text())
     meta["window_agents_50+50"] = _window_agents(rec.scene.valid, "50+50", stride)
     (folder / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    if check:
+        checks.check_recording(folder, recording.load(folder))
     return {"name": spec.name, "intersection_id": inter.intersection_id,
             "geometry": spec.geometry, "demand": spec.demand, "num_steps": rec.scene.num_steps,
             "num_agents": rec.scene.num_agents, "cycle_s": inter.cycle_s,
@@ -134,6 +136,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=300.0, help="seconds per recording")
     ap.add_argument("--stride", type=int, default=10, help="steps between window starts")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--check", action="store_true",
+                    help="reload every recording and check it against the data contract")
     args = ap.parse_args(argv)
     if args.variants < 2 and args.profile == "default":
         ap.error("--variants must be at least 2: the last one of each geometry is held out")
@@ -149,7 +153,7 @@ def main(argv=None) -> int:
         def tqdm(it, **_):
             return it
     with ProcessPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
-        futures = [pool.submit(build_one, s, args.seed, args.out, args.stride) for s in specs]
+        futures = [pool.submit(build_one, s, args.seed, args.out, args.stride, args.check) for s in specs]
         built = [f.result() for f in tqdm(futures, desc="recordings", unit="rec")]
 
     held = held_out_intersections(args.profile, args.variants)

@@ -43,6 +43,7 @@ def meta_of(rec: Recording) -> dict:
                     "groups": {str(group_id(g)): s for g, s in p.group_states.items()}}
                    for p in rec.schedule.phases],
         "program_time_of_first_step_s": rec.first_tenths / 10.0,
+        "teleports": rec.teleports,
         "extra": inter.extra,
     }
 

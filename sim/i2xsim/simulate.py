@@ -46,6 +46,7 @@ class Recording:
     seed: int
     start_epoch: float
     first_tenths: int  # simulation time of the scene's first step, in 0.1 s
+    teleports: int = 0  # SUMO's way out of gridlock; each one ends a track and starts a new one
 
 
 def write_routes(inter: Intersection, demand: str, duration_s: float, path: Path) -> None:
@@ -107,17 +108,18 @@ def run(inter: Intersection, work_dir: Path, demand: str, seed: int, duration_s:
                    "--time-to-teleport", "120", "--collision.action", "warn",
                    "--begin", "0"])
     try:
-        tracks = _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m)
+        tracks, teleports = _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m)
     finally:
         libsumo.close()
     first_tenths = round(warmup_s / DT)
     scene = _to_scene(inter, tracks, schedule, heads, map_data, duration_s, start_epoch,
                       first_tenths)
     scene.scene_id = f"{inter.intersection_id}_{demand}_s{seed}"
-    return Recording(scene, inter, schedule, extra, heads, demand, seed, start_epoch, first_tenths)
+    return Recording(scene, inter, schedule, extra, heads, demand, seed, start_epoch, first_tenths,
+                     teleports)
 
 
-def _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m) -> Dict[str, dict]:
+def _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m):
     """Steps SUMO; returns per track key {type, size, steps: {k: (x, y, heading, speed,
     in view)}}, k counted from the first recorded step (negative in the warm-up)."""
     v, p = libsumo.vehicle, libsumo.person
@@ -166,7 +168,7 @@ def _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m) -> Dic
                                        "steps": {}}
                 tracks[key]["steps"][k] = (x, y, _heading(values[var[1]]), values[var[2]],
                                            k >= 0 and math.hypot(x, y) <= sensor_range_m)
-    return tracks
+    return tracks, sum(generation.values())
 
 
 def _centre_from_front(front: np.ndarray, heading: np.ndarray, length: float) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""End to end (slow): the dataset command builds, splits and reads back."""
+"""End to end (slow): the dataset command builds (sparse to peak demand, every
+recording checked against the data contract), splits and reads back."""
 import json
 
 from i2xsim import build_dataset, dataset
@@ -8,7 +9,7 @@ from i2xsim.intersections import GEOMETRIES
 def test_small_dataset_builds_and_reads_back(tmp_path):
     out = tmp_path / "ds"
     assert build_dataset.main(["--seed", "2", "--out", str(out), "--variants", "2",
-                               "--duration", "30", "--jobs", "2"]) == 0
+                               "--duration", "30", "--jobs", "2", "--check"]) == 0
     summary = json.loads((out / "dataset.json").read_text())
     assert len(summary["recordings"]) == len(GEOMETRIES) * 2 * 3
     assert [row["geometry"] for row in summary["geometries"]] == GEOMETRIES

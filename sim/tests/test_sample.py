@@ -1,18 +1,16 @@
 """Checks the committed sample (sim/sample) against the data contract."""
+import copy
 import csv
 import functools
 import json
-from collections import defaultdict
 
 import numpy as np
 import pytest
 from matplotlib.path import Path as PolygonPath
-from scipy.spatial import cKDTree
 
 from conftest import SAMPLE_DIR
-from i2xsim import canlog, dataset, dbc, mapjson, recording, slicing, v2xseq
+from i2xsim import checks, dataset, mapjson, recording, slicing, v2xseq
 from i2xsim.scene import AGENT_PEDESTRIAN, LIGHT_COLOR_NAMES, MOVE_NAMES
-from i2xsim.signals import COLOR_OF_EVENT
 
 RECORDINGS = sorted(p for p in (SAMPLE_DIR / "recordings").iterdir() if p.is_dir())
 NAMES = [p.name for p in RECORDINGS]
@@ -33,136 +31,62 @@ def test_sample_has_every_geometry_and_a_60s_recording():
 
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
-def test_csv_headers_follow_the_v2x_seq_schemas(folder):
-    with open(folder / "tracks.csv") as f:
-        assert next(csv.reader(f)) == v2xseq.TRACK_COLUMNS
-    with open(folder / "traffic_lights.csv") as f:
-        assert next(csv.reader(f)) == v2xseq.LIGHT_COLUMNS
-
-
-@pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
-def test_loads_without_a_single_rejected_row_on_a_10hz_grid(folder):
-    report = v2xseq.LoadReport(strict=True)
-    scene = recording.load(folder, report)
-    assert report.rows_used == report.rows_read
-    assert np.allclose(np.diff(scene.timestamps), 0.1, atol=1e-6)
-    with open(folder / "tracks.csv") as f:
-        stamps = sorted({round(float(r["timestamp"]) * 10) for r in csv.DictReader(f)})
-    assert np.all(np.diff(stamps) == 1)
+def test_csv_schemas_and_10hz_grid(folder):
+    checks.schema_and_grid(folder, load(folder))
 
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_remaining_times_count_down_and_roll_over_to_the_next_colour(folder):
     scene = load(folder)
-    colors, remain = scene.light_colors, np.round(scene.light_remaining * 10).astype(int)
-    assert scene.light_positions.shape[0] > 0 and np.all(colors > 0)
-    changes = 0
-    for k in range(1, scene.num_steps):
-        same = colors[k, :, 0] == colors[k - 1, :, 0]
-        assert np.all(remain[k, same, 0] == remain[k - 1, same, 0] - 1)
-        assert np.all(remain[k - 1, ~same, 0] == 1)
-        assert np.all(colors[k, ~same, 0] == colors[k - 1, ~same, 1])
-        assert np.all(remain[k, ~same, 0] == remain[k - 1, ~same, 1])
-        changes += int((~same).sum())
+    changes = checks.countdown(folder, scene)
     assert changes > 0 or scene.num_steps < 200
-
-
-def _head_groups(folder, scene):
-    """Signal group of every light head, from the map's connectors."""
-    lanes = json.loads((folder / "map.json").read_text())["LANE"]
-    groups = []
-    for lane_id, direction in zip(scene.light_lane_ids, scene.light_directions):
-        found = {e["signal_group"] for e in lanes.values()
-                 if e["is_intersection"] and e["predecessors"] == [lane_id]
-                 and e["turn_direction"] == MOVE_NAMES[direction]}
-        assert len(found) == 1, (lane_id, direction, found)
-        groups.append(found.pop())
-    return groups
 
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_can_log_agrees_with_the_light_csv_frame_by_frame(folder):
-    scene = load(folder)
-    frames = list(canlog.decode(canlog.read(folder / "can.log")))
-    beats = [f for f in frames if f["name"] == "CTRL_HEARTBEAT"]
-    assert len(beats) == scene.num_steps
-    assert np.allclose([b["timestamp"] for b in beats], scene.timestamps, atol=1e-6)
-    for a, b in zip(beats, beats[1:]):
-        assert b["alive_counter"] == (a["alive_counter"] + 1) % 256
-    raw = [fr for fr in canlog.read(folder / "can.log") if fr.frame_id == 767]
-    assert all(dbc.crc8_sae_j1850(fr.data[:7]) == fr.data[7] for fr in raw)
-
-    per_step = defaultdict(dict)  # step -> group -> frame
-    step = -1
-    for f in frames:
-        if f["name"] == "CTRL_HEARTBEAT":
-            step += 1
-        else:
-            assert 0 <= f["timestamp"] - scene.timestamps[step] < 0.01
-            per_step[step][int(f["group_id"])] = f
-    groups = _head_groups(folder, scene)
-    n = scene.num_steps
-    for h, g in enumerate(groups):
-        events = [int(per_step[k][g]["event_state"]) for k in range(n)]
-        likely = [round(per_step[k][g]["likely_end"] * 10) for k in range(n)]
-        colour = [COLOR_OF_EVENT[e] for e in events]
-        assert colour == list(scene.light_colors[:, h, 0])
-        for k in range(1, n):
-            if events[k] == events[k - 1]:
-                assert likely[k] == likely[k - 1] - 1
-            else:
-                assert likely[k - 1] == 1
-        # The CSV's remaining time is the time to the next colour change in the CAN stream.
-        remain = np.round(scene.light_remaining[:, h, 0] * 10).astype(int)
-        change_at = None
-        for k in range(n - 1, -1, -1):
-            if k + 1 < n and colour[k + 1] != colour[k]:
-                change_at = k + 1
-            if change_at is not None:
-                assert remain[k] == change_at - k, (h, k)
-            else:
-                assert remain[k] >= max(likely[k], n - k)
-        for k in range(n):
-            f = per_step[k][g]
-            assert f["min_end"] <= f["likely_end"] <= f["max_end"]
+    checks.can_agrees_with_lights(folder, load(folder))
 
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_every_vehicle_in_the_intersection_is_within_2m_of_a_lane(folder):
-    scene = load(folder)
-    extra = mapjson.load_extra(folder / "map.json")
-    polygon = PolygonPath(np.asarray(extra["junction_polygon"]))
-    points = []
-    for lane in scene.map.lanes.values():
-        c = lane.centerline.astype(float)
-        for a, b in zip(c[:-1], c[1:]):
-            n = max(int(np.ceil(np.linalg.norm(b - a) / 0.1)), 1)
-            points.append(a + (b - a) * np.linspace(0, 1, n + 1)[:, None])
-    tree = cKDTree(np.concatenate(points))
-    vehicles = scene.agent_types != AGENT_PEDESTRIAN
-    xy = scene.states[vehicles][..., :2][scene.valid[vehicles]]
-    inside = xy[polygon.contains_points(xy)]
-    assert len(inside) > 0
-    distance, _ = tree.query(inside)
-    assert distance.max() < 2.0
+    assert checks.vehicles_on_lanes(folder, load(folder)) > 0
 
 
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_map_lanes_are_dense_connected_and_controlled(folder):
-    scene = load(folder)
-    lanes = scene.map.lanes
-    for lane in lanes.values():
-        steps = np.linalg.norm(np.diff(lane.centerline, axis=0), axis=1)
-        assert steps.max() <= 1.0
-        assert all(p in lanes for p in lane.predecessors + lane.successors)
-        for nb in (lane.l_neighbor_id, lane.r_neighbor_id):
-            assert nb is None or nb in lanes
-        if lane.is_intersection and lane.has_traffic_control:
-            assert 1 <= lane.signal_group <= 32
-    assert scene.map.diameter > 10.0
+    checks.map_is_consistent(folder, load(folder))
     if "large" in folder.name:
-        assert any(MOVE_NAMES[ln.turn_direction] == "UTURN" for ln in lanes.values())
-        assert any(ln.is_intersection and not ln.has_traffic_control for ln in lanes.values())
+        lanes = load(folder).map.lanes.values()
+        assert any(MOVE_NAMES[ln.turn_direction] == "UTURN" for ln in lanes)
+        assert any(ln.is_intersection and not ln.has_traffic_control for ln in lanes)
+
+
+def test_checks_catch_a_tampered_light_csv_and_a_vehicle_off_its_lane():
+    folder = RECORDINGS[0]
+    scene = copy.deepcopy(load(folder))
+    scene.light_remaining[5, 0, 0] += 0.1
+    with pytest.raises(checks.CheckError, match="count down"):
+        checks.countdown(folder, scene)
+    with pytest.raises(checks.CheckError, match="remaining"):
+        checks.can_agrees_with_lights(folder, scene)
+    scene = copy.deepcopy(load(folder))
+    polygon = np.asarray(mapjson.load_extra(folder / "map.json")["junction_polygon"])
+    a, k = np.argwhere(scene.valid & (scene.agent_types != AGENT_PEDESTRIAN)[:, None])[0]
+    scene.states[a, k, :2] = _off_lane_point(scene, polygon)
+    with pytest.raises(checks.CheckError, match="from every lane"):
+        checks.vehicles_on_lanes(folder, scene)
+
+
+def _off_lane_point(scene, polygon):
+    """A point inside the junction at least 3 m from every lane centerline."""
+    pts = np.concatenate([ln.centerline for ln in scene.map.lanes.values()])
+    path = PolygonPath(polygon)
+    lo, hi = polygon.min(axis=0), polygon.max(axis=0)
+    for x in np.linspace(lo[0], hi[0], 60):
+        for y in np.linspace(lo[1], hi[1], 60):
+            if path.contains_point((x, y)) and np.min(np.linalg.norm(pts - (x, y), axis=1)) > 3:
+                return np.array([x, y], dtype=np.float32)
+    raise AssertionError("no off-lane point in the junction")
 
 
 def test_held_out_intersections_never_appear_in_training():

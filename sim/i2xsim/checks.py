@@ -1,0 +1,165 @@
+"""Consistency checks of one recording folder against the data contract; the
+tests run them on the committed sample, `build_dataset --check` on every
+recording it writes. Each raises CheckError naming the recording and the fault."""
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from matplotlib.path import Path as PolygonPath
+from scipy.spatial import cKDTree
+
+from . import canlog, dbc, mapjson, v2xseq
+from .scene import AGENT_PEDESTRIAN, MOVE_NAMES, Scene
+from .signals import COLOR_OF_EVENT
+
+LANE_TOLERANCE_M = 2.0
+
+
+class CheckError(AssertionError):
+    pass
+
+
+def _require(ok: bool, folder: Path, message: str) -> None:
+    if not ok:
+        raise CheckError(f"{Path(folder).name}: {message}")
+
+
+def schema_and_grid(folder: Path, scene: Scene) -> None:
+    with open(folder / "tracks.csv") as f:
+        reader = csv.reader(f)
+        _require(next(reader) == v2xseq.TRACK_COLUMNS, folder, "tracks.csv header")
+        stamps = sorted({round(float(r[1]) * 10) for r in reader})
+    with open(folder / "traffic_lights.csv") as f:
+        _require(next(csv.reader(f)) == v2xseq.LIGHT_COLUMNS, folder, "traffic_lights.csv header")
+    _require(bool(np.all(np.diff(stamps) == 1)), folder, "track timestamps are not every 0.1 s")
+    _require(bool(np.allclose(np.diff(scene.timestamps), 0.1, atol=1e-6)), folder, "scene grid")
+
+
+def countdown(folder: Path, scene: Scene) -> int:
+    """Remaining times fall by 0.1 s a step and roll over into the announced next
+    colour and duration. Returns the number of colour changes seen."""
+    colors, remain = scene.light_colors, np.round(scene.light_remaining * 10).astype(int)
+    _require(scene.light_positions.shape[0] > 0 and bool(np.all(colors > 0)), folder,
+             "a light head without a known colour")
+    changes = 0
+    for k in range(1, scene.num_steps):
+        same = colors[k, :, 0] == colors[k - 1, :, 0]
+        _require(bool(np.all(remain[k, same, 0] == remain[k - 1, same, 0] - 1)), folder,
+                 f"remaining time does not count down at step {k}")
+        _require(bool(np.all(remain[k - 1, ~same, 0] == 1)), folder, f"early change at step {k}")
+        _require(bool(np.all(colors[k, ~same, 0] == colors[k - 1, ~same, 1])), folder,
+                 f"unannounced colour at step {k}")
+        _require(bool(np.all(remain[k, ~same, 0] == remain[k - 1, ~same, 1])), folder,
+                 f"new colour's duration differs from the announced one at step {k}")
+        changes += int((~same).sum())
+    return changes
+
+
+def head_groups(folder: Path, scene: Scene):
+    """Signal group of every light head, from the map's connectors."""
+    lanes = json.loads((folder / "map.json").read_text())["LANE"]
+    groups = []
+    for lane_id, direction in zip(scene.light_lane_ids, scene.light_directions):
+        found = {e["signal_group"] for e in lanes.values()
+                 if e["is_intersection"] and e["predecessors"] == [lane_id]
+                 and e["turn_direction"] == MOVE_NAMES[direction]}
+        _require(len(found) == 1, folder, f"head {lane_id}/{MOVE_NAMES[direction]}: groups {found}")
+        groups.append(found.pop())
+    return groups
+
+
+def can_agrees_with_lights(folder: Path, scene: Scene) -> None:
+    """The candump log follows the DBC, is aligned with the tracks, and tells the
+    same colours and remaining times as the light CSV, frame by frame."""
+    raw = list(canlog.read(folder / "can.log"))
+    frames = list(canlog.decode(raw))
+    beats = [f for f in frames if f["name"] == "CTRL_HEARTBEAT"]
+    _require(len(beats) == scene.num_steps, folder, "one heartbeat per step")
+    _require(bool(np.allclose([b["timestamp"] for b in beats], scene.timestamps, atol=1e-6)),
+             folder, "heartbeats not aligned with the tracks")
+    for a, b in zip(beats, beats[1:]):
+        _require(b["alive_counter"] == (a["alive_counter"] + 1) % 256, folder, "alive counter")
+    _require(all(dbc.crc8_sae_j1850(fr.data[:7]) == fr.data[7] for fr in raw if fr.frame_id == 767),
+             folder, "heartbeat CRC")
+    per_step = defaultdict(dict)
+    step = -1
+    for f in frames:
+        if f["name"] == "CTRL_HEARTBEAT":
+            step += 1
+            continue
+        _require(step >= 0 and 0 <= f["timestamp"] - scene.timestamps[step] < 0.01, folder,
+                 "state frame outside its heartbeat's step")
+        per_step[step][int(f["group_id"])] = f
+        _require(f["min_end"] <= f["likely_end"] <= f["max_end"], folder, "min <= likely <= max")
+    n = scene.num_steps
+    for h, g in enumerate(head_groups(folder, scene)):
+        _require(all(g in per_step[k] for k in range(n)), folder, f"group {g} missing in a step")
+        events = [int(per_step[k][g]["event_state"]) for k in range(n)]
+        likely = [round(per_step[k][g]["likely_end"] * 10) for k in range(n)]
+        colour = [COLOR_OF_EVENT[e] for e in events]
+        _require(colour == list(scene.light_colors[:, h, 0]), folder, f"head {h}: colours differ")
+        for k in range(1, n):
+            if events[k] == events[k - 1]:
+                _require(likely[k] == likely[k - 1] - 1, folder, f"group {g}: likely_end at {k}")
+            else:
+                _require(likely[k - 1] == 1, folder, f"group {g}: state changed early at {k}")
+        # The CSV's remaining time is the time to the next colour change in the CAN stream.
+        remain = np.round(scene.light_remaining[:, h, 0] * 10).astype(int)
+        change_at = None
+        for k in range(n - 1, -1, -1):
+            if k + 1 < n and colour[k + 1] != colour[k]:
+                change_at = k + 1
+            if change_at is not None:
+                _require(remain[k] == change_at - k, folder, f"head {h}: remaining at step {k}")
+            else:
+                _require(remain[k] >= max(likely[k], n - k), folder, f"head {h}: remaining at {k}")
+
+
+def vehicles_on_lanes(folder: Path, scene: Scene) -> int:
+    """Every vehicle inside the junction polygon lies within 2 m of a lane
+    centerline. Returns how many vehicle states were inside."""
+    extra = mapjson.load_extra(folder / "map.json")
+    polygon = PolygonPath(np.asarray(extra["junction_polygon"]))
+    points = []
+    for lane in scene.map.lanes.values():
+        c = lane.centerline.astype(float)
+        for a, b in zip(c[:-1], c[1:]):
+            n = max(int(np.ceil(np.linalg.norm(b - a) / 0.1)), 1)
+            points.append(a + (b - a) * np.linspace(0, 1, n + 1)[:, None])
+    tree = cKDTree(np.concatenate(points))
+    vehicles = scene.agent_types != AGENT_PEDESTRIAN
+    xy = scene.states[vehicles][..., :2][scene.valid[vehicles]]
+    inside = xy[polygon.contains_points(xy)]
+    if len(inside):
+        distance, _ = tree.query(inside)
+        worst = int(np.argmax(distance))
+        _require(distance[worst] < LANE_TOLERANCE_M, folder,
+                 f"vehicle at {inside[worst]} is {distance[worst]:.2f} m from every lane")
+    return len(inside)
+
+
+def map_is_consistent(folder: Path, scene: Scene) -> None:
+    lanes = scene.map.lanes
+    for lane in lanes.values():
+        steps = np.linalg.norm(np.diff(lane.centerline, axis=0), axis=1)
+        _require(float(steps.max()) <= 1.0, folder, f"lane {lane.lane_id} sampled coarser than 1 m")
+        _require(all(p in lanes for p in lane.predecessors + lane.successors), folder,
+                 f"lane {lane.lane_id}: dangling predecessor or successor")
+        for nb in (lane.l_neighbor_id, lane.r_neighbor_id):
+            _require(nb is None or nb in lanes, folder, f"lane {lane.lane_id}: dangling neighbour")
+        if lane.is_intersection and lane.has_traffic_control:
+            _require(lane.signal_group is not None and 1 <= lane.signal_group <= 32, folder,
+                     f"lane {lane.lane_id}: signal group")
+    _require(scene.map.diameter > 10.0, folder, "intersection diameter")
+
+
+def check_recording(folder: Path, scene: Scene) -> None:
+    schema_and_grid(folder, scene)
+    countdown(folder, scene)
+    can_agrees_with_lights(folder, scene)
+    vehicles_on_lanes(folder, scene)
+    map_is_consistent(folder, scene)
