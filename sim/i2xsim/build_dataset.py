@@ -37,9 +37,11 @@ class Spec:
     sumo_seed: int
     start_epoch: float
     observed: bool
+    warmup_s: float = simulate.WARMUP_S
 
 
-def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float) -> List[Spec]:
+def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float,
+         warmup_s: float = simulate.WARMUP_S) -> List[Spec]:
     specs = []
     if profile == "sample":
         # A few windows per geometry, and one 60 s recording for replay demos.
@@ -59,7 +61,7 @@ def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float
         # The sample keeps one observed track file (the demo's) to stay small.
         observed = prefix != "sample"
         result.append(Spec(name, g, v, d, r, dur, sumo_seed, 1_700_000_000.0 + 3600.0 * n,
-                           observed))
+                           observed, warmup_s))
     return result
 
 
@@ -81,7 +83,7 @@ def build_one(spec: Spec, seed: int, out: Path, stride: int, check: bool = False
     inter = make_intersection(spec.geometry, spec.variant, seed)
     with tempfile.TemporaryDirectory(prefix="i2xsim_") as work:
         rec = simulate.run(inter, Path(work), spec.demand, spec.sumo_seed, spec.duration_s,
-                           start_epoch=spec.start_epoch)
+                           warmup_s=spec.warmup_s, start_epoch=spec.start_epoch)
     rec.scene.scene_id = spec.name
     folder = recording.write(rec, out / "recordings" / spec.name, observed=spec.observed)
     meta = json.loads((folder / "meta.json").read_text())
@@ -135,6 +137,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=1, help="recordings per intersection and demand")
     ap.add_argument("--duration", type=float, default=300.0, help="seconds per recording")
     ap.add_argument("--stride", type=int, default=10, help="steps between window starts")
+    ap.add_argument("--warmup", type=float, default=simulate.WARMUP_S,
+                    help="seconds simulated before recording starts (queues build up)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--check", action="store_true",
                     help="reload every recording and check it against the data contract")
@@ -146,7 +150,7 @@ def main(argv=None) -> int:
     if (args.out / "recordings").exists():
         shutil.rmtree(args.out / "recordings")
     args.out.mkdir(parents=True, exist_ok=True)
-    specs = plan(args.profile, args.seed, args.variants, args.repeats, args.duration)
+    specs = plan(args.profile, args.seed, args.variants, args.repeats, args.duration, args.warmup)
     try:
         from tqdm import tqdm
     except ImportError:  # progress bars are a nicety

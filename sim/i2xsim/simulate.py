@@ -87,10 +87,11 @@ def _heading(sumo_angle_deg: float) -> float:
 
 # Roadside perception range: agents farther from the centre are not recorded.
 SENSOR_RANGE_M = 100.0
+WARMUP_S = 120.0
 
 
 def run(inter: Intersection, work_dir: Path, demand: str, seed: int, duration_s: float,
-        warmup_s: float = 120.0, start_epoch: float = 1_700_000_000.0,
+        warmup_s: float = WARMUP_S, start_epoch: float = 1_700_000_000.0,
         sensor_range_m: float = SENSOR_RANGE_M) -> Recording:
     work_dir.mkdir(parents=True, exist_ok=True)
     net_path = network.build_net(inter, work_dir)
