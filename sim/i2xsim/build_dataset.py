@@ -85,7 +85,8 @@ def build_one(spec: Spec, seed: int, out: Path, stride: int, check: bool = False
         rec = simulate.run(inter, Path(work), spec.demand, spec.sumo_seed, spec.duration_s,
                            warmup_s=spec.warmup_s, start_epoch=spec.start_epoch)
     rec.scene.scene_id = spec.name
-    folder = recording.write(rec, out / "recordings" / spec.name, observed=spec.observed)
+    folder = recording.write(rec, out / "recordings" / spec.name, observed=spec.observed,
+                             can_fd=spec.name.startswith("demo"))
     meta = json.loads((folder / "meta.json").read_text())
     meta["window_agents_50+50"] = _window_agents(rec.scene.valid, "50+50", stride)
     (folder / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")

@@ -72,10 +72,10 @@ def head_groups(folder: Path, scene: Scene):
     return groups
 
 
-def can_agrees_with_lights(folder: Path, scene: Scene) -> None:
+def can_agrees_with_lights(folder: Path, scene: Scene, log_name: str = "can.log") -> None:
     """The candump log follows the DBC, is aligned with the tracks, and tells the
     same colours and remaining times as the light CSV, frame by frame."""
-    raw = list(canlog.read(folder / "can.log"))
+    raw = list(canlog.read(folder / log_name))
     frames = list(canlog.decode(raw))
     beats = [f for f in frames if f["name"] == "CTRL_HEARTBEAT"]
     _require(len(beats) == scene.num_steps, folder, "one heartbeat per step")
@@ -161,5 +161,7 @@ def check_recording(folder: Path, scene: Scene) -> None:
     schema_and_grid(folder, scene)
     countdown(folder, scene)
     can_agrees_with_lights(folder, scene)
+    if (folder / "can_fd.log").exists():
+        can_agrees_with_lights(folder, scene, "can_fd.log")
     vehicles_on_lanes(folder, scene)
     map_is_consistent(folder, scene)

@@ -3,6 +3,7 @@
   traffic_lights.csv   V2X-Seq lights, 10 Hz, remaining times from the program
   map.json             lanes, intersection centre and diameter D, crosswalks
   can.log              the controller's CAN traffic (candump), aligned with the tracks
+  can_fd.log           optional: the same as CAN FD frames, eight groups per frame
   meta.json            geometry, demand, seed, signal plan, agent counts
   tracks_observed.csv  optional: the tracks as roadside perception sees them (observe.py)
 """
@@ -48,7 +49,7 @@ def meta_of(rec: Recording) -> dict:
     }
 
 
-def write(rec: Recording, folder: Path, observed: bool = False) -> Path:
+def write(rec: Recording, folder: Path, observed: bool = False, can_fd: bool = False) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     v2xseq.write_tracks(rec.scene, folder / "tracks.csv")
@@ -59,6 +60,9 @@ def write(rec: Recording, folder: Path, observed: bool = False) -> Path:
     frames = canlog.controller_frames(rec.schedule, rec.first_tenths, rec.scene.num_steps,
                                       rec.start_epoch)
     canlog.write(frames, folder / "can.log")
+    if can_fd:
+        canlog.write(canlog.controller_frames(rec.schedule, rec.first_tenths, rec.scene.num_steps,
+                                              rec.start_epoch, fd=True), folder / "can_fd.log")
     (folder / "meta.json").write_text(json.dumps(meta_of(rec), indent=1) + "\n")
     return folder
 

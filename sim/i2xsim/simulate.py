@@ -190,6 +190,7 @@ def _to_scene(inter, tracks, schedule, heads, map_data: MapData, duration_s, sta
               first_tenths: int) -> Scene:
     """first_tenths: simulation time of the first recorded step, in 0.1 s."""
     n_steps = round(duration_s / DT) + 1
+
     def recorded(key):
         return [k for k, step in tracks[key]["steps"].items() if step[4]]
 

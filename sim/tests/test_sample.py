@@ -47,6 +47,13 @@ def test_can_log_agrees_with_the_light_csv_frame_by_frame(folder):
     checks.can_agrees_with_lights(folder, load(folder))
 
 
+def test_can_fd_log_of_the_demo_agrees_too():
+    folder = SAMPLE_DIR / "recordings" / "demo_medium_0_sparse_r0"
+    lines = (folder / "can_fd.log").read_text().splitlines()
+    assert lines[1].split()[2].startswith("400##0") and len(lines[1].split("##0")[1]) == 128
+    checks.can_agrees_with_lights(folder, load(folder), "can_fd.log")
+
+
 @pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
 def test_every_vehicle_in_the_intersection_is_within_2m_of_a_lane(folder):
     assert checks.vehicles_on_lanes(folder, load(folder)) > 0
