@@ -139,3 +139,19 @@ def test_vtp_tl_bad_rows(tmp_path):
     assert [e.line for e in report.errors] == [3, 4, 5, 6, 7]
     assert scene.valid[0].tolist() == [True, True, False, False, False, True]
     assert scene.light_colors[0, 0, 0] == LIGHT_GREEN and scene.light_colors[5, 0, 0] == LIGHT_YELLOW
+
+
+def test_sind_vehicle_tracks_load_with_their_class_and_size(tmp_path):
+    # The public SinD repository keeps vehicle tracks in Git LFS; the loader takes them when present.
+    head = ("track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy,yaw_rad,heading_rad,length,width,"
+            "ax,ay,v_lon,v_lat,a_lon,a_lat")
+    rows = ["12,5,500.5,car,1.0,2.0,3.0,0.0,0.1,0.1,4.9,1.9,0,0,3,0,0,0",
+            "12,6,600.6,car,1.3,2.0,3.0,0.0,0.1,0.1,4.9,1.9,0,0,3,0,0,0",
+            "14,5,500.5,bus,9.0,2.0,0.0,0.0,1.5,1.5,11.8,2.5,0,0,0,0,0,0"]
+    (tmp_path / "Veh_smoothed_tracks.csv").write_text("\n".join([head] + rows) + "\n")
+    report = v2xseq.LoadReport(strict=True)
+    scene = real.load_sind(tmp_path, report, osm_path=SIND / "Chongqing" / "NR_ll2.osm")
+    from i2xsim.scene import AGENT_BUS, AGENT_CAR
+    assert scene.agent_types.tolist() == [AGENT_CAR, AGENT_BUS]
+    assert scene.num_steps == 2 and scene.timestamps[0] == pytest.approx(5 * real.SIND_DT)
+    assert scene.states[1, 0, 2] == pytest.approx(1.5) and scene.states[1, 0, 5] == pytest.approx(11.8)
