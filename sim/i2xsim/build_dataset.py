@@ -65,12 +65,15 @@ def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float
     return result
 
 
-def held_out_intersections(profile: str, variants: int) -> List[str]:
+def held_out_intersections(profile: str, variants: int, geometries: List[str] = ()) -> List[str]:
     """Test intersections never seen in training: the last variant of every
-    geometry (the sample, with one site per geometry, holds out the skewed one)."""
+    geometry, and every site of the held-out geometries (the sample, with one
+    site per geometry, holds out the skewed one)."""
     if profile == "sample":
         return ["skewed_0"]
-    return [f"{g}_{variants - 1}" for g in GEOMETRIES]
+    held = [f"{g}_{variants - 1}" for g in GEOMETRIES]
+    held += [f"{g}_{v}" for g in geometries for v in range(variants - 1)]
+    return sorted(set(held), key=held.index)
 
 
 def _window_agents(valid: np.ndarray, task: str, stride: int) -> List[int]:
@@ -141,6 +144,8 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=float, default=simulate.WARMUP_S,
                     help="seconds simulated before recording starts (queues build up)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--held-out-geometry", action="append", default=[], choices=GEOMETRIES,
+                    help="put every site of this geometry in test (repeatable)")
     ap.add_argument("--check", action="store_true",
                     help="reload every recording and check it against the data contract")
     args = ap.parse_args(argv)
@@ -161,7 +166,7 @@ def main(argv=None) -> int:
         futures = [pool.submit(build_one, s, args.seed, args.out, args.stride, args.check) for s in specs]
         built = [f.result() for f in tqdm(futures, desc="recordings", unit="rec")]
 
-    held = held_out_intersections(args.profile, args.variants)
+    held = held_out_intersections(args.profile, args.variants, args.held_out_geometry)
     splits = {"held_out_intersections": held, "stride": args.stride, "tasks": {}}
     for task in slicing.TASKS:
         splits["tasks"][task] = slicing.split_windows(built, held, task, args.stride)
@@ -170,6 +175,7 @@ def main(argv=None) -> int:
     summary = {
         "seed": args.seed, "profile": args.profile, "variants": args.variants,
         "repeats": args.repeats, "duration_s": args.duration, "stride": args.stride,
+        "held_out_intersections": held,
         "recordings": [{k: v for k, v in b.items() if k != "window_agents"} for b in built],
         "geometries": geometry_table(built),
         "windows": {t: {s: len(w) for s, w in splits["tasks"][t].items()} for t in slicing.TASKS},

@@ -59,3 +59,10 @@ def test_schedule_colours_cover_the_cycle_and_count_down():
                 assert nxt[0] == (c2, r2)
         assert seen == {LIGHT_GREEN, LIGHT_YELLOW, LIGHT_RED}
         assert 1 <= group_id(g) <= 32
+
+
+def test_held_out_sites_cover_the_last_variant_and_whole_geometries():
+    from i2xsim.build_dataset import held_out_intersections
+    assert held_out_intersections("default", 3) == [f"{g}_2" for g in GEOMETRIES]
+    held = held_out_intersections("default", 3, ["skewed"])
+    assert set(held) == {f"{g}_2" for g in GEOMETRIES} | {"skewed_0", "skewed_1"}
