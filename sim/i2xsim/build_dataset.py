@@ -41,7 +41,7 @@ class Spec:
 
 
 def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float,
-         warmup_s: float = simulate.WARMUP_S) -> List[Spec]:
+         warmup_s: float = simulate.WARMUP_S, observe: bool = False) -> List[Spec]:
     specs = []
     if profile == "sample":
         # A few windows per geometry, and one 60 s recording for replay demos.
@@ -59,7 +59,7 @@ def plan(profile: str, seed: int, variants: int, repeats: int, duration_s: float
         name = f"{prefix + '_' if prefix else ''}{g}_{v}_{d}_r{r}"
         sumo_seed = int(np.random.SeedSequence([seed, n]).generate_state(1)[0] % 2**31)
         # The sample keeps one observed track file (the demo's) to stay small.
-        observed = prefix != "sample"
+        observed = prefix == "demo" or observe
         result.append(Spec(name, g, v, d, r, dur, sumo_seed, 1_700_000_000.0 + 3600.0 * n,
                            observed, warmup_s))
     return result
@@ -146,6 +146,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--held-out-geometry", action="append", default=[], choices=GEOMETRIES,
                     help="put every site of this geometry in test (repeatable)")
+    ap.add_argument("--observe", action="store_true",
+                    help="also write tracks_observed.csv (roadside perception) per recording")
     ap.add_argument("--check", action="store_true",
                     help="reload every recording and check it against the data contract")
     args = ap.parse_args(argv)
@@ -156,7 +158,8 @@ def main(argv=None) -> int:
     if (args.out / "recordings").exists():
         shutil.rmtree(args.out / "recordings")
     args.out.mkdir(parents=True, exist_ok=True)
-    specs = plan(args.profile, args.seed, args.variants, args.repeats, args.duration, args.warmup)
+    specs = plan(args.profile, args.seed, args.variants, args.repeats, args.duration, args.warmup,
+                 args.observe)
     try:
         from tqdm import tqdm
     except ImportError:  # progress bars are a nicety

@@ -3,8 +3,10 @@
 An RSU sensor at one corner of the intersection sees each agent with Gaussian
 position noise (default sigma 0.2 m per axis), heading noise, velocity noise,
 random drop-outs (single steps and short bursts), and not at all while a bus or
-truck stands between the sensor and the agent (2-D occlusion by the large
-vehicle's footprint). The ground truth stays in the input scene untouched.
+truck stands between the sensor and the agent: the sensor sits on a pole
+(default 6 m), so a large vehicle of height h hides what lies in its angular
+sector from its nearest corner out to where the sight line over its roof
+reaches the agent's height again. The ground truth stays untouched.
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from typing import Optional
 
 import numpy as np
 
+from .v2xseq import HEIGHT_OF_TYPE
 from .scene import AGENT_BUS, AGENT_TRUCK, STATE_HEADING, STATE_LENGTH, STATE_VX, STATE_VY, \
     STATE_WIDTH, STATE_X, STATE_Y, Scene
 
@@ -26,6 +29,7 @@ class ObservationModel:
     dropout_max_steps: int = 5  # drop-outs last 1..this many steps
     occlusion: bool = True
     sensor_xy: Optional[np.ndarray] = None  # default: a corner of the intersection
+    sensor_height_m: float = 6.0
 
 
 def sensor_position(scene: Scene) -> np.ndarray:
@@ -36,31 +40,39 @@ def sensor_position(scene: Scene) -> np.ndarray:
     return xy.mean(axis=0) if len(xy) else np.zeros(2, dtype=np.float32)
 
 
-def occluded(scene: Scene, sensor: np.ndarray) -> np.ndarray:
+def occluded(scene: Scene, sensor: np.ndarray, sensor_height_m: float = 6.0) -> np.ndarray:
     """[N, T] True where a bus or truck hides the agent's centre from the sensor."""
     n, t = scene.valid.shape
     hidden = np.zeros((n, t), dtype=bool)
     large = np.flatnonzero(np.isin(scene.agent_types, (AGENT_BUS, AGENT_TRUCK)))
     if len(large) == 0:
         return hidden
-    rel = scene.states[..., :2] - sensor  # [N, T, 2]
-    bearing = np.arctan2(rel[..., 1], rel[..., 0])
+    rel = (scene.states[..., :2] - sensor).astype(np.float64)  # [N, T, 2]
     dist = np.linalg.norm(rel, axis=-1)
-    corners = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=np.float32) * 0.5
+    direction = rel / np.maximum(dist, 1e-9)[..., None]
+    height = np.asarray(HEIGHT_OF_TYPE, dtype=np.float64)[scene.agent_types][:, None]  # [N, 1]
     for o in large:
-        st = scene.states[o]  # [T, 7]
+        st = scene.states[o].astype(np.float64)  # [T, 7]
         c, s = np.cos(st[:, STATE_HEADING]), np.sin(st[:, STATE_HEADING])
-        dx = corners[:, 0][None] * st[:, STATE_LENGTH][:, None]  # [T, 4]
-        dy = corners[:, 1][None] * st[:, STATE_WIDTH][:, None]
-        cx = st[:, STATE_X][:, None] + c[:, None] * dx - s[:, None] * dy - sensor[0]
-        cy = st[:, STATE_Y][:, None] + s[:, None] * dx + c[:, None] * dy - sensor[1]
-        centre_bearing = np.arctan2(st[:, STATE_Y] - sensor[1], st[:, STATE_X] - sensor[0])
-        rel_corner = np.angle(np.exp(1j * (np.arctan2(cy, cx) - centre_bearing[:, None])))
-        lo, hi = rel_corner.min(axis=1), rel_corner.max(axis=1)  # [T]
-        near = np.hypot(cx, cy).min(axis=1)
-        rel_agent = np.angle(np.exp(1j * (bearing - centre_bearing[None])))  # [N, T]
-        behind = (rel_agent > lo[None]) & (rel_agent < hi[None]) & (dist > near[None] + 0.5)
-        behind &= scene.valid[o][None]
+        # Sight lines in the occluder's frame (x along its length), slab test.
+        px, py = sensor[0] - st[:, STATE_X], sensor[1] - st[:, STATE_Y]
+        origin = np.stack([c * px + s * py, -s * px + c * py], axis=-1)[None]  # [1, T, 2]
+        ray = np.stack([c[None] * direction[..., 0] + s[None] * direction[..., 1],
+                        -s[None] * direction[..., 0] + c[None] * direction[..., 1]], axis=-1)
+        half = np.stack([st[:, STATE_LENGTH], st[:, STATE_WIDTH]], axis=-1)[None] / 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-half - origin) / ray, (half - origin) / ray
+        enter = np.nanmax(np.minimum(t1, t2), axis=-1)  # [N, T] distance to the near face
+        leave = np.nanmin(np.maximum(t1, t2), axis=-1)
+        hits = (enter <= leave) & (leave > 0) & (enter > 0)
+        # The sight line over the roof (height h_o at distance `enter`) comes down
+        # to the agent's height h at enter * (H - h) / (H - h_o).
+        h_o = HEIGHT_OF_TYPE[scene.agent_types[o]]
+        if h_o >= sensor_height_m:
+            shadow_end = np.full((n, t), np.inf)
+        else:
+            shadow_end = enter * np.maximum(sensor_height_m - height, 0.0) / (sensor_height_m - h_o)
+        behind = hits & (dist > leave) & (dist < shadow_end) & scene.valid[o][None]
         behind[o] = False
         hidden |= behind
     return hidden
@@ -84,6 +96,6 @@ def observe(scene: Scene, seed: int, model: ObservationModel = ObservationModel(
         seen[a, k:k + lengths[a, k]] = False
     if model.occlusion:
         sensor = model.sensor_xy if model.sensor_xy is not None else sensor_position(scene)
-        seen &= ~occluded(scene, np.asarray(sensor, dtype=np.float32))
+        seen &= ~occluded(scene, np.asarray(sensor, dtype=np.float32), model.sensor_height_m)
     states[~seen] = 0.0
     return replace(scene, scene_id=f"{scene.scene_id}~observed", states=states, valid=seen)

@@ -9,7 +9,7 @@ from i2xsim.intersections import GEOMETRIES
 def test_small_dataset_builds_and_reads_back(tmp_path):
     out = tmp_path / "ds"
     assert build_dataset.main(["--seed", "2", "--out", str(out), "--variants", "2",
-                               "--duration", "20", "--warmup", "40", "--jobs", "1", "--check"]) == 0
+                               "--duration", "20", "--warmup", "40", "--jobs", "1", "--check", "--observe"]) == 0
     summary = json.loads((out / "dataset.json").read_text())
     assert len(summary["recordings"]) == len(GEOMETRIES) * 2 * 3
     assert [row["geometry"] for row in summary["geometries"]] == GEOMETRIES

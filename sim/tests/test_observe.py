@@ -23,12 +23,23 @@ def scene_of(agents, types, steps=1):
 
 
 def test_a_bus_hides_the_car_behind_it_and_nothing_else():
-    # Sensor at the origin; a bus broadside at x = 10 spans bearings within +-34.4 deg.
+    # Sensor on the ground at the origin; a bus broadside at x = 10 spans
+    # bearings within +-34.4 deg.
     scene = scene_of([(10, 0, np.pi / 2, 12.0, 2.5), (20, 0, 0, 4.6, 1.8), (20, 16, 0, 4.6, 1.8),
                       (5, 0, 0, 4.6, 1.8), (20, -2, 0, 4.6, 1.8)],
                      [AGENT_BUS, AGENT_CAR, AGENT_CAR, AGENT_CAR, AGENT_CAR])
-    hidden = occluded(scene, np.zeros(2, dtype=np.float32))[:, 0]
+    hidden = occluded(scene, np.zeros(2, dtype=np.float32), sensor_height_m=0.0)[:, 0]
     assert hidden.tolist() == [False, True, False, False, True]
+
+
+def test_the_shadow_of_a_bus_ends_where_the_sight_line_over_its_roof_comes_down():
+    # Sensor 6 m up; bus roof 3.2 m, nearest corner 8.75 m away; a car's top is 1.5 m:
+    # hidden out to 8.75 * (6 - 1.5) / (6 - 3.2) = 14.06 m; a pedestrian (1.7 m) to 13.4 m.
+    scene = scene_of([(10, 0, np.pi / 2, 12.0, 2.5), (13.5, 0, 0, 4.6, 1.8), (14.5, 0, 0, 4.6, 1.8)],
+                     [AGENT_BUS, AGENT_CAR, AGENT_CAR])
+    assert occluded(scene, np.zeros(2, np.float32), 6.0)[:, 0].tolist() == [False, True, False]
+    # A sensor on the ground (2-D) never sees past the bus.
+    assert occluded(scene, np.zeros(2, np.float32), 0.0)[:, 0].tolist() == [False, True, True]
 
 
 def test_cars_do_not_occlude():
