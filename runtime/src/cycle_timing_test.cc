@@ -59,6 +59,18 @@ TEST(DeadlineMonitor, FallsBackWhenTheSlowestRecentRunWouldOverrun) {
   EXPECT_TRUE(m.model_fits(80'000'000));
 }
 
+TEST(DeadlineMonitor, RetriesTheModelAfterManySkippedCycles) {
+  DeadlineMonitor m(100, 1.0, 3);
+  m.record_model_run(500);  // a load spike
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_FALSE(m.model_fits(0));
+    m.record_fallback();
+  }
+  EXPECT_TRUE(m.model_fits(0));  // the probe
+  m.record_model_run(500);       // still slow: skipped again
+  EXPECT_FALSE(m.model_fits(0));
+}
+
 TEST(DeadlineMonitor, CountsOverruns) {
   DeadlineMonitor m(100);
   m.record_cycle(100);

@@ -4,8 +4,8 @@
 
 namespace i2x::runtime {
 
-DeadlineMonitor::DeadlineMonitor(int64_t deadline_ns, double margin)
-    : deadline_ns_(deadline_ns), margin_(margin) {}
+DeadlineMonitor::DeadlineMonitor(int64_t deadline_ns, double margin, int reprobe_after)
+    : deadline_ns_(deadline_ns), margin_(margin), reprobe_after_(reprobe_after) {}
 
 int64_t DeadlineMonitor::model_estimate_ns() const {
   const int n = std::min(recorded_, kWindow);
@@ -16,11 +16,13 @@ int64_t DeadlineMonitor::model_estimate_ns() const {
 
 bool DeadlineMonitor::model_fits(int64_t elapsed_ns) const {
   // The first cycle has no estimate and runs the model: that run is the measurement.
+  if (skipped_in_a_row_ >= reprobe_after_) return true;
   return elapsed_ns + model_estimate_ns() <= deadline_ns_;
 }
 
 void DeadlineMonitor::record_model_run(int64_t model_ns) {
   recent_[static_cast<size_t>(recorded_ % kWindow)] = model_ns;
+  skipped_in_a_row_ = 0;
   ++recorded_;
   ++counters_.model_cycles;
 }

@@ -9,17 +9,11 @@ namespace {
 constexpr int64_t kEmptyKey = std::numeric_limits<int64_t>::min();
 
 // splitmix64 finaliser: track ids are often sequential, so spread them.
-uint64_t mix(int64_t id) {
+uint64_t mix(uint32_t id) {
   uint64_t z = static_cast<uint64_t>(id) + 0x9e3779b97f4a7c15ull;
   z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
   z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
   return z ^ (z >> 31);
-}
-
-bool finite(const AgentObservation& o) {
-  return std::isfinite(o.position.x) && std::isfinite(o.position.y) &&
-         std::isfinite(o.velocity.x) && std::isfinite(o.velocity.y) && std::isfinite(o.heading) &&
-         std::isfinite(o.length) && std::isfinite(o.width);
 }
 
 }  // namespace
@@ -52,14 +46,14 @@ void TrackTable::begin_step() {
 
 bool TrackTable::observe(const AgentObservation& obs) {
   if (!step_open_) begin_step();
-  if (!finite(obs)) {
+  if (!tracks::track_is_finite(obs)) {
     ++counters_.rejected_non_finite;
     return false;
   }
-  const float dx = obs.position.x - config_.center.x;
-  const float dy = obs.position.y - config_.center.y;
+  const float dx = obs.x - config_.center.x;
+  const float dy = obs.y - config_.center.y;
   const float distance2 = dx * dx + dy * dy;
-  int slot = find(obs.track_id);
+  int slot = find(obs.id);
   if (slot >= 0 && slots_[static_cast<size_t>(slot)].observed_this_step) {
     ++counters_.rejected_duplicate;
     return false;
@@ -76,8 +70,8 @@ bool TrackTable::observe(const AgentObservation& obs) {
   s.missing_steps = 0;
   s.distance2 = distance2;
   TrackStep& c = cell(slot, ring_index(step_));
-  c.motion = {obs.position, obs.velocity, true};
-  c.heading = obs.heading;
+  c.motion = {{obs.x, obs.y}, {obs.v_x, obs.v_y}, true};
+  c.heading = obs.theta;
   ++counters_.accepted;
   return true;
 }
@@ -119,7 +113,7 @@ const TrackStep* TrackTable::newest(int slot) const {
   return nullptr;
 }
 
-int TrackTable::find(int64_t track_id) const {
+int TrackTable::find(uint32_t track_id) const {
   const size_t mask = index_keys_.size() - 1;
   for (size_t i = mix(track_id) & mask;; i = (i + 1) & mask) {
     if (index_keys_[i] == track_id) return index_slots_[i];
@@ -145,10 +139,10 @@ int TrackTable::allocate_slot(const AgentObservation& obs, float distance2) {
   }
   Slot& s = slots_[static_cast<size_t>(slot)];
   s = Slot{};
-  s.track_id = obs.track_id;
+  s.track_id = obs.id;
   s.live = true;
   for (int r = 0; r < config_.history_steps; ++r) cell(slot, r) = TrackStep{};
-  index_insert(obs.track_id, slot);
+  index_insert(obs.id, slot);
   ++live_count_;
   ++counters_.created;
   rebuild_live_list();
@@ -196,7 +190,7 @@ void TrackTable::rebuild_live_list() {
   live_list_dirty_ = false;
 }
 
-void TrackTable::index_insert(int64_t track_id, int slot) {
+void TrackTable::index_insert(uint32_t track_id, int slot) {
   const size_t mask = index_keys_.size() - 1;
   size_t i = mix(track_id) & mask;
   while (index_keys_[i] != kEmptyKey) i = (i + 1) & mask;
@@ -206,7 +200,7 @@ void TrackTable::index_insert(int64_t track_id, int slot) {
 
 // Linear probing with backward-shift deletion: no tombstones, so lookups stay
 // short however long the table runs.
-void TrackTable::index_erase(int64_t track_id) {
+void TrackTable::index_erase(uint32_t track_id) {
   const size_t mask = index_keys_.size() - 1;
   size_t i = mix(track_id) & mask;
   while (index_keys_[i] != track_id) {

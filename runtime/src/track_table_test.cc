@@ -10,11 +10,12 @@
 namespace i2x::runtime {
 namespace {
 
-AgentObservation at(int64_t id, float x, float y = 0.0f) {
+AgentObservation at(uint32_t id, float x, float y = 0.0f) {
   AgentObservation o;
-  o.track_id = id;
-  o.position = {x, y};
-  o.velocity = {1.0f, 0.0f};
+  o.id = id;
+  o.x = x;
+  o.y = y;
+  o.v_x = 1.0f;
   o.length = 4.5f;
   o.width = 1.8f;
   return o;
@@ -137,7 +138,7 @@ TEST(TrackTable, RefusesDuplicatesAndNonFiniteWithoutLosingTheGoodOne) {
   AgentObservation bad = at(2, std::numeric_limits<float>::quiet_NaN());
   EXPECT_FALSE(table.observe(bad));
   bad = at(3, 1.0f);
-  bad.heading = std::numeric_limits<float>::infinity();
+  bad.theta = std::numeric_limits<float>::infinity();
   EXPECT_FALSE(table.observe(bad));
   EXPECT_EQ(table.counters().rejected_duplicate, 1u);
   EXPECT_EQ(table.counters().rejected_non_finite, 2u);
@@ -150,14 +151,14 @@ TEST(TrackTable, IndexSurvivesHeavyChurn) {
   // Thousands of ids passing through a small table exercise backward-shift
   // deletion; every live id must stay findable and every dead one gone.
   TrackTable table(small(16, 3, 0));
-  int64_t next = 1000;
+  uint32_t next = 1000;
   for (int step = 0; step < 500; ++step) {
     table.begin_step();
-    for (int i = 0; i < 16; ++i) table.observe(at(next + i, static_cast<float>(i)));
+    for (uint32_t i = 0; i < 16; ++i) table.observe(at(next + i, static_cast<float>(i)));
     table.end_step();
-    for (int i = 0; i < 16; ++i) ASSERT_GE(table.find(next + i), 0) << step;
+    for (uint32_t i = 0; i < 16; ++i) ASSERT_GE(table.find(next + i), 0) << step;
     // The crowd before went unobserved and max_missing is 0: all of it is gone.
-    for (int i = 0; i < 16; ++i) ASSERT_EQ(table.find(next - 16 + i), -1) << step;
+    for (uint32_t i = 0; i < 16; ++i) ASSERT_EQ(table.find(next - 16 + i), -1) << step;
     next += (step % 3 == 0) ? 16 : 0;  // a new crowd every third step
   }
   EXPECT_EQ(table.size(), 16);
@@ -166,7 +167,9 @@ TEST(TrackTable, IndexSurvivesHeavyChurn) {
 TEST(TrackTable, StepsDoNotAllocateAfterConstruction) {
   TrackTable table(small(256, 50, 10));
   std::vector<AgentObservation> crowd;
-  for (int i = 0; i < 300; ++i) crowd.push_back(at(i, static_cast<float>(i % 97), i * 0.5f));
+  for (uint32_t i = 0; i < 300; ++i) {
+    crowd.push_back(at(i, static_cast<float>(i % 97), static_cast<float>(i) * 0.5f));
+  }
   std::vector<TrackStep> h(50);
   testing::CountAllocations scope;
   for (int step = 0; step < 120; ++step) {

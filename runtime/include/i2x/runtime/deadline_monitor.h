@@ -3,6 +3,8 @@
 // among the last `window` cycles times a safety margin: a cycle that would
 // overrun sends the constant-velocity fallback instead, and is counted. A
 // model run that overran anyway is counted too, and raises the estimate.
+// Since only model runs refresh the estimate, a model that was skipped for
+// `reprobe_after` cycles in a row is tried once more (a load spike passes).
 #pragma once
 
 #include <array>
@@ -20,12 +22,15 @@ class DeadlineMonitor {
  public:
   static constexpr int kWindow = 32;
 
-  DeadlineMonitor(int64_t deadline_ns, double margin = 1.2);
+  DeadlineMonitor(int64_t deadline_ns, double margin = 1.2, int reprobe_after = 50);
 
   // `elapsed_ns`: time spent in this cycle before the model stage.
   bool model_fits(int64_t elapsed_ns) const;
   void record_model_run(int64_t model_ns);
-  void record_fallback() { ++counters_.fallback_cycles; }
+  void record_fallback() {
+    ++counters_.fallback_cycles;
+    ++skipped_in_a_row_;
+  }
   // Called at the end of every cycle with its total time.
   void record_cycle(int64_t cycle_ns);
 
@@ -36,6 +41,8 @@ class DeadlineMonitor {
  private:
   int64_t deadline_ns_;
   double margin_;
+  int reprobe_after_;
+  int skipped_in_a_row_ = 0;
   std::array<int64_t, kWindow> recent_{};
   int recorded_ = 0;
   DeadlineCounters counters_;

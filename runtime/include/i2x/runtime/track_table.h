@@ -21,23 +21,13 @@
 #include <vector>
 
 #include "i2x/runtime/cv_predictor.h"
+#include "i2x/tracks/track_frame.h"
 
 namespace i2x::runtime {
 
-enum class AgentType : uint8_t { kCar = 0, kBus, kTruck, kMotorcycle, kBicycle, kPedestrian };
-inline constexpr int kNumAgentTypes = 6;
-
-// One agent as perception reports it in one frame (the V2X-Seq track columns
-// the model uses), already checked for finiteness by the io layer.
-struct AgentObservation {
-  int64_t track_id = 0;
-  AgentType type = AgentType::kCar;
-  Vec2 position;
-  Vec2 velocity;
-  float heading = 0.0f;  // rad, counter-clockwise from +x
-  float length = 0.0f;
-  float width = 0.0f;
-};
+using payload::AgentType;
+// One agent as a track source (CSV replay, UDP feed) reports it in one frame.
+using AgentObservation = tracks::Track;
 
 struct TrackTableConfig {
   int capacity = 256;          // N_max of the board profile
@@ -80,7 +70,7 @@ class TrackTable {
   // Live slots in ascending slot order; stable for a track while it lives.
   std::span<const int> live_slots() const { return {live_list_.data(), live_list_.size()}; }
 
-  int64_t track_id(int slot) const { return slots_[static_cast<size_t>(slot)].track_id; }
+  uint32_t track_id(int slot) const { return slots_[static_cast<size_t>(slot)].track_id; }
   AgentType type(int slot) const { return slots_[static_cast<size_t>(slot)].type; }
   float length(int slot) const { return slots_[static_cast<size_t>(slot)].length; }
   float width(int slot) const { return slots_[static_cast<size_t>(slot)].width; }
@@ -92,15 +82,15 @@ class TrackTable {
   const TrackStep* newest(int slot) const;
 
   // Slot of a live track id, or -1.
-  int find(int64_t track_id) const;
+  int find(uint32_t track_id) const;
 
   const TrackTableCounters& counters() const { return counters_; }
   uint64_t steps() const { return step_; }
 
  private:
   struct Slot {
-    int64_t track_id = 0;
-    AgentType type = AgentType::kCar;
+    uint32_t track_id = 0;
+    AgentType type = AgentType::kUnknown;
     float length = 0.0f;
     float width = 0.0f;
     bool live = false;
@@ -123,8 +113,8 @@ class TrackTable {
   int allocate_slot(const AgentObservation& obs, float distance2);
   int capacity_victim(float new_distance2) const;
   void release_slot(int slot);
-  void index_insert(int64_t track_id, int slot);
-  void index_erase(int64_t track_id);
+  void index_insert(uint32_t track_id, int slot);
+  void index_erase(uint32_t track_id);
   void rebuild_live_list();
 
   TrackTableConfig config_;
@@ -133,7 +123,8 @@ class TrackTable {
   std::vector<int> free_slots_;
   std::vector<int> live_list_;
   bool live_list_dirty_ = false;
-  // Open-addressing id -> slot index, power-of-two size >= 2 * capacity.
+  // Open-addressing id -> slot index, power-of-two size >= 2 * capacity;
+  // keys are widened so that one value (kEmptyKey) can mean "free".
   std::vector<int64_t> index_keys_;
   std::vector<int> index_slots_;
   int live_count_ = 0;
