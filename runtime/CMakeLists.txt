@@ -22,3 +22,10 @@ i2x_test(track_table_test SOURCES src/track_table_test.cc
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/kernels/CMakeLists.txt")
   add_subdirectory(kernels)
 endif()
+
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(i2x-rsu app/i2x_rsu_main.cc)
+find_package(CLI11 CONFIG REQUIRED)
+target_link_libraries(i2x-rsu PRIVATE i2x_runtime nlohmann_json::nlohmann_json CLI11::CLI11)
+target_compile_definitions(i2x-rsu PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+i2x_warnings(i2x-rsu)

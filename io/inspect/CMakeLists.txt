@@ -4,8 +4,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
 
 i2x_library(i2x_inspect
-  SOURCES src/inspect.cc
-  DEPS i2x_io_signal nlohmann_json::nlohmann_json
+  SOURCES src/inspect.cc src/inspect_payload.cc
+  DEPS i2x_io_signal i2x_io_payload nlohmann_json::nlohmann_json
   PUBLIC_DEPS CLI11::CLI11)
 target_compile_definitions(i2x_inspect PRIVATE I2X_DEFAULT_DBC="${I2X_SIGNAL_DBC}")
 

@@ -9,6 +9,7 @@ constexpr i2x::io::InspectSubcommand kInspectSubcommands[] = {
     i2x::io::add_can_subcommand,
     i2x::io::add_tscbm_subcommand,
     i2x::io::add_serial_subcommand,
+    i2x::io::add_payload_subcommand,
 };
 
 }  // namespace

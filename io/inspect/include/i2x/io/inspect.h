@@ -26,6 +26,7 @@ using InspectSubcommand = void (*)(CLI::App& app, InspectContext& context);
 void add_can_subcommand(CLI::App& app, InspectContext& context);
 void add_tscbm_subcommand(CLI::App& app, InspectContext& context);
 void add_serial_subcommand(CLI::App& app, InspectContext& context);
+void add_payload_subcommand(CLI::App& app, InspectContext& context);
 
 // Runs the CLI over argv with the given subcommands; returns the exit status.
 int run_inspect(int argc, const char* const* argv, std::span<const InspectSubcommand> subcommands,
