@@ -25,3 +25,12 @@ if(I2X_BUILD_TESTS AND TARGET i2x_io_signal)
       LABELS "hil;tests" TIMEOUT 600 RESOURCE_LOCK hil_vm)
   endif()
 endif()
+
+# End to end: the committed recording through i2x-rsu, payloads decoded back.
+if(I2X_BUILD_TESTS AND NOT CMAKE_CROSSCOMPILING AND TARGET i2x-rsu)
+  add_test(NAME e2e_replay
+           COMMAND ${I2X_PYTHON} -m pytest -q -p no:cacheprovider
+                   ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_replay.py)
+  set_tests_properties(e2e_replay PROPERTIES LABELS "e2e;tests" TIMEOUT 600
+    ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>;I2X_INSPECT=$<TARGET_FILE:i2x-inspect>;I2X_SOURCE_DIR=${CMAKE_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
+endif()

@@ -72,7 +72,12 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
     payload::AgentPrediction& a = agents_[n];
     a.track_id = tracks_.track_id(slot);
     a.type = tracks_.type(slot);
-    a.pose.position = {newest->motion.position.x, newest->motion.position.y};
+    // The pose is the agent's at the cycle time: an agent not observed in this
+    // cycle is moved on from its last observation at its last velocity, so
+    // receivers never mistake an old position for the present one.
+    const float since_s = config_.dt_s * static_cast<float>(tracks_.missing_steps(slot));
+    a.pose.position = {newest->motion.position.x + newest->motion.velocity.x * since_s,
+                       newest->motion.position.y + newest->motion.velocity.y * since_s};
     a.pose.heading_rad = newest->heading;
     a.pose.speed_m_s = std::hypot(newest->motion.velocity.x, newest->motion.velocity.y);
     ++n;

@@ -50,6 +50,7 @@ struct PredictionEncoder::Impl {
 
   std::vector<int> order;                // agent indices, priority order
   std::vector<float> priority_distance;  // per agent
+  std::vector<int8_t> coarsest_level;    // per agent: the coarsest level its steps fit
   std::vector<std::array<size_t, kDetailLevels.size()>>
       size_at_level;                  // per agent, bytes at each DetailLevel
   std::vector<int8_t> level;          // per agent; -1 = not sent
@@ -77,6 +78,7 @@ struct PredictionEncoder::Impl {
     order.resize(n);
     priority_distance.resize(n);
     size_at_level.resize(n);
+    coarsest_level.resize(n);
     level.resize(n);
     reserve_after.resize(n + 1);
   }
@@ -102,6 +104,26 @@ struct PredictionEncoder::Impl {
       if (!std::isfinite(m.probability)) return false;
       for (int t = 0; t < config.future_steps; ++t) {
         if (!plausible(m.points[static_cast<size_t>(t)])) return false;
+      }
+    }
+    return true;
+  }
+
+  // True when every step of the agent's modes at `detail` (from its pose, then
+  // point to point) fits the Step coding's byte per axis. Steps are taken in
+  // closed loop from reconstructed points, which lie within half a unit of the
+  // true ones, hence the half-unit margin.
+  bool steps_fit(const AgentPrediction& a, DetailLevel detail) const {
+    const double limit_m = (127.0 - 0.5) * resolution_mm * 1e-3;
+    const int n_points = config.future_steps / detail.stride;
+    for (int k = 0; k < config.num_modes; ++k) {
+      const ModePrediction& m = a.modes[static_cast<size_t>(k)];
+      double x = a.pose.position.x, y = a.pose.position.y;
+      for (int j = 0; j < n_points; ++j) {
+        const Point& p = m.points[static_cast<size_t>((j + 1) * detail.stride - 1)];
+        if (std::abs(p.x - x) > limit_m || std::abs(p.y - y) > limit_m) return false;
+        x = p.x;
+        y = p.y;
       }
     }
     return true;
@@ -300,6 +322,18 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
       ++st.agents_invalid;
       continue;
     }
+    // Thinned levels take longer steps; a fast agent may only fit the finer
+    // ones (the levels' strides grow, so the feasible ones are a prefix).
+    int feasible = -1;
+    while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
+           s.steps_fit(a, s.effective(kDetailLevels[static_cast<size_t>(feasible + 1)]))) {
+      ++feasible;
+    }
+    if (feasible < 0) {
+      ++st.agents_invalid;  // a step longer than the coding can carry
+      continue;
+    }
+    s.coarsest_level[static_cast<size_t>(i)] = static_cast<int8_t>(feasible);
     s.priority_distance[static_cast<size_t>(i)] = s.distance_to_conflict(a.pose.position);
     s.order[static_cast<size_t>(n_valid++)] = i;
   }
@@ -313,7 +347,9 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
 
   // 2. Sizes: every agent at the coarsest level (the reserve), the others
   //    only when the plan asks (0 = not built yet); and the header alone.
-  const size_t coarsest = kDetailLevels.size() - 1;
+  const auto coarsest_of = [&](int agent) {
+    return static_cast<size_t>(s.coarsest_level[static_cast<size_t>(agent)]);
+  };
   const auto size_of = [&](int agent, size_t l) {
     size_t& size = s.size_at_level[static_cast<size_t>(agent)][l];
     if (size == 0) {
@@ -324,7 +360,7 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   for (int p = 0; p < n_valid; ++p) {
     const int agent = s.order[static_cast<size_t>(p)];
     s.size_at_level[static_cast<size_t>(agent)].fill(0);
-    size_of(agent, coarsest);
+    size_of(agent, coarsest_of(agent));
   }
   const size_t header = s.build_fragment(frame, 0, 0, 0) + kPerFragmentSlack;
   const size_t mtu = s.config.mtu;
@@ -332,8 +368,9 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   s.reserve_after[static_cast<size_t>(n_valid)] = 0;
   for (int p = n_valid - 1; p >= 0; --p) {
     const int agent = s.order[static_cast<size_t>(p)];
-    s.reserve_after[static_cast<size_t>(p)] = s.reserve_after[static_cast<size_t>(p + 1)] +
-                                              s.size_at_level[static_cast<size_t>(agent)][coarsest];
+    s.reserve_after[static_cast<size_t>(p)] =
+        s.reserve_after[static_cast<size_t>(p + 1)] +
+        s.size_at_level[static_cast<size_t>(agent)][coarsest_of(agent)];
   }
 
   // 3. Plan: walk agents in priority order and give each the richest level
@@ -350,12 +387,12 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     const int agent = s.order[static_cast<size_t>(p)];
     const size_t room_in_budget = budget > spent + open ? budget - spent - open : 0;
     int chosen = -1;
-    for (size_t l = 0; l < kDetailLevels.size(); ++l) {
+    for (size_t l = 0; l <= coarsest_of(agent); ++l) {
       const size_t size = size_of(agent, l);
       const bool fits_mtu = size + header <= mtu;
       const bool leaves_reserve =
           size + s.reserve_after[static_cast<size_t>(p + 1)] <= room_in_budget;
-      if (fits_mtu && (leaves_reserve || l == coarsest)) {
+      if (fits_mtu && (leaves_reserve || l == coarsest_of(agent))) {
         chosen = static_cast<int>(l);
         break;
       }

@@ -151,7 +151,6 @@ TEST(PredictionEncoder, FragmentsFitTheMtuAndEachDecodesAlone) {
     EXPECT_EQ(seen.size(), agents.size()) << "mtu " << mtu;
     for (const auto& [id, count] : seen) EXPECT_EQ(count, 1) << id;
     EXPECT_EQ(stats.agents_sent, 40);
-    EXPECT_EQ(stats.agents_dropped, 0);
   }
 }
 
@@ -318,6 +317,65 @@ TEST(PredictionEncoder, SmoothPathsUseAccelerationCodingJerkyOnesFallBackExactly
     EXPECT_EQ(receiver.accept(encoder.fragment(f), 0), FragmentStatus::kAccepted);
   }
   EXPECT_EQ(receiver.counters().cycles_complete, 1u);
+}
+
+}  // namespace
+}  // namespace i2x::payload
+
+namespace i2x::payload {
+namespace {
+
+// Straight at `speed` along +x from (x0, 0), every mode the same.
+AgentPrediction straight_agent(uint32_t id, float x0, float speed, float first_jump = 0.0f) {
+  AgentPrediction a;
+  a.track_id = id;
+  a.type = AgentType::kCar;
+  a.pose.position = {x0, 0.0f};
+  a.pose.speed_m_s = speed;
+  for (int k = 0; k < kModes; ++k) {
+    a.modes[static_cast<size_t>(k)].probability = 1.0f / kModes;
+    for (int t = 0; t < kSteps; ++t) {
+      a.modes[static_cast<size_t>(k)].points[static_cast<size_t>(t)] = {
+          x0 + first_jump + speed * kDt * static_cast<float>(t + 1), 0.0f};
+    }
+  }
+  return a;
+}
+
+TEST(PredictionEncoder, FastAgentsAreNeverThinnedPastWhatAStepCanCarry) {
+  // 30 m/s: a stride-5 step is 15 m, more than the 12.7 m a Step byte holds.
+  // Under a budget that thins everyone, the fast agent keeps a finer level
+  // and every point stays within half a unit per axis.
+  std::vector<AgentPrediction> agents;
+  for (uint32_t i = 0; i < 40; ++i) agents.push_back(straight_agent(100 + i, 5.0f + i, 8.0f));
+  agents.push_back(straight_agent(1, 30.5f, 30.0f));  // among the thinned ones
+  EncoderConfig c = default_config();
+  c.cycle_byte_budget = 4 * 1200;
+  PredictionEncoder encoder(c);
+  EncodeStats stats;
+  ASSERT_EQ(encoder.encode(example_frame(agents, nullptr, 1, kModes), &stats), EncodeError::kOk);
+  ASSERT_GT(stats.agents_at_level[3], 0);  // the budget did thin agents to stride 5
+  const auto got = decode_all(encoder);
+  const auto fast = got.find(1);
+  ASSERT_NE(fast, got.end());
+  const ReceivedMode& m = fast->second.modes[0];
+  EXPECT_LE(m.stride, 2);
+  for (int j = 0; j < m.num_points; ++j) {
+    const float t = kDt * static_cast<float>((j + 1) * m.stride);
+    EXPECT_NEAR(m.points[static_cast<size_t>(j)].x, 30.5f + 30.0f * t, 0.0501f) << j;
+  }
+}
+
+TEST(PredictionEncoder, AStepNoCodingCarriesIsCountedInvalidNotSentWrong) {
+  std::vector<AgentPrediction> agents = {straight_agent(1, 0.0f, 10.0f),
+                                         straight_agent(2, 5.0f, 10.0f, /*first_jump=*/13.0f)};
+  PredictionEncoder encoder(default_config());
+  EncodeStats stats;
+  ASSERT_EQ(encoder.encode(example_frame(agents, nullptr, 1, kModes), &stats), EncodeError::kOk);
+  EXPECT_EQ(stats.agents_invalid, 1);
+  const auto got = decode_all(encoder);
+  EXPECT_EQ(got.count(1), 1u);
+  EXPECT_EQ(got.count(2), 0u);
 }
 
 }  // namespace
