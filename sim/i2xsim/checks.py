@@ -13,7 +13,7 @@ from matplotlib.path import Path as PolygonPath
 from scipy.spatial import cKDTree
 
 from . import canlog, dbc, mapjson, v2xseq
-from .scene import AGENT_PEDESTRIAN, MOVE_NAMES, Scene
+from .scene import AGENT_PEDESTRIAN, SIGNAL_MOVE_NAMES, Scene
 from .signals import COLOR_OF_EVENT
 
 LANE_TOLERANCE_M = 2.0
@@ -66,8 +66,9 @@ def head_groups(folder: Path, scene: Scene):
     for lane_id, direction in zip(scene.light_lane_ids, scene.light_directions):
         found = {e["signal_group"] for e in lanes.values()
                  if e["is_intersection"] and e["predecessors"] == [lane_id]
-                 and e["turn_direction"] == MOVE_NAMES[direction]}
-        _require(len(found) == 1, folder, f"head {lane_id}/{MOVE_NAMES[direction]}: groups {found}")
+                 and e["turn_direction"] == SIGNAL_MOVE_NAMES[direction]}
+        _require(len(found) == 1, folder,
+                 f"head {lane_id}/{SIGNAL_MOVE_NAMES[direction]}: groups {found}")
         groups.append(found.pop())
     return groups
 

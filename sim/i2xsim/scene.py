@@ -33,8 +33,9 @@ LIGHT_COLOR_NAMES = ["UNKNOWN", "RED", "YELLOW", "GREEN"]
 MOVE_UNKNOWN, MOVE_STRAIGHT, MOVE_LEFT, MOVE_RIGHT, MOVE_UTURN = range(5)
 MOVE_NAMES = ["UNKNOWN", "STRAIGHT", "LEFT", "RIGHT", "UTURN"]
 # Signal heads for crossings (real data, e.g. SinD's pedestrian lights); DBC numbers too.
+# Kept out of MOVE_NAMES, whose five entries lanes and vehicle heads use.
 MOVE_PEDESTRIAN, MOVE_BICYCLE = 5, 6
-MOVE_NAMES += ["PEDESTRIAN", "BICYCLE"]
+SIGNAL_MOVE_NAMES = MOVE_NAMES + ["PEDESTRIAN", "BICYCLE"]
 
 # Columns of Scene.states.
 STATE_X, STATE_Y, STATE_HEADING, STATE_VX, STATE_VY, STATE_LENGTH, STATE_WIDTH = range(7)

@@ -24,8 +24,8 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from .scene import (AGENT_BICYCLE, AGENT_BUS, AGENT_CAR, AGENT_MOTORCYCLE, AGENT_PEDESTRIAN,
-                    AGENT_TRUCK, AGENT_TYPE_NAMES, LIGHT_COLOR_NAMES, LIGHT_UNKNOWN, MOVE_NAMES,
-                    STATE_DIM, Scene)
+                    AGENT_TRUCK, AGENT_TYPE_NAMES, LIGHT_COLOR_NAMES, LIGHT_UNKNOWN,
+                    SIGNAL_MOVE_NAMES, STATE_DIM, Scene)
 
 TRACK_COLUMNS = ["city", "timestamp", "id", "type", "sub_type", "tag", "x", "y", "z", "length",
                  "width", "height", "theta", "v_x", "v_y", "intersect_id"]
@@ -41,7 +41,7 @@ _TYPE_OF_NAME = {
     "TRICYCLIST": AGENT_MOTORCYCLE, "BICYCLE": AGENT_BICYCLE, "CYCLIST": AGENT_BICYCLE,
     "PEDESTRIAN": AGENT_PEDESTRIAN,
 }
-_DIRECTION_OF_NAME = {name: i for i, name in enumerate(MOVE_NAMES)}
+_DIRECTION_OF_NAME = {name: i for i, name in enumerate(SIGNAL_MOVE_NAMES)}
 _DIRECTION_OF_NAME.update({"NONE": 0, "STRAIGHT": 1, "FORWARD": 1, "U_TURN": 4})
 
 DT = 0.1
@@ -114,7 +114,7 @@ def write_lights(scene: Scene, path: Path, city: str = "SUMO") -> None:
             for slot in range(3):
                 cells.append(LIGHT_COLOR_NAMES[scene.light_colors[k, h, slot]])
                 cells.append(f"{scene.light_remaining[k, h, slot]:.1f}")
-            lines.append(f"{city},{ts},{x:.3f},{y:.3f},{MOVE_NAMES[scene.light_directions[h]]},"
+            lines.append(f"{city},{ts},{x:.3f},{y:.3f},{SIGNAL_MOVE_NAMES[scene.light_directions[h]]},"
                          f"{scene.light_lane_ids[h]},{','.join(cells)},{scene.intersection_id}")
     Path(path).write_text("\n".join(lines) + "\n")
 
