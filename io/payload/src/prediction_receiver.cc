@@ -202,6 +202,8 @@ struct PredictionReceiver::Impl {
     bool in_use = false;
     uint32_t rsu_id = 0;
     uint32_t newest_cycle = 0;
+    uint64_t newest_time_ms = 0;
+    int64_t last_heard_ns = 0;
   };
 
   ReceiverConfig config;
@@ -252,13 +254,25 @@ struct PredictionReceiver::Impl {
     return *oldest;
   }
 
-  Source* source(uint32_t rsu) {
+  // The RSU's entry; a new RSU takes a free entry, or the one heard from
+  // longest ago once that is silent for source_forget_ns (a vehicle drives
+  // past one RSU after another).
+  Source* source(uint32_t rsu, int64_t now_ns) {
     Source* unused = nullptr;
+    Source* quietest = nullptr;
     for (Source& s : sources) {
       if (s.in_use && s.rsu_id == rsu) return &s;
       if (!s.in_use && unused == nullptr) unused = &s;
+      if (s.in_use && (quietest == nullptr || s.last_heard_ns < quietest->last_heard_ns)) {
+        quietest = &s;
+      }
     }
-    return unused;
+    if (unused != nullptr) return unused;
+    if (now_ns - quietest->last_heard_ns > config.source_forget_ns) {
+      *quietest = Source{};
+      return quietest;
+    }
+    return nullptr;
   }
 
   FragmentStatus accept(std::span<const uint8_t> bytes, int64_t now_ns) {
@@ -272,14 +286,17 @@ struct PredictionReceiver::Impl {
   FragmentStatus place(std::span<const uint8_t> bytes, int64_t now_ns, const fb::Prediction** pp) {
     if (const FragmentStatus s = check(bytes, config, pp); s != FragmentStatus::kAccepted) return s;
     const fb::Prediction& p = **pp;
-    Source* src = source(p.rsu_id());
+    Source* src = source(p.rsu_id(), now_ns);
     if (src == nullptr) return FragmentStatus::kTooManySources;
 
     Slot* slot = find_slot(p.rsu_id(), p.cycle());
     if (slot == nullptr) {
-      // Every cycle not in a slot at or before the newest was delivered or
-      // expired: a fragment of it comes too late to be used.
-      if (src->in_use && cycle_diff(p.cycle(), src->newest_cycle) <= 0) {
+      // A cycle not in a slot whose counter and time are both at or before
+      // the newest was delivered or expired: too late to be used. Either one
+      // moving on makes it new, so an RSU that restarts its counter (time
+      // goes on) or steps its clock back (the counter goes on) is still heard.
+      if (src->in_use && cycle_diff(p.cycle(), src->newest_cycle) <= 0 &&
+          p.time_ms() <= src->newest_time_ms) {
         return FragmentStatus::kStale;
       }
     } else {
@@ -311,10 +328,15 @@ struct PredictionReceiver::Impl {
     } else {
       slot = &free_slot();
       start_cycle(p, now_ns, slot);
-      if (!src->in_use || cycle_diff(p.cycle(), src->newest_cycle) > 0) {
-        *src = {true, p.rsu_id(), p.cycle()};
+      if (!src->in_use || cycle_diff(p.cycle(), src->newest_cycle) > 0 ||
+          p.time_ms() > src->newest_time_ms) {
+        src->in_use = true;
+        src->rsu_id = p.rsu_id();
+        src->newest_cycle = p.cycle();
+        src->newest_time_ms = p.time_ms();
       }
     }
+    src->last_heard_ns = now_ns;
     for (uint32_t i = 0; i < n_new; ++i) {
       detail::read_agent(*p.agents()->Get(i), p.resolution_mm(), p.fragment_index(),
                          &slot->agents[static_cast<size_t>(slot->num_agents++)]);

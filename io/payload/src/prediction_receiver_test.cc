@@ -120,7 +120,9 @@ TEST(PredictionReceiver, FragmentsOfAnOlderCycleAreStale) {
   EXPECT_EQ(got.cycles.size(), 1u);
   // The counter wraps: 2 is later than 0xFFFFFFF0.
   const auto other_rsu_old = encode_cycle(0xFFFFFFF0u, 1, 10);
-  const auto other_rsu_new = encode_cycle(2, 1, 10);
+  auto other_rsu_new = encode_cycle(2, 1, 10);
+  const uint64_t old_time = fb::GetPrediction(other_rsu_old[0].data())->time_ms();
+  ASSERT_TRUE(fb::GetMutablePrediction(other_rsu_new[0].data())->mutate_time_ms(old_time + 1800));
   EXPECT_EQ(receiver.accept(other_rsu_old[0], 0), FragmentStatus::kAccepted);
   EXPECT_EQ(receiver.accept(other_rsu_new[0], 0), FragmentStatus::kAccepted);
   EXPECT_EQ(receiver.accept(other_rsu_old[0], 0), FragmentStatus::kStale);
@@ -290,12 +292,37 @@ TEST(PredictionReceiver, NewCyclesEvictTheOldestWhenAllSlotsAreBusy) {
   EXPECT_FALSE(got.cycles[0].complete);
 }
 
-TEST(PredictionReceiver, TooManySourcesAreCounted) {
+TEST(PredictionReceiver, TooManySourcesAreCountedUntilOneFallsSilent) {
   PredictionReceiver receiver(small_config(), {});
   for (uint32_t rsu = 0; rsu < PredictionReceiver::kMaxSources; ++rsu) {
-    EXPECT_EQ(receiver.accept(encode_cycle(1, 1, rsu)[0], 0), FragmentStatus::kAccepted);
+    EXPECT_EQ(receiver.accept(encode_cycle(1, 1, rsu)[0], rsu), FragmentStatus::kAccepted);
   }
-  EXPECT_EQ(receiver.accept(encode_cycle(1, 1, 100)[0], 0), FragmentStatus::kTooManySources);
+  EXPECT_EQ(receiver.accept(encode_cycle(1, 1, 100)[0], 1'000'000'000),
+            FragmentStatus::kTooManySources);
+  // Five seconds later the vehicle has driven on: the RSU heard from longest
+  // ago (rsu 0) gives its entry to the new one.
+  EXPECT_EQ(receiver.accept(encode_cycle(1, 1, 100)[0], 6'000'000'000), FragmentStatus::kAccepted);
+  EXPECT_EQ(receiver.counters().of(FragmentStatus::kTooManySources), 1u);
+}
+
+TEST(PredictionReceiver, RsuThatRestartsItsCycleCounterIsStillHeard) {
+  Collector got;
+  PredictionReceiver receiver(small_config(), got.handler());
+  auto before = encode_cycle(5000, 1);
+  ASSERT_EQ(receiver.accept(before[0], 0), FragmentStatus::kAccepted);
+  // After a restart the counter is back at 0 but the time has moved on.
+  auto after = encode_cycle(0, 1);
+  ASSERT_TRUE(fb::GetMutablePrediction(after[0].data())
+                  ->mutate_time_ms(fb::GetPrediction(before[0].data())->time_ms() + 30'000));
+  EXPECT_EQ(receiver.accept(after[0], 1), FragmentStatus::kAccepted);
+  EXPECT_EQ(receiver.accept(after[0], 2), FragmentStatus::kStale);
+  auto next = encode_cycle(1, 1);
+  ASSERT_TRUE(fb::GetMutablePrediction(next[0].data())
+                  ->mutate_time_ms(fb::GetPrediction(after[0].data())->time_ms() + 100));
+  EXPECT_EQ(receiver.accept(next[0], 3), FragmentStatus::kAccepted);
+  ASSERT_EQ(got.cycles.size(), 3u);
+  EXPECT_EQ(got.cycles[1].cycle, 0u);
+  EXPECT_EQ(got.cycles[2].cycle, 1u);
 }
 
 TEST(PredictionReceiver, MoreAgentsThanConfiguredAreRejected) {

@@ -76,6 +76,7 @@ struct ReceiverConfig {
   size_t max_fragment_bytes = kMaxMtu;
   int64_t assembly_timeout_ns = 300'000'000;  // then a partial cycle is delivered
   int cycles_in_flight = 3;                   // <= kMaxCyclesInFlight
+  int64_t source_forget_ns = 5'000'000'000;   // a silent RSU's entry may go to a new one
 };
 
 struct ReceiverCounters {
