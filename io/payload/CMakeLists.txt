@@ -33,6 +33,7 @@ i2x_test(payload_test
   DEPS i2x_io_payload LABELS unit)
 # Counts heap allocations by replacing the global operator new: its own binary.
 i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
+          src/allocation_counter.cc
   DEPS i2x_io_payload LABELS unit)
 
 i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS i2x_io_payload

@@ -1,61 +1,24 @@
 // Encode + fragment and receive run in the 10 Hz cycle: after start-up they
-// must not touch the heap. This binary replaces the global operator new to
-// count every allocation made while a counting window is open.
+// must not touch the heap.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
-#include <new>
 
+#include "allocation_counter.h"
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
 #include "test_frames.h"
 
-namespace {
-std::atomic<bool> counting{false};
-std::atomic<long> allocations{0};
-
-void* counted_alloc(std::size_t size) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-}  // namespace
-
-void* operator new(std::size_t size) { return counted_alloc(size); }
-void* operator new[](std::size_t size) { return counted_alloc(size); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1);
-  return std::malloc(size == 0 ? 1 : size);
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1);
-  return std::malloc(size == 0 ? 1 : size);
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-
 namespace i2x::payload {
 namespace {
-
-struct CountingWindow {
-  CountingWindow() {
-    allocations = 0;
-    counting = true;
-  }
-  ~CountingWindow() { counting = false; }
-};
 
 TEST(PayloadAllocations, CounterSeesAnAllocation) {
   long seen = 0;
   {
-    CountingWindow window;
+    testing::CountingWindow window;
     auto* p = new int(3);
-    seen = allocations.load();
+    seen = window.allocations();
     delete p;
   }
   EXPECT_EQ(seen, 1);  // the window works, so a zero below means something
@@ -72,11 +35,11 @@ TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
   const auto start = std::chrono::steady_clock::now();
   constexpr int kCycles = 20;
   {
-    CountingWindow window;
+    testing::CountingWindow window;
     for (uint32_t cycle = 0; cycle < kCycles; ++cycle) {
       encoder.encode(testing::example_frame(agents, &signal, cycle, 6), &stats);
     }
-    during = allocations.load();
+    during = window.allocations();
   }
   const std::chrono::duration<double, std::milli> elapsed =
       std::chrono::steady_clock::now() - start;
@@ -97,7 +60,7 @@ TEST(PayloadAllocations, ReceiveAndReassembleAllocateNothingAfterStartUp) {
       {.max_agents = 64}, [&delivered](const ReceivedCycle& c) { delivered += c.agents.size(); });
   long during = -1;
   {
-    CountingWindow window;
+    testing::CountingWindow window;
     for (uint32_t cycle = 0; cycle < 5; ++cycle) {
       encoder.encode(testing::example_frame(agents, nullptr, cycle, 6), nullptr);
       for (int f = 0; f < encoder.fragment_count(); ++f) {
@@ -105,7 +68,7 @@ TEST(PayloadAllocations, ReceiveAndReassembleAllocateNothingAfterStartUp) {
         receiver.accept(encoder.fragment(f), cycle * 100'000'000ll);  // duplicate path too
       }
     }
-    during = allocations.load();
+    during = window.allocations();
   }
   EXPECT_EQ(during, 0);
   EXPECT_EQ(delivered, 5 * agents.size());
