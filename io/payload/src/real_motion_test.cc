@@ -144,6 +144,7 @@ struct Measured {
   double max_error_m = 0.0;
   double sum_error_m = 0.0;
   size_t points = 0;
+  std::vector<std::vector<uint8_t>> first_fragments;  // fragments 0 and 1 of cycle 0
 };
 
 // Encodes the windows 32 agents per cycle at full detail and decodes them.
@@ -196,6 +197,9 @@ Measured measure(const std::vector<Window>& windows, const char* seed_prefix) {
     r.fragments += stats.fragments;
     for (int f = 0; f < encoder.fragment_count(); ++f) {
       EXPECT_EQ(receiver.accept(encoder.fragment(f), 0), FragmentStatus::kAccepted);
+      if (cycle == 0 && f < 2) {
+        r.first_fragments.emplace_back(encoder.fragment(f).begin(), encoder.fragment(f).end());
+      }
       if (seed_dir != nullptr && cycle == 0 && f < 2) {
         std::ofstream(std::filesystem::path(seed_dir) /
                           (std::string(seed_prefix) + "_fragment_" + std::to_string(f)),
@@ -232,6 +236,23 @@ TEST(RealMotion, SindPedestrians) {
   report("SinD pedestrians", m, 1.0);
   EXPECT_LE(m.max_error_m, kBound);
   EXPECT_GT(m.sum_error_m / static_cast<double>(m.points), 0.0);  // quantised, not copied
+}
+
+// The fuzz seeds were written on x86-64 from these recordings; the same
+// bytes from this build prove the wire format did not change and the encoder
+// gives the same bits on every CPU (CI runs this under qemu-aarch64 too).
+TEST(RealMotion, EncodingMatchesTheCommittedFragmentsBitForBit) {
+  const Measured m = measure(sind_pedestrians(), "sind");
+  ASSERT_EQ(m.first_fragments.size(), 2u);
+  for (size_t f = 0; f < 2; ++f) {
+    std::ifstream in(std::string(I2X_SOURCE_DIR) +
+                         "/io/payload/payload_receiver_fuzz_corpus/sind_fragment_" +
+                         std::to_string(f),
+                     std::ios::binary);
+    ASSERT_TRUE(in);
+    const std::vector<uint8_t> committed((std::istreambuf_iterator<char>(in)), {});
+    EXPECT_EQ(m.first_fragments[f], committed) << "fragment " << f;
+  }
 }
 
 TEST(RealMotion, VtpTlVehicles) {
