@@ -38,3 +38,6 @@ i2x_signal_test(socketcan_source_test)
 i2x_signal_test(serial_protocol_test)
 i2x_signal_test(serial_port_test)
 i2x_signal_test(tscbm_test)
+
+
+add_subdirectory(fuzz)

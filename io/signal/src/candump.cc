@@ -1,5 +1,6 @@
 #include "i2x/io/candump.h"
 
+#include <cstdint>
 #include <ctime>
 #include <fstream>
 #include <sstream>
@@ -29,9 +30,12 @@ bool parse_timestamp(std::string_view s, size_t* i, int64_t* ns) {
   ++*i;
   int64_t seconds = 0;
   int digits = 0;
+  // Nanoseconds since 1970 fit int64 until 2262; later "times" are corrupt.
+  constexpr int64_t kMaxSeconds = INT64_MAX / 1'000'000'000 - 1;
   while (*i < s.size() && s[*i] >= '0' && s[*i] <= '9') {
-    if (++digits > 12) return false;  // beyond year 33000: not a candump time
+    ++digits;
     seconds = seconds * 10 + (s[*i] - '0');
+    if (seconds > kMaxSeconds) return false;
     ++*i;
   }
   if (digits == 0 || *i >= s.size() || s[*i] != '.') return false;

@@ -47,6 +47,7 @@ TEST(CandumpLine, NamesTheCauseOfEveryBadLine) {
   const std::vector<std::pair<std::string, CandumpError>> bad{
       {"can0 300#00", CandumpError::kBadTimestamp},
       {"(12.) can0 300#00", CandumpError::kBadTimestamp},
+      {"(17221238398.0) can0 300#00", CandumpError::kBadTimestamp},  // ns overflow int64
       {"(1.0)can0 300#00", CandumpError::kSyntax},
       {"(1.0) can0 300 00", CandumpError::kBadId},
       {"(1.0) can0 800#00", CandumpError::kBadId},
