@@ -13,6 +13,7 @@ i2x_library(i2x_io_signal
     src/serial_port.cc
     src/serial_protocol.cc
     src/signal_can_codec.cc
+    src/signal_inputs.cc
     src/socketcan_source.cc
     src/tscbm.cc
     src/udp_receiver.cc
@@ -38,6 +39,8 @@ i2x_signal_test(socketcan_source_test)
 i2x_signal_test(serial_protocol_test)
 i2x_signal_test(serial_port_test)
 i2x_signal_test(tscbm_test)
+i2x_signal_test(signal_inputs_test)
+i2x_signal_test(no_allocation_test)
 
 
 add_subdirectory(fuzz)

@@ -1,0 +1,76 @@
+#include "i2x/io/signal_inputs.h"
+
+namespace i2x::io {
+
+PollResult CanSignalInput::poll(int64_t now_ns) {
+  PollResult result;
+  CanFrame frame;
+  CanDecodeResult decoded;
+  for (int i = 0; i < max_frames_; ++i) {
+    const ReadStatus status = source_.read(&frame);
+    if (status == ReadStatus::kFailed) result.failed = true;
+    if (status != ReadStatus::kFrame) break;
+    ++result.items;
+    codec_.decode(frame, now_ns, &decoded);
+    if (decoded.has_heartbeat) tracker_.heartbeat(now_ns);
+    for (int g = 0; g < decoded.group_count; ++g)
+      result.groups += tracker_.update(decoded.groups[static_cast<size_t>(g)]) ? 1 : 0;
+  }
+  return result;
+}
+
+bool SerialSignalInput::connect(const SerialPortConfig& config, std::string* error) {
+  port_.reset();
+  auto port = SerialPort::open(config, error);
+  if (!port) return false;
+  port_.emplace(std::move(*port));
+  return true;
+}
+
+void SerialSignalInput::take(std::span<const uint8_t> payload, int64_t now_ns, PollResult* result) {
+  ++result->items;
+  const int n = decode_serial_payload(codec_, payload, now_ns, groups_, &framer_);
+  for (int g = 0; g < n; ++g)
+    result->groups += tracker_.update(groups_[static_cast<size_t>(g)]) ? 1 : 0;
+}
+
+void SerialSignalInput::disconnect(int64_t now_ns) {
+  port_.reset();
+  PollResult ignored;
+  framer_.flush([&](uint8_t, std::span<const uint8_t> p) { take(p, now_ns, &ignored); });
+}
+
+PollResult SerialSignalInput::poll(int64_t now_ns) {
+  PollResult result;
+  if (!port_) return result;
+  // A line at 115200 baud brings ~1.2 kB per cycle; 16 reads of 512 bytes is ample.
+  for (int i = 0; i < 16; ++i) {
+    const int n = port_->read(read_buffer_);
+    if (n < 0) {
+      result.failed = true;
+      disconnect(now_ns);
+      break;
+    }
+    if (n == 0) break;
+    framer_.feed(std::span(read_buffer_).first(static_cast<size_t>(n)),
+                 [&](uint8_t, std::span<const uint8_t> p) { take(p, now_ns, &result); });
+  }
+  return result;
+}
+
+PollResult TscbmSignalInput::poll(int64_t now_ns) {
+  PollResult result;
+  for (int i = 0; i < max_datagrams_; ++i) {
+    const int n = receiver_.receive(datagram_);
+    if (n < 0) result.failed = true;
+    if (n <= 0) break;
+    ++result.items;
+    const int groups =
+        decoder_.decode(std::span(datagram_).first(static_cast<size_t>(n)), now_ns, groups_);
+    for (int g = 0; g < groups; ++g)
+      result.groups += tracker_.update(groups_[static_cast<size_t>(g)]) ? 1 : 0;
+  }
+  return result;
+}
+
+}  // namespace i2x::io
