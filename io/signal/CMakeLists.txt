@@ -6,6 +6,8 @@ target_include_directories(i2x_signal_types INTERFACE
 
 # Decoders and sources for every signal-controller input: DBC-described CAN
 # (SocketCAN, candump replay), the serial framing, NTCIP 1202 TSCBM over UDP.
+find_package(nlohmann_json CONFIG REQUIRED)  # start-up configuration only
+
 i2x_library(i2x_io_signal
   SOURCES
     src/candump.cc
@@ -16,8 +18,10 @@ i2x_library(i2x_io_signal
     src/signal_inputs.cc
     src/socketcan_source.cc
     src/tscbm.cc
+    src/tscbm_mapping.cc
     src/udp_receiver.cc
     src/signal_tracker.cc
+  DEPS nlohmann_json::nlohmann_json
   PUBLIC_DEPS i2x_signal_types)
 
 # The DBC every test and tool reads; the decoder follows it, never a copy of it.
@@ -44,3 +48,12 @@ i2x_signal_test(no_allocation_test)
 
 
 add_subdirectory(fuzz)
+
+if(I2X_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_executable(signal_decode_bench src/signal_decode_bench.cc)
+  target_link_libraries(signal_decode_bench PRIVATE i2x_io_signal benchmark::benchmark_main)
+  target_compile_definitions(signal_decode_bench PRIVATE
+    I2X_SIGNAL_DBC="${I2X_SIGNAL_DBC}" I2X_SHARED_DATA="${I2X_SHARED_DATA}")
+  i2x_warnings(signal_decode_bench)
+endif()

@@ -158,6 +158,37 @@ bool inspect_candump(const std::string& log_path, const std::string& dbc_path, s
   return true;
 }
 
+// With a site mapping: one line per signal group, as the runtime will see it.
+bool tscbm_groups(const TscbmMessage& message, const std::string& mapping_path, std::ostream& out,
+                  std::ostream& err) {
+  std::vector<TscbmMapping> mapping;
+  std::string error;
+  if (!load_tscbm_mapping(mapping_path, &mapping, &error)) {
+    err << error << '\n';
+    return false;
+  }
+  json errors = json::object();
+  for (const TscbmMapping& m : mapping) {
+    auto decoder = TscbmDecoder::create(std::span(&m, 1), &error);
+    std::array<SignalGroupState, 1> state{};
+    json j = {{"phase", m.number}};
+    if (decoder->decode(message, 0, state) == 1) {
+      j.update(group_json(state[0]));
+    } else {
+      j["group"] = m.group_id;
+      for (size_t e = 0; e < static_cast<size_t>(TscbmError::kCount); ++e) {
+        if (decoder->count(static_cast<TscbmError>(e)) == 0) continue;
+        const char* cause = to_string(static_cast<TscbmError>(e));
+        j["error"] = cause;
+        errors[cause] = errors.value(cause, 0) + 1;
+      }
+    }
+    line(out, j);
+  }
+  line(out, {{"summary", {{"messages", 1}, {"errors", errors}}}});
+  return true;
+}
+
 json phase_times_json(const SignalGroupState& g) {
   return {{"color", color_name(g.color)},
           {"event_state", event_state_name(g.event_state)},
@@ -165,7 +196,8 @@ json phase_times_json(const SignalGroupState& g) {
           {"max_end_s", seconds_or_null(g.max_end_s)}};
 }
 
-bool inspect_tscbm(const std::string& blob_path, std::ostream& out, std::ostream& err) {
+bool inspect_tscbm(const std::string& blob_path, const std::string& mapping_path, std::ostream& out,
+                   std::ostream& err) {
   std::vector<uint8_t> bytes;
   if (!read_file(blob_path, &bytes, err)) return false;
   TscbmMessage message;
@@ -190,6 +222,7 @@ bool inspect_tscbm(const std::string& blob_path, std::ostream& out, std::ostream
   }
   line(out, {{"message", header}});
   json errors = json::object();
+  if (!mapping_path.empty()) return tscbm_groups(message, mapping_path, out, err);
   // One single-phase decoder per output, so a rejected phase is named with its cause.
   constexpr std::pair<TscbmOutput, const char*> kOutputs[] = {
       {TscbmOutput::kVehiclePhase, "vehicle"},
@@ -271,11 +304,15 @@ void add_can_subcommand(CLI::App& app, InspectContext& context) {
 void add_tscbm_subcommand(CLI::App& app, InspectContext& context) {
   auto* sub = app.add_subcommand("tscbm", "Decode an NTCIP 1202 TSCBM SPaT blob, per phase");
   auto blob = std::make_shared<std::string>();
+  auto mapping = std::make_shared<std::string>();
   sub->add_option("blob", *blob, "file holding one 241- or 245-byte message")
       ->required()
       ->check(CLI::ExistingFile);
-  sub->callback([&context, blob] {
-    context.status = inspect_tscbm(*blob, *context.out, *context.err) ? 0 : 1;
+  sub->add_option("--mapping", *mapping,
+                  "site phase-to-group mapping (JSON); then one line per signal group")
+      ->check(CLI::ExistingFile);
+  sub->callback([&context, blob, mapping] {
+    context.status = inspect_tscbm(*blob, *mapping, *context.out, *context.err) ? 0 : 1;
   });
 }
 

@@ -83,7 +83,7 @@ TEST(Inspect, CandumpLogBecomesOneJsonLinePerFrame) {
 TEST(Inspect, TscbmBlobBecomesOneJsonLinePerPhase) {
   std::ostringstream out, err;
   ASSERT_TRUE(
-      inspect_tscbm(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin", out, err))
+      inspect_tscbm(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin", "", out, err))
       << err.str();
   const auto lines = lines_of(out.str());
   ASSERT_EQ(lines.size(), 18u);  // message, 16 phases, summary
@@ -96,6 +96,24 @@ TEST(Inspect, TscbmBlobBecomesOneJsonLinePerPhase) {
   EXPECT_EQ(lines[2]["vehicle"]["color"], "GREEN");
   EXPECT_EQ(lines[4]["pedestrian"]["color"], "RED");  // don't walk
   EXPECT_EQ(lines[17]["summary"]["errors"].size(), 0u);
+}
+
+TEST(Inspect, TscbmWithASiteMappingGivesOneLinePerGroup) {
+  const std::string mapping =
+      temp_file("mapping.json",
+                R"([{"phase": 2, "group": 5, "movement": "straight"}, {"phase": 1, "group": 6}])");
+  std::ostringstream out, err;
+  ASSERT_TRUE(inspect_tscbm(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin", mapping,
+                            out, err))
+      << err.str();
+  const auto lines = lines_of(out.str());
+  ASSERT_EQ(lines.size(), 4u);  // message, 2 groups, summary
+  EXPECT_EQ(lines[1]["group"], 5);
+  EXPECT_EQ(lines[1]["phase"], 2);
+  EXPECT_EQ(lines[1]["color"], "GREEN");
+  EXPECT_EQ(lines[1]["movement"], "straight");
+  EXPECT_EQ(lines[2]["group"], 6);
+  EXPECT_EQ(lines[2]["color"], "RED");
 }
 
 TEST(Inspect, SerialCaptureBecomesOneJsonLinePerFrame) {

@@ -187,6 +187,47 @@ TEST(Tscbm, MappingIsCheckedAtStartUp) {
   EXPECT_NE(error.find("twice"), std::string::npos);
 }
 
+TEST(Tscbm, MappingFromJson) {
+  std::vector<TscbmMapping> mapping;
+  std::string error;
+  ASSERT_TRUE(parse_tscbm_mapping(R"([
+      {"phase": 2, "group": 1, "movement": "straight"},
+      {"phase": 1, "group": 2, "movement": "left", "permissive": true},
+      {"phase": 4, "group": 9, "output": "pedestrian", "movement": "pedestrian"}])",
+                                  &mapping, &error))
+      << error;
+  ASSERT_EQ(mapping.size(), 3u);
+  EXPECT_EQ(mapping[0].number, 2);
+  EXPECT_EQ(mapping[0].group_id, 1);
+  EXPECT_EQ(mapping[0].movement, Movement::kStraight);
+  EXPECT_EQ(mapping[0].output, TscbmOutput::kVehiclePhase);
+  EXPECT_TRUE(mapping[1].permissive);
+  EXPECT_EQ(mapping[2].output, TscbmOutput::kPedestrianPhase);
+  auto d = decoder_for(mapping);
+  std::array<SignalGroupState, kMaxSignalGroups> out{};
+  ASSERT_EQ(d->decode(real_blob(), 0, out), 3);
+  EXPECT_EQ(out[0].group_id, 1);
+  EXPECT_EQ(out[0].color, SignalColor::kGreen);  // phase 2 drives group 1
+
+  const std::pair<const char*, const char*> bad[] = {
+      {"{}", "array"},
+      {"[1]", "not an object"},
+      {R"([{"group": 1}])", "\"phase\""},
+      {R"([{"phase": 17, "group": 1}])", "\"phase\""},
+      {R"([{"phase": 1, "group": -1}])", "\"group\""},
+      {R"([{"phase": 1, "group": 1, "output": "tram"}])", "tram"},
+      {R"([{"phase": 1, "group": 1, "movement": "sideways"}])", "sideways"},
+      {R"([{"phase": 1, "group": 1, "permissive": 1}])", "permissive"},
+      {R"([{"phase": 0, "group": 1}])", "1..16"},
+      {R"([{"phase": 1, "group": 1}, {"phase": 2, "group": 1}])", "twice"},
+      {"[{", "array"}};
+  for (const auto& [text, expected] : bad) {
+    EXPECT_FALSE(parse_tscbm_mapping(text, &mapping, &error)) << text;
+    EXPECT_NE(error.find(expected), std::string::npos) << text << " -> " << error;
+  }
+  EXPECT_FALSE(load_tscbm_mapping("/nonexistent/map.json", &mapping, &error));
+}
+
 TEST(TscbmUdp, ReceivesTheBlobOverLoopbackAndDropsOversizedDatagrams) {
   std::string error;
   UdpReceiverConfig config;

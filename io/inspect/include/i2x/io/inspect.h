@@ -36,7 +36,10 @@ int run_inspect(int argc, const char* const* argv, std::span<const InspectSubcom
 // message on err) only when the input cannot be read at all.
 bool inspect_candump(const std::string& log_path, const std::string& dbc_path, std::ostream& out,
                      std::ostream& err);
-bool inspect_tscbm(const std::string& blob_path, std::ostream& out, std::ostream& err);
+// mapping_path empty: one line per phase (vehicle, pedestrian, overlap);
+// else one line per signal group of that mapping.
+bool inspect_tscbm(const std::string& blob_path, const std::string& mapping_path, std::ostream& out,
+                   std::ostream& err);
 bool inspect_serial(const std::string& capture_path, const std::string& dbc_path, std::ostream& out,
                     std::ostream& err);
 

@@ -9,6 +9,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "i2x/io/signal_snapshot.h"
@@ -72,6 +73,17 @@ struct TscbmMapping {
 
 // Phases 1..n as vehicle groups 1..n, the common default of an 8-phase NEMA dual ring.
 std::vector<TscbmMapping> one_to_one_tscbm_mapping(int phases = 8);
+
+// A site's mapping as JSON, read at start-up:
+//   [{"phase": 2, "group": 2, "output": "vehicle", "movement": "straight",
+//     "permissive": false}, ...]
+// "output" is vehicle | pedestrian | overlap (default vehicle); "movement" one of
+// the Movement names (default unknown); "permissive" defaults to false.
+// Returns false with *error naming the entry and field.
+bool parse_tscbm_mapping(std::string_view json_text, std::vector<TscbmMapping>* mapping,
+                         std::string* error);
+bool load_tscbm_mapping(const std::string& path, std::vector<TscbmMapping>* mapping,
+                        std::string* error);
 
 class TscbmDecoder {
  public:
