@@ -1,5 +1,6 @@
 #include "i2x/io/dbc.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <regex>
@@ -34,8 +35,11 @@ void set_raw_range(DbcSignal& s) {
   double lo = (s.min - s.offset) / s.factor;
   double hi = (s.max - s.offset) / s.factor;
   if (lo > hi) std::swap(lo, hi);
-  s.raw_min = static_cast<int64_t>(std::ceil(lo - kEps));
-  s.raw_max = static_cast<int64_t>(std::floor(hi + kEps));
+  // A range wider than any raw value the signal can hold is no limit; clamping
+  // keeps the conversion to int64 defined.
+  constexpr double kLimit = 9.0e18;
+  s.raw_min = static_cast<int64_t>(std::clamp(std::ceil(lo - kEps), -kLimit, kLimit));
+  s.raw_max = static_cast<int64_t>(std::clamp(std::floor(hi + kEps), -kLimit, kLimit));
 }
 
 DbcParseResult fail(int line, const std::string& what) {
@@ -102,6 +106,10 @@ static DbcParseResult parse_dbc_lines(std::string_view text) {
       s.max = std::stod(m[10]);
       if (s.length < 1 || s.length > 64) return fail(line_no, "signal length not in 1..64");
       if (s.factor == 0.0) return fail(line_no, "factor 0 in SG_ " + s.name);
+      if (!std::isfinite(s.factor) || !std::isfinite(s.offset) || !std::isfinite(s.min) ||
+          !std::isfinite(s.max) || !std::isfinite((s.min - s.offset) / s.factor) ||
+          !std::isfinite((s.max - s.offset) / s.factor))
+        return fail(line_no, "non-finite scaling or range in SG_ " + s.name);
       DbcMessage& msg = dbc.messages.back();
       if (!fits(s, msg.length)) return fail(line_no, "SG_ " + s.name + " lies outside its message");
       set_raw_range(s);

@@ -97,6 +97,13 @@ TEST(Dbc, RejectsWhatItCannotDecodeWithALineNumber) {
   EXPECT_NE(parse_dbc("BO_ 1 M: 8 X\n SG_ s : 0|8@1+ (1,0) [0|0 \"\" Y\n").error.find("SG_"),
             std::string::npos);
   EXPECT_FALSE(parse_dbc("BO_ 99999999999999999999 M: 8 X\n").dbc);
+  EXPECT_NE(
+      parse_dbc("BO_ 1 M: 8 X\n SG_ s : 0|8@1+ (1,0) [0|inf] \"\" Y\n").error.find("non-finite"),
+      std::string::npos);
+  // Found by fuzz_dbc_parse: a range far beyond int64 once divided by the factor.
+  DbcParseResult wide = parse_dbc("BO_ 1 M: 8 X\n SG_ s : 0|8@1+ (1e-9,0) [-7e10|7e10] \"\" Y\n");
+  ASSERT_TRUE(wide.dbc) << wide.error;
+  EXPECT_TRUE(dbc_in_range(wide.dbc->messages[0].signals[0], 255));
   EXPECT_FALSE(parse_dbc("BO_ 1 A: 8 X\nBO_ 1 B: 8 X\n").dbc);
   EXPECT_NE(load_dbc("/nonexistent/x.dbc").error.find("cannot open"), std::string::npos);
 }

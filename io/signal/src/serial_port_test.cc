@@ -74,6 +74,30 @@ TEST_F(SerialPortTest, RawBytesSurviveTheLineDiscipline) {
   EXPECT_EQ(framer.count(SerialError::kBadCrc), 0u);
 }
 
+TEST_F(SerialPortTest, SplitMergedAndCorruptFramesOverTheLine) {
+  const std::vector<uint8_t> a = frame(1, std::vector<uint8_t>(24, 0x01));
+  // Split: the controller's writes end mid-header and mid-payload.
+  controller_writes({a.begin(), a.begin() + 2});
+  drain();
+  controller_writes({a.begin() + 2, a.begin() + 15});
+  drain();
+  EXPECT_TRUE(sequences.empty());
+  controller_writes({a.begin() + 15, a.end()});
+  drain();
+  // Merged: two frames and a corrupt one between them in a single write.
+  std::vector<uint8_t> merged = frame(2, {0x02});
+  std::vector<uint8_t> corrupt = frame(3, {0x03, 0x03});
+  corrupt[4] ^= 0x40;
+  merged.insert(merged.end(), corrupt.begin(), corrupt.end());
+  const std::vector<uint8_t> d = frame(4, {0x04});
+  merged.insert(merged.end(), d.begin(), d.end());
+  controller_writes(merged);
+  drain();
+  EXPECT_EQ(sequences, (std::vector<int>{1, 2, 4}));
+  EXPECT_EQ(framer.count(SerialError::kBadCrc), 1u);
+  EXPECT_EQ(framer.count(SerialError::kSequenceGap), 1u);
+}
+
 TEST_F(SerialPortTest, AFrameCutByAReconnectCostsOnlyThatFrame) {
   std::vector<uint8_t> cut = frame(5, std::vector<uint8_t>(32, 0x42));
   cut.resize(17);
