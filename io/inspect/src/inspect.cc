@@ -1,6 +1,7 @@
 #include "i2x/io/inspect.h"
 
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <memory>
@@ -11,6 +12,7 @@
 #include "i2x/io/candump.h"
 #include "i2x/io/serial_protocol.h"
 #include "i2x/io/signal_can_codec.h"
+#include "i2x/io/socketcan_source.h"
 #include "i2x/io/tscbm.h"
 
 namespace i2x::io {
@@ -96,6 +98,76 @@ std::string default_dbc() { return I2X_DEFAULT_DBC; }
 
 }  // namespace
 
+json frame_json(const CanFrame& frame, const CanDecodeResult& result) {
+  json j = {
+      {"t", static_cast<double>(frame.timestamp_ns) * 1e-9}, {"id", frame.id}, {"fd", frame.fd}};
+  if (result.has_heartbeat)
+    j["heartbeat"] = {{"alive_counter", result.heartbeat.alive_counter},
+                      {"controller_mode", result.heartbeat.controller_mode},
+                      {"num_groups", result.heartbeat.num_groups},
+                      {"cycle_time_s", seconds_or_null(result.heartbeat.cycle_time_s)}};
+  if (result.group_count > 0) {
+    json groups = json::array();
+    for (int i = 0; i < result.group_count; ++i)
+      groups.push_back(group_json(result.groups[static_cast<size_t>(i)]));
+    j["groups"] = groups;
+  }
+  if (result.rejected > 0) {
+    j["error"] = to_string(result.first_error);
+    j["rejected"] = result.rejected;
+  }
+  return j;
+}
+
+json can_errors_json(const SignalCanCodec& codec) {
+  json errors = json::object();
+  for (size_t i = 0; i < static_cast<size_t>(CanError::kCount); ++i)
+    if (codec.count(static_cast<CanError>(i)) > 0)
+      errors[to_string(static_cast<CanError>(i))] = codec.count(static_cast<CanError>(i));
+  return errors;
+}
+
+bool inspect_socketcan(const std::string& interface, int max_frames, int idle_timeout_ms,
+                       const std::string& dbc_path, std::ostream& out, std::ostream& err) {
+  auto codec = codec_from(dbc_path, err);
+  if (!codec) return false;
+  SocketCanConfig config;
+  config.interface = interface;
+  const auto ids = codec->ids();
+  config.ids.assign(ids.begin(), ids.end());
+  std::string error;
+  auto source = SocketCanSource::open(config, &error);
+  if (!source) {
+    err << error << '\n';
+    return false;
+  }
+  CanFrame frame;
+  CanDecodeResult result;
+  int frames = 0;
+  while (max_frames <= 0 || frames < max_frames) {
+    const ReadStatus status = source->read(&frame);
+    if (status == ReadStatus::kFailed) {
+      err << interface << ": receive failed: " << std::strerror(source->last_errno()) << '\n';
+      break;
+    }
+    if (status != ReadStatus::kFrame) {
+      if (!source->wait_readable(idle_timeout_ms)) break;  // the bus went quiet
+      continue;
+    }
+    ++frames;
+    codec->decode(frame, frame.timestamp_ns, &result);
+    line(out, frame_json(frame, result));
+  }
+  json errors = can_errors_json(*codec);
+  for (size_t i = 0; i < static_cast<size_t>(SocketCanError::kCount); ++i)
+    if (source->count(static_cast<SocketCanError>(i)) > 0)
+      errors[std::string("socket_") + to_string(static_cast<SocketCanError>(i))] =
+          source->count(static_cast<SocketCanError>(i));
+  line(out, {{"summary",
+              {{"frames", frames}, {"accepted", codec->accepted_frames()}, {"errors", errors}}}});
+  return true;
+}
+
 bool inspect_candump(const std::string& log_path, const std::string& dbc_path, std::ostream& out,
                      std::ostream& err) {
   auto codec = codec_from(dbc_path, err);
@@ -121,32 +193,12 @@ bool inspect_candump(const std::string& log_path, const std::string& dbc_path, s
     // Lines skipped on the way to this frame lie before it; report them first.
     report_bad_lines();
     codec->decode(frame, frame.timestamp_ns, &result);
-    json j = {{"line", frame_line},
-              {"t", static_cast<double>(frame.timestamp_ns) * 1e-9},
-              {"id", frame.id},
-              {"fd", frame.fd}};
-    if (result.has_heartbeat)
-      j["heartbeat"] = {{"alive_counter", result.heartbeat.alive_counter},
-                        {"controller_mode", result.heartbeat.controller_mode},
-                        {"num_groups", result.heartbeat.num_groups},
-                        {"cycle_time_s", seconds_or_null(result.heartbeat.cycle_time_s)}};
-    if (result.group_count > 0) {
-      json groups = json::array();
-      for (int i = 0; i < result.group_count; ++i)
-        groups.push_back(group_json(result.groups[static_cast<size_t>(i)]));
-      j["groups"] = groups;
-    }
-    if (result.rejected > 0) {
-      j["error"] = to_string(result.first_error);
-      j["rejected"] = result.rejected;
-    }
+    json j = frame_json(frame, result);
+    j["line"] = frame_line;
     line(out, j);
   }
   report_bad_lines();
-  json errors = json::object();
-  for (size_t i = 0; i < static_cast<size_t>(CanError::kCount); ++i)
-    if (codec->count(static_cast<CanError>(i)) > 0)
-      errors[to_string(static_cast<CanError>(i))] = codec->count(static_cast<CanError>(i));
+  json errors = can_errors_json(*codec);
   for (size_t i = 0; i < static_cast<size_t>(CandumpError::kCount); ++i)
     if (replay->count(static_cast<CandumpError>(i)) > 0)
       errors[std::string("candump_") + to_string(static_cast<CandumpError>(i))] =
@@ -290,14 +342,31 @@ bool inspect_serial(const std::string& capture_path, const std::string& dbc_path
 
 void add_can_subcommand(CLI::App& app, InspectContext& context) {
   auto* sub = app.add_subcommand("can", "Decode a candump log (-l/-L format) with the DBC");
-  auto log = std::make_shared<std::string>();
-  auto dbc = std::make_shared<std::string>(default_dbc());
-  sub->add_option("log", *log, "candump log file")->required()->check(CLI::ExistingFile);
-  sub->add_option("--dbc", *dbc, "DBC describing the controller frames")
+  struct Options {
+    std::string log, interface, dbc = default_dbc();
+    int count = 0, idle_timeout_ms = 1000;
+  };
+  auto o = std::make_shared<Options>();
+  auto* log = sub->add_option("log", o->log, "candump log file")->check(CLI::ExistingFile);
+  auto* live = sub->add_option("--interface", o->interface,
+                               "read a SocketCAN interface live instead (e.g. can0, vcan0)");
+  log->excludes(live);
+  sub->add_option("--count", o->count, "live: stop after this many frames (0 = no limit)");
+  sub->add_option("--idle-timeout-ms", o->idle_timeout_ms, "live: stop when the bus is quiet")
+      ->capture_default_str();
+  sub->add_option("--dbc", o->dbc, "DBC describing the controller frames")
       ->check(CLI::ExistingFile)
       ->capture_default_str();
-  sub->callback([&context, log, dbc] {
-    context.status = inspect_candump(*log, *dbc, *context.out, *context.err) ? 0 : 1;
+  sub->callback([&context, o] {
+    if (o->log.empty() == o->interface.empty()) {
+      *context.err << "can: give a candump log or --interface\n";
+      context.status = 1;
+      return;
+    }
+    const bool ok = o->log.empty() ? inspect_socketcan(o->interface, o->count, o->idle_timeout_ms,
+                                                       o->dbc, *context.out, *context.err)
+                                   : inspect_candump(o->log, o->dbc, *context.out, *context.err);
+    context.status = ok ? 0 : 1;
   });
 }
 

@@ -168,6 +168,13 @@ TEST(Inspect, CommandLineRunsSubcommandsAndRejectsBadUse) {
   EXPECT_EQ(lines_of(text).size(), 18u);
   EXPECT_NE(run({}, &text), 0);  // a subcommand is required
   EXPECT_NE(run({"frobnicate"}, &text), 0);
+  EXPECT_NE(run({"can"}, &text), 0);  // neither a log nor an interface
+  EXPECT_NE(text.find("--interface"), std::string::npos);
+  // Live mode: on this host there is no AF_CAN; in the HIL VM no such interface.
+  EXPECT_EQ(run({"can", "--interface", "i2x-nosuch0", "--count", "1"}, &text), 1);
+  EXPECT_TRUE(text.find("PF_CAN") != std::string::npos ||
+              text.find("i2x-nosuch0") != std::string::npos)
+      << text;
   EXPECT_NE(run({"can", "/nonexistent.log"}, &text), 0);
   EXPECT_NE(text.find("/nonexistent.log"), std::string::npos);
 }

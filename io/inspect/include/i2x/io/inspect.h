@@ -36,6 +36,10 @@ int run_inspect(int argc, const char* const* argv, std::span<const InspectSubcom
 // message on err) only when the input cannot be read at all.
 bool inspect_candump(const std::string& log_path, const std::string& dbc_path, std::ostream& out,
                      std::ostream& err);
+// Live frames from a SocketCAN interface until max_frames (0: no limit) or the
+// bus is quiet for idle_timeout_ms. Fails when the socket cannot be opened.
+bool inspect_socketcan(const std::string& interface, int max_frames, int idle_timeout_ms,
+                       const std::string& dbc_path, std::ostream& out, std::ostream& err);
 // mapping_path empty: one line per phase (vehicle, pedestrian, overlap);
 // else one line per signal group of that mapping.
 bool inspect_tscbm(const std::string& blob_path, const std::string& mapping_path, std::ostream& out,
