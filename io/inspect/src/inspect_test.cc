@@ -83,7 +83,7 @@ TEST(Inspect, CandumpLogBecomesOneJsonLinePerFrame) {
 TEST(Inspect, TscbmBlobBecomesOneJsonLinePerPhase) {
   std::ostringstream out, err;
   ASSERT_TRUE(
-      inspect_tscbm(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin", out, err))
+      inspect_tscbm(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin", "", out, err))
       << err.str();
   const auto lines = lines_of(out.str());
   ASSERT_EQ(lines.size(), 18u);  // message, 16 phases, summary
@@ -96,6 +96,24 @@ TEST(Inspect, TscbmBlobBecomesOneJsonLinePerPhase) {
   EXPECT_EQ(lines[2]["vehicle"]["color"], "GREEN");
   EXPECT_EQ(lines[4]["pedestrian"]["color"], "RED");  // don't walk
   EXPECT_EQ(lines[17]["summary"]["errors"].size(), 0u);
+}
+
+TEST(Inspect, TscbmWithASiteMappingGivesOneLinePerGroup) {
+  const std::string mapping =
+      temp_file("mapping.json",
+                R"([{"phase": 2, "group": 5, "movement": "straight"}, {"phase": 1, "group": 6}])");
+  std::ostringstream out, err;
+  ASSERT_TRUE(inspect_tscbm(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin", mapping,
+                            out, err))
+      << err.str();
+  const auto lines = lines_of(out.str());
+  ASSERT_EQ(lines.size(), 4u);  // message, 2 groups, summary
+  EXPECT_EQ(lines[1]["group"], 5);
+  EXPECT_EQ(lines[1]["phase"], 2);
+  EXPECT_EQ(lines[1]["color"], "GREEN");
+  EXPECT_EQ(lines[1]["movement"], "straight");
+  EXPECT_EQ(lines[2]["group"], 6);
+  EXPECT_EQ(lines[2]["color"], "RED");
 }
 
 TEST(Inspect, SerialCaptureBecomesOneJsonLinePerFrame) {
@@ -150,6 +168,13 @@ TEST(Inspect, CommandLineRunsSubcommandsAndRejectsBadUse) {
   EXPECT_EQ(lines_of(text).size(), 18u);
   EXPECT_NE(run({}, &text), 0);  // a subcommand is required
   EXPECT_NE(run({"frobnicate"}, &text), 0);
+  EXPECT_NE(run({"can"}, &text), 0);  // neither a log nor an interface
+  EXPECT_NE(text.find("--interface"), std::string::npos);
+  // Live mode: on this host there is no AF_CAN; in the HIL VM no such interface.
+  EXPECT_EQ(run({"can", "--interface", "i2x-nosuch0", "--count", "1"}, &text), 1);
+  EXPECT_TRUE(text.find("PF_CAN") != std::string::npos ||
+              text.find("i2x-nosuch0") != std::string::npos)
+      << text;
   EXPECT_NE(run({"can", "/nonexistent.log"}, &text), 0);
   EXPECT_NE(text.find("/nonexistent.log"), std::string::npos);
 }
