@@ -47,6 +47,7 @@ class Geometry:
     light_horizon_s: float = 90.0  # a colour not in the next three reads as this far
     mode_bound_cap_m: float = 100.0  # the open last interval's upper bound, for the query MLP
     mode_bound_scale_m: float = 10.0
+    output_scale_m: float = 10.0  # decoder outputs are in units of this many metres
 
 
 @dataclass(frozen=True)

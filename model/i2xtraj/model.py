@@ -70,23 +70,25 @@ class I2XTrajRT(nn.Module):
         self.agent_enc = mlp(len(AGENT_FEATURES), d)
         self.hist_edge_enc = mlp(e, d)
         self.history_attn = GATv2(d, h)
-        # Continuous traffic-light encoder.
-        self.light_pe_enc = mlp(3, d)
-        self.light_dir_enc = mlp(NUM_MOVES, d)
-        self.light_edge_enc = mlp(e, d)
-        # Map encoder with lane-graph attention (static: init() in C++).
-        self.lane_enc = mlp(len(LANE_FEATURES), d)
-        self.lane_lane_edge_enc = mlp(e, d)
-        self.lane_graph_attn = GATv2(d, h)
-        self.lane_edge_enc = mlp(e, d)
+        # Modules of a switched-off part are not built, so data-parallel training
+        # sees no unused parameters and the exported graph carries no dead weight.
+        if switches.csi:  # continuous traffic-light encoder
+            self.light_pe_enc = mlp(3, d)
+            self.light_dir_enc = mlp(NUM_MOVES, d)
+            self.light_edge_enc = mlp(e, d)
+            self.prop_light = GATv2(d, h, residual=False)
+        if switches.map:  # map encoder with lane-graph attention (static: init() in C++)
+            self.lane_enc = mlp(len(LANE_FEATURES), d)
+            self.lane_lane_edge_enc = mlp(e, d)
+            self.lane_graph_attn = GATv2(d, h)
+            self.lane_edge_enc = mlp(e, d)
+            self.prop_lane = GATv2(d, h, residual=False)
         # Driving-strategy awareness: one query per maneuver interval.
         if switches.dsa:
             self.mode_query = mlp(2, d)
         else:
             self.mode_embedding = nn.Parameter(torch.randn(sizes.k, d) * 0.1)
         self.prop_history = GATv2(d, h, residual=False)
-        self.prop_light = GATv2(d, h, residual=False)
-        self.prop_lane = GATv2(d, h, residual=False)
         self.prop_norm = nn.LayerNorm(d)
         self.classifier = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, 1))
         self.nbr_edge_enc = mlp(e, d)
@@ -121,6 +123,8 @@ class I2XTrajRT(nn.Module):
             queries = self.mode_query(x["mode_bounds"])  # [K, D]
         else:
             queries = self.mode_embedding
+        if "batch_scene" in x and queries.dim() == 3:  # [S, K, D] per scene of a batch
+            queries = queries[x["batch_scene"]]
         modes = agent.unsqueeze(-2) + queries  # [N, K, D]
 
         # Proposals: cross-attention to history, lights and lanes, summed.
@@ -129,10 +133,13 @@ class I2XTrajRT(nn.Module):
             pe = torch.sin(x["light_time"] / self.pe_divisor)  # [L, 3]
             lights = self.light_pe_enc(pe) + self.light_dir_enc(x["light_dir"])  # [L, D]
             light_edges = self.light_edge_enc(x["light_edge"])  # [N, L, D]
-            light_mask = x["light_mask"].unsqueeze(0) * torch.ones_like(x["light_edge"][..., 0])  # [N, L]
-            update = update + self.prop_light(
-                modes, lights.unsqueeze(0).unsqueeze(0), light_edges.unsqueeze(-3), light_mask.unsqueeze(-2)
-            )
+            if "batch_light_index" in x:  # each agent sees its own scene's heads
+                light_keys = lights[x["batch_light_index"]].unsqueeze(-3)  # [N, 1, L, D]
+                light_mask = x["light_mask"][x["batch_light_index"]]  # [N, L]
+            else:
+                light_keys = lights.unsqueeze(0).unsqueeze(0)  # [1, 1, L, D]
+                light_mask = x["light_mask"].unsqueeze(0) * torch.ones_like(x["light_edge"][..., 0])
+            update = update + self.prop_light(modes, light_keys, light_edges.unsqueeze(-3), light_mask.unsqueeze(-2))
         if sw.map:
             lanes = self.encode_map(x)
             near = lanes[x["lane_index"]]  # [N, k_l, D]
@@ -152,7 +159,7 @@ class I2XTrajRT(nn.Module):
             modes = self.spatial[i](modes, nbrs, nbr_edges, nbr_mask)
             modes = self.temporal[i](modes, steps.unsqueeze(-3), hist_edges.unsqueeze(-3), hist_mask.unsqueeze(-2))
             modes = self.modal[i](modes, modes.unsqueeze(-3), None, mode_mask)
-        traj = self.decoder(modes).reshape(n_agents, sz.k, sz.t_f, 2)
+        traj = self.decoder(modes).reshape(n_agents, sz.k, sz.t_f, 2) * self.geo.output_scale_m
         return traj, logits
 
 
