@@ -1,0 +1,167 @@
+"""Training: resumable from checkpoints, data-parallel with torch.distributed (gloo).
+
+Single process:   python3 -m i2xtraj train --data DIR --out RUN
+Two processes:    python3 -m torch.distributed.run --nproc_per_node 2 -m i2xtraj train ...
+Each rank trains on its share of the samples; gradients are averaged by DDP.
+A checkpoint (model, optimiser, epoch, step, elapsed time) is written after
+every epoch and when the time budget runs out; --resume continues from it.
+"""
+from __future__ import annotations
+
+import json
+import os
+import random
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Dict, List
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm import tqdm
+
+from . import data, datasets, losses
+from .config import Geometry, Sizes, Switches
+from .model import I2XTrajRT, parameter_count
+
+CHECKPOINT = "checkpoint.pt"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--data", required=True, help="scene folder, or synthetic:N for hand-made scenes")
+    p.add_argument("--out", required=True, help="run folder (checkpoint, log)")
+    p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--max-minutes", type=float, default=0.0, help="wall-time budget; 0 = none")
+    p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none")
+    p.add_argument("--batch-scenes", type=int, default=4)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--stride", type=int, default=10, help="steps between sampled 'now' steps of a scene")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
+    p.add_argument("--no-csi", action="store_true", help="ablation: drop the traffic-light input")
+    p.add_argument("--no-map", action="store_true", help="ablation: drop the map")
+    p.add_argument("--no-dsa", action="store_true", help="ablation: drop driving-strategy awareness")
+    p.add_argument("--hidden", type=int, default=Sizes.hidden)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def switches_from(args) -> Switches:
+    return Switches(csi=not args.no_csi, map=not args.no_map, dsa=not args.no_dsa)
+
+
+def load_checkpoint(path: Path):
+    ckpt = torch.load(path, map_location="cpu")
+    sizes = Sizes(**ckpt["sizes"])
+    geo = Geometry(**ckpt["geometry"])
+    sw = Switches(**ckpt["switches"])
+    net = I2XTrajRT(sizes, geo, sw)
+    net.load_state_dict(ckpt["model"])
+    net.eval()
+    return net, ckpt
+
+
+def _distributed() -> tuple[int, int]:
+    if "WORLD_SIZE" in os.environ and int(os.environ["WORLD_SIZE"]) > 1:
+        if not dist.is_initialized():
+            dist.init_process_group("gloo")
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def run(args) -> Dict[str, float]:
+    torch.set_num_threads(args.threads)
+    rank, world = _distributed()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = Sizes(hidden=args.hidden)
+    geo = Geometry()
+    sw = switches_from(args)
+
+    start_epoch, step, elapsed_before = 0, 0, 0.0
+    ckpt_path = out / CHECKPOINT
+    ckpt = None
+    if args.resume and ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, map_location="cpu")
+        sizes, geo, sw = Sizes(**ckpt["sizes"]), Geometry(**ckpt["geometry"]), Switches(**ckpt["switches"])
+        start_epoch, step, elapsed_before = ckpt["epoch"], ckpt["step"], ckpt["elapsed_s"]
+
+    torch.manual_seed(args.seed)  # same initial weights on every rank
+    net = I2XTrajRT(sizes, geo, sw)
+    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
+    if ckpt is not None:
+        net.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+    model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
+
+    split = datasets.load_split(args.data, "train")
+    samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
+    mine = samples[rank::world]
+    if not mine:
+        raise ValueError(f"rank {rank}: no training samples in {args.data}")
+    batches_per_epoch = max(1, min(len(samples[r::world]) for r in range(world)) // args.batch_scenes)
+
+    log = open(out / "train_log.jsonl", "a") if rank == 0 else None
+    if rank == 0:
+        meta = {"event": "start", "samples": len(samples), "scenes": len(split.scenes), "world": world,
+                "parameters": parameter_count(net), "resumed_from_epoch": start_epoch if ckpt else None,
+                "switches": asdict(sw)}
+        log.write(json.dumps(meta) + "\n")
+        log.flush()
+    t0 = time.time()
+    stop = False
+    last = {}
+    epoch = start_epoch
+    for epoch in range(start_epoch, args.epochs):
+        rng = random.Random(args.seed * 1000 + epoch + 7919 * rank)
+        order = list(range(len(mine)))
+        rng.shuffle(order)
+        bar = tqdm(range(batches_per_epoch), desc=f"epoch {epoch + 1}/{args.epochs}", disable=rank != 0 or args.quiet,
+                   leave=False)
+        sums: Dict[str, float] = {}
+        for b in bar:
+            chosen: List[data.Sample] = [mine[i] for i in order[b * args.batch_scenes:(b + 1) * args.batch_scenes]]
+            batch = data.collate(chosen)
+            traj, logits = model(batch)
+            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa)
+            opt.zero_grad()
+            parts["loss"].backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0)
+            opt.step()
+            step += 1
+            for k, v in parts.items():
+                sums[k] = sums.get(k, 0.0) + float(v)
+            bar.set_postfix(loss=f"{float(parts['loss']):.3f}", reg=f"{float(parts['reg']):.3f}")
+            over = (args.max_minutes > 0 and (time.time() - t0) / 60.0 >= args.max_minutes) or (
+                args.max_steps > 0 and step >= args.max_steps)
+            flag = torch.tensor([1.0 if over else 0.0])
+            if world > 1:
+                dist.all_reduce(flag, op=dist.ReduceOp.MAX)  # every rank stops at the same step
+            if flag.item() > 0:
+                stop = True
+                break
+        done = b + 1
+        last = {k: v / done for k, v in sums.items()}
+        finished_epoch = epoch + 1 if not stop or done == batches_per_epoch else epoch
+        if rank == 0:
+            rec = {"event": "epoch", "epoch": epoch + 1, "step": step, "batches": done,
+                   "elapsed_s": round(elapsed_before + time.time() - t0, 1), **{k: round(v, 5) for k, v in last.items()}}
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            if not args.quiet:
+                tqdm.write(json.dumps(rec))
+            save = {"model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": finished_epoch, "step": step,
+                    "elapsed_s": elapsed_before + time.time() - t0, "sizes": asdict(sizes),
+                    "geometry": asdict(geo), "switches": asdict(sw), "data": str(args.data),
+                    "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world}
+            torch.save(save, ckpt_path.with_suffix(".tmp"))
+            os.replace(ckpt_path.with_suffix(".tmp"), ckpt_path)
+        if stop:
+            break
+    if world > 1:
+        dist.barrier()
+    if rank == 0:
+        log.write(json.dumps({"event": "end", "step": step, "elapsed_s": round(elapsed_before + time.time() - t0, 1)}) + "\n")
+        log.close()
+    return {"step": step, **last}
