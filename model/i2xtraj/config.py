@@ -19,7 +19,7 @@ class Sizes:
     k_agents: int = 16  # nearest agents within radius_m
     k_lanes: int = 16  # nearest lane segments within lane_radius_m
     l_max: int = 16  # signal heads
-    m_max: int = 256  # lane segments (static map)
+    m_max: int = 512  # lane segments (static map)
     k_lane_lane: int = 8  # lane-graph neighbours per segment
     hidden: int = 64
     heads: int = 4
@@ -34,7 +34,7 @@ class Geometry:
     dt_s: float = 0.1
     radius_m: float = 30.0  # agent-agent neighbourhood
     lane_radius_m: float = 50.0  # agent-lane and lane-lane neighbourhood
-    segment_length_m: float = 10.0  # lanes are cut into pieces at most this long
+    segment_length_m: float = 15.0  # lanes are cut into pieces at most this long
     dist_scale_m: float = 10.0  # edge distance feature = metres / dist_scale_m
     dt_scale_s: float = 1.0  # edge time feature = seconds / dt_scale_s
     speed_scale_mps: float = 10.0

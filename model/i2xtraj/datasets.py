@@ -1,7 +1,8 @@
 """Where scenes come from: the sim package's loaders, or hand-made scenes.
 
-A data spec is either a folder the sim loaders read (V2X-Seq-schema CSV, map
-JSON, signal log) with train/val/test splits by intersection, or
+A data spec is either a dataset folder of sim/i2xsim/build_dataset.py (V2X-Seq
+CSV, map JSON, signal log per recording; splits.json holds whole intersections
+out for test), read by i2xsim.dataset, or
 "synthetic:N" for N hand-made cross scenes (tests only).
 """
 from __future__ import annotations
@@ -28,14 +29,18 @@ def _synthetic(spec: str, split: str) -> Split:
     return Split(split, [synthetic.cross_scene(base + i, scene_id=f"{split}-{i}") for i in range(count)])
 
 
-def load_split(spec: str, split: str) -> Split:
+def load_split(spec: str, split: str, task: str = "50+50") -> Split:
     if spec.startswith("synthetic:"):
         return _synthetic(spec, split)
     root = Path(spec)
     if not root.exists():
         raise ValueError(f"data {spec}: no such folder")
-    loaders = importlib.import_module("i2xsim.loaders")
-    scenes = loaders.load_split(root, split)
-    for s in scenes:
-        s.validate()
-    return Split(split, list(scenes))
+    sim_dataset = importlib.import_module("i2xsim.dataset")
+    scenes = []
+    for scene in sim_dataset.load_split(root, split, task=task):
+        try:
+            scene.validate()
+        except ValueError as err:
+            raise ValueError(f"data {spec}, split {split}: {err}") from err
+        scenes.append(scene)
+    return Split(split, scenes)

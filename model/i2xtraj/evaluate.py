@@ -118,7 +118,7 @@ def add_arguments(p) -> None:
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="folder for report.json and report.md")
     p.add_argument("--split", default="test")
-    p.add_argument("--stride", type=int, default=10)
+    p.add_argument("--stride", type=int, default=0, help="as for train")
     p.add_argument("--limit", type=int, default=0, help="at most this many samples (0 = all)")
     p.add_argument("--ablation", action="append", default=[], help="NAME=CHECKPOINT, e.g. 'w/o CSI=runs/csi/checkpoint.pt'")
     p.add_argument("--ablation-note", default="", help="how the ablation models were trained")

@@ -36,7 +36,7 @@ def add_arguments(p) -> None:
     p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none")
     p.add_argument("--batch-scenes", type=int, default=4)
     p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--stride", type=int, default=10, help="steps between sampled 'now' steps of a scene")
+    p.add_argument("--stride", type=int, default=0, help="steps between extra 'now' steps of a window; 0 = its own now only")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
