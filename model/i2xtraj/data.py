@@ -59,6 +59,7 @@ def make_samples(scenes: Iterable[st.Scene], sizes: Sizes, geo: Geometry, stride
     cache = cache or MapCache(sizes, geo)
     out: List[Sample] = []
     for scene in scenes:
+        scene.validate()  # names the scene and the bad field
         try:
             map_t, raster = cache.get(scene)
             for now in now_steps(scene, sizes, stride):

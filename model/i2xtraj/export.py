@@ -145,7 +145,7 @@ def write_scene_json(scene: st.Scene, folder: Path) -> None:
         "light_lane_ids": list(scene.light_lane_ids),
         "map": None if scene.map is None else {
             "center": [float(v) for v in scene.map.center], "diameter": float(scene.map.diameter),
-            "lanes": [{"lane_id": l.lane_id, "centerline": np.asarray(l.centerline, float).round(4).tolist(),
+            "lanes": [{"lane_id": l.lane_id, "centerline": np.asarray(l.centerline, np.float32).astype(float).tolist(),
                        "turn_direction": int(l.turn_direction), "is_intersection": bool(l.is_intersection),
                        "has_traffic_control": bool(l.has_traffic_control), "predecessors": list(l.predecessors),
                        "successors": list(l.successors), "l_neighbor_id": l.l_neighbor_id,
@@ -162,18 +162,40 @@ def write_scene_json(scene: st.Scene, folder: Path) -> None:
     }, "scene_arrays.json", prefix="scene_")
 
 
+def read_scene(folder: Path) -> st.Scene:
+    """The raw scene of a golden folder (inverse of write_scene_json)."""
+    meta = json.loads((folder / "scene.json").read_text())
+    arr = ort.read_tensors(folder, "scene_arrays.json")
+    m = meta["map"]
+    lanes = {l["lane_id"]: st.Lane(l["lane_id"], np.asarray(l["centerline"], np.float32), l["turn_direction"],
+                                   l["is_intersection"], l["has_traffic_control"], l["predecessors"], l["successors"],
+                                   l["l_neighbor_id"], l["r_neighbor_id"], l["signal_group"]) for l in m["lanes"]}
+    scene = st.Scene(
+        scene_id=meta["scene_id"], intersection_id=meta["intersection_id"], geometry=meta["geometry"], dt=meta["dt"],
+        timestamps=arr["timestamps"].astype(np.float64), agent_ids=arr["agent_ids"],
+        agent_types=arr["agent_types"].astype(np.int8), states=arr["states"], valid=arr["valid"] > 0.5,
+        light_positions=arr["light_positions"], light_directions=arr["light_directions"].astype(np.int8),
+        light_lane_ids=meta["light_lane_ids"], light_colors=arr["light_colors"].astype(np.int8),
+        light_remaining=arr["light_remaining"],
+        map=st.MapData(lanes=lanes, center=np.asarray(m["center"], np.float32), diameter=m["diameter"]),
+        history_steps=meta["history_steps"], future_steps=meta["future_steps"])
+    scene.validate()
+    return scene
+
+
 def write_golden(net, scenes: List[st.Scene], sizes: Sizes, geo: Geometry, folder: Path) -> List[dict]:
     """Per scene: raw scene, preprocessed inputs (rows past stored_rows are zero) and outputs."""
     index = []
     for i, scene in enumerate(tqdm(scenes, desc="golden", leave=False)):
+        sub = folder / f"scene_{i:02d}"
+        sub.mkdir(parents=True, exist_ok=True)
+        write_scene_json(scene, sub)
+        scene = read_scene(sub)  # the tensors come from exactly what the file holds
         map_t = pp.build_map(scene, sizes, geo)
         frame = pp.build_frame(scene, map_t, sizes, geo)
         inputs = data.graph_inputs(frame, map_t.inputs)
         outputs = torch_outputs(net, inputs)
         rows = int(frame["meta_exists"].sum())
-        sub = folder / f"scene_{i:02d}"
-        sub.mkdir(parents=True, exist_ok=True)
-        write_scene_json(scene, sub)
         ort.write_tensors(sub, _trim(inputs, sizes.n_max, rows), "inputs.json", prefix="in_")
         ort.write_tensors(sub, _trim(outputs, sizes.n_max, rows), "outputs.json", prefix="out_")
         info = {"folder": sub.name, "scene_id": scene.scene_id, "intersection_id": scene.intersection_id,
@@ -285,9 +307,12 @@ def run(args) -> dict:
     sizes, geo = net.sizes, net.geo
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    # Held-out intersections first; the val split tops up a small test split.
     test = datasets.load_split(args.data, "test").scenes
+    val = datasets.load_split(args.data, "val").scenes
     train_split = datasets.load_split(args.data, "train").scenes
     golden_scenes = _pick_golden(test, args.golden)
+    golden_scenes += _pick_golden(val, args.golden - len(golden_scenes))
     if len(golden_scenes) < args.golden:
         raise ValueError(f"only {len(golden_scenes)} usable test scenes for {args.golden} golden files")
     map_t = pp.build_map(golden_scenes[0], sizes, geo)
