@@ -43,8 +43,6 @@ def input_specs(geo: Geometry) -> Dict[str, dict]:
                           f"pieces of at most {geo.segment_length_m} m in driving order); padding rows 0",
                           features=[{"name": n, "unit": u} for n, u in LANE_FEATURES],
                           normalization=f"length / {geo.segment_length_m} m"),
-        "lane_mask": dict(static=True, meaning="1 for a real lane segment, 0 for padding", features=[],
-                          normalization=ONEHOT_NORM),
         "lane_nbr_index": dict(static=True, meaning="lane graph: the k_lane_lane nearest other segments (centre "
                                f"distance <= {geo.lane_radius_m} m, ties by lower index); 0 where unused",
                                features=[], normalization="index into lane rows"),
@@ -250,7 +248,10 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
                outputs: Dict[str, np.ndarray], onnx_path: Path, report: dict | None, golden: list, calib: dict) -> dict:
     specs = input_specs(geo)
     inputs = []
-    for name in pp.GRAPH_INPUTS:
+    in_graph = [v.name for v in onnx.load(str(onnx_path)).graph.input]
+    if in_graph != pp.GRAPH_INPUTS:
+        raise ValueError(f"exported graph inputs {in_graph} differ from {pp.GRAPH_INPUTS}")
+    for name in in_graph:
         a = example[name]
         s = specs[name]
         inputs.append({"name": name, "shape": list(a.shape), "dtype": str(a.dtype), "static": s["static"],
@@ -346,6 +347,12 @@ def _pick_golden(scenes: List[st.Scene], count: int) -> List[st.Scene]:
             if by_geo[g] and len(picked) < count:
                 picked.append(by_geo[g].pop(0))
     return picked
+
+
+def ensure_ort() -> None:
+    """Installs ONNX Runtime with scripts/install-ort.sh (idempotent) when it is missing."""
+    import subprocess
+    subprocess.run(["bash", str(ort.REPO / "scripts" / "install-ort.sh")], check=True, stdin=subprocess.DEVNULL)
 
 
 def max_ort_diff(model_dir: Path, sizes: Sizes) -> float:

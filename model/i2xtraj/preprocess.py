@@ -439,7 +439,9 @@ def _near_light_change(scene: st.Scene, agents, now, now_pos, window_s: float = 
     return out
 
 
-GRAPH_INPUTS_STATIC = ["lane_attr", "lane_mask", "lane_nbr_index", "lane_nbr_edge", "lane_nbr_mask", "light_dir", "mode_bounds"]
+# lane_mask stays out of the graph: a padding segment is never an index target and
+# has no lane-graph neighbours, so the masks below already exclude it.
+GRAPH_INPUTS_STATIC = ["lane_attr", "lane_nbr_index", "lane_nbr_edge", "lane_nbr_mask", "light_dir", "mode_bounds"]
 GRAPH_INPUTS_FRAME = [
     "agent_feat",
     "agent_mask",
