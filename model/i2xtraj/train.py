@@ -1,7 +1,8 @@
 """Training: resumable from checkpoints, data-parallel with torch.distributed (gloo).
 
 Single process:   python3 -m i2xtraj train --data DIR --out RUN
-Two processes:    python3 -m torch.distributed.run --nproc_per_node 2 -m i2xtraj train ...
+Two processes:    python3 -m torch.distributed.run --nproc_per_node 2 -r 1 -t 1 -m i2xtraj train ...
+(-r 1 -t 1: Debian torch 1.13 under Python 3.11 fails to parse the default "0" of both.)
 Each rank trains on its share of the samples; gradients are averaged by DDP.
 A checkpoint (model, optimiser, epoch, step, elapsed time) is written after
 every epoch and when the time budget runs out; --resume continues from it.

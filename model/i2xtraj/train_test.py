@@ -1,0 +1,51 @@
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+
+from i2xtraj.__main__ import main
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+COMMON = ["--data", "synthetic:4", "--batch-scenes", "2", "--quiet", "--seed", "5"]
+
+
+def _weights(run: Path):
+    return torch.load(run / "checkpoint.pt", map_location="cpu")
+
+
+def test_resume_continues_exactly_where_training_stopped(tmp_path):
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    assert main(["train", "--out", str(straight), "--epochs", "2", *COMMON]) == 0
+    assert main(["train", "--out", str(resumed), "--epochs", "1", *COMMON]) == 0
+    assert _weights(resumed)["epoch"] == 1
+    assert main(["train", "--out", str(resumed), "--epochs", "2", "--resume", *COMMON]) == 0
+    a, b = _weights(straight), _weights(resumed)
+    assert (a["epoch"], a["step"]) == (b["epoch"], b["step"]) == (2, 4)
+    for name, value in a["model"].items():
+        assert torch.equal(value, b["model"][name]), name
+    events = [json.loads(line)["event"] for line in (resumed / "train_log.jsonl").read_text().splitlines()]
+    assert events.count("start") == 2 and events.count("epoch") == 2
+
+
+def test_time_budget_stops_training_and_leaves_a_checkpoint(tmp_path):
+    assert main(["train", "--out", str(tmp_path), "--epochs", "50", "--max-steps", "3", *COMMON]) == 0
+    ckpt = _weights(tmp_path)
+    assert ckpt["step"] == 3 and ckpt["epoch"] < 50
+
+
+def test_two_process_data_parallel_training_with_gloo(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(PACKAGE_DIR), "OMP_NUM_THREADS": "1"}
+    # -r 1 -t 1: Debian torch 1.13 on Python 3.11 cannot parse its own default "0" for these.
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29641", "-r", "1", "-t", "1",
+           "-m", "i2xtraj", "train", "--out", str(tmp_path), "--epochs", "1", *COMMON]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240, cwd=PACKAGE_DIR)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ckpt = _weights(tmp_path)
+    assert ckpt["world"] == 2
+    # Four scenes, two per rank, batches of two: one optimiser step, gradients averaged over both ranks.
+    assert ckpt["step"] == 1
+    start = json.loads((tmp_path / "train_log.jsonl").read_text().splitlines()[0])
+    assert start["world"] == 2 and start["samples"] == 4
