@@ -27,6 +27,7 @@ from .train import load_checkpoint
 
 OPSET = 17
 ONNX_FILE = "i2xtraj_rt.onnx"
+WEIGHTS_FILE = "i2xtraj_rt.pt"  # the torch weights behind the ONNX file, for the golden test
 CARD_FILE = "model_card.json"
 NAME = "i2xtraj-rt"
 VERSION = "0.1.0"
@@ -319,6 +320,7 @@ def run(args) -> dict:
     map_t = pp.build_map(golden_scenes[0], sizes, geo)
     frame = pp.build_frame(golden_scenes[0], map_t, sizes, geo)
     example = data.graph_inputs(frame, map_t.inputs)
+    torch.save({k: ckpt[k] for k in ckpt if k != "optimizer"}, out / WEIGHTS_FILE)
     onnx_path = out / ONNX_FILE
     ops = export_onnx(net, sizes, example, onnx_path)
     if (out / "golden").exists():
