@@ -136,22 +136,29 @@ def _trim(tensors: Dict[str, np.ndarray], n_max: int, rows: int) -> Dict[str, np
 ROW_TENSORS = set(pp.GRAPH_INPUTS_FRAME) - {"light_time", "light_mask"} | {"traj_map", "traj_local", "agent_probs"}
 
 
-def write_scene_json(scene: st.Scene, folder: Path) -> None:
-    """The raw scene: metadata and map as JSON, the arrays as raw tensors."""
+def _short(v) -> float:
+    """The shortest decimal that reads back as the same float32 (keeps JSON small)."""
+    return float(np.format_float_positional(np.float32(v), unique=True))
+
+
+def write_map_json(m: st.MapData, path: Path) -> None:
+    lanes = [{"lane_id": l.lane_id, "centerline": [[_short(x), _short(y)] for x, y in np.asarray(l.centerline)],
+              "turn_direction": int(l.turn_direction), "is_intersection": bool(l.is_intersection),
+              "has_traffic_control": bool(l.has_traffic_control), "predecessors": list(l.predecessors),
+              "successors": list(l.successors), "l_neighbor_id": l.l_neighbor_id, "r_neighbor_id": l.r_neighbor_id,
+              "signal_group": l.signal_group} for _, l in sorted(m.lanes.items())]
+    path.write_text(json.dumps({"center": [_short(v) for v in m.center], "diameter": float(m.diameter),
+                                "lanes": lanes}))
+
+
+def write_scene_json(scene: st.Scene, folder: Path, map_file: str) -> None:
+    """The raw scene: metadata as JSON (the map in a shared file), the arrays as raw tensors."""
     meta = {
         "scene_id": scene.scene_id, "intersection_id": scene.intersection_id, "geometry": scene.geometry,
         "dt": scene.dt, "history_steps": scene.history_steps, "future_steps": scene.future_steps,
-        "light_lane_ids": list(scene.light_lane_ids),
-        "map": None if scene.map is None else {
-            "center": [float(v) for v in scene.map.center], "diameter": float(scene.map.diameter),
-            "lanes": [{"lane_id": l.lane_id, "centerline": np.asarray(l.centerline, np.float32).astype(float).tolist(),
-                       "turn_direction": int(l.turn_direction), "is_intersection": bool(l.is_intersection),
-                       "has_traffic_control": bool(l.has_traffic_control), "predecessors": list(l.predecessors),
-                       "successors": list(l.successors), "l_neighbor_id": l.l_neighbor_id,
-                       "r_neighbor_id": l.r_neighbor_id, "signal_group": l.signal_group}
-                      for _, l in sorted(scene.map.lanes.items())]},
+        "light_lane_ids": list(scene.light_lane_ids), "map_file": map_file,
     }
-    (folder / "scene.json").write_text(json.dumps(meta))
+    (folder / "scene.json").write_text(json.dumps(meta, indent=1))
     ort.write_tensors(folder, {
         "timestamps": scene.timestamps.astype(np.float32), "agent_ids": scene.agent_ids.astype(np.int64),
         "agent_types": scene.agent_types.astype(np.int64), "states": scene.states.astype(np.float32),
@@ -165,7 +172,7 @@ def read_scene(folder: Path) -> st.Scene:
     """The raw scene of a golden folder (inverse of write_scene_json)."""
     meta = json.loads((folder / "scene.json").read_text())
     arr = ort.read_tensors(folder, "scene_arrays.json")
-    m = meta["map"]
+    m = json.loads((folder / meta["map_file"]).read_text())
     lanes = {l["lane_id"]: st.Lane(l["lane_id"], np.asarray(l["centerline"], np.float32), l["turn_direction"],
                                    l["is_intersection"], l["has_traffic_control"], l["predecessors"], l["successors"],
                                    l["l_neighbor_id"], l["r_neighbor_id"], l["signal_group"]) for l in m["lanes"]}
@@ -188,7 +195,10 @@ def write_golden(net, scenes: List[st.Scene], sizes: Sizes, geo: Geometry, folde
     for i, scene in enumerate(tqdm(scenes, desc="golden", leave=False)):
         sub = folder / f"scene_{i:02d}"
         sub.mkdir(parents=True, exist_ok=True)
-        write_scene_json(scene, sub)
+        map_file = f"map_{scene.intersection_id}.json"
+        if not (folder / map_file).exists():
+            write_map_json(scene.map, folder / map_file)
+        write_scene_json(scene, sub, f"../{map_file}")
         scene = read_scene(sub)  # the tensors come from exactly what the file holds
         map_t = pp.build_map(scene, sizes, geo)
         frame = pp.build_frame(scene, map_t, sizes, geo)
@@ -285,7 +295,7 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
                      "wall_time_s": round(float(ckpt.get("elapsed_s", 0.0)), 1), "processes": ckpt.get("world", 1)},
         "metrics": report.get("summary") if report else None,
         "golden": {"folder": "golden", "scenes": golden,
-                   "format": "per scene: scene.json + scene_*.bin (raw scene), inputs.json + in_*.bin, outputs.json + "
+                   "format": "per scene: scene.json + scene_*.bin (raw scene; its map in the shared map_<intersection>.json), inputs.json + in_*.bin, outputs.json + "
                              "out_*.bin; raw little-endian, manifests [{name, dtype, shape, file}]; tensors with N_max "
                              "rows store only the first stored_rows rows (inputs: the rest are zero; outputs: the rest "
                              "are padding and not compared)"},

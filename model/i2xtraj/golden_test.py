@@ -1,5 +1,6 @@
 """The committed model (models/i2xtraj-rt): card, golden I/O, ONNX Runtime parity."""
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,7 @@ from i2xtraj import data, export, ort
 from i2xtraj import preprocess as pp
 from i2xtraj.train import load_checkpoint
 
-MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "i2xtraj-rt"
+MODEL_DIR = Path(os.environ.get("I2X_MODEL_DIR", Path(__file__).resolve().parents[2] / "models" / "i2xtraj-rt"))
 CARD = json.loads((MODEL_DIR / export.CARD_FILE).read_text())
 GOLDEN = sorted((MODEL_DIR / "golden").glob("scene_*"))
 
@@ -64,5 +65,8 @@ def test_torch_and_onnx_runtime_reproduce_the_golden_outputs(folder):
         rows = ref.shape[0] if name in export.ROW_TENSORS else None
         for source, got in (("torch", torch_out[name]), ("ort", ort_out[name])):
             got = got[:rows] if rows is not None else got
-            diff = np.abs(got.astype(np.float64) - ref.astype(np.float64)).max()
-            assert diff <= 1e-5, f"{source} {name}: max abs diff {diff}"
+            # 1e-5, plus one float32 step of the value itself: map-frame positions of
+            # ~100 m are only representable to 7.6e-6.
+            bound = 1e-5 + np.spacing(np.abs(ref).astype(np.float32)).astype(np.float64)
+            excess = np.abs(got.astype(np.float64) - ref.astype(np.float64)) - bound
+            assert excess.max() <= 0, f"{source} {name}: off by {excess.max()} beyond 1e-5 + 1 ulp"
