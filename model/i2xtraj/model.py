@@ -44,14 +44,22 @@ class GATv2(nn.Module):
         self.out = nn.Linear(d, d)
         self.norm = nn.LayerNorm(d) if residual else nn.Identity()
 
-    def forward(self, q, keys, edges, mask):
-        k = keys if edges is None else keys + edges
-        z = nn.functional.leaky_relu(self.w_q(q).unsqueeze(-2) + self.w_k(k), 0.2)
+    def forward(self, q, keys, edges, mask, select=None):
+        """select, if given, picks each query's keys from the projected key rows
+        (a gather): projecting the source rows once before gathering does the
+        same arithmetic as projecting every gathered copy, for a fraction of it."""
+        k = self.w_k(keys)
+        v = self.w_v(keys)
+        if select is not None:
+            k, v = select(k), select(v)
+        if edges is not None:  # W (key + edge) with the bias counted once
+            k = k + self.w_k(edges)
+            v = v + nn.functional.linear(edges, self.w_v.weight)
+        z = nn.functional.leaky_relu(self.w_q(q).unsqueeze(-2) + k, 0.2)
         s = self.score(z)  # [..., Q, E, H]
         m = mask.unsqueeze(-1)
         s = s + (m - 1.0) * MASKED_SCORE
         a = torch.softmax(s, dim=-2)
-        v = self.w_v(k)
         shape = v.shape[:-1] + (self.heads, self.d // self.heads)
         v = v.reshape(shape)
         o = (a.unsqueeze(-1) * v).sum(dim=-3)  # [..., Q, H, D/H]
@@ -103,10 +111,10 @@ class I2XTrajRT(nn.Module):
 
     def encode_map(self, x: Dict[str, torch.Tensor]) -> torch.Tensor:
         lanes = self.lane_enc(x["lane_attr"])  # [M, D]
-        nbrs = lanes[x["lane_nbr_index"]]  # [M, k, D]
+        index = x["lane_nbr_index"]  # [M, k]
         edges = self.lane_lane_edge_enc(x["lane_nbr_edge"])
-        return self.lane_graph_attn(lanes.unsqueeze(-2), nbrs.unsqueeze(-3), edges.unsqueeze(-3),
-                                    x["lane_nbr_mask"].unsqueeze(-2)).squeeze(-2)
+        return self.lane_graph_attn(lanes.unsqueeze(-2), lanes, edges.unsqueeze(-3), x["lane_nbr_mask"].unsqueeze(-2),
+                                    select=lambda t: t[index].unsqueeze(-3)).squeeze(-2)
 
     def forward(self, x: Dict[str, torch.Tensor]):
         """Returns (traj_local [N, K, T_f, 2] in each agent's frame, logits [N, K])."""
@@ -142,11 +150,10 @@ class I2XTrajRT(nn.Module):
             update = update + self.prop_light(modes, light_keys, light_edges.unsqueeze(-3), light_mask.unsqueeze(-2))
         if sw.map:
             lanes = self.encode_map(x)
-            near = lanes[x["lane_index"]]  # [N, k_l, D]
+            index = x["lane_index"]  # [N, k_l]
             lane_edges = self.lane_edge_enc(x["lane_edge"])
-            update = update + self.prop_lane(
-                modes, near.unsqueeze(-3), lane_edges.unsqueeze(-3), x["lane_edge_mask"].unsqueeze(-2)
-            )
+            update = update + self.prop_lane(modes, lanes, lane_edges.unsqueeze(-3), x["lane_edge_mask"].unsqueeze(-2),
+                                             select=lambda t: t[index].unsqueeze(-3))
         modes = self.prop_norm(modes + update)
         logits = self.classifier(modes).squeeze(-1)  # [N, K]
 
@@ -154,9 +161,10 @@ class I2XTrajRT(nn.Module):
         nbr_edges = self.nbr_edge_enc(x["agent_nbr_edge"]).unsqueeze(-3)  # [N, 1, k_a, D]
         nbr_mask = x["agent_nbr_mask"].unsqueeze(-2)  # [N, 1, k_a]
         mode_mask = torch.ones_like(logits).unsqueeze(-2)  # [N, 1, K]
+        nbr_index = x["agent_nbr_index"]  # [N, k_a]
         for i in range(sz.iterations):
-            nbrs = modes[x["agent_nbr_index"]].transpose(1, 2)  # [N, K, k_a, D]
-            modes = self.spatial[i](modes, nbrs, nbr_edges, nbr_mask)
+            modes = self.spatial[i](modes, modes, nbr_edges, nbr_mask,
+                                    select=lambda t: t[nbr_index].transpose(1, 2))  # keys [N, K, k_a, D]
             modes = self.temporal[i](modes, steps.unsqueeze(-3), hist_edges.unsqueeze(-3), hist_mask.unsqueeze(-2))
             modes = self.modal[i](modes, modes.unsqueeze(-3), None, mode_mask)
         traj = self.decoder(modes).reshape(n_agents, sz.k, sz.t_f, 2) * self.geo.output_scale_m

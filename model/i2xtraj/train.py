@@ -40,6 +40,8 @@ def add_arguments(p) -> None:
     p.add_argument("--stride", type=int, default=0, help="steps between extra 'now' steps of a window; 0 = its own now only")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--snapshot-steps", type=int, default=0,
+                   help="also keep RUN/checkpoint_step<N>.pt at step N (the ablation budget)")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
     p.add_argument("--no-csi", action="store_true", help="ablation: drop the traffic-light input")
     p.add_argument("--no-map", action="store_true", help="ablation: drop the map")
@@ -61,6 +63,12 @@ def load_checkpoint(path: Path):
     net.load_state_dict(ckpt["model"])
     net.eval()
     return net, ckpt
+
+
+def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, split, world) -> dict:
+    return {"model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch, "step": step,
+            "elapsed_s": elapsed_s, "sizes": asdict(sizes), "geometry": asdict(geo), "switches": asdict(sw),
+            "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world}
 
 
 def _distributed() -> tuple[int, int]:
@@ -131,6 +139,9 @@ def run(args) -> Dict[str, float]:
             torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0)
             opt.step()
             step += 1
+            if rank == 0 and args.snapshot_steps and step == args.snapshot_steps:
+                torch.save(_state(net, opt, epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
+                                  samples, split, world), out / f"checkpoint_step{step}.pt")
             for k, v in parts.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
             bar.set_postfix(loss=f"{float(parts['loss']):.3f}", reg=f"{float(parts['reg']):.3f}")
@@ -152,10 +163,8 @@ def run(args) -> Dict[str, float]:
             log.flush()
             if not args.quiet:
                 tqdm.write(json.dumps(rec))
-            save = {"model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": finished_epoch, "step": step,
-                    "elapsed_s": elapsed_before + time.time() - t0, "sizes": asdict(sizes),
-                    "geometry": asdict(geo), "switches": asdict(sw), "data": str(args.data),
-                    "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world}
+            save = _state(net, opt, finished_epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
+                          samples, split, world)
             torch.save(save, ckpt_path.with_suffix(".tmp"))
             os.replace(ckpt_path.with_suffix(".tmp"), ckpt_path)
         if stop:
