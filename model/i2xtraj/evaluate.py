@@ -119,10 +119,12 @@ def add_arguments(p) -> None:
     p.add_argument("--out", required=True, help="folder for report.json and report.md")
     p.add_argument("--split", default="test")
     p.add_argument("--stride", type=int, default=0, help="as for train")
+    p.add_argument("--every", type=int, default=1, help="score every N-th window of the split (windows overlap)")
     p.add_argument("--limit", type=int, default=0, help="at most this many samples (0 = all)")
     p.add_argument("--ablation", action="append", default=[], help="NAME=CHECKPOINT, e.g. 'w/o CSI=runs/csi/checkpoint.pt'")
     p.add_argument("--ablation-note", default="", help="how the ablation models were trained")
     p.add_argument("--no-robustness", action="store_true")
+    p.add_argument("--robustness-every", type=int, default=2, help="robustness runs on every N-th scored sample")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -132,14 +134,16 @@ def run(args) -> dict:
     net, ckpt = load_checkpoint(Path(args.checkpoint))
     sizes, geo = net.sizes, net.geo
     split = datasets.load_split(args.data, args.split)
-    samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
+    scenes = split.scenes[:: max(args.every, 1)]
+    samples = data.make_samples(scenes, sizes, geo, stride=args.stride)
     cut = int(sum(int(s.frame["meta_agents_cut"]) for s in samples))
     if args.limit:
         samples = samples[: args.limit]
     predictors = {"I2XTraj-RT": model_predictor(net), "CV": cv_predictor(sizes.t_f, geo.dt_s),
                   "CV-lane": lane_predictor(sizes.t_f, geo.dt_s)}
     results = evaluate_set(samples, predictors, "evaluate", args.quiet)
-    report = {"data": args.data, "split": args.split, "samples": len(samples), "scenes": len(split.scenes),
+    report = {"data": args.data, "split": args.split, "samples": len(samples), "scenes": len(scenes),
+              "split_windows": len(split.scenes), "every": args.every,
               "agents_cut_over_n_max": cut, "checkpoint": str(args.checkpoint),
               "training": {k: ckpt.get(k) for k in ("epoch", "step", "elapsed_s", "train_scenes", "train_samples",
                                                     "world", "data")},
@@ -153,7 +157,9 @@ def run(args) -> dict:
     report["ablation"] = ablation
     report["ablation_note"] = args.ablation_note
     if not args.no_robustness:
-        report["robustness"] = robustness(samples, net, sizes, geo, args.quiet)
+        subset = samples[:: max(args.robustness_every, 1)]
+        report["robustness"] = robustness(subset, net, sizes, geo, args.quiet)
+        report["robustness_samples"] = len(subset)
     m, c = results["I2XTraj-RT"]["all"], results["CV"]["all"]
     report["summary"] = {
         "test_samples": len(samples), "minADE": m["minADE"], "minFDE": m["minFDE"], "MR": m["MR"],
@@ -191,8 +197,9 @@ def markdown(rep: dict) -> str:
     lines = [
         "# I2XTraj-RT evaluation report",
         "",
-        f"Data `{rep['data']}`, split `{rep['split']}`: {rep['scenes']} scenes, {rep['samples']} samples "
-        f"(one per sampled 'now' step), agents cut over N_max: {rep['agents_cut_over_n_max']}.",
+        f"Data `{rep['data']}`, split `{rep['split']}` (held-out intersections): every {rep.get('every', 1)}. of "
+        f"{rep.get('split_windows', rep['scenes'])} windows, {rep['scenes']} scored windows, {rep['samples']} samples; "
+        f"agents cut over N_max: {rep['agents_cut_over_n_max']}.",
         f"Model trained {t.get('step')} steps, {t.get('epoch')} epochs, {float(t.get('elapsed_s') or 0) / 60:.1f} min "
         f"wall on {t.get('world')} process(es), {t.get('train_scenes')} training scenes / {t.get('train_samples')} "
         "samples. Produced by `python3 -m i2xtraj evaluate` (command in models/README.md).",
@@ -221,7 +228,8 @@ def markdown(rep: dict) -> str:
     for name, r in rep["ablation"].items():
         lines.append(_row(name, r))
     if "robustness" in rep:
-        lines += ["", "## Robustness", "", "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE |",
+        lines += ["", "## Robustness", "", f"On {rep.get('robustness_samples')} of the samples above.", "",
+                  "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE |",
                   "|---|---|---|---|---|---|"]
         for cond, r in rep["robustness"].items():
             m, c = r["model"], r["CV"]
