@@ -9,7 +9,7 @@ function(i2x_model_py_test file label)
   add_test(NAME model_${stem}
            COMMAND ${I2X_PYTHON} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj/${file}"
            WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}")
-  set_tests_properties(model_${stem} PROPERTIES LABELS ${label} TIMEOUT 600
+  set_tests_properties(model_${stem} PROPERTIES LABELS "${label};model" TIMEOUT 600
     ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR};I2X_SHARED_DATA=${I2X_SHARED_DATA};OMP_NUM_THREADS=1;OPENBLAS_NUM_THREADS=1;PYTHONDONTWRITEBYTECODE=1")
 endfunction()
 
