@@ -290,7 +290,8 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
         "inputs": inputs, "outputs": outs,
         "ops": ops, "parameters": parameter_count(net),
         "switches": ckpt["switches"],
-        "training": {"data": ckpt.get("data"), "scenes": ckpt.get("train_scenes"), "samples": ckpt.get("train_samples"),
+        "training": {"data": ckpt.get("data"), "dataset": _dataset_summary(ckpt.get("data")),
+                     "scenes": ckpt.get("train_scenes"), "samples": ckpt.get("train_samples"),
                      "epochs": ckpt.get("epoch"), "steps": ckpt.get("step"),
                      "wall_time_s": round(float(ckpt.get("elapsed_s", 0.0)), 1), "processes": ckpt.get("world", 1)},
         "metrics": report.get("summary") if report else None,
@@ -302,6 +303,20 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
         "calibration": calib,
     }
     return card
+
+
+def _dataset_summary(spec) -> dict | None:
+    """What build_dataset.py says it built (dataset.json beside the splits), if anything."""
+    path = Path(str(spec)) / "dataset.json"
+    if not path.exists():
+        return None
+    d = json.loads(path.read_text())
+    splits = json.loads((path.parent / "splits.json").read_text()) if (path.parent / "splits.json").exists() else {}
+    return {"generator": "sim/i2xsim/build_dataset.py (SUMO)", "seed": d.get("seed"), "variants": d.get("variants"),
+            "duration_s": d.get("duration_s"), "recordings": len(d.get("recordings", [])),
+            "windows_50+50": d.get("windows", {}).get("50+50"),
+            "held_out_intersections": splits.get("held_out_intersections"),
+            "geometries": d.get("geometries")}
 
 
 def add_arguments(p) -> None:
