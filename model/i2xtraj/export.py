@@ -233,9 +233,12 @@ def write_calibration(scenes: List[st.Scene], sizes: Sizes, geo: Geometry, path:
     """At least `count` frames of graph inputs for int8 calibration, rows trimmed to present agents."""
     cache = data.MapCache(sizes, geo, rasters=False)
     frames, refs = [], []
-    for scene in scenes:
+    step = max(1, len(scenes) // count)  # spread over every recording of the split
+    picked = scenes[::step] if len(scenes) >= count else scenes
+    stride = 0 if len(scenes) >= count else 5  # a small split gives several "now" steps per window
+    for scene in picked:
         map_t, _ = cache.get(scene)
-        for now in data.now_steps(scene, sizes, stride=10):
+        for now in data.now_steps(scene, sizes, stride=stride):
             if not scene.valid[:, now].any():
                 continue
             frame = pp.build_frame(scene, map_t, sizes, geo, now=now)
@@ -363,10 +366,11 @@ def run(args) -> dict:
 
 
 def _pick_golden(scenes: List[st.Scene], count: int) -> List[st.Scene]:
-    """Distinct test scenes with agents now, spread over geometries first."""
-    usable = [s for s in scenes if s.valid[:, s.history_steps - 1].any()]
+    """Distinct scenes with agents now, round-robin over geometries; within one,
+    the fewest agents first (keeps the committed files a few MB)."""
+    usable = [s for s in scenes if s.valid[:, s.history_steps - 1].sum() >= 2]
     by_geo: Dict[str, List[st.Scene]] = {}
-    for s in usable:
+    for s in sorted(usable, key=lambda s: (int(s.valid[:, s.history_steps - 1].sum()), s.scene_id)):
         by_geo.setdefault(s.geometry, []).append(s)
     picked: List[st.Scene] = []
     while len(picked) < count and any(by_geo.values()):
