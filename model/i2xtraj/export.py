@@ -361,7 +361,9 @@ def run(args) -> dict:
     (out / CARD_FILE).write_text(json.dumps(card, indent=1))
     result = {"onnx": str(onnx_path), "ops": ops, "golden": len(golden), "calibration_frames": calib["frames"]}
     if not args.skip_ort and ort.available():
-        result["ort_max_abs_diff"] = max_ort_diff(out, sizes)
+        result["ort_vs_torch"] = max_ort_diff(out, sizes)
+        card["ort_vs_torch_golden"] = result["ort_vs_torch"]
+        (out / CARD_FILE).write_text(json.dumps(card, indent=1))
     return result
 
 
@@ -386,14 +388,27 @@ def ensure_ort() -> None:
     subprocess.run(["bash", str(ort.REPO / "scripts" / "install-ort.sh")], check=True, stdin=subprocess.DEVNULL)
 
 
-def max_ort_diff(model_dir: Path, sizes: Sizes) -> float:
-    """Largest |ORT - torch| over the golden scenes' stored output rows."""
-    worst = 0.0
+PARITY_ATOL = 1e-5
+PARITY_RTOL = 1e-6  # float32 runtimes differ in summation order: ~8 ulp of a 50 m position
+
+
+def parity_excess(got: np.ndarray, ref: np.ndarray) -> float:
+    """How far |got - ref| exceeds 1e-5 + 1e-6 |ref| (numpy allclose's rule); <= 0 passes."""
+    g, r = got.astype(np.float64), ref.astype(np.float64)
+    return float((np.abs(g - r) - (PARITY_ATOL + PARITY_RTOL * np.abs(r))).max())
+
+
+def max_ort_diff(model_dir: Path, sizes: Sizes) -> dict:
+    """Largest |ORT - torch| over the golden scenes' stored output rows, per output,
+    and the largest excess over the parity bound (<= 0: all within it)."""
+    worst: Dict[str, float] = {}
+    excess = -np.inf
     for sub in sorted((model_dir / "golden").glob("scene_*")):
         inputs = load_golden_inputs(sub, sizes.n_max)
         got = ort.run(model_dir / ONNX_FILE, inputs)
         want = ort.read_tensors(sub, "outputs.json")
         for name, ref in want.items():
             g = got[name][: ref.shape[0]] if name in ROW_TENSORS else got[name]
-            worst = max(worst, float(np.abs(g.astype(np.float64) - ref.astype(np.float64)).max()))
-    return worst
+            worst[name] = max(worst.get(name, 0.0), float(np.abs(g.astype(np.float64) - ref.astype(np.float64)).max()))
+            excess = max(excess, parity_excess(g, ref))
+    return {"max_abs_diff": worst, "excess_over_bound": float(excess), "bound": "1e-5 + 1e-6 |torch|"}

@@ -54,4 +54,4 @@ def test_onnx_runtime_matches_torch_on_a_sample_scene(exported):
     for name, ref in want.items():
         g = got[name][:n] if name in export.ROW_TENSORS else got[name]
         r = ref[:n] if name in export.ROW_TENSORS else ref
-        assert np.abs(g.astype(np.float64) - r).max() <= 1e-5, name
+        assert export.parity_excess(g, r) <= 0, name

@@ -65,8 +65,7 @@ def test_torch_and_onnx_runtime_reproduce_the_golden_outputs(folder):
         rows = ref.shape[0] if name in export.ROW_TENSORS else None
         for source, got in (("torch", torch_out[name]), ("ort", ort_out[name])):
             got = got[:rows] if rows is not None else got
-            # 1e-5, plus one float32 step of the value itself: map-frame positions of
-            # ~100 m are only representable to 7.6e-6.
-            bound = 1e-5 + np.spacing(np.abs(ref).astype(np.float32)).astype(np.float64)
-            excess = np.abs(got.astype(np.float64) - ref.astype(np.float64)) - bound
-            assert excess.max() <= 0, f"{source} {name}: off by {excess.max()} beyond 1e-5 + 1 ulp"
+            # 1e-5 absolute plus 1e-6 relative: positions of 50-150 m carry float32
+            # steps of 4-15e-6, and two runtimes sum in different orders.
+            excess = export.parity_excess(got, ref)
+            assert excess <= 0, f"{source} {name}: off by {excess} beyond 1e-5 + 1e-6 |ref|"
