@@ -251,11 +251,15 @@ def write_calibration(scenes: List[st.Scene], sizes: Sizes, geo: Geometry, path:
             break
     arrays = {"rows": np.array([r for r, _ in frames], np.int64), "refs": np.array(refs)}
     for name in pp.GRAPH_INPUTS_FRAME:
-        arrays[name] = np.concatenate([f[name] if name in ROW_TENSORS else f[name][None] for _, f in frames])
+        a = np.concatenate([f[name] if name in ROW_TENSORS else f[name][None] for _, f in frames])
+        # Ranges, not bits, matter for calibration: half-size storage keeps the file a few MB.
+        arrays[name] = a.astype(np.float16) if a.dtype == np.float32 else a.astype(np.int16)
     np.savez_compressed(path, **arrays)
     return {"file": path.name, "frames": len(frames), "format": "numpy .npz: `rows` [F] present agents per frame; "
             "each per-agent input concatenated over frames along axis 0 (pad each frame to N_max with zero rows); "
-            "light_time/light_mask stacked [F, ...]; static inputs are those of the golden scenes' intersections"}
+            "light_time/light_mask stacked [F, ...]; stored as float16 / int16, cast back to the card's float32 / "
+            "int64; `refs` names each frame's scene window; static inputs come from that window's intersection "
+            "(preprocess.build_map)"}
 
 
 def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int], example: Dict[str, np.ndarray],
