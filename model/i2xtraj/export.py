@@ -393,13 +393,17 @@ def ensure_ort() -> None:
 
 
 PARITY_ATOL = 1e-5
-PARITY_RTOL = 1e-6  # float32 runtimes differ in summation order: ~8 ulp of a 50 m position
+# Two float32 runtimes sum in different orders: a 50 m position differs by a few
+# ulp (3.8e-6 each). The relative part scales with the tensor's largest value, as a
+# map-frame coordinate near 0 carries the rounding of the ~50 m terms it sums.
+PARITY_RTOL = 1e-6
 
 
 def parity_excess(got: np.ndarray, ref: np.ndarray) -> float:
-    """How far |got - ref| exceeds 1e-5 + 1e-6 |ref| (numpy allclose's rule); <= 0 passes."""
+    """How far max |got - ref| exceeds 1e-5 + 1e-6 max |ref|; <= 0 passes."""
     g, r = got.astype(np.float64), ref.astype(np.float64)
-    return float((np.abs(g - r) - (PARITY_ATOL + PARITY_RTOL * np.abs(r))).max())
+    scale = float(np.abs(r).max()) if r.size else 0.0
+    return float(np.abs(g - r).max() - (PARITY_ATOL + PARITY_RTOL * scale)) if r.size else -PARITY_ATOL
 
 
 def max_ort_diff(model_dir: Path, sizes: Sizes) -> dict:
@@ -415,4 +419,4 @@ def max_ort_diff(model_dir: Path, sizes: Sizes) -> dict:
             g = got[name][: ref.shape[0]] if name in ROW_TENSORS else got[name]
             worst[name] = max(worst.get(name, 0.0), float(np.abs(g.astype(np.float64) - ref.astype(np.float64)).max()))
             excess = max(excess, parity_excess(g, ref))
-    return {"max_abs_diff": worst, "excess_over_bound": float(excess), "bound": "1e-5 + 1e-6 |torch|"}
+    return {"max_abs_diff": worst, "excess_over_bound": float(excess), "bound": "1e-5 + 1e-6 max|torch| per tensor"}

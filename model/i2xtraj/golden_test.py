@@ -65,7 +65,6 @@ def test_torch_and_onnx_runtime_reproduce_the_golden_outputs(folder):
         rows = ref.shape[0] if name in export.ROW_TENSORS else None
         for source, got in (("torch", torch_out[name]), ("ort", ort_out[name])):
             got = got[:rows] if rows is not None else got
-            # 1e-5 absolute plus 1e-6 relative: positions of 50-150 m carry float32
-            # steps of 4-15e-6, and two runtimes sum in different orders.
+            # 1e-5 plus 1e-6 of the tensor's largest value (see export.PARITY_RTOL).
             excess = export.parity_excess(got, ref)
-            assert excess <= 0, f"{source} {name}: off by {excess} beyond 1e-5 + 1e-6 |ref|"
+            assert excess <= 0, f"{source} {name}: off by {excess} beyond 1e-5 + 1e-6 max|ref|"
