@@ -15,7 +15,7 @@ endfunction()
 
 if(I2X_BUILD_TESTS AND NOT CMAKE_CROSSCOMPILING AND NOT CMAKE_CXX_FLAGS MATCHES "sanitize")
   foreach(file metrics_test.py preprocess_test.py baselines_test.py model_test.py export_test.py train_test.py
-               golden_test.py)
+               golden_test.py cli_test.py)
     i2x_model_py_test(${file} unit)
   endforeach()
 endif()
