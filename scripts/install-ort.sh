@@ -24,8 +24,12 @@ installed_version() {
   [ -f "$pkg/package.json" ] && node -p "require('$pkg/package.json').version" 2>/dev/null || true
 }
 
+# Tests may call this in parallel (ctest -j): one installer at a time.
+mkdir -p "$prefix"
+exec 9>"$prefix/.install.lock"
+flock 9
+
 if [ "$(installed_version)" != "$ORT_VERSION" ]; then
-  mkdir -p "$prefix"
   [ -f "$prefix/package.json" ] || echo '{"name":"i2x-ort","private":true}' >"$prefix/package.json"
   echo "install-ort: installing onnxruntime-node@$ORT_VERSION into $prefix" >&2
   npm install --prefix "$prefix" --ignore-scripts --no-audit --no-fund --silent \
