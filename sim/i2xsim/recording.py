@@ -3,7 +3,9 @@
   traffic_lights.csv   V2X-Seq lights, 10 Hz, remaining times from the program
   map.json             lanes, intersection centre and diameter D, crosswalks
   can.log              the controller's CAN traffic (candump), aligned with the tracks
+  can_fd.log           optional: the same as CAN FD frames, eight groups per frame
   meta.json            geometry, demand, seed, signal plan, agent counts
+  tracks_observed.csv  optional: the tracks as roadside perception sees them (observe.py)
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from typing import Optional
 
 import numpy as np
 
-from . import canlog, mapjson, v2xseq
+from . import canlog, mapjson, observe, v2xseq
 from .intersections import group_id
 from .scene import Scene
 from .simulate import Recording
@@ -42,27 +44,36 @@ def meta_of(rec: Recording) -> dict:
                     "groups": {str(group_id(g)): s for g, s in p.group_states.items()}}
                    for p in rec.schedule.phases],
         "program_time_of_first_step_s": rec.first_tenths / 10.0,
+        "teleports": rec.teleports,
         "extra": inter.extra,
     }
 
 
-def write(rec: Recording, folder: Path) -> Path:
+def write(rec: Recording, folder: Path, observed: bool = False, can_fd: bool = False) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     v2xseq.write_tracks(rec.scene, folder / "tracks.csv")
+    if observed:
+        v2xseq.write_tracks(observe.observe(rec.scene, seed=rec.seed), folder / "tracks_observed.csv")
     v2xseq.write_lights(rec.scene, folder / "traffic_lights.csv")
     mapjson.write(rec.scene.map, folder / "map.json", rec.inter.intersection_id, rec.map_extra)
     frames = canlog.controller_frames(rec.schedule, rec.first_tenths, rec.scene.num_steps,
                                       rec.start_epoch)
     canlog.write(frames, folder / "can.log")
+    if can_fd:
+        canlog.write(canlog.controller_frames(rec.schedule, rec.first_tenths, rec.scene.num_steps,
+                                              rec.start_epoch, fd=True), folder / "can_fd.log")
     (folder / "meta.json").write_text(json.dumps(meta_of(rec), indent=1) + "\n")
     return folder
 
 
-def load(folder: Path, report: Optional[v2xseq.LoadReport] = None) -> Scene:
+def load(folder: Path, report: Optional[v2xseq.LoadReport] = None, observed: bool = False) -> Scene:
+    """The recording as a Scene; observed=True reads the perception-like tracks."""
     folder = Path(folder)
     meta = json.loads((folder / "meta.json").read_text()) if (folder / "meta.json").exists() else {}
-    scene = v2xseq.load_scene(folder / "tracks.csv", folder / "traffic_lights.csv",
+    tracks = folder / ("tracks_observed.csv" if observed else "tracks.csv")
+    scene = v2xseq.load_scene(tracks, folder / "traffic_lights.csv",
                               folder / "map.json", report, geometry=meta.get("geometry", "v2x-seq"),
-                              scene_id=meta.get("scene_id", folder.name))
+                              scene_id=meta.get("scene_id", folder.name),
+                              t0=meta.get("start_epoch"), n_steps=meta.get("num_steps"))
     return scene
