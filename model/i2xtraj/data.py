@@ -49,7 +49,7 @@ class MapCache:
         key = scene.intersection_id
         if key not in self._maps:
             self._maps[key] = pp.build_map(scene, self.sizes, self.geo)
-            if self.rasters:
+            if self.rasters and scene.map is not None and scene.map.lanes:
                 self._rasters[key] = DrivableRaster.from_map(scene.map)
         return self._maps[key], self._rasters.get(key)
 

@@ -3,7 +3,8 @@
 A data spec is either a dataset folder of sim/i2xsim/build_dataset.py (V2X-Seq
 CSV, map JSON, signal log per recording; splits.json holds whole intersections
 out for test), read by i2xsim.dataset, or
-"synthetic:N" for N hand-made cross scenes (tests only).
+"synthetic:N" for N hand-made cross scenes (tests only), or one real recording
+("sind:DIR:12+12", "vtp:FILE:8+12") split by time.
 """
 from __future__ import annotations
 
@@ -29,9 +30,38 @@ def _synthetic(spec: str, split: str) -> Split:
     return Split(split, [synthetic.cross_scene(base + i, scene_id=f"{split}-{i}") for i in range(count)])
 
 
+TRAIN_FRACTION = 0.7  # real recordings: the first 70 % of time trains, the rest tests
+
+
+def _real(spec: str, split: str) -> Split:
+    """sind:RECORDING_DIR:H+F or vtp:TRACK_FILE:H+F[:METRES_PER_PX]: one real recording cut
+    into windows every second, split by time (no window straddles the boundary).
+    VTP-TL keeps every 9th video frame (D2-TPred's protocol)."""
+    kind, rest = spec.split(":", 1)
+    parts = rest.split(":")
+    path, task = Path(parts[0]), parts[1] if len(parts) > 1 else "12+12"
+    history, future = (int(v) for v in task.split("+"))
+    real = importlib.import_module("i2xsim.real")
+    slicing = importlib.import_module("i2xsim.slicing")
+    if kind == "sind":
+        scene = real.load_sind(path)
+    else:
+        scene = real.load_vtp_tl(path, metres_per_px=float(parts[2]) if len(parts) > 2 else 1.0, frame_step=9)
+    stride = max(1, int(round(1.0 / scene.dt)))
+    boundary = int(scene.num_steps * TRAIN_FRACTION)
+    if split == "train":
+        starts = slicing.window_starts(scene.num_steps, history, future, stride, 0, boundary)
+    else:
+        starts = slicing.window_starts(scene.num_steps, history, future, stride, boundary, scene.num_steps)
+    windows = [slicing.window(scene, s, history, future) for s in starts]
+    return Split(split, [w for w in windows if w.num_agents > 0])
+
+
 def load_split(spec: str, split: str, task: str = "50+50") -> Split:
     if spec.startswith("synthetic:"):
         return _synthetic(spec, split)
+    if spec.startswith(("sind:", "vtp:")):
+        return _real(spec, split)
     root = Path(spec)
     if not root.exists():
         raise ValueError(f"data {spec}: no such folder")

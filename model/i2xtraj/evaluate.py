@@ -40,17 +40,20 @@ def model_predictor(net) -> Predictor:
 
 
 def cv_predictor(t_f: int, dt: float) -> Predictor:
-    return lambda sample, frame: baselines.cv(frame, t_f, dt)
+    """dt: the default step; a scene's own step wins (VTP-TL at 9 video frames is 0.3 s)."""
+    return lambda sample, frame: baselines.cv(frame, t_f, sample.scene.dt or dt)
 
 
 def lane_predictor(t_f: int, dt: float) -> Predictor:
     followers: Dict[str, baselines.LaneFollower] = {}
 
     def predict(sample: data.Sample, frame: Dict[str, np.ndarray]) -> np.ndarray:
+        if sample.scene.map is None or not sample.scene.map.lanes:
+            return baselines.cv(frame, t_f, sample.scene.dt or dt)
         key = sample.scene.intersection_id
         if key not in followers:
             followers[key] = baselines.LaneFollower(sample.scene.map)
-        return baselines.cv_lane(frame, followers[key], t_f, dt)
+        return baselines.cv_lane(frame, followers[key], t_f, sample.scene.dt or dt)
     return predict
 
 

@@ -120,7 +120,7 @@ def total_loss(traj, logits, batch: Dict[str, torch.Tensor], rasters: List[Driva
     l_cls = torch.nn.functional.cross_entropy(lo, own)
 
     offmap = traj.new_zeros(())
-    if offmap_weight > 0 and rasters:
+    if offmap_weight > 0 and rasters and all(r is not None for r in rasters):
         world = to_map_frame(tr, batch["agent_pose"][scored])  # [n, K, T, 2]
         parts = []
         for s_idx in range(n_scenes):

@@ -87,6 +87,7 @@ class MapTensors:
     segment_heading: np.ndarray  # [M] float32
     segment_count: int
     light_slot_of: np.ndarray  # [L_scene] slot per scene head, -1 if cut
+    light_known: np.ndarray  # [L_max] 1 where the head's position is known
     light_position: np.ndarray  # [L_max, 2]
     light_heading: np.ndarray  # [L_max]
     center: np.ndarray  # [2]
@@ -124,9 +125,8 @@ def _heading_near(points: np.ndarray, where: np.ndarray) -> float:
 
 def build_map(scene: st.Scene, sizes: Sizes, geo: Geometry) -> MapTensors:
     """Static inputs from the scene's map and signal heads (once per intersection)."""
-    if scene.map is None:
-        raise ValueError(f"scene {scene.scene_id}: no map")
-    m = scene.map
+    # A recording without a map (VTP-TL) gets no lanes, the origin as centre and D = 30 m.
+    m = scene.map if scene.map is not None else st.MapData(lanes={}, center=np.zeros(2, np.float32), diameter=30.0)
     center = np.asarray(m.center, np.float64)
     controlled = set(scene.light_lane_ids)
     starts, ends, lengths, attrs = [], [], [], []
@@ -189,9 +189,13 @@ def build_map(scene: st.Scene, sizes: Sizes, geo: Geometry) -> MapTensors:
     light_dir = np.zeros((sizes.l_max, NUM_MOVES), F32)
     light_position = np.zeros((sizes.l_max, 2), F32)
     light_heading = np.zeros((sizes.l_max,), F32)
+    light_known = np.zeros((sizes.l_max,), F32)  # real recordings may not say where a head is
     for slot, l in enumerate(slots):
         move = int(scene.light_directions[l])
         light_dir[slot, move if 0 <= move < NUM_MOVES else 0] = 1.0
+        if not np.all(np.isfinite(lpos[l])):
+            continue  # position and heading stay 0; the frame stage masks the slot
+        light_known[slot] = 1.0
         light_position[slot] = lpos[l]
         lane = m.lanes.get(scene.light_lane_ids[l]) if l < len(scene.light_lane_ids) else None
         if lane is not None:
@@ -218,6 +222,7 @@ def build_map(scene: st.Scene, sizes: Sizes, geo: Geometry) -> MapTensors:
         segment_heading=seg_heading,
         segment_count=count,
         light_slot_of=slot_of,
+        light_known=light_known,
         light_position=light_position,
         light_heading=light_heading,
         center=center.astype(F32),
@@ -372,6 +377,8 @@ def build_frame(
             colors[slot] = scene.light_colors[now, l]
             remaining[slot] = scene.light_remaining[now, l]
     l_time, l_mask = light_times(colors, remaining, geo)
+    l_mask = l_mask * map_t.light_known
+    l_time = l_time * l_mask[:, None]
     lt_edge = polar_edges(
         now_pos[:, None], now_head[:, None], map_t.light_position[None], map_t.light_heading[None], 0.0, geo
     )
@@ -427,7 +434,7 @@ def _near_light_change(scene: st.Scene, agents, now, now_pos, window_s: float = 
     """Per agent: its nearest signal head changes colour within window_s before or after now."""
     L = scene.light_positions.shape[0]
     out = np.zeros((agents.size,), bool)
-    if L == 0:
+    if L == 0 or not np.isfinite(scene.light_positions).all():
         return out
     d = np.linalg.norm(now_pos[:, None, :] - scene.light_positions[None].astype(F32), axis=-1)
     nearest = np.argmin(d, axis=1)

@@ -111,3 +111,21 @@ def test_map_stage_keeps_the_segments_nearest_the_centre():
     d_small = np.linalg.norm(small.segment_center[:10], axis=1).max()
     d_full = np.sort(np.linalg.norm(full.segment_center[: full.segment_count], axis=1))
     assert d_small <= d_full[9] + 1e-4
+
+
+def test_a_head_of_unknown_position_is_masked_and_no_nan_leaks():
+    scene = synthetic.cross_scene(9)
+    scene.light_positions[1] = np.nan  # real recordings (SinD) do not say where heads are
+    map_t = pp.build_map(scene, SIZES, GEO)
+    frame = pp.build_frame(scene, map_t, SIZES, GEO)
+    assert frame["light_mask"][1] == 0 and frame["light_mask"][0] == 1
+    assert not frame["light_time"][1].any() and not frame["light_edge"][:, 1].any()
+    for name in pp.GRAPH_INPUTS_FRAME:
+        assert np.isfinite(frame[name]).all(), name
+
+
+def test_a_scene_without_a_map_gets_no_lane_inputs():
+    scene = replace(synthetic.cross_scene(10), map=None)
+    map_t = pp.build_map(scene, SIZES, GEO)
+    frame = pp.build_frame(scene, map_t, SIZES, GEO)
+    assert map_t.segment_count == 0 and not frame["lane_edge_mask"].any()

@@ -47,6 +47,8 @@ def add_arguments(p) -> None:
     p.add_argument("--no-map", action="store_true", help="ablation: drop the map")
     p.add_argument("--no-dsa", action="store_true", help="ablation: drop driving-strategy awareness")
     p.add_argument("--hidden", type=int, default=Sizes.hidden)
+    p.add_argument("--t-h", type=int, default=Sizes.t_h, help="history steps (12 for SinD's 12 -> 12)")
+    p.add_argument("--t-f", type=int, default=Sizes.t_f, help="future steps")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -84,7 +86,7 @@ def run(args) -> Dict[str, float]:
     rank, world = _distributed()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    sizes = Sizes(hidden=args.hidden)
+    sizes = Sizes(hidden=args.hidden, t_h=args.t_h, t_f=args.t_f)
     geo = Geometry()
     sw = switches_from(args)
 
