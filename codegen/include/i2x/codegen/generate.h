@@ -1,0 +1,26 @@
+// The whole generator: import, passes, planning, emission.
+#pragma once
+
+#include <string>
+
+#include "i2x/codegen/emit.h"
+#include "i2x/codegen/ir.h"
+#include "i2x/codegen/passes.h"
+#include "i2x/codegen/planner.h"
+
+namespace i2x::codegen {
+
+struct Generated {
+  Graph graph;
+  PassStats stats;
+  MemoryPlan plan;
+  EmittedModel code;
+};
+
+Generated generate(const std::string& onnx_path, const std::string& card_path,
+                   const PassOptions& passes, const EmitOptions& emit);
+
+// A JSON report: op counts, arena size against its lower bound, pass stats.
+std::string report_json(const Generated& m);
+
+}  // namespace i2x::codegen

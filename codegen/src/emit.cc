@@ -1,0 +1,256 @@
+#include "i2x/codegen/emit.h"
+
+#include <fmt/format.h>
+
+#include <cctype>
+#include <cstring>
+#include <set>
+
+namespace i2x::codegen {
+namespace {
+
+const std::set<std::string>& reserved() {
+  static const std::set<std::string> words = {
+      "and", "or", "not", "xor", "bool", "int", "float", "double", "char", "auto", "class", "struct",
+      "new", "delete", "default", "case", "switch", "for", "while", "do", "if", "else", "return",
+      "const", "static", "this", "template", "typename", "union", "using", "namespace", "operator",
+      "in", "out", "init", "run", "long", "short", "signed", "unsigned", "void", "register", "private",
+      "public", "protected", "friend", "virtual", "inline", "export", "module", "import", "concept",
+      "requires", "true", "false", "nullptr", "bitand", "bitor", "compl", "not_eq", "or_eq", "and_eq",
+      "xor_eq", "asm", "goto", "try", "catch", "throw", "typeid", "sizeof", "alignas", "alignof"};
+  return words;
+}
+
+// Constants grouped by dtype into one aligned array each; offsets in elements.
+struct ConstantPool {
+  std::map<DType, std::vector<uint8_t>> bytes;
+  std::map<int, int64_t> offset;  // tensor id -> element offset
+};
+
+std::string array_name(DType t) { return "kConst_" + dtype_name(t); }
+
+std::string element_literal(DType t, const uint8_t* p) {
+  return dispatch(t, [&](auto v) -> std::string {
+    using T = decltype(v);
+    T value;
+    std::memcpy(&value, p, sizeof(T));
+    if constexpr (std::is_same_v<T, bool>) {
+      return value ? "true" : "false";
+    } else if constexpr (std::is_floating_point_v<T>) {
+      if (value != value) return "std::numeric_limits<" + dtype_cpp_type(t) + ">::quiet_NaN()";
+      if (value == std::numeric_limits<T>::infinity()) return "std::numeric_limits<" + dtype_cpp_type(t) + ">::infinity()";
+      if (value == -std::numeric_limits<T>::infinity()) return "-std::numeric_limits<" + dtype_cpp_type(t) + ">::infinity()";
+      return fmt::format("{:a}{}", static_cast<double>(value), std::is_same_v<T, float> ? "f" : "");
+    } else if constexpr (std::is_signed_v<T>) {
+      if (value == std::numeric_limits<T>::lowest()) return "std::numeric_limits<" + dtype_cpp_type(t) + ">::lowest()";
+      return fmt::format("{}", static_cast<long long>(value));
+    } else {
+      return fmt::format("{}u", static_cast<unsigned long long>(value));
+    }
+  });
+}
+
+struct Names {
+  std::vector<std::string> field;  // per tensor, for inputs and outputs
+};
+
+}  // namespace
+
+std::string identifier(const std::string& name) {
+  std::string id;
+  for (char c : name) id += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+  if (id.empty() || std::isdigit(static_cast<unsigned char>(id[0]))) id = "t_" + id;
+  if (reserved().count(id) != 0) id += '_';
+  return id;
+}
+
+EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats& stats,
+                        const EmitOptions& o) {
+  // Field names for inputs and outputs, unique within the model.
+  std::vector<std::string> field(g.tensors.size());
+  std::set<std::string> taken;
+  auto name_field = [&](int id) {
+    std::string base = identifier(g.at(id).name);
+    std::string n = base;
+    for (int i = 2; taken.count(n) != 0; ++i) n = fmt::format("{}_{}", base, i);
+    taken.insert(n);
+    field[static_cast<size_t>(id)] = n;
+  };
+  for (int id : g.inputs) name_field(id);
+  std::vector<std::string> output_field;
+  for (int id : g.outputs) {
+    std::string base = identifier(g.at(id).name);
+    std::string n = base;
+    for (int i = 2; taken.count(n) != 0; ++i) n = fmt::format("{}_{}", base, i);
+    taken.insert(n);
+    output_field.push_back(n);
+  }
+
+  // Constants that remaining nodes or outputs read.
+  ConstantPool pool;
+  auto add_constant = [&](int id) {
+    const int owner = plan.owner[static_cast<size_t>(id)];
+    if (plan.storage[static_cast<size_t>(id)] != Storage::kConstant || pool.offset.count(owner) != 0) return;
+    const Tensor& t = g.at(owner);
+    auto& bytes = pool.bytes[t.dtype];
+    const size_t size = dtype_size(t.dtype);
+    // 64-byte aligned starts so vector loads of a weight never split a line.
+    while ((bytes.size() % 64) != 0) bytes.insert(bytes.end(), size, 0);
+    pool.offset[owner] = static_cast<int64_t>(bytes.size() / size);
+    bytes.insert(bytes.end(), t.data.begin(), t.data.end());
+  };
+  for (const Node& n : g.nodes) {
+    for (int id : n.inputs) {
+      if (id >= 0) add_constant(id);
+    }
+  }
+  for (int id : g.outputs) add_constant(id);
+
+  // The pointer expression of tensor id, typed.
+  auto pointer = [&](int id, bool writable) -> std::string {
+    if (id < 0) return "nullptr";
+    const Tensor& t = g.at(id);
+    const std::string type = dtype_cpp_type(t.dtype);
+    const int owner = plan.owner[static_cast<size_t>(id)];
+    switch (plan.storage[static_cast<size_t>(id)]) {
+      case Storage::kConstant:
+        return fmt::format("{}{}", pool.offset.at(owner) == 0 ? "" : "",
+                           fmt::format("reinterpret_cast<const {}*>({} + {})", type, array_name(g.at(owner).dtype),
+                                       pool.offset.at(owner)));
+      case Storage::kInput:
+        return fmt::format("reinterpret_cast<const {}*>(in.{})", type, field[static_cast<size_t>(owner)]);
+      case Storage::kArena: {
+        const int64_t offset = plan.buffers[static_cast<size_t>(plan.buffer_of[static_cast<size_t>(owner)])].offset;
+        return fmt::format("reinterpret_cast<{}{}*>(arena_ + {})", writable ? "" : "const ", type, offset);
+      }
+      case Storage::kNone:
+        break;
+    }
+    throw GenerationError("tensor '" + t.name + "' has no storage");
+  };
+
+  auto tensor_comment = [&](const Tensor& t) {
+    return fmt::format("{} {}{}", dtype_name(t.dtype), shape_string(t.shape),
+                       t.meaning.empty() ? "" : ": " + t.meaning);
+  };
+
+  std::string h;
+  h += fmt::format("// Generated by i2x-codegen from graph '{}' (opset {}); do not edit.\n", g.name, g.opset);
+  h += fmt::format("// {} kernel calls ({} in init()), {} nodes folded, {} fused, {} dead removed.\n",
+                   g.nodes.size(), stats.hoisted, stats.folded, stats.fused, stats.removed);
+  h += fmt::format("// Arena: {} bytes planned, {} bytes peak live (lower bound), {} buffers, {} in place.\n",
+                   plan.arena_bytes, plan.peak_live_bytes, plan.buffers.size(), plan.in_place);
+  h += "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n";
+  h += fmt::format("namespace {} {{\n\n", o.name_space);
+  h += fmt::format("class {} {{\n public:\n", o.class_name);
+  for (const auto& [name, value] : g.sizes) {
+    h += fmt::format("  static constexpr std::int64_t k{} = {};\n", identifier(name), value);
+  }
+  auto size_constants = [&](int id, const std::string& f) {
+    const Tensor& t = g.at(id);
+    h += fmt::format("  // {}: {}\n", f, tensor_comment(t));
+    h += fmt::format("  static constexpr std::size_t k_{}_elements = {};\n", f, t.elements());
+  };
+  for (int id : g.inputs) size_constants(id, field[static_cast<size_t>(id)]);
+  for (size_t i = 0; i < g.outputs.size(); ++i) size_constants(g.outputs[i], output_field[i]);
+  h += "\n  // Static inputs (the map): read once by init(), which may run again when they change.\n";
+  h += "  struct StaticInputs {\n";
+  for (int id : g.inputs) {
+    if (g.at(id).kind == TensorKind::kStaticInput) {
+      h += fmt::format("    const {}* {} = nullptr;\n", dtype_cpp_type(g.at(id).dtype), field[static_cast<size_t>(id)]);
+    }
+  }
+  h += "  };\n  // Per-cycle inputs, read during run() only.\n  struct Inputs {\n";
+  for (int id : g.inputs) {
+    if (g.at(id).kind == TensorKind::kInput) {
+      h += fmt::format("    const {}* {} = nullptr;\n", dtype_cpp_type(g.at(id).dtype), field[static_cast<size_t>(id)]);
+    }
+  }
+  h += "  };\n  struct Outputs {\n";
+  for (size_t i = 0; i < g.outputs.size(); ++i) {
+    h += fmt::format("    {}* {} = nullptr;\n", dtype_cpp_type(g.at(g.outputs[i]).dtype), output_field[i]);
+  }
+  h += "  };\n\n";
+  h += fmt::format("  static constexpr std::size_t kArenaBytes = {};\n", std::max<int64_t>(plan.arena_bytes, 1));
+  h += fmt::format("  static constexpr std::size_t kPeakLiveBytes = {};\n\n", plan.peak_live_bytes);
+  h += "  // Runs the static part of the graph; call before the first run().\n";
+  h += "  void init(const StaticInputs& in);\n";
+  h += "  // One cycle. No heap, no exceptions, no locks; every pointer must hold its k_*_elements.\n";
+  h += "  void run(const Inputs& in, const Outputs& out);\n";
+  h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as zeros.\n";
+  h += "  std::int64_t index_errors() const { return index_errors_; }\n\n private:\n";
+  h += "  alignas(64) unsigned char arena_[kArenaBytes];\n  std::int64_t index_errors_ = 0;\n};\n\n";
+  h += fmt::format("}}  // namespace {}\n", o.name_space);
+
+  std::string s;
+  s += fmt::format("// Generated by i2x-codegen from graph '{}'; do not edit.\n", g.name);
+  s += fmt::format("#include \"{}\"\n\n", o.header_include);
+  s += "#include <cstring>\n#include <limits>\n\n";
+  for (const char* k : {"binary", "copy", "elementwise", "gather", "layer_norm", "matmul", "reduce", "softmax", "topk"}) {
+    s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
+  }
+  s += "\n// A per-op timing hook: define both to time each kernel call.\n";
+  s += "#ifndef I2X_OP_BEGIN\n#define I2X_OP_BEGIN(index, name)\n#endif\n";
+  s += "#ifndef I2X_OP_END\n#define I2X_OP_END(index, name)\n#endif\n\n";
+  s += fmt::format("namespace {} {{\nnamespace {{\n\n", o.name_space);
+  for (const auto& [dtype, bytes] : pool.bytes) {
+    const size_t size = dtype_size(dtype);
+    const size_t n = bytes.size() / size;
+    s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype), array_name(dtype), n);
+    for (size_t i = 0; i < n; ++i) {
+      s += (i % 8 == 0) ? "\n    " : " ";
+      s += element_literal(dtype, bytes.data() + i * size) + ",";
+    }
+    s += "\n};\n\n";
+  }
+  s += "}  // namespace\n\n";
+
+  auto emit_node = [&](size_t index, const Node& n) {
+    std::string code;
+    if (n.call.alias) return code;  // a view: no code, same bytes
+    std::vector<std::string> in;
+    std::vector<std::string> out;
+    for (int id : n.inputs) in.push_back(id < 0 ? "" : pointer(id, false));
+    for (int id : n.outputs) out.push_back(id < 0 ? "" : pointer(id, true));
+    std::string call = n.call.emit(in, out);
+    if (n.call.counts_index_errors) call = "index_errors_ += " + call + ";";
+    code += fmt::format("  // {} ({}) -> {}\n", n.name, n.op, tensor_comment(g.at(n.outputs[0])));
+    code += fmt::format("  I2X_OP_BEGIN({}, \"{}\");\n", index, n.name);
+    size_t start = 0;
+    while (start < call.size()) {
+      size_t end = call.find('\n', start);
+      if (end == std::string::npos) end = call.size();
+      if (end > start) code += "  " + call.substr(start, end - start) + "\n";
+      start = end + 1;
+    }
+    code += fmt::format("  I2X_OP_END({}, \"{}\");\n", index, n.name);
+    return code;
+  };
+
+  s += fmt::format("void {}::init(const StaticInputs& in) {{\n", o.class_name);
+  s += "  static_cast<void>(in);\n";
+  for (int id : g.inputs) {
+    if (g.at(id).kind != TensorKind::kStaticInput) continue;
+    s += fmt::format("  std::memcpy({}, in.{}, {});\n", pointer(id, true), field[static_cast<size_t>(id)],
+                     g.at(id).bytes());
+  }
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (g.nodes[i].in_init) s += emit_node(i, g.nodes[i]);
+  }
+  s += "}\n\n";
+  s += fmt::format("void {}::run(const Inputs& in, const Outputs& out) {{\n", o.class_name);
+  s += "  static_cast<void>(in);\n";
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (!g.nodes[i].in_init) s += emit_node(i, g.nodes[i]);
+  }
+  for (size_t i = 0; i < g.outputs.size(); ++i) {
+    const Tensor& t = g.at(g.outputs[i]);
+    if (t.bytes() == 0) continue;
+    s += fmt::format("  std::memcpy(out.{}, {}, {});\n", output_field[i], pointer(g.outputs[i], false), t.bytes());
+  }
+  s += "}\n\n";
+  s += fmt::format("}}  // namespace {}\n", o.name_space);
+  return {h, s};
+}
+
+}  // namespace i2x::codegen

@@ -1,0 +1,47 @@
+#include "i2x/codegen/generate.h"
+
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "i2x/codegen/onnx_import.h"
+
+namespace i2x::codegen {
+
+Generated generate(const std::string& onnx_path, const std::string& card_path,
+                   const PassOptions& passes, const EmitOptions& emit) {
+  Generated m;
+  m.graph = import_model(onnx_path, card_path);
+  m.stats = run_passes(m.graph, passes);
+  m.plan = plan_memory(m.graph);
+  m.code = emit_model(m.graph, m.plan, m.stats, emit);
+  return m;
+}
+
+std::string report_json(const Generated& m) {
+  nlohmann::json r;
+  std::map<std::string, int> ops;
+  int init_calls = 0;
+  for (const Node& n : m.graph.nodes) {
+    ++ops[n.op];
+    init_calls += n.in_init ? 1 : 0;
+  }
+  int64_t weights = 0;
+  for (const Tensor& t : m.graph.tensors) {
+    if (t.is_constant()) weights += static_cast<int64_t>(t.data.size());
+  }
+  r["graph"] = m.graph.name;
+  r["kernel_calls"] = m.graph.nodes.size();
+  r["init_calls"] = init_calls;
+  r["ops"] = ops;
+  r["folded"] = m.stats.folded;
+  r["fused"] = m.stats.fused;
+  r["dead_removed"] = m.stats.removed;
+  r["arena_bytes"] = m.plan.arena_bytes;
+  r["peak_live_bytes"] = m.plan.peak_live_bytes;
+  r["buffers"] = m.plan.buffers.size();
+  r["in_place"] = m.plan.in_place;
+  r["constant_bytes_before_dce"] = weights;
+  return r.dump(2);
+}
+
+}  // namespace i2x::codegen

@@ -1,0 +1,225 @@
+#include "i2x/codegen/passes.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <set>
+
+#include "i2x/codegen/ops.h"
+#include "i2x/kernels/matmul.h"
+
+namespace i2x::codegen {
+namespace {
+
+bool all_inputs_constant(const Graph& g, const Node& n) {
+  return std::all_of(n.inputs.begin(), n.inputs.end(),
+                     [&](int id) { return id < 0 || g.at(id).is_constant(); });
+}
+
+void fold(Graph& g, Node& n) {
+  if (n.call.alias) {
+    Tensor& out = g.at(n.outputs[0]);
+    out.data = g.at(n.inputs[0]).data;
+    out.kind = TensorKind::kConstant;
+    return;
+  }
+  std::vector<const void*> in;
+  for (int id : n.inputs) in.push_back(id < 0 ? nullptr : g.at(id).data.data());
+  std::vector<void*> out;
+  for (int id : n.outputs) {
+    if (id < 0) {
+      out.push_back(nullptr);
+      continue;
+    }
+    Tensor& t = g.at(id);
+    t.data.assign(std::max<size_t>(t.bytes(), 1), 0);
+    out.push_back(t.data.data());
+  }
+  n.call.host(in, out);
+  for (int id : n.outputs) {
+    if (id < 0) continue;
+    Tensor& t = g.at(id);
+    t.data.resize(t.bytes());
+    t.kind = TensorKind::kConstant;
+  }
+}
+
+std::vector<int> consumer_counts(const Graph& g) {
+  std::vector<int> count(g.tensors.size(), 0);
+  for (const Node& n : g.nodes) {
+    for (int id : n.inputs) {
+      if (id >= 0) ++count[static_cast<size_t>(id)];
+    }
+  }
+  for (int id : g.outputs) count[static_cast<size_t>(id)] += 1000;  // never fuse away an output
+  return count;
+}
+
+int activation_of(const std::string& op) {
+  if (op == "Relu") return static_cast<int>(kernels::Activation::kRelu);
+  if (op == "LeakyRelu") return static_cast<int>(kernels::Activation::kLeakyRelu);
+  if (op == "Sigmoid") return static_cast<int>(kernels::Activation::kSigmoid);
+  if (op == "Tanh") return static_cast<int>(kernels::Activation::kTanh);
+  return -1;
+}
+
+}  // namespace
+
+void lower_and_fold(Graph& g, PassStats* stats) {
+  std::vector<Node> kept;
+  for (Node& n : g.nodes) {
+    lower_node(g, n);
+    const bool produced_constant =
+        !n.outputs.empty() && n.outputs[0] >= 0 && g.at(n.outputs[0]).is_constant();
+    if (produced_constant) {
+      ++stats->folded;
+      continue;
+    }
+    if (all_inputs_constant(g, n) && (n.call.host || n.call.alias)) {
+      fold(g, n);
+      ++stats->folded;
+      continue;
+    }
+    if (!n.call.emit && !n.call.alias) {
+      throw GenerationError(fmt::format(
+          "node '{}' ({}): can only be evaluated at generation time, but an input is not constant",
+          n.name, n.op));
+    }
+    kept.push_back(std::move(n));
+  }
+  g.nodes = std::move(kept);
+}
+
+void fuse_matmul_bias_activation(Graph& g, PassStats* stats) {
+  const std::vector<int> consumers = consumer_counts(g);
+  std::vector<int> producer(g.tensors.size(), -1);
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    for (int id : g.nodes[i].outputs) {
+      if (id >= 0) producer[static_cast<size_t>(id)] = static_cast<int>(i);
+    }
+  }
+  // The unique consumer node of tensor `id`, or -1.
+  auto sole_consumer = [&](int id) -> int {
+    if (consumers[static_cast<size_t>(id)] != 1) return -1;
+    for (size_t i = 0; i < g.nodes.size(); ++i) {
+      const auto& in = g.nodes[i].inputs;
+      if (std::find(in.begin(), in.end(), id) != in.end()) return static_cast<int>(i);
+    }
+    return -1;
+  };
+  std::set<size_t> removed;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    Node& n = g.nodes[i];
+    if (removed.count(i) != 0) continue;
+    if (n.op != "MatMul" && n.op != "Gemm") continue;
+    int last = n.outputs[0];
+    if (n.op == "MatMul") {
+      const Tensor& y = g.at(last);
+      if (y.shape.size() < 2) continue;
+      const int add = sole_consumer(last);
+      if (add < 0 || g.nodes[static_cast<size_t>(add)].op != "Add") continue;
+      Node& add_node = g.nodes[static_cast<size_t>(add)];
+      const int bias = add_node.inputs[0] == last ? add_node.inputs[1] : add_node.inputs[0];
+      const Tensor& b = g.at(bias);
+      // Only a bias along the output's last axis: any other broadcast changes shape.
+      const int64_t cols = y.shape.back();
+      if (b.elements() != cols || b.shape.empty() || b.shape.back() != cols ||
+          b.shape.size() > y.shape.size() || b.dtype != DType::kFloat) {
+        continue;
+      }
+      n.op = "I2xMatMul";
+      n.inputs.push_back(bias);
+      last = add_node.outputs[0];
+      removed.insert(static_cast<size_t>(add));
+      ++stats->fused;
+    }
+    const int act = sole_consumer(last);
+    if (act >= 0 && activation_of(g.nodes[static_cast<size_t>(act)].op) >= 0 &&
+        removed.count(static_cast<size_t>(act)) == 0) {
+      Node& act_node = g.nodes[static_cast<size_t>(act)];
+      if (n.op == "MatMul") n.op = "I2xMatMul";
+      Attribute a;
+      a.i = activation_of(act_node.op);
+      n.attributes["activation"] = a;
+      Attribute alpha;
+      alpha.f = act_node.attr_f("alpha", 0.01f);
+      n.attributes["activation_alpha"] = alpha;
+      last = act_node.outputs[0];
+      removed.insert(static_cast<size_t>(act));
+      ++stats->fused;
+    }
+    if (last != n.outputs[0]) {
+      n.outputs[0] = last;
+      lower_node(g, n);
+    }
+  }
+  std::vector<Node> kept;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (removed.count(i) == 0) kept.push_back(std::move(g.nodes[i]));
+  }
+  g.nodes = std::move(kept);
+}
+
+void eliminate_dead_nodes(Graph& g, PassStats* stats) {
+  std::vector<bool> needed(g.tensors.size(), false);
+  for (int id : g.outputs) needed[static_cast<size_t>(id)] = true;
+  std::vector<bool> keep(g.nodes.size(), false);
+  for (size_t i = g.nodes.size(); i-- > 0;) {
+    const Node& n = g.nodes[i];
+    for (int id : n.outputs) {
+      if (id >= 0 && needed[static_cast<size_t>(id)]) keep[i] = true;
+    }
+    if (!keep[i]) continue;
+    for (int id : n.inputs) {
+      if (id >= 0) needed[static_cast<size_t>(id)] = true;
+    }
+  }
+  std::vector<Node> kept;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (keep[i]) {
+      kept.push_back(std::move(g.nodes[i]));
+    } else {
+      ++stats->removed;
+    }
+  }
+  g.nodes = std::move(kept);
+}
+
+void hoist_static(Graph& g, PassStats* stats) {
+  std::vector<bool> is_static(g.tensors.size(), false);
+  for (size_t i = 0; i < g.tensors.size(); ++i) {
+    is_static[i] = g.tensors[i].kind == TensorKind::kStaticInput;
+  }
+  for (Node& n : g.nodes) {
+    bool any_static = false;
+    bool all_fixed = true;
+    for (int id : n.inputs) {
+      if (id < 0) continue;
+      const bool s = is_static[static_cast<size_t>(id)];
+      any_static = any_static || s;
+      all_fixed = all_fixed && (s || g.at(id).is_constant());
+    }
+    n.in_init = any_static && all_fixed;
+    if (!n.in_init) continue;
+    ++stats->hoisted;
+    for (int id : n.outputs) {
+      if (id >= 0) is_static[static_cast<size_t>(id)] = true;
+    }
+  }
+  // init() runs first: keep the schedule's order within each part.
+  std::stable_partition(g.nodes.begin(), g.nodes.end(), [](const Node& n) { return n.in_init; });
+}
+
+PassStats run_passes(Graph& g, const PassOptions& options) {
+  PassStats stats;
+  lower_and_fold(g, &stats);
+  eliminate_dead_nodes(g, &stats);
+  if (options.fuse) fuse_matmul_bias_activation(g, &stats);
+  hoist_static(g, &stats);
+  for (int id : g.outputs) {
+    if (!g.at(id).shape_known) throw GenerationError("output '" + g.at(id).name + "' has no shape");
+  }
+  return stats;
+}
+
+}  // namespace i2x::codegen

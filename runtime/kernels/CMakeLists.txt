@@ -1,0 +1,9 @@
+# Float kernels the generated models call. Reference math is header-only
+# (include/i2x/kernels/*.h); only the Eigen GEMM is compiled here.
+find_package(Eigen3 REQUIRED NO_MODULE)
+
+i2x_library(i2x_kernels SOURCES src/matmul.cc PUBLIC_DEPS Eigen3::Eigen)
+
+foreach(kernel binary copy elementwise gather layer_norm matmul reduce softmax topk)
+  i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
+endforeach()

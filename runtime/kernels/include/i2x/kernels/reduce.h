@@ -1,0 +1,72 @@
+// Reductions over any set of axes, and ArgMax along one axis.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+
+#include "i2x/kernels/shape.h"
+
+namespace i2x::kernels {
+
+enum class ReduceOp { kSum, kMean, kMax };
+
+// `kept` walks the output (contiguous) with the input's strides in slot 0;
+// `reduced` walks the reduced axes with the input's strides in slot 0.
+struct ReduceShape {
+  BroadcastShape kept;
+  BroadcastShape reduced;
+};
+
+template <class T>
+void reduce(ReduceOp op, const ReduceShape& s, const T* x, T* y) {
+  int64_t count = 1;
+  for (int d = 0; d < s.reduced.rank; ++d) count *= s.reduced.dims[d];
+  const int64_t kept_n = inner_dim(s.kept);
+  const int64_t kept_stride = inner_stride(s.kept, 0);
+  const int64_t red_n = inner_dim(s.reduced);
+  const int64_t red_stride = inner_stride(s.reduced, 0);
+  T* out = y;
+  for_each_row<1>(s.kept, [&](const int64_t* kept_off) {
+    for (int64_t k = 0; k < kept_n; ++k) {
+      const T* base = x + kept_off[0] + k * kept_stride;
+      T acc = op == ReduceOp::kMax ? std::numeric_limits<T>::lowest() : T{};
+      if (count > 0) {
+        for_each_row<1>(s.reduced, [&](const int64_t* red_off) {
+          const T* in = base + red_off[0];
+          for (int64_t r = 0; r < red_n; ++r) {
+            const T v = in[r * red_stride];
+            if (op == ReduceOp::kMax) {
+              acc = v > acc ? v : acc;
+            } else {
+              acc += v;
+            }
+          }
+        });
+      }
+      if (op == ReduceOp::kMean && count > 0) acc = acc / static_cast<T>(count);
+      out[k] = acc;
+    }
+    out += kept_n;
+  });
+}
+
+// Index of the largest value along the axis of x viewed as [outer, axis,
+// inner]; ties go to the first (or, with select_last_index, the last) one.
+template <class T>
+void argmax(int64_t outer, int64_t axis, int64_t inner, bool select_last_index, const T* x,
+            int64_t* y) {
+  for (int64_t o = 0; o < outer; ++o) {
+    for (int64_t i = 0; i < inner; ++i) {
+      const T* in = x + o * axis * inner + i;
+      int64_t best = 0;
+      for (int64_t a = 1; a < axis; ++a) {
+        const T v = in[a * inner];
+        const T b = in[best * inner];
+        if (v > b || (select_last_index && v == b)) best = a;
+      }
+      y[o * inner + i] = best;
+    }
+  }
+}
+
+}  // namespace i2x::kernels
