@@ -92,6 +92,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     const int owner = plan.owner[static_cast<size_t>(id)];
     if (plan.storage[static_cast<size_t>(id)] != Storage::kConstant || pool.offset.count(owner) != 0) return;
     const Tensor& t = g.at(owner);
+    if (t.data.empty()) return;  // an empty tensor: nothing is ever read
     auto& bytes = pool.bytes[t.dtype];
     const size_t size = dtype_size(t.dtype);
     // 64-byte aligned starts so vector loads of a weight never split a line.
@@ -114,6 +115,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     const int owner = plan.owner[static_cast<size_t>(id)];
     switch (plan.storage[static_cast<size_t>(id)]) {
       case Storage::kConstant:
+        if (pool.offset.count(owner) == 0) return fmt::format("static_cast<const {}*>(nullptr)", type);
         return fmt::format("{}{}", pool.offset.at(owner) == 0 ? "" : "",
                            fmt::format("reinterpret_cast<const {}*>({} + {})", type, array_name(g.at(owner).dtype),
                                        pool.offset.at(owner)));
@@ -239,7 +241,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   }
   s += "}\n\n";
   s += fmt::format("void {}::run(const Inputs& in, const Outputs& out) {{\n", o.class_name);
-  s += "  static_cast<void>(in);\n";
+  s += "  static_cast<void>(in);\n  static_cast<void>(out);\n";
   for (size_t i = 0; i < g.nodes.size(); ++i) {
     if (!g.nodes[i].in_init) s += emit_node(i, g.nodes[i]);
   }

@@ -46,7 +46,7 @@ std::string escape(const std::string& s) {
 std::string erased_runner(const Generated& m, const std::string& ns) {
   const Graph& g = m.graph;
   std::string s = fmt::format("namespace {} {{\nvoid run_erased(const void* const* in, void* const* out) {{\n", ns);
-  s += "  static Model model;\n  Model::StaticInputs s;\n  Model::Inputs i;\n  Model::Outputs o;\n";
+  s += "  static_cast<void>(in);\n  static Model model;\n  Model::StaticInputs s;\n  Model::Inputs i;\n  Model::Outputs o;\n";
   std::set<std::string> taken;
   for (size_t k = 0; k < g.inputs.size(); ++k) {
     const Tensor& t = g.at(g.inputs[k]);

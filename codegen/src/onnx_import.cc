@@ -161,7 +161,6 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path) {
       g.opset = static_cast<int>(opset.version());
     }
   }
-  if (g.opset < 7) throw GenerationError(fmt::format("opset {} is older than 7", g.opset));
   const auto& graph = model.graph();
   g.name = graph.name();
   const auto card = read_card(card_path, &g);

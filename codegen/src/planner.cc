@@ -85,10 +85,12 @@ MemoryPlan plan_memory(const Graph& g) {
     const int o = find_owner(plan.owner, t);
     last[static_cast<size_t>(o)] = std::max(last[static_cast<size_t>(o)], step);
   };
+  // Static inputs are copied in at the start of init(); they outlive init()
+  // only when run() reads them.
   for (size_t i = 0; i < count; ++i) {
     if (g.tensors[i].kind == TensorKind::kStaticInput) {
       first[i] = -1;
-      last[i] = end;
+      last[i] = -1;
     }
   }
   for (int s = 0; s < steps; ++s) {
@@ -97,8 +99,9 @@ MemoryPlan plan_memory(const Graph& g) {
       if (id < 0) continue;
       // run() reads what init() made: that must outlive every cycle.
       const int o = find_owner(plan.owner, id);
-      use(id, (s >= init_end && o >= 0 && first[static_cast<size_t>(o)] < init_end &&
-               g.tensors[static_cast<size_t>(o)].kind == TensorKind::kIntermediate)
+      const TensorKind kind = g.tensors[static_cast<size_t>(o)].kind;
+      use(id, (s >= init_end && first[static_cast<size_t>(o)] < init_end &&
+               (kind == TensorKind::kIntermediate || kind == TensorKind::kStaticInput))
                   ? end
                   : s);
     }

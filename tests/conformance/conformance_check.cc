@@ -1,15 +1,23 @@
 #include "conformance_check.h"
 
-#include <fmt/format.h>
-
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <vector>
 
 namespace i2x::conformance {
 namespace {
+
+// Joins its arguments as text (no fmt here: this also builds for aarch64,
+// where only the test libraries are installed).
+template <class... Args>
+std::string cat(const Args&... args) {
+  std::ostringstream out;
+  (out << ... << args);
+  return out.str();
+}
 
 size_t dtype_size(int dtype) {
   switch (dtype) {
@@ -60,7 +68,7 @@ double tolerance_for(const std::string& case_name) {
 CaseResult check_case(const i2x::generated::BatchModel& model, const std::string& case_dir) {
   CaseResult r;
   if (model.run == nullptr) {
-    r.message = fmt::format("generation failed: {}", model.error);
+    r.message = cat("generation failed: ", model.error);
     return r;
   }
   r.generated = true;
@@ -68,9 +76,9 @@ CaseResult check_case(const i2x::generated::BatchModel& model, const std::string
   std::vector<const void*> in_ptrs;
   for (size_t i = 0; i < model.input_count; ++i) {
     const auto& info = model.inputs[i];
-    if (!read_file(fmt::format("{}/input_{}.bin", case_dir, i), &inputs[i]) ||
+    if (!read_file(cat(case_dir, "/input_", i, ".bin"), &inputs[i]) ||
         inputs[i].size() != info.elements * dtype_size(info.dtype)) {
-      r.message = fmt::format("input {} ('{}'): missing or wrong size", i, info.name);
+      r.message = cat("input ", i, " ('", info.name, "'): missing or wrong size");
       return r;
     }
     inputs[i].resize(inputs[i].size() + 1);  // never a null pointer for an empty tensor
@@ -89,10 +97,10 @@ CaseResult check_case(const i2x::generated::BatchModel& model, const std::string
     const auto& info = model.outputs[i];
     std::vector<unsigned char> expected;
     const size_t bytes = info.elements * dtype_size(info.dtype);
-    if (!read_file(fmt::format("{}/output_{}.bin", case_dir, i), &expected) || expected.size() != bytes) {
+    if (!read_file(cat(case_dir, "/output_", i, ".bin"), &expected) || expected.size() != bytes) {
       r.passed = false;
-      r.message += fmt::format("output {} ('{}'): expected {} bytes, reference has {}; ", i, info.name,
-                               bytes, expected.size());
+      r.message += cat("output ", i, " ('", info.name, "'): expected ", bytes, " bytes, reference has ",
+                         expected.size(), "; ");
       continue;
     }
     size_t bad = SIZE_MAX;
@@ -111,8 +119,8 @@ CaseResult check_case(const i2x::generated::BatchModel& model, const std::string
     r.max_error = std::max(r.max_error, err);
     if (bad != SIZE_MAX) {
       r.passed = false;
-      r.message += fmt::format("output {} ('{}') differs first at element {} (max error {}); ", i,
-                               info.name, bad, err);
+      r.message += cat("output ", i, " ('", info.name, "') differs first at element ", bad,
+                         " (max error ", err, "); ");
     }
   }
   return r;

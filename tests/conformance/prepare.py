@@ -35,6 +35,13 @@ SHAPE_OPERANDS = {
     "Squeeze": [1], "Unsqueeze": [1], "ReduceSum": [1], "Clip": [1, 2],
     "ConstantOfShape": [0], "Range": [0, 1, 2],
 }
+# Cases whose output shape depends on an input's value: a deployed model has
+# static shapes, so the generator rejects these by design.
+DYNAMIC_SHAPE = {
+    "test_blackmanwindow_expanded", "test_blackmanwindow_symmetric_expanded",
+    "test_hammingwindow_expanded", "test_hammingwindow_symmetric_expanded",
+    "test_hannwindow_expanded", "test_hannwindow_symmetric_expanded",
+}
 SUPPORTED_DTYPES = {1, 2, 3, 4, 5, 6, 7, 9, 11, 12, 13}
 
 
@@ -67,6 +74,9 @@ def main():
         if not ops or not set(ops) <= supported:
             continue  # not an operator of ours: not part of the table
         manifest.append(entry)
+        if name in DYNAMIC_SHAPE:
+            entry["skip"] = "output shape depends on an input value"
+            continue
         values = model.graph.input[:] + model.graph.output[:]
         dtypes = {v.type.tensor_type.elem_type for v in values if v.type.HasField("tensor_type")}
         if any(not v.type.HasField("tensor_type") for v in values):
