@@ -1,1 +1,27 @@
+# The generator's own graphs, generated at build time and tested as a user
+# links them: accuracy against numpy, zero heap in run(), init() hoisting,
+# out-of-range indices counted; and generation-time errors.
+set(models "${CMAKE_CURRENT_BINARY_DIR}/models")
+set(model_files attention.onnx attention.json unsupported.onnx dynamic.onnx)
+list(TRANSFORM model_files PREPEND "${models}/" OUTPUT_VARIABLE model_outputs)
+add_custom_command(
+  OUTPUT ${model_outputs}
+  COMMAND "${I2X_PYTHON}" "${CMAKE_CURRENT_SOURCE_DIR}/make_test_models.py" "${models}"
+  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/make_test_models.py"
+  COMMENT "codegen test graphs"
+  VERBATIM)
 
+i2x_generate_model(attention_model ONNX "${models}/attention.onnx" CARD "${models}/attention.json"
+                   NAMESPACE i2x::test_models CLASS Attention)
+if(TARGET attention_model)
+  i2x_test(codegen_generated_model_test SOURCES generated_model_test.cc allocation_counter.cc DEPS attention_model i2x_kernels
+           LABELS unit)
+  target_compile_definitions(codegen_generated_model_test PRIVATE I2X_TEST_MODELS="${models}")
+endif()
+
+if(TARGET i2x_codegen)
+  i2x_test(codegen_generate_test SOURCES generate_test.cc DEPS i2x_codegen LABELS unit)
+  target_compile_definitions(codegen_generate_test PRIVATE I2X_TEST_MODELS="${models}")
+  add_custom_target(codegen_test_models DEPENDS ${model_outputs})
+  add_dependencies(codegen_generate_test codegen_test_models)
+endif()

@@ -1,6 +1,14 @@
 #include "i2x/kernels/matmul.h"
 
+// Eigen's blocked GEMM packs operand panels into scratch it takes from the
+// stack below this limit and from the heap above it. With the cache sizes
+// set below, panels stay under 256 KiB each, so the limit keeps every
+// product on the stack: run() never reaches malloc (a test counts). The
+// calling thread needs about 1 MiB of stack for it (Linux gives 8 MiB).
+#define EIGEN_STACK_ALLOCATION_LIMIT (1024 * 1024)
+
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 
 namespace i2x::kernels {
@@ -37,7 +45,30 @@ void apply_epilogue(const MatMulEpilogue& e, int64_t m, int64_t n, float* y) {
   }
 }
 
-// .noalias() keeps Eigen from evaluating the product into a heap temporary.
+// Products are cut into panels of at most kPanel columns and kPanel depth
+// so Eigen's packing scratch has a bound however large the layer (see the
+// stack limit above). .noalias() keeps Eigen from evaluating the product
+// into a heap temporary.
+constexpr Eigen::Index kPanel = 256;
+
+template <class Lhs, class Rhs>
+void blocked_product(const Lhs& lhs, const Rhs& rhs, float alpha, Map& out) {
+  const Eigen::Index k = lhs.cols();
+  const Eigen::Index n = rhs.cols();
+  for (Eigen::Index j = 0; j < n; j += kPanel) {
+    const Eigen::Index nc = std::min(kPanel, n - j);
+    auto columns = out.middleCols(j, nc);
+    for (Eigen::Index p = 0; p < k; p += kPanel) {
+      const Eigen::Index kc = std::min(kPanel, k - p);
+      if (p == 0) {
+        columns.noalias() = alpha * (lhs.middleCols(p, kc) * rhs.block(p, j, kc, nc));
+      } else {
+        columns.noalias() += alpha * (lhs.middleCols(p, kc) * rhs.block(p, j, kc, nc));
+      }
+    }
+  }
+}
+
 void product(const MatMulShape& s, const float* a, const float* b, float* y) {
   Map out(y, s.m, s.n);
   const int64_t a_rows = s.transpose_a ? s.k : s.m;
@@ -47,13 +78,13 @@ void product(const MatMulShape& s, const float* a, const float* b, float* y) {
   ConstMap lhs(a, a_rows, a_cols);
   ConstMap rhs(b, b_rows, b_cols);
   if (!s.transpose_a && !s.transpose_b) {
-    out.noalias() = s.alpha * (lhs * rhs);
+    blocked_product(lhs, rhs, s.alpha, out);
   } else if (s.transpose_a && !s.transpose_b) {
-    out.noalias() = s.alpha * (lhs.transpose() * rhs);
+    blocked_product(lhs.transpose(), rhs, s.alpha, out);
   } else if (!s.transpose_a && s.transpose_b) {
-    out.noalias() = s.alpha * (lhs * rhs.transpose());
+    blocked_product(lhs, rhs.transpose(), s.alpha, out);
   } else {
-    out.noalias() = s.alpha * (lhs.transpose() * rhs.transpose());
+    blocked_product(lhs.transpose(), rhs.transpose(), s.alpha, out);
   }
 }
 

@@ -27,7 +27,7 @@ std::vector<float> ramp(int count, float scale) {
 }
 
 TEST(MatMul, LargeProductMatchesTheReference) {
-  const int m = 300, k = 64, n = 96;  // big enough for Eigen's blocked GEMM
+  const int m = 300, k = 600, n = 520;  // blocked GEMM, several 256-wide panels in k and n
   const auto a = ramp(m * k, 0.37f);
   const auto b = ramp(k * n, 0.11f);
   std::vector<float> y(static_cast<size_t>(m * n));
