@@ -22,9 +22,10 @@ set(I2X_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real r
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
 include(I2xTargets)
+include(I2xBoard)
 
+enable_testing()
 if(I2X_BUILD_TESTS)
-  enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
 endif()

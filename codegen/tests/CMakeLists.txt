@@ -14,7 +14,7 @@ add_custom_command(
 i2x_generate_model(attention_model ONNX "${models}/attention.onnx" CARD "${models}/attention.json"
                    NAMESPACE i2x::test_models CLASS Attention)
 if(TARGET attention_model)
-  i2x_test(codegen_generated_model_test SOURCES generated_model_test.cc allocation_counter.cc DEPS attention_model i2x_kernels
+  i2x_test(codegen_generated_model_test SOURCES generated_model_test.cc DEPS attention_model i2x_kernels i2x_allocation_counter
            LABELS unit)
   target_compile_definitions(codegen_generated_model_test PRIVATE I2X_TEST_MODELS="${models}")
 endif()

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "allocation_counter.h"
 #include "attention_model.h"
+#include "i2x/testing/allocation_counter.h"
 #include "i2x/kernels/matmul.h"
 
 namespace {
@@ -71,17 +71,17 @@ TEST(GeneratedModel, RunMakesNoHeapAllocation) {
   model->init({s.lanes.data()});
   const auto in = s.inputs();
   const auto out = s.outputs();
-  i2x::testing::start_counting_allocations();
+  i2x::testing::CountAllocations counter;
   for (int cycle = 0; cycle < 10; ++cycle) model->run(in, out);
-  EXPECT_EQ(i2x::testing::stop_counting_allocations(), 0);
+  EXPECT_EQ(counter.count(), 0u);
 }
 
 TEST(GeneratedModel, TheCounterSeesAnAllocation) {
-  i2x::testing::start_counting_allocations();
+  i2x::testing::CountAllocations counter;
   auto* p = new std::vector<int>(100);
-  const long counted = i2x::testing::stop_counting_allocations();
+  const uint64_t counted = counter.count();
   delete p;
-  EXPECT_GE(counted, 1);
+  EXPECT_GE(counted, 1u);
 }
 
 TEST(GeneratedModel, EigenGemmAtModelSizesMakesNoHeapAllocation) {
@@ -96,9 +96,9 @@ TEST(GeneratedModel, EigenGemmAtModelSizesMakesNoHeapAllocation) {
     shape.m = m;
     shape.k = k;
     shape.n = n;
-    i2x::testing::start_counting_allocations();
+    i2x::testing::CountAllocations counter;
     i2x::kernels::matmul(shape, a.data(), b.data(), y.data());
-    EXPECT_EQ(i2x::testing::stop_counting_allocations(), 0) << m << "x" << k << "x" << n;
+    EXPECT_EQ(counter.count(), 0u) << m << "x" << k << "x" << n;
     EXPECT_FLOAT_EQ(y[0], 0.125f * static_cast<float>(k));
   }
 }
