@@ -61,7 +61,8 @@ int main(int argc, char** argv) {
          "ONNX 1.12's backend node tests (`python3 -m onnx.backend.test.cmd_tools generate-data`).\n"
          "A case counts for every operator its graph uses. Float outputs must match within\n"
          "1e-5 absolute + 1e-5 relative (Pow: 1e-4); integer and bool outputs exactly.\n"
-         "Skipped cases use a dtype the generator does not emit (float16, bfloat16, string).\n\n";
+         "Skipped: a dtype the generator does not emit (float16, bfloat16, string), sequence or\n"
+         "optional values, or an output shape that depends on an input value (rejected by design).\n\n";
   out << fmt::format("Cases: {} selected, {} skipped, {} run, {} passed.\n\n", total, skipped, total - skipped, passed);
   out << "| operator | node tests | skipped | generated | passed | max float error | notes |\n";
   out << "|---|---:|---:|---:|---:|---:|---|\n";
