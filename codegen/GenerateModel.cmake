@@ -1,11 +1,12 @@
 # i2x_generate_model(<target> ONNX <model.onnx> [CARD <card.json>]
-#                    [NAMESPACE <ns>] [CLASS <name>] [DEPENDS <files>...])
+#                    [NAMESPACE <ns>] [CLASS <name>] [DEPENDS <files>...]
+#                    [EXTRA_ARGS <i2x-codegen options>...])
 # Generates <target>.h / <target>.cc at build time and builds them into the
 # static library <target> (include "<target>.h"). Generated code builds with
 # the project's warnings as errors. Returns silently when no generator is
 # available (a cross build without I2X_HOST_CODEGEN).
 function(i2x_generate_model target)
-  cmake_parse_arguments(A "" "ONNX;CARD;NAMESPACE;CLASS" "DEPENDS" ${ARGN})
+  cmake_parse_arguments(A "" "ONNX;CARD;NAMESPACE;CLASS" "DEPENDS;EXTRA_ARGS" ${ARGN})
   if(NOT I2X_CODEGEN_COMMAND)
     return()
   endif()
@@ -30,7 +31,8 @@ function(i2x_generate_model target)
     OUTPUT "${out}/${target}.h" "${out}/${target}.cc"
     COMMAND ${I2X_CODEGEN_COMMAND} --onnx "${A_ONNX}" ${card_args} --out-dir "${out}"
             --name ${target} --namespace ${A_NAMESPACE} --class ${A_CLASS}
-            --report "${out}/${target}_report.json"
+            --report "${out}/${target}_report.json" ${A_EXTRA_ARGS}
+    BYPRODUCTS "${out}/${target}_weights.bin"
     DEPENDS "${A_ONNX}" ${A_CARD} ${A_DEPENDS} ${generator_dep}
     COMMENT "i2x-codegen ${target}"
     VERBATIM)

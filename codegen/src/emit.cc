@@ -195,15 +195,40 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   s += "#ifndef I2X_OP_BEGIN\n#define I2X_OP_BEGIN(index, name)\n#endif\n";
   s += "#ifndef I2X_OP_END\n#define I2X_OP_END(index, name)\n#endif\n\n";
   s += fmt::format("namespace {} {{\nnamespace {{\n\n", o.name_space);
-  for (const auto& [dtype, bytes] : pool.bytes) {
-    const size_t size = dtype_size(dtype);
-    const size_t n = bytes.size() / size;
-    s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype), array_name(dtype), n);
-    for (size_t i = 0; i < n; ++i) {
-      s += (i % 8 == 0) ? "\n    " : " ";
-      s += element_literal(dtype, bytes.data() + i * size) + ",";
+  int64_t constant_bytes = 0;
+  for (const auto& [dtype, bytes] : pool.bytes) constant_bytes += static_cast<int64_t>(bytes.size());
+  EmittedModel result;
+  if (constant_bytes > o.blob_threshold_bytes && !pool.bytes.empty()) {
+    if (o.blob_path.empty()) throw GenerationError("constants exceed the text threshold: give a blob path");
+    // One section per dtype, each 64-byte aligned, linked in by the assembler.
+    // The hash makes the source change (and recompile) whenever the weights do.
+    uint64_t hash = 1469598103934665603ull;
+    std::string sections;
+    const std::string prefix = "i2x_weights_" + identifier(o.name_space + "_" + o.class_name);
+    for (const auto& [dtype, bytes] : pool.bytes) {
+      while (result.blob.size() % 64 != 0) result.blob.push_back(0);
+      const std::string symbol = prefix + "_" + dtype_name(dtype);
+      sections += fmt::format(
+          "    \".balign 64\\n.global {0}\\n.hidden {0}\\n{0}:\\n.incbin \\\"{1}\\\", {2}, {3}\\n\"\n", symbol,
+          o.blob_path, result.blob.size(), bytes.size());
+      s += fmt::format("extern \"C\" const {} {}[];\n", dtype_cpp_type(dtype), symbol);
+      s += fmt::format("const {}* const {} = {};\n", dtype_cpp_type(dtype), array_name(dtype), symbol);
+      result.blob.insert(result.blob.end(), bytes.begin(), bytes.end());
     }
-    s += "\n};\n\n";
+    for (uint8_t b : result.blob) hash = (hash ^ b) * 1099511628211ull;
+    s += fmt::format("\n// {} bytes of constants from {} (FNV-1a {:016x}).\n", result.blob.size(), o.blob_path, hash);
+    s += "asm(\"    .section .rodata\\n\"\n" + sections + "    \"    .text\\n\");\n\n";
+  } else {
+    for (const auto& [dtype, bytes] : pool.bytes) {
+      const size_t size = dtype_size(dtype);
+      const size_t n = bytes.size() / size;
+      s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype), array_name(dtype), n);
+      for (size_t i = 0; i < n; ++i) {
+        s += (i % 8 == 0) ? "\n    " : " ";
+        s += element_literal(dtype, bytes.data() + i * size) + ",";
+      }
+      s += "\n};\n\n";
+    }
   }
   s += "}  // namespace\n\n";
 
@@ -252,7 +277,9 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   }
   s += "}\n\n";
   s += fmt::format("}}  // namespace {}\n", o.name_space);
-  return {h, s};
+  result.header = h;
+  result.source = s;
+  return result;
 }
 
 }  // namespace i2x::codegen

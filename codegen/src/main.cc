@@ -179,6 +179,7 @@ int main(int argc, char** argv) {
   std::string batch;
   int shards = 4;
   bool no_fuse = false;
+  int64_t blob_threshold = 256 * 1024;
   bool list_ops = false;
   app.add_option("--onnx", onnx, "ONNX model");
   app.add_option("--card", card, "model card JSON (static inputs, shapes, sizes)");
@@ -187,6 +188,8 @@ int main(int argc, char** argv) {
   app.add_option("--namespace", name_space, "C++ namespace of the generated class");
   app.add_option("--class", class_name, "C++ class name");
   app.add_option("--report", report, "write a JSON report (arena, ops, passes)");
+  app.add_option("--blob-threshold", blob_threshold,
+                 "constants above this many bytes go to <name>_weights.bin, linked with .incbin");
   app.add_flag("--no-fuse", no_fuse, "skip MatMul/Gemm + bias + activation fusion");
   app.add_option("--batch", batch, "file of lines 'name model.onnx [card.json]': generate all");
   app.add_option("--shards", shards, "batch: number of shard sources")->check(CLI::Range(1, 256));
@@ -204,12 +207,17 @@ int main(int argc, char** argv) {
     emit.class_name = class_name;
     emit.name_space = name_space;
     emit.header_include = name + ".h";
+    emit.blob_threshold_bytes = blob_threshold;
+    emit.blob_path = fs::absolute(fs::path(out_dir) / (name + "_weights.bin")).string();
     PassOptions passes;
     passes.fuse = !no_fuse;
     const Generated m = generate(onnx, card, passes, emit);
     fs::create_directories(out_dir);
     write_if_changed(fs::path(out_dir) / (name + ".h"), m.code.header);
     write_if_changed(fs::path(out_dir) / (name + ".cc"), m.code.source);
+    if (!m.code.blob.empty()) {
+      write_if_changed(emit.blob_path, std::string(m.code.blob.begin(), m.code.blob.end()));
+    }
     if (!report.empty()) write_if_changed(report, report_json(m) + "\n");
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

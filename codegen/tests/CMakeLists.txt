@@ -12,7 +12,9 @@ add_custom_command(
   VERBATIM)
 
 i2x_generate_model(attention_model ONNX "${models}/attention.onnx" CARD "${models}/attention.json"
-                   NAMESPACE i2x::test_models CLASS Attention)
+                   NAMESPACE i2x::test_models CLASS Attention
+                   # the weights go through the .incbin blob, as a real model's do
+                   EXTRA_ARGS --blob-threshold 0)
 if(TARGET attention_model)
   i2x_test(codegen_generated_model_test SOURCES generated_model_test.cc DEPS attention_model i2x_kernels i2x_allocation_counter
            LABELS unit)

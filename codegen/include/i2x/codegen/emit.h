@@ -1,7 +1,9 @@
 // Emission of one header and one source per model.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "i2x/codegen/ir.h"
 #include "i2x/codegen/passes.h"
@@ -13,11 +15,16 @@ struct EmitOptions {
   std::string class_name = "Model";
   std::string name_space = "i2x::model";
   std::string header_include;  // how the source includes the header
+  // Constants beyond this many bytes go to a binary blob file that the
+  // source links in with .incbin instead of text arrays (compile time).
+  int64_t blob_threshold_bytes = 256 * 1024;
+  std::string blob_path;  // absolute path of that file (required above the threshold)
 };
 
 struct EmittedModel {
   std::string header;
   std::string source;
+  std::vector<uint8_t> blob;  // write to EmitOptions::blob_path when not empty
 };
 
 // A C++ identifier for a tensor name (card and ONNX names may hold '.', '/', ':').
