@@ -11,13 +11,15 @@ namespace {
 
 const std::set<std::string>& reserved() {
   static const std::set<std::string> words = {
-      "and", "or", "not", "xor", "bool", "int", "float", "double", "char", "auto", "class", "struct",
-      "new", "delete", "default", "case", "switch", "for", "while", "do", "if", "else", "return",
-      "const", "static", "this", "template", "typename", "union", "using", "namespace", "operator",
-      "in", "out", "init", "run", "long", "short", "signed", "unsigned", "void", "register", "private",
-      "public", "protected", "friend", "virtual", "inline", "export", "module", "import", "concept",
-      "requires", "true", "false", "nullptr", "bitand", "bitor", "compl", "not_eq", "or_eq", "and_eq",
-      "xor_eq", "asm", "goto", "try", "catch", "throw", "typeid", "sizeof", "alignas", "alignof"};
+      "and",    "or",       "not",      "xor",      "bool",      "int",    "float",     "double",
+      "char",   "auto",     "class",    "struct",   "new",       "delete", "default",   "case",
+      "switch", "for",      "while",    "do",       "if",        "else",   "return",    "const",
+      "static", "this",     "template", "typename", "union",     "using",  "namespace", "operator",
+      "in",     "out",      "init",     "run",      "long",      "short",  "signed",    "unsigned",
+      "void",   "register", "private",  "public",   "protected", "friend", "virtual",   "inline",
+      "export", "module",   "import",   "concept",  "requires",  "true",   "false",     "nullptr",
+      "bitand", "bitor",    "compl",    "not_eq",   "or_eq",     "and_eq", "xor_eq",    "asm",
+      "goto",   "try",      "catch",    "throw",    "typeid",    "sizeof", "alignas",   "alignof"};
   return words;
 }
 
@@ -38,11 +40,14 @@ std::string element_literal(DType t, const uint8_t* p) {
       return value ? "true" : "false";
     } else if constexpr (std::is_floating_point_v<T>) {
       if (value != value) return "std::numeric_limits<" + dtype_cpp_type(t) + ">::quiet_NaN()";
-      if (value == std::numeric_limits<T>::infinity()) return "std::numeric_limits<" + dtype_cpp_type(t) + ">::infinity()";
-      if (value == -std::numeric_limits<T>::infinity()) return "-std::numeric_limits<" + dtype_cpp_type(t) + ">::infinity()";
+      if (value == std::numeric_limits<T>::infinity())
+        return "std::numeric_limits<" + dtype_cpp_type(t) + ">::infinity()";
+      if (value == -std::numeric_limits<T>::infinity())
+        return "-std::numeric_limits<" + dtype_cpp_type(t) + ">::infinity()";
       return fmt::format("{:a}{}", static_cast<double>(value), std::is_same_v<T, float> ? "f" : "");
     } else if constexpr (std::is_signed_v<T>) {
-      if (value == std::numeric_limits<T>::lowest()) return "std::numeric_limits<" + dtype_cpp_type(t) + ">::lowest()";
+      if (value == std::numeric_limits<T>::lowest())
+        return "std::numeric_limits<" + dtype_cpp_type(t) + ">::lowest()";
       return fmt::format("{}", static_cast<long long>(value));
     } else {
       return fmt::format("{}u", static_cast<unsigned long long>(value));
@@ -90,7 +95,9 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   ConstantPool pool;
   auto add_constant = [&](int id) {
     const int owner = plan.owner[static_cast<size_t>(id)];
-    if (plan.storage[static_cast<size_t>(id)] != Storage::kConstant || pool.offset.count(owner) != 0) return;
+    if (plan.storage[static_cast<size_t>(id)] != Storage::kConstant ||
+        pool.offset.count(owner) != 0)
+      return;
     const Tensor& t = g.at(owner);
     if (t.data.empty()) return;  // an empty tensor: nothing is ever read
     auto& bytes = pool.bytes[t.dtype];
@@ -115,15 +122,19 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     const int owner = plan.owner[static_cast<size_t>(id)];
     switch (plan.storage[static_cast<size_t>(id)]) {
       case Storage::kConstant:
-        if (pool.offset.count(owner) == 0) return fmt::format("static_cast<const {}*>(nullptr)", type);
+        if (pool.offset.count(owner) == 0)
+          return fmt::format("static_cast<const {}*>(nullptr)", type);
         return fmt::format("{}{}", pool.offset.at(owner) == 0 ? "" : "",
-                           fmt::format("reinterpret_cast<const {}*>({} + {})", type, array_name(g.at(owner).dtype),
-                                       pool.offset.at(owner)));
+                           fmt::format("reinterpret_cast<const {}*>({} + {})", type,
+                                       array_name(g.at(owner).dtype), pool.offset.at(owner)));
       case Storage::kInput:
-        return fmt::format("reinterpret_cast<const {}*>(in.{})", type, field[static_cast<size_t>(owner)]);
+        return fmt::format("reinterpret_cast<const {}*>(in.{})", type,
+                           field[static_cast<size_t>(owner)]);
       case Storage::kArena: {
-        const int64_t offset = plan.buffers[static_cast<size_t>(plan.buffer_of[static_cast<size_t>(owner)])].offset;
-        return fmt::format("reinterpret_cast<{}{}*>(arena_ + {})", writable ? "" : "const ", type, offset);
+        const int64_t offset =
+            plan.buffers[static_cast<size_t>(plan.buffer_of[static_cast<size_t>(owner)])].offset;
+        return fmt::format("reinterpret_cast<{}{}*>(arena_ + {})", writable ? "" : "const ", type,
+                           offset);
       }
       case Storage::kNone:
         break;
@@ -137,11 +148,14 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   };
 
   std::string h;
-  h += fmt::format("// Generated by i2x-codegen from graph '{}' (opset {}); do not edit.\n", g.name, g.opset);
-  h += fmt::format("// {} kernel calls ({} in init()), {} nodes folded, {} fused, {} dead removed.\n",
-                   g.nodes.size(), stats.hoisted, stats.folded, stats.fused, stats.removed);
-  h += fmt::format("// Arena: {} bytes planned, {} bytes peak live (lower bound), {} buffers, {} in place.\n",
-                   plan.arena_bytes, plan.peak_live_bytes, plan.buffers.size(), plan.in_place);
+  h += fmt::format("// Generated by i2x-codegen from graph '{}' (opset {}); do not edit.\n", g.name,
+                   g.opset);
+  h += fmt::format(
+      "// {} kernel calls ({} in init()), {} nodes folded, {} fused, {} dead removed.\n",
+      g.nodes.size(), stats.hoisted, stats.folded, stats.fused, stats.removed);
+  h += fmt::format(
+      "// Arena: {} bytes planned, {} bytes peak live (lower bound), {} buffers, {} in place.\n",
+      plan.arena_bytes, plan.peak_live_bytes, plan.buffers.size(), plan.in_place);
   h += "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n";
   h += fmt::format("namespace {} {{\n\n", o.name_space);
   h += fmt::format("class {} {{\n public:\n", o.class_name);
@@ -155,40 +169,49 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   };
   for (int id : g.inputs) size_constants(id, field[static_cast<size_t>(id)]);
   for (size_t i = 0; i < g.outputs.size(); ++i) size_constants(g.outputs[i], output_field[i]);
-  h += "\n  // Static inputs (the map): read once by init(), which may run again when they change.\n";
+  h += "\n  // Static inputs (the map): read once by init(), which may run again when they "
+       "change.\n";
   h += "  struct StaticInputs {\n";
   for (int id : g.inputs) {
     if (g.at(id).kind == TensorKind::kStaticInput) {
-      h += fmt::format("    const {}* {} = nullptr;\n", dtype_cpp_type(g.at(id).dtype), field[static_cast<size_t>(id)]);
+      h += fmt::format("    const {}* {} = nullptr;\n", dtype_cpp_type(g.at(id).dtype),
+                       field[static_cast<size_t>(id)]);
     }
   }
   h += "  };\n  // Per-cycle inputs, read during run() only.\n  struct Inputs {\n";
   for (int id : g.inputs) {
     if (g.at(id).kind == TensorKind::kInput) {
-      h += fmt::format("    const {}* {} = nullptr;\n", dtype_cpp_type(g.at(id).dtype), field[static_cast<size_t>(id)]);
+      h += fmt::format("    const {}* {} = nullptr;\n", dtype_cpp_type(g.at(id).dtype),
+                       field[static_cast<size_t>(id)]);
     }
   }
   h += "  };\n  struct Outputs {\n";
   for (size_t i = 0; i < g.outputs.size(); ++i) {
-    h += fmt::format("    {}* {} = nullptr;\n", dtype_cpp_type(g.at(g.outputs[i]).dtype), output_field[i]);
+    h += fmt::format("    {}* {} = nullptr;\n", dtype_cpp_type(g.at(g.outputs[i]).dtype),
+                     output_field[i]);
   }
   h += "  };\n\n";
-  h += fmt::format("  static constexpr std::size_t kArenaBytes = {};\n", std::max<int64_t>(plan.arena_bytes, 1));
+  h += fmt::format("  static constexpr std::size_t kArenaBytes = {};\n",
+                   std::max<int64_t>(plan.arena_bytes, 1));
   h += fmt::format("  static constexpr std::size_t kPeakLiveBytes = {};\n\n", plan.peak_live_bytes);
   h += "  // Runs the static part of the graph; call before the first run().\n";
   h += "  void init(const StaticInputs& in);\n";
-  h += "  // One cycle. No heap, no exceptions, no locks; every pointer must hold its k_*_elements.\n";
+  h += "  // One cycle. No heap, no exceptions, no locks; every pointer must hold its "
+       "k_*_elements.\n";
   h += "  void run(const Inputs& in, const Outputs& out);\n";
-  h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as zeros.\n";
+  h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as "
+       "zeros.\n";
   h += "  std::int64_t index_errors() const { return index_errors_; }\n\n private:\n";
-  h += "  alignas(64) unsigned char arena_[kArenaBytes];\n  std::int64_t index_errors_ = 0;\n};\n\n";
+  h +=
+      "  alignas(64) unsigned char arena_[kArenaBytes];\n  std::int64_t index_errors_ = 0;\n};\n\n";
   h += fmt::format("}}  // namespace {}\n", o.name_space);
 
   std::string s;
   s += fmt::format("// Generated by i2x-codegen from graph '{}'; do not edit.\n", g.name);
   s += fmt::format("#include \"{}\"\n\n", o.header_include);
   s += "#include <cstring>\n#include <limits>\n\n";
-  for (const char* k : {"binary", "copy", "elementwise", "gather", "layer_norm", "matmul", "reduce", "softmax", "topk"}) {
+  for (const char* k : {"binary", "copy", "elementwise", "gather", "layer_norm", "matmul", "reduce",
+                        "softmax", "topk"}) {
     s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
   }
   s += "\n// A per-op timing hook: define both to time each kernel call.\n";
@@ -196,10 +219,12 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   s += "#ifndef I2X_OP_END\n#define I2X_OP_END(index, name)\n#endif\n\n";
   s += fmt::format("namespace {} {{\nnamespace {{\n\n", o.name_space);
   int64_t constant_bytes = 0;
-  for (const auto& [dtype, bytes] : pool.bytes) constant_bytes += static_cast<int64_t>(bytes.size());
+  for (const auto& [dtype, bytes] : pool.bytes)
+    constant_bytes += static_cast<int64_t>(bytes.size());
   EmittedModel result;
   if (constant_bytes > o.blob_threshold_bytes && !pool.bytes.empty()) {
-    if (o.blob_path.empty()) throw GenerationError("constants exceed the text threshold: give a blob path");
+    if (o.blob_path.empty())
+      throw GenerationError("constants exceed the text threshold: give a blob path");
     // One section per dtype, each 64-byte aligned, linked in by the assembler.
     // The hash makes the source change (and recompile) whenever the weights do.
     uint64_t hash = 1469598103934665603ull;
@@ -209,20 +234,24 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
       while (result.blob.size() % 64 != 0) result.blob.push_back(0);
       const std::string symbol = prefix + "_" + dtype_name(dtype);
       sections += fmt::format(
-          "    \".balign 64\\n.global {0}\\n.hidden {0}\\n{0}:\\n.incbin \\\"{1}\\\", {2}, {3}\\n\"\n", symbol,
-          o.blob_path, result.blob.size(), bytes.size());
+          "    \".balign 64\\n.global {0}\\n.hidden {0}\\n{0}:\\n.incbin \\\"{1}\\\", {2}, "
+          "{3}\\n\"\n",
+          symbol, o.blob_path, result.blob.size(), bytes.size());
       s += fmt::format("extern \"C\" const {} {}[];\n", dtype_cpp_type(dtype), symbol);
-      s += fmt::format("const {}* const {} = {};\n", dtype_cpp_type(dtype), array_name(dtype), symbol);
+      s += fmt::format("const {}* const {} = {};\n", dtype_cpp_type(dtype), array_name(dtype),
+                       symbol);
       result.blob.insert(result.blob.end(), bytes.begin(), bytes.end());
     }
     for (uint8_t b : result.blob) hash = (hash ^ b) * 1099511628211ull;
-    s += fmt::format("\n// {} bytes of constants from {} (FNV-1a {:016x}).\n", result.blob.size(), o.blob_path, hash);
+    s += fmt::format("\n// {} bytes of constants from {} (FNV-1a {:016x}).\n", result.blob.size(),
+                     o.blob_path, hash);
     s += "asm(\"    .section .rodata\\n\"\n" + sections + "    \"    .text\\n\");\n\n";
   } else {
     for (const auto& [dtype, bytes] : pool.bytes) {
       const size_t size = dtype_size(dtype);
       const size_t n = bytes.size() / size;
-      s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype), array_name(dtype), n);
+      s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype), array_name(dtype),
+                       n);
       for (size_t i = 0; i < n; ++i) {
         s += (i % 8 == 0) ? "\n    " : " ";
         s += element_literal(dtype, bytes.data() + i * size) + ",";
@@ -258,8 +287,8 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   s += "  static_cast<void>(in);\n";
   for (int id : g.inputs) {
     if (g.at(id).kind != TensorKind::kStaticInput) continue;
-    s += fmt::format("  std::memcpy({}, in.{}, {});\n", pointer(id, true), field[static_cast<size_t>(id)],
-                     g.at(id).bytes());
+    s += fmt::format("  std::memcpy({}, in.{}, {});\n", pointer(id, true),
+                     field[static_cast<size_t>(id)], g.at(id).bytes());
   }
   for (size_t i = 0; i < g.nodes.size(); ++i) {
     if (g.nodes[i].in_init) s += emit_node(i, g.nodes[i]);
@@ -273,7 +302,8 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (size_t i = 0; i < g.outputs.size(); ++i) {
     const Tensor& t = g.at(g.outputs[i]);
     if (t.bytes() == 0) continue;
-    s += fmt::format("  std::memcpy(out.{}, {}, {});\n", output_field[i], pointer(g.outputs[i], false), t.bytes());
+    s += fmt::format("  std::memcpy(out.{}, {}, {});\n", output_field[i],
+                     pointer(g.outputs[i], false), t.bytes());
   }
   s += "}\n\n";
   s += fmt::format("}}  // namespace {}\n", o.name_space);

@@ -27,8 +27,8 @@ Tensor tensor_from_proto(const onnx::TensorProto& p, const std::string& where) {
   t.shape_known = true;
   for (int64_t d : p.dims()) t.shape.push_back(d);
   if (!is_supported(t.dtype)) {
-    throw GenerationError(fmt::format("{}: tensor '{}' has unsupported dtype {}", where, t.name,
-                                      p.data_type()));
+    throw GenerationError(
+        fmt::format("{}: tensor '{}' has unsupported dtype {}", where, t.name, p.data_type()));
   }
   if (p.data_location() == onnx::TensorProto::EXTERNAL) {
     throw GenerationError(fmt::format("{}: tensor '{}' uses external data", where, t.name));
@@ -124,8 +124,8 @@ void apply_value_info(const onnx::ValueInfoProto& info, const CardTensor* card, 
   const auto& type = info.type().tensor_type();
   t->dtype = static_cast<DType>(type.elem_type());
   if (!is_supported(t->dtype)) {
-    throw GenerationError(fmt::format("graph value '{}' has unsupported dtype {}", info.name(),
-                                      type.elem_type()));
+    throw GenerationError(
+        fmt::format("graph value '{}' has unsupported dtype {}", info.name(), type.elem_type()));
   }
   if (card != nullptr && card->has_shape) {
     t->shape = card->shape;
@@ -184,7 +184,8 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path) {
   }
   for (const auto& node : graph.node()) {
     Node n;
-    n.name = node.name().empty() ? fmt::format("{}_{}", node.op_type(), g.nodes.size()) : node.name();
+    n.name =
+        node.name().empty() ? fmt::format("{}_{}", node.op_type(), g.nodes.size()) : node.name();
     n.op = node.op_type();
     if (!node.domain().empty() && node.domain() != "ai.onnx") {
       throw GenerationError(
@@ -200,7 +201,8 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path) {
       }
       const int id = g.find(in);
       if (id < 0) {
-        throw GenerationError(fmt::format("node '{}': input '{}' is not defined before it", n.name, in));
+        throw GenerationError(
+            fmt::format("node '{}': input '{}' is not defined before it", n.name, in));
       }
       n.inputs.push_back(id);
     }
@@ -217,7 +219,8 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path) {
   }
   for (const auto& out : graph.output()) {
     const int id = g.find(out.name());
-    if (id < 0) throw GenerationError(fmt::format("graph output '{}' is never produced", out.name()));
+    if (id < 0)
+      throw GenerationError(fmt::format("graph output '{}' is never produced", out.name()));
     auto it = card.find(out.name());
     if (it != card.end()) g.at(id).meaning = it->second.meaning;
     g.outputs.push_back(id);

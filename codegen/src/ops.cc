@@ -179,20 +179,13 @@ T* cout_(const Outs& out, size_t i) {
 
 const std::map<std::string, std::pair<k::UnaryOp, const char*>>& unary_ops() {
   static const std::map<std::string, std::pair<k::UnaryOp, const char*>> ops = {
-      {"Neg", {k::UnaryOp::kNeg, "kNeg"}},
-      {"Abs", {k::UnaryOp::kAbs, "kAbs"}},
-      {"Sqrt", {k::UnaryOp::kSqrt, "kSqrt"}},
-      {"Exp", {k::UnaryOp::kExp, "kExp"}},
-      {"Log", {k::UnaryOp::kLog, "kLog"}},
-      {"Sin", {k::UnaryOp::kSin, "kSin"}},
-      {"Cos", {k::UnaryOp::kCos, "kCos"}},
-      {"Tanh", {k::UnaryOp::kTanh, "kTanh"}},
-      {"Atan", {k::UnaryOp::kAtan, "kAtan"}},
-      {"Sigmoid", {k::UnaryOp::kSigmoid, "kSigmoid"}},
-      {"Relu", {k::UnaryOp::kRelu, "kRelu"}},
-      {"LeakyRelu", {k::UnaryOp::kLeakyRelu, "kLeakyRelu"}},
-      {"Clip", {k::UnaryOp::kClip, "kClip"}},
-      {"Not", {k::UnaryOp::kNot, "kNot"}},
+      {"Neg", {k::UnaryOp::kNeg, "kNeg"}},    {"Abs", {k::UnaryOp::kAbs, "kAbs"}},
+      {"Sqrt", {k::UnaryOp::kSqrt, "kSqrt"}}, {"Exp", {k::UnaryOp::kExp, "kExp"}},
+      {"Log", {k::UnaryOp::kLog, "kLog"}},    {"Sin", {k::UnaryOp::kSin, "kSin"}},
+      {"Cos", {k::UnaryOp::kCos, "kCos"}},    {"Tanh", {k::UnaryOp::kTanh, "kTanh"}},
+      {"Atan", {k::UnaryOp::kAtan, "kAtan"}}, {"Sigmoid", {k::UnaryOp::kSigmoid, "kSigmoid"}},
+      {"Relu", {k::UnaryOp::kRelu, "kRelu"}}, {"LeakyRelu", {k::UnaryOp::kLeakyRelu, "kLeakyRelu"}},
+      {"Clip", {k::UnaryOp::kClip, "kClip"}}, {"Not", {k::UnaryOp::kNot, "kNot"}},
   };
   return ops;
 }
@@ -203,8 +196,9 @@ void lower_unary(Graph& g, Node& n) {
   const Tensor& x = input(g, n, 0);
   const auto [op, op_name] = unary_ops().at(n.op);
   const DType t = x.dtype;
-  const bool float_only = op != k::UnaryOp::kNeg && op != k::UnaryOp::kAbs && op != k::UnaryOp::kClip &&
-                          op != k::UnaryOp::kRelu && op != k::UnaryOp::kNot;
+  const bool float_only = op != k::UnaryOp::kNeg && op != k::UnaryOp::kAbs &&
+                          op != k::UnaryOp::kClip && op != k::UnaryOp::kRelu &&
+                          op != k::UnaryOp::kNot;
   if (float_only && !is_float(t)) fail(n, "needs a float input, got " + dtype_name(t));
   if (op == k::UnaryOp::kNot && t != DType::kBool) fail(n, "needs a bool input");
   double alpha = 0.0;
@@ -235,8 +229,8 @@ void lower_unary(Graph& g, Node& n) {
   const std::string a = value_literal(t, alpha);
   const std::string b = value_literal(t, beta);
   n.call.emit = [=, op_name = std::string(op_name)](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::unary<{}>(i2x::kernels::UnaryOp::{}, {}, {}, {}, {}, {});", type,
-                       op_name, in[0], out[0], count, a, b);
+    return fmt::format("i2x::kernels::unary<{}>(i2x::kernels::UnaryOp::{}, {}, {}, {}, {}, {});",
+                       type, op_name, in[0], out[0], count, a, b);
   };
   n.call.host = [=, op = op](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -249,11 +243,16 @@ void lower_unary(Graph& g, Node& n) {
 
 const std::map<std::string, std::pair<k::BinaryOp, const char*>>& binary_ops() {
   static const std::map<std::string, std::pair<k::BinaryOp, const char*>> ops = {
-      {"Add", {k::BinaryOp::kAdd, "kAdd"}},       {"Sub", {k::BinaryOp::kSub, "kSub"}},
-      {"Mul", {k::BinaryOp::kMul, "kMul"}},       {"Div", {k::BinaryOp::kDiv, "kDiv"}},
-      {"Pow", {k::BinaryOp::kPow, "kPow"}},       {"Min", {k::BinaryOp::kMin, "kMin"}},
-      {"Max", {k::BinaryOp::kMax, "kMax"}},       {"Equal", {k::BinaryOp::kEqual, "kEqual"}},
-      {"Greater", {k::BinaryOp::kGreater, "kGreater"}}, {"Less", {k::BinaryOp::kLess, "kLess"}},
+      {"Add", {k::BinaryOp::kAdd, "kAdd"}},
+      {"Sub", {k::BinaryOp::kSub, "kSub"}},
+      {"Mul", {k::BinaryOp::kMul, "kMul"}},
+      {"Div", {k::BinaryOp::kDiv, "kDiv"}},
+      {"Pow", {k::BinaryOp::kPow, "kPow"}},
+      {"Min", {k::BinaryOp::kMin, "kMin"}},
+      {"Max", {k::BinaryOp::kMax, "kMax"}},
+      {"Equal", {k::BinaryOp::kEqual, "kEqual"}},
+      {"Greater", {k::BinaryOp::kGreater, "kGreater"}},
+      {"Less", {k::BinaryOp::kLess, "kLess"}},
       {"And", {k::BinaryOp::kAnd, "kAnd"}},
   };
   return ops;
@@ -322,9 +321,9 @@ void lower_binary(Graph& g, Node& n) {
     return;
   }
   std::vector<k::BroadcastShape> walks;
-  walks.push_back(make_walk(n, out_shape,
-                            {broadcast_strides(shapes[0], out_shape),
-                             broadcast_strides(shapes[1], out_shape), own}));
+  walks.push_back(make_walk(
+      n, out_shape,
+      {broadcast_strides(shapes[0], out_shape), broadcast_strides(shapes[1], out_shape), own}));
   for (size_t i = 2; i < shapes.size(); ++i) {
     walks.push_back(make_walk(n, out_shape, {own, broadcast_strides(shapes[i], out_shape), own}));
   }
@@ -339,8 +338,8 @@ void lower_binary(Graph& g, Node& n) {
     std::string code;
     for (size_t w = 0; w < walks.size(); ++w) {
       code += fmt::format(
-          "i2x::kernels::binary<{}, {}, {}>(i2x::kernels::BinaryOp::{}, {}, {}, {}, {});\n",
-          t1(ta), t1(tb), t1(out_type), op_name, walk_literal(walks[w]), w == 0 ? in[0] : out[0],
+          "i2x::kernels::binary<{}, {}, {}>(i2x::kernels::BinaryOp::{}, {}, {}, {}, {});\n", t1(ta),
+          t1(tb), t1(out_type), op_name, walk_literal(walks[w]), w == 0 ? in[0] : out[0],
           in[w == 0 ? 1 : w + 1], out[0]);
     }
     return code;
@@ -379,13 +378,13 @@ void lower_where(Graph& g, Node& n) {
   const Shape out_shape = broadcast(n, {c.shape, x.shape, y.shape});
   const DType t = x.dtype;
   output(g, n, 0, t, out_shape);
-  const auto walk = make_walk(n, out_shape,
-                              {broadcast_strides(c.shape, out_shape),
-                               broadcast_strides(x.shape, out_shape),
-                               broadcast_strides(y.shape, out_shape)});
+  const auto walk =
+      make_walk(n, out_shape,
+                {broadcast_strides(c.shape, out_shape), broadcast_strides(x.shape, out_shape),
+                 broadcast_strides(y.shape, out_shape)});
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::where<{}>({}, {}, {}, {}, {});", t1(t), walk_literal(walk), in[0],
-                       in[1], in[2], out[0]);
+    return fmt::format("i2x::kernels::where<{}>({}, {}, {}, {}, {});", t1(t), walk_literal(walk),
+                       in[0], in[1], in[2], out[0]);
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -421,8 +420,8 @@ void lower_cast(Graph& g, Node& n) {
 // ---- matrix products ---------------------------------------------------------
 
 std::string matmul_literal(const k::MatMulShape& s) {
-  return fmt::format("i2x::kernels::MatMulShape{{{}, {}, {}, {}, {}, {}, {}}}", walk_literal(s.batch),
-                     s.m, s.k, s.n, s.transpose_a, s.transpose_b,
+  return fmt::format("i2x::kernels::MatMulShape{{{}, {}, {}, {}, {}, {}, {}}}",
+                     walk_literal(s.batch), s.m, s.k, s.n, s.transpose_a, s.transpose_b,
                      value_literal(DType::kFloat, s.alpha));
 }
 
@@ -447,11 +446,11 @@ const char* activation_name(k::Activation a) {
 void finish_matmul(Graph& g, Node& n, const k::MatMulShape& shape, int bias_input, int64_t bias_row,
                    int64_t bias_col, float beta, k::Activation act, float act_alpha) {
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    const std::string epilogue =
-        fmt::format("i2x::kernels::MatMulEpilogue{{{}, {}, {}, {}, i2x::kernels::Activation::{}, {}}}",
-                    bias_input >= 0 ? in[static_cast<size_t>(bias_input)] : "nullptr", bias_row,
-                    bias_col, value_literal(DType::kFloat, beta), activation_name(act),
-                    value_literal(DType::kFloat, act_alpha));
+    const std::string epilogue = fmt::format(
+        "i2x::kernels::MatMulEpilogue{{{}, {}, {}, {}, i2x::kernels::Activation::{}, {}}}",
+        bias_input >= 0 ? in[static_cast<size_t>(bias_input)] : "nullptr", bias_row, bias_col,
+        value_literal(DType::kFloat, beta), activation_name(act),
+        value_literal(DType::kFloat, act_alpha));
     return fmt::format("i2x::kernels::matmul({}, {}, {}, {}, {});", matmul_literal(shape), in[0],
                        in[1], out[0], epilogue);
   };
@@ -469,9 +468,11 @@ void finish_matmul(Graph& g, Node& n, const k::MatMulShape& shape, int bias_inpu
 }
 
 // Strides of a bias of shape `bias` added to an [m, n] product.
-std::pair<int64_t, int64_t> bias_strides(const Node& n, const Shape& bias, int64_t m, int64_t cols) {
+std::pair<int64_t, int64_t> bias_strides(const Node& n, const Shape& bias, int64_t m,
+                                         int64_t cols) {
   const Shape b = broadcast_strides(bias, {m, cols});
-  if (broadcast(n, {bias, {m, cols}}) != Shape{m, cols}) fail(n, "bias does not broadcast to the product");
+  if (broadcast(n, {bias, {m, cols}}) != Shape{m, cols})
+    fail(n, "bias does not broadcast to the product");
   return {b[0], b[1]};
 }
 
@@ -490,7 +491,8 @@ void lower_matmul(Graph& g, Node& n) {
   const int64_t kk = sa.back();
   const int64_t cols = sb.back();
   if (sb[sb.size() - 2] != kk) {
-    fail(n, fmt::format("inner dimensions differ: {} x {}", shape_string(a.shape), shape_string(b.shape)));
+    fail(n, fmt::format("inner dimensions differ: {} x {}", shape_string(a.shape),
+                        shape_string(b.shape)));
   }
   const Shape batch_a(sa.begin(), sa.end() - 2);
   const Shape batch_b(sb.begin(), sb.end() - 2);
@@ -594,7 +596,8 @@ void lower_layer_norm(Graph& g, Node& n) {
   const int64_t inner = product(x.shape, static_cast<size_t>(axis), x.shape.size());
   if (scale.elements() != inner) fail(n, "Scale must hold one value per normalised element");
   const bool bias = has_input(n, 2);
-  if (bias && input(g, n, 2).elements() != inner) fail(n, "B must hold one value per normalised element");
+  if (bias && input(g, n, 2).elements() != inner)
+    fail(n, "B must hold one value per normalised element");
   const float epsilon = n.attr_f("epsilon", 1e-5f);
   output(g, n, 0, DType::kFloat, x.shape);
   Shape stats_shape = x.shape;
@@ -604,15 +607,16 @@ void lower_layer_norm(Graph& g, Node& n) {
   if (mean) output(g, n, 1, DType::kFloat, stats_shape);
   if (inv) output(g, n, 2, DType::kFloat, stats_shape);
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::layer_norm<float>({}, {}, {}, {}, {}, {}, {}, {}, {});", outer,
-                       inner, value_literal(DType::kFloat, epsilon), in[0], in[1],
+    return fmt::format("i2x::kernels::layer_norm<float>({}, {}, {}, {}, {}, {}, {}, {}, {});",
+                       outer, inner, value_literal(DType::kFloat, epsilon), in[0], in[1],
                        bias ? in[2] : "nullptr", out[0], mean ? out[1] : "nullptr",
                        inv ? out[2] : "nullptr");
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     k::layer_norm<float>(outer, inner, epsilon, cin<float>(in, 0), cin<float>(in, 1),
                          bias ? cin<float>(in, 2) : nullptr, cout_<float>(out, 0),
-                         mean ? cout_<float>(out, 1) : nullptr, inv ? cout_<float>(out, 2) : nullptr);
+                         mean ? cout_<float>(out, 1) : nullptr,
+                         inv ? cout_<float>(out, 2) : nullptr);
   };
 }
 
@@ -622,7 +626,9 @@ void lower_reduce(Graph& g, Node& n) {
   const k::ReduceOp op = n.op == "ReduceSum"    ? k::ReduceOp::kSum
                          : n.op == "ReduceMean" ? k::ReduceOp::kMean
                                                 : k::ReduceOp::kMax;
-  const char* op_name = op == k::ReduceOp::kSum ? "kSum" : op == k::ReduceOp::kMean ? "kMean" : "kMax";
+  const char* op_name = op == k::ReduceOp::kSum    ? "kSum"
+                        : op == k::ReduceOp::kMean ? "kMean"
+                                                   : "kMax";
   std::vector<int64_t> axes;
   const bool axes_as_input = n.op == "ReduceSum" ? g.opset >= 13 : g.opset >= 18;
   if (axes_as_input) {
@@ -662,8 +668,9 @@ void lower_reduce(Graph& g, Node& n) {
   s.reduced = make_walk(n, red_dims, {red_strides});
   if (t == DType::kBool) fail(n, "bool reduction is not supported");
   n.call.emit = [=, op_name = std::string(op_name)](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::reduce<{}>(i2x::kernels::ReduceOp::{}, {{{}, {}}}, {}, {});", t1(t),
-                       op_name, walk_literal(s.kept), walk_literal(s.reduced), in[0], out[0]);
+    return fmt::format("i2x::kernels::reduce<{}>(i2x::kernels::ReduceOp::{}, {{{}, {}}}, {}, {});",
+                       t1(t), op_name, walk_literal(s.kept), walk_literal(s.reduced), in[0],
+                       out[0]);
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -692,8 +699,8 @@ void lower_argmax(Graph& g, Node& n) {
   if (t == DType::kBool) fail(n, "bool input is not supported");
   output(g, n, 0, DType::kInt64, out_shape);
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::argmax<{}>({}, {}, {}, {}, {}, {});", t1(t), outer, len, inner,
-                       last, in[0], out[0]);
+    return fmt::format("i2x::kernels::argmax<{}>({}, {}, {}, {}, {}, {});", t1(t), outer, len,
+                       inner, last, in[0], out[0]);
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -741,7 +748,8 @@ void lower_topk(Graph& g, Node& n) {
 void lower_gather(Graph& g, Node& n) {
   const Tensor& data = input(g, n, 0);
   const Tensor& indices = input(g, n, 1);
-  if (indices.dtype != DType::kInt64 && indices.dtype != DType::kInt32) fail(n, "indices must be int32/int64");
+  if (indices.dtype != DType::kInt64 && indices.dtype != DType::kInt32)
+    fail(n, "indices must be int32/int64");
   const int64_t rank = static_cast<int64_t>(data.shape.size());
   const int64_t axis = normalize_axis(n, n.attr_i("axis", 0), rank);
   const int64_t outer = product(data.shape, 0, static_cast<size_t>(axis));
@@ -756,8 +764,8 @@ void lower_gather(Graph& g, Node& n) {
   output(g, n, 0, t, out_shape);
   n.call.counts_index_errors = true;
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::gather<{}, {}>({}, {}, {}, {}, {}, {}, {})", t1(t), t1(ti), outer,
-                       len, inner, in[0], in[1], count, out[0]);
+    return fmt::format("i2x::kernels::gather<{}, {}>({}, {}, {}, {}, {}, {}, {})", t1(t), t1(ti),
+                       outer, len, inner, in[0], in[1], count, out[0]);
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -773,9 +781,11 @@ void lower_gather(Graph& g, Node& n) {
 void lower_gather_elements(Graph& g, Node& n) {
   const Tensor& data = input(g, n, 0);
   const Tensor& indices = input(g, n, 1);
-  if (indices.dtype != DType::kInt64 && indices.dtype != DType::kInt32) fail(n, "indices must be int32/int64");
+  if (indices.dtype != DType::kInt64 && indices.dtype != DType::kInt32)
+    fail(n, "indices must be int32/int64");
   const int64_t rank = static_cast<int64_t>(data.shape.size());
-  if (static_cast<int64_t>(indices.shape.size()) != rank) fail(n, "indices and data differ in rank");
+  if (static_cast<int64_t>(indices.shape.size()) != rank)
+    fail(n, "indices and data differ in rank");
   const int64_t axis = normalize_axis(n, n.attr_i("axis", 0), rank);
   Shape data_strides = contiguous_strides(data.shape);
   const int64_t axis_stride = data_strides[static_cast<size_t>(axis)];
@@ -792,8 +802,8 @@ void lower_gather_elements(Graph& g, Node& n) {
   output(g, n, 0, t, indices.shape);
   n.call.counts_index_errors = true;
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::gather_elements<{}, {}>({}, {}, {}, {}, {}, {})", t1(t), t1(ti),
-                       walk_literal(walk), extent, axis_stride, in[0], in[1], out[0]);
+    return fmt::format("i2x::kernels::gather_elements<{}, {}>({}, {}, {}, {}, {}, {})", t1(t),
+                       t1(ti), walk_literal(walk), extent, axis_stride, in[0], in[1], out[0]);
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -869,7 +879,8 @@ void lower_slice(Graph& g, Node& n) {
     for (size_t i = 0; i < starts.size(); ++i) axes.push_back(static_cast<int64_t>(i));
   }
   if (steps.empty()) steps.assign(starts.size(), 1);
-  if (ends.size() != starts.size() || axes.size() != starts.size() || steps.size() != starts.size()) {
+  if (ends.size() != starts.size() || axes.size() != starts.size() ||
+      steps.size() != starts.size()) {
     fail(n, "starts, ends, axes and steps differ in length");
   }
   Shape out_shape = x.shape;
@@ -929,8 +940,8 @@ void lower_tile(Graph& g, Node& n) {
   output(g, n, 0, t, out_shape);
   const auto walk = make_walk(n, walk_dims, {walk_strides});
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::strided_copy<{}>({}, 0, {}, {});", t1(t), walk_literal(walk), in[0],
-                       out[0]);
+    return fmt::format("i2x::kernels::strided_copy<{}>({}, 0, {}, {});", t1(t), walk_literal(walk),
+                       in[0], out[0]);
   };
   n.call.host = [=](const Ins& in, const Outs& out) {
     dispatch(t, [&](auto v) {
@@ -970,8 +981,8 @@ void lower_concat(Graph& g, Node& n) {
     int64_t column = 0;
     for (size_t i = 0; i < parts.size(); ++i) {
       if (parts[i] > 0) {
-        code += fmt::format("i2x::kernels::concat_part<{}>({}, {}, {}, {}, {}, {});\n", t1(t), outer,
-                            parts[i], row, column, in[i], out[0]);
+        code += fmt::format("i2x::kernels::concat_part<{}>({}, {}, {}, {}, {}, {});\n", t1(t),
+                            outer, parts[i], row, column, in[i], out[0]);
       }
       column += parts[i];
     }
@@ -982,7 +993,8 @@ void lower_concat(Graph& g, Node& n) {
       using T = decltype(v);
       int64_t column = 0;
       for (size_t i = 0; i < parts.size(); ++i) {
-        if (parts[i] > 0) k::concat_part<T>(outer, parts[i], row, column, cin<T>(in, i), cout_<T>(out, 0));
+        if (parts[i] > 0)
+          k::concat_part<T>(outer, parts[i], row, column, cin<T>(in, i), cout_<T>(out, 0));
         column += parts[i];
       }
     });
@@ -1031,12 +1043,14 @@ void lower_flatten(Graph& g, Node& n) {
   int64_t axis = n.attr_i("axis", 1);
   if (axis < 0) axis += rank;
   if (axis < 0 || axis > rank) fail(n, "axis out of range");
-  alias_output(g, n, {product(x.shape, 0, static_cast<size_t>(axis)),
-                      product(x.shape, static_cast<size_t>(axis), x.shape.size())});
+  alias_output(g, n,
+               {product(x.shape, 0, static_cast<size_t>(axis)),
+                product(x.shape, static_cast<size_t>(axis), x.shape.size())});
 }
 
 std::vector<int64_t> axes_of(Graph& g, Node& n) {
-  if (g.opset >= 13) return has_input(n, 1) ? constant_ints(g, n, 1, "axes") : std::vector<int64_t>{};
+  if (g.opset >= 13)
+    return has_input(n, 1) ? constant_ints(g, n, 1, "axes") : std::vector<int64_t>{};
   return n.attr_ints("axes");
 }
 
@@ -1070,7 +1084,8 @@ void lower_unsqueeze(Graph& g, Node& n) {
   }
   Shape out;
   size_t next = 0;
-  for (size_t i = 0; i < static_cast<size_t>(rank); ++i) out.push_back(inserted[i] ? 1 : x.shape[next++]);
+  for (size_t i = 0; i < static_cast<size_t>(rank); ++i)
+    out.push_back(inserted[i] ? 1 : x.shape[next++]);
   alias_output(g, n, out);
 }
 
@@ -1108,7 +1123,9 @@ void lower_constant(Graph& g, Node& n) {
 void lower_shape(Graph& g, Node& n) {
   const Tensor& x = input(g, n, 0);
   const int64_t rank = static_cast<int64_t>(x.shape.size());
-  auto clamp = [&](int64_t v) { return std::min(std::max(v < 0 ? v + rank : v, int64_t{0}), rank); };
+  auto clamp = [&](int64_t v) {
+    return std::min(std::max(v < 0 ? v + rank : v, int64_t{0}), rank);
+  };
   const int64_t start = clamp(n.attr_i("start", 0));
   const int64_t end = clamp(n.attr_i("end", rank));
   std::vector<int64_t> dims;
@@ -1127,7 +1144,8 @@ void lower_constant_of_shape(Graph& g, Node& n) {
   Tensor& out = output(g, n, 0, value.dtype, shape);
   out.kind = TensorKind::kConstant;
   out.data.clear();
-  for (int64_t i = 0; i < count; ++i) out.data.insert(out.data.end(), value.data.begin(), value.data.end());
+  for (int64_t i = 0; i < count; ++i)
+    out.data.insert(out.data.end(), value.data.begin(), value.data.end());
 }
 
 void lower_range(Graph& g, Node& n) {
@@ -1146,7 +1164,8 @@ void lower_range(Graph& g, Node& n) {
     std::vector<T> values;
     const T ts = static_cast<T>(s);
     const T td = static_cast<T>(delta);
-    for (int64_t i = 0; i < count; ++i) values.push_back(static_cast<T>(ts + static_cast<T>(i) * td));
+    for (int64_t i = 0; i < count; ++i)
+      values.push_back(static_cast<T>(ts + static_cast<T>(i) * td));
     if constexpr (std::is_same_v<T, bool>) {
       fail(n, "bool range");
     } else {
@@ -1212,7 +1231,8 @@ void lower_node(Graph& g, Node& n) {
   auto it = lowerings().find(n.op);
   if (it == lowerings().end()) fail(n, "operator is not supported");
   for (int id : n.inputs) {
-    if (id >= 0 && !g.at(id).shape_known) fail(n, "input '" + g.at(id).name + "' has no known shape");
+    if (id >= 0 && !g.at(id).shape_known)
+      fail(n, "input '" + g.at(id).name + "' has no known shape");
   }
   n.call = KernelCall{};
   it->second(g, n);

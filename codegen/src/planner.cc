@@ -23,9 +23,8 @@ int find_owner(std::vector<int>& owner, int t) {
 int64_t place_greedy_by_size(std::vector<Buffer>& buffers) {
   std::vector<size_t> order(buffers.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return buffers[a].size > buffers[b].size;
-  });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return buffers[a].size > buffers[b].size; });
   std::vector<size_t> placed;
   int64_t arena = 0;
   for (size_t i : order) {
@@ -35,7 +34,8 @@ int64_t place_greedy_by_size(std::vector<Buffer>& buffers) {
       const Buffer& o = buffers[p];
       if (o.first <= b.last && b.first <= o.last) live.push_back(&o);
     }
-    std::sort(live.begin(), live.end(), [](const Buffer* x, const Buffer* y) { return x->offset < y->offset; });
+    std::sort(live.begin(), live.end(),
+              [](const Buffer* x, const Buffer* y) { return x->offset < y->offset; });
     int64_t offset = 0;
     for (const Buffer* o : live) {
       if (o->offset >= offset + b.size) break;  // the gap before o fits

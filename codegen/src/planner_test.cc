@@ -25,7 +25,8 @@ TEST(GreedyBySize, NoTwoLiveBuffersShareBytes) {
   for (size_t i = 0; i < buffers.size(); ++i) {
     EXPECT_GE(buffers[i].offset, 0);
     EXPECT_LE(buffers[i].offset + buffers[i].size, arena);
-    for (size_t j = i + 1; j < buffers.size(); ++j) EXPECT_FALSE(overlap(buffers[i], buffers[j])) << i << " " << j;
+    for (size_t j = i + 1; j < buffers.size(); ++j)
+      EXPECT_FALSE(overlap(buffers[i], buffers[j])) << i << " " << j;
   }
   EXPECT_GE(arena, peak_live(buffers));
 }

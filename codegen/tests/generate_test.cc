@@ -11,7 +11,8 @@ namespace {
 const std::string kModels = I2X_TEST_MODELS;
 
 Generated attention() {
-  return generate(kModels + "/attention.onnx", kModels + "/attention.json", PassOptions{}, EmitOptions{});
+  return generate(kModels + "/attention.onnx", kModels + "/attention.json", PassOptions{},
+                  EmitOptions{});
 }
 
 int count_op(const Graph& g, const std::string& op) {
@@ -35,8 +36,8 @@ TEST(Generate, FusesMatMulBiasRelu) {
   EXPECT_EQ(count_op(m.graph, "I2xMatMul"), 3);
   EXPECT_EQ(count_op(m.graph, "Relu"), 0);
   EXPECT_EQ(m.stats.fused, 5);
-  const Generated unfused =
-      generate(kModels + "/attention.onnx", kModels + "/attention.json", PassOptions{false}, EmitOptions{});
+  const Generated unfused = generate(kModels + "/attention.onnx", kModels + "/attention.json",
+                                     PassOptions{false}, EmitOptions{});
   EXPECT_EQ(count_op(unfused.graph, "I2xMatMul"), 0);
   EXPECT_EQ(count_op(unfused.graph, "Relu"), 2);
 }
@@ -47,9 +48,14 @@ TEST(Generate, HoistsTheMapEncoderIntoInit) {
     const bool map_only = n.name == "lane_mm" || n.name == "lane_t";
     EXPECT_EQ(n.in_init, map_only) << n.name;
   }
-  EXPECT_NE(m.code.source.find("void Attention::init") == std::string::npos ? m.code.source.find("::init")
-                                                                            : std::string::npos,
-            std::string::npos);
+  // init() holds the hoisted calls; run() does not repeat them.
+  const std::string& src = m.code.source;
+  const size_t init = src.find("::init(");
+  const size_t run = src.find("::run(");
+  ASSERT_NE(init, std::string::npos);
+  ASSERT_NE(run, std::string::npos);
+  EXPECT_NE(src.find("// lane_mm", init), std::string::npos);
+  EXPECT_EQ(src.find("// lane_mm", run), std::string::npos);
 }
 
 TEST(Generate, ArenaIsAtLeastThePeakAndFarBelowTheSum) {

@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "attention_model.h"
-#include "i2x/testing/allocation_counter.h"
 #include "i2x/kernels/matmul.h"
+#include "i2x/testing/allocation_counter.h"
 
 namespace {
 
@@ -87,8 +87,9 @@ TEST(GeneratedModel, TheCounterSeesAnAllocation) {
 TEST(GeneratedModel, EigenGemmAtModelSizesMakesNoHeapAllocation) {
   // N_max * K = 1536 rows through a hidden-64 layer, and a wider one: large
   // enough for Eigen's blocked (cache-tiled) product.
-  for (const auto [m, k, n] : {std::array<int64_t, 3>{1536, 64, 64}, std::array<int64_t, 3>{1536, 256, 256},
-                               std::array<int64_t, 3>{1024, 1024, 1024}}) {
+  for (const auto [m, k, n] :
+       {std::array<int64_t, 3>{1536, 64, 64}, std::array<int64_t, 3>{1536, 256, 256},
+        std::array<int64_t, 3>{1024, 1024, 1024}}) {
     std::vector<float> a(static_cast<std::size_t>(m * k), 0.5f);
     std::vector<float> b(static_cast<std::size_t>(k * n), 0.25f);
     std::vector<float> y(static_cast<std::size_t>(m * n));
@@ -127,7 +128,8 @@ TEST(GeneratedModel, OutOfRangeNeighbourIsCountedAndTheRestIsKept) {
   EXPECT_EQ(model->index_errors(), 1);
   // head does not depend on the indices; agents 1.. pool only good rows.
   EXPECT_LT(max_abs_diff(s.head, s.head_expected), 1e-4f);
-  for (std::size_t i = 4; i < s.pooled.size(); ++i) EXPECT_NEAR(s.pooled[i], s.pooled_expected[i], 1e-4f) << i;
+  for (std::size_t i = 4; i < s.pooled.size(); ++i)
+    EXPECT_NEAR(s.pooled[i], s.pooled_expected[i], 1e-4f) << i;
   for (std::size_t i = 0; i < 4; ++i) EXPECT_TRUE(std::isfinite(s.pooled[i]));
 }
 

@@ -21,11 +21,23 @@ std::string cat(const Args&... args) {
 
 size_t dtype_size(int dtype) {
   switch (dtype) {
-    case 1: case 6: case 12: return 4;   // float, int32, uint32
-    case 2: case 3: case 9: return 1;    // uint8, int8, bool
-    case 4: case 5: return 2;            // uint16, int16
-    case 7: case 11: case 13: return 8;  // int64, double, uint64
-    default: return 0;
+    case 1:
+    case 6:
+    case 12:
+      return 4;  // float, int32, uint32
+    case 2:
+    case 3:
+    case 9:
+      return 1;  // uint8, int8, bool
+    case 4:
+    case 5:
+      return 2;  // uint16, int16
+    case 7:
+    case 11:
+    case 13:
+      return 8;  // int64, double, uint64
+    default:
+      return 0;
   }
 }
 
@@ -99,15 +111,19 @@ CaseResult check_case(const i2x::generated::BatchModel& model, const std::string
     const size_t bytes = info.elements * dtype_size(info.dtype);
     if (!read_file(cat(case_dir, "/output_", i, ".bin"), &expected) || expected.size() != bytes) {
       r.passed = false;
-      r.message += cat("output ", i, " ('", info.name, "'): expected ", bytes, " bytes, reference has ",
-                         expected.size(), "; ");
+      r.message += cat("output ", i, " ('", info.name, "'): expected ", bytes,
+                       " bytes, reference has ", expected.size(), "; ");
       continue;
     }
     size_t bad = SIZE_MAX;
     double err = 0.0;
     switch (info.dtype) {
-      case 1: err = worst<float>(outputs[i].data(), expected.data(), info.elements, tol, &bad); break;
-      case 11: err = worst<double>(outputs[i].data(), expected.data(), info.elements, tol, &bad); break;
+      case 1:
+        err = worst<float>(outputs[i].data(), expected.data(), info.elements, tol, &bad);
+        break;
+      case 11:
+        err = worst<double>(outputs[i].data(), expected.data(), info.elements, tol, &bad);
+        break;
       default:
         for (size_t b = 0; b < bytes; ++b) {
           if (outputs[i][b] != expected[b]) {
@@ -120,7 +136,7 @@ CaseResult check_case(const i2x::generated::BatchModel& model, const std::string
     if (bad != SIZE_MAX) {
       r.passed = false;
       r.message += cat("output ", i, " ('", info.name, "') differs first at element ", bad,
-                         " (max error ", err, "); ");
+                       " (max error ", err, "); ");
     }
   }
   return r;

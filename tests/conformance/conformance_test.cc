@@ -20,7 +20,8 @@ class Conformance : public ::testing::TestWithParam<const i2x::generated::BatchM
 
 TEST_P(Conformance, MatchesReference) {
   const auto& model = *GetParam();
-  const auto r = i2x::conformance::check_case(model, std::string(I2X_CONFORMANCE_CASES) + "/" + model.name);
+  const auto r =
+      i2x::conformance::check_case(model, std::string(I2X_CONFORMANCE_CASES) + "/" + model.name);
   EXPECT_TRUE(r.passed) << r.message;
 }
 

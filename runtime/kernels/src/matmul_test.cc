@@ -8,7 +8,8 @@
 namespace i2x::kernels {
 namespace {
 
-std::vector<float> reference(int m, int k, int n, const std::vector<float>& a, const std::vector<float>& b) {
+std::vector<float> reference(int m, int k, int n, const std::vector<float>& a,
+                             const std::vector<float>& b) {
   std::vector<float> y(static_cast<size_t>(m * n), 0.0f);
   for (int i = 0; i < m; ++i) {
     for (int j = 0; j < n; ++j) {
@@ -22,7 +23,8 @@ std::vector<float> reference(int m, int k, int n, const std::vector<float>& a, c
 
 std::vector<float> ramp(int count, float scale) {
   std::vector<float> v(static_cast<size_t>(count));
-  for (int i = 0; i < count; ++i) v[static_cast<size_t>(i)] = std::sin(static_cast<float>(i) * scale);
+  for (int i = 0; i < count; ++i)
+    v[static_cast<size_t>(i)] = std::sin(static_cast<float>(i) * scale);
   return v;
 }
 

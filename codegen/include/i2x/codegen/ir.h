@@ -32,7 +32,7 @@ enum class DType : int {
 
 bool is_supported(DType t);
 size_t dtype_size(DType t);
-std::string dtype_name(DType t);     // "float"
+std::string dtype_name(DType t);      // "float"
 std::string dtype_cpp_type(DType t);  // "float", "std::int64_t", ...
 
 // Calls fn(T{}) with the C++ type of `t`; throws on an unsupported dtype.
@@ -116,7 +116,8 @@ struct Attribute {
 struct KernelCall {
   // Statement(s) given the pointer expressions of inputs and outputs
   // (empty string for an absent optional operand).
-  std::function<std::string(const std::vector<std::string>& in, const std::vector<std::string>& out)>
+  std::function<std::string(const std::vector<std::string>& in,
+                            const std::vector<std::string>& out)>
       emit;
   std::function<void(const std::vector<const void*>& in, const std::vector<void*>& out)> host;
   // Output 0 is input 0's bytes under another shape (Reshape and friends).

@@ -16,14 +16,15 @@ inline constexpr int64_t kArenaAlignment = 64;
 enum class Storage { kNone, kInput, kConstant, kArena };
 
 struct Buffer {
-  int64_t size = 0;   // bytes, rounded up to kArenaAlignment
-  int first = 0;      // schedule step that writes it first
-  int last = 0;       // schedule step that reads it last
+  int64_t size = 0;  // bytes, rounded up to kArenaAlignment
+  int first = 0;     // schedule step that writes it first
+  int last = 0;      // schedule step that reads it last
   int64_t offset = -1;
 };
 
 struct MemoryPlan {
-  std::vector<int> owner;       // per tensor: the tensor whose storage it uses (itself, or an alias's source)
+  std::vector<int>
+      owner;  // per tensor: the tensor whose storage it uses (itself, or an alias's source)
   std::vector<Storage> storage;  // per tensor, of its owner
   std::vector<int> buffer_of;    // per owner tensor in the arena: index into buffers, else -1
   std::vector<Buffer> buffers;

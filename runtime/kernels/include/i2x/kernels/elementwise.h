@@ -80,7 +80,8 @@ To convert(From v) {
     if (v <= static_cast<From>(std::numeric_limits<To>::lowest())) {
       return std::numeric_limits<To>::lowest();
     }
-    if (v >= static_cast<From>(std::numeric_limits<To>::max())) return std::numeric_limits<To>::max();
+    if (v >= static_cast<From>(std::numeric_limits<To>::max()))
+      return std::numeric_limits<To>::max();
     return static_cast<To>(v);
   } else {
     return static_cast<To>(v);
