@@ -34,3 +34,6 @@ if(I2X_BUILD_TESTS AND NOT CMAKE_CROSSCOMPILING AND TARGET i2x-rsu)
   set_tests_properties(e2e_replay PROPERTIES LABELS "e2e;tests" TIMEOUT 600
     ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>;I2X_INSPECT=$<TARGET_FILE:i2x-inspect>;I2X_SOURCE_DIR=${CMAKE_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
 endif()
+
+# ONNX's backend node tests through the code generator (tests/conformance/).
+add_subdirectory(conformance)
