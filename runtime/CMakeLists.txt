@@ -1,7 +1,7 @@
 i2x_library(i2x_runtime SOURCES src/cv_predictor.cc src/track_table.cc src/board_profile.cc
                           src/latency_recorder.cc src/deadline_monitor.cc
                           src/constant_velocity_predictor.cc src/rsu_cycle.cc
-                          src/can_signal_input.cc)
+                          src/can_replay_input.cc)
 
 # toml++ is used header-only, so cross builds need no target-arch library.
 target_link_libraries(i2x_runtime PUBLIC i2x_io_tracks i2x_io_signal i2x_io_payload)
@@ -13,7 +13,7 @@ i2x_test(cycle_timing_test SOURCES src/cycle_timing_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)
 i2x_test(rsu_cycle_test SOURCES src/rsu_cycle_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)
-i2x_test(can_signal_input_test SOURCES src/can_signal_input_test.cc DEPS i2x_runtime LABELS unit)
+i2x_test(can_replay_input_test SOURCES src/can_replay_input_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(board_profile_test SOURCES src/board_profile_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(track_table_test SOURCES src/track_table_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)

@@ -13,7 +13,6 @@ i2x_test(allocation_counter_test SOURCES support/allocation_counter_test.cc
 if(I2X_BUILD_TESTS AND TARGET i2x_io_signal)
   add_executable(socketcan_probe hil/socketcan_probe.cc)
   target_link_libraries(socketcan_probe PRIVATE i2x_io_signal)
-  target_link_options(socketcan_probe PRIVATE -static)
   i2x_warnings(socketcan_probe)
   if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|aarch64)$")
     set(arch ${CMAKE_SYSTEM_PROCESSOR})

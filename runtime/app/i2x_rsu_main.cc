@@ -24,7 +24,7 @@
 #include "i2x/payload/capture.h"
 #include "i2x/payload/udp.h"
 #include "i2x/runtime/board_profile.h"
-#include "i2x/runtime/can_signal_input.h"
+#include "i2x/runtime/can_replay_input.h"
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/tracks/tracks_csv.h"
 
@@ -138,7 +138,7 @@ int run_replay(const ReplayOptions& o) {
     log_event("error", error);
     return 1;
   }
-  runtime::CanSignalInput signals(&*can_source, std::move(*codec));
+  runtime::CanReplayInput signals(&*can_source, std::move(*codec));
 
   FragmentSinks sinks;
   if (!o.capture.empty()) {

@@ -1,4 +1,4 @@
-#include "i2x/runtime/can_signal_input.h"
+#include "i2x/runtime/can_replay_input.h"
 
 #include <gtest/gtest.h>
 
@@ -24,11 +24,11 @@ io::SignalCanCodec codec() {
 
 constexpr int64_t kT0 = 1765600000LL * 1'000'000'000;  // the log's first frame
 
-TEST(CanSignalInput, FeedsOnlyFramesUpToTheCycleTime) {
+TEST(CanReplayInput, FeedsOnlyFramesUpToTheCycleTime) {
   std::string error;
   auto source = io::CandumpReplaySource::open(kLog, io::ReplayPacing::kAsFastAsPossible, &error);
   ASSERT_TRUE(source) << error;
-  CanSignalInput input(&*source, codec());
+  CanReplayInput input(&*source, codec());
   ASSERT_TRUE(input.poll_until(kT0 + 50'000'000));  // the first step: heartbeat + 4 groups
   EXPECT_EQ(input.counters().frames, 5u);
   io::SignalSnapshot s;
@@ -45,11 +45,11 @@ TEST(CanSignalInput, FeedsOnlyFramesUpToTheCycleTime) {
   EXPECT_EQ(s.groups[4].group_id, 5);  // from the FD frame at 0.5 s
 }
 
-TEST(CanSignalInput, SilentControllerGoesStaleAndNeverInventsAColour) {
+TEST(CanReplayInput, SilentControllerGoesStaleAndNeverInventsAColour) {
   std::string error;
   auto source = io::CandumpReplaySource::open(kLog, io::ReplayPacing::kAsFastAsPossible, &error);
   ASSERT_TRUE(source) << error;
-  CanSignalInput input(&*source, codec());
+  CanReplayInput input(&*source, codec());
   while (input.poll_until(kT0 + 10'000'000'000LL)) {
   }
   EXPECT_EQ(input.counters().frames, 156u);

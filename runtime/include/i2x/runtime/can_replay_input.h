@@ -1,6 +1,8 @@
-// The signal controller over CAN as the cycle sees it: frames from any
-// CanFrameSource (SocketCAN, candump replay) decoded with the DBC codec into
-// the SignalTracker, up to a given time. Allocation-free after construction.
+// A recorded controller log replayed in the log's own time: frames decoded with
+// the DBC codec into the SignalTracker up to the cycle's time, stamped with
+// their recorded times, so a replay as fast as possible sees exactly what the
+// RSU saw live. (Live inputs, stamped on arrival, are io::CanSignalInput.)
+// Allocation-free after construction.
 #pragma once
 
 #include <cstdint>
@@ -11,16 +13,16 @@
 
 namespace i2x::runtime {
 
-struct CanSignalCounters {
+struct CanReplayCounters {
   uint64_t frames = 0;
   uint64_t group_updates = 0;
   uint64_t heartbeats = 0;
   uint64_t stale_updates = 0;  // older than what the tracker holds
 };
 
-class CanSignalInput {
+class CanReplayInput {
  public:
-  CanSignalInput(io::CanFrameSource* source, io::SignalCanCodec codec,
+  CanReplayInput(io::CanFrameSource* source, io::SignalCanCodec codec,
                  io::SignalTrackerConfig tracker = {});
 
   // Feeds every frame stamped at or before `time_ns` (a frame stamped later is
@@ -31,7 +33,7 @@ class CanSignalInput {
   void snapshot(int64_t now_ns, io::SignalSnapshot* out) const { tracker_.snapshot(now_ns, out); }
 
   const io::SignalCanCodec& codec() const { return codec_; }
-  const CanSignalCounters& counters() const { return counters_; }
+  const CanReplayCounters& counters() const { return counters_; }
 
  private:
   void feed(const io::CanFrame& frame);
@@ -43,7 +45,7 @@ class CanSignalInput {
   bool has_pending_ = false;
   bool ended_ = false;
   io::CanDecodeResult decoded_;
-  CanSignalCounters counters_;
+  CanReplayCounters counters_;
 };
 
 }  // namespace i2x::runtime

@@ -1,14 +1,14 @@
-#include "i2x/runtime/can_signal_input.h"
+#include "i2x/runtime/can_replay_input.h"
 
 #include <utility>
 
 namespace i2x::runtime {
 
-CanSignalInput::CanSignalInput(io::CanFrameSource* source, io::SignalCanCodec codec,
+CanReplayInput::CanReplayInput(io::CanFrameSource* source, io::SignalCanCodec codec,
                                io::SignalTrackerConfig tracker)
     : source_(source), codec_(std::move(codec)), tracker_(tracker) {}
 
-bool CanSignalInput::poll_until(int64_t time_ns) {
+bool CanReplayInput::poll_until(int64_t time_ns) {
   if (has_pending_) {
     if (pending_.timestamp_ns > time_ns) return true;
     feed(pending_);
@@ -32,7 +32,7 @@ bool CanSignalInput::poll_until(int64_t time_ns) {
   return false;
 }
 
-void CanSignalInput::feed(const io::CanFrame& frame) {
+void CanReplayInput::feed(const io::CanFrame& frame) {
   ++counters_.frames;
   codec_.decode(frame, frame.timestamp_ns, &decoded_);
   if (decoded_.has_heartbeat) {
