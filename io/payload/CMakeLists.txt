@@ -38,3 +38,8 @@ i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
 
 i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS i2x_io_payload
   SECONDS 30)
+
+# The payload on the committed model's golden outputs: bytes per agent, error.
+find_package(nlohmann_json 3 REQUIRED)
+i2x_test(payload_model_output_test SOURCES src/model_output_test.cc
+  DEPS i2x_io_payload nlohmann_json::nlohmann_json LABELS golden)
