@@ -82,3 +82,21 @@ function(i2x_fuzz_target name)
                                      -print_final_stats=1 ${corpus_args})
   set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 600)
 endfunction()
+
+# i2x_py_test(name FILE path LABELS kind [ENVIRONMENT VAR=value ...])
+# A pytest file run by Debian's Python (I2X_PYTHON) as one ctest entry, from
+# the current source folder, with PYTHONPATH at that folder. Python tests do
+# not depend on the target, so sanitizer and cross builds do not register them.
+function(i2x_py_test name)
+  cmake_parse_arguments(A "" "FILE;LABELS" "ENVIRONMENT" ${ARGN})
+  if(NOT I2X_BUILD_TESTS OR CMAKE_CROSSCOMPILING OR CMAKE_CXX_FLAGS MATCHES "sanitize")
+    return()
+  endif()
+  add_test(NAME ${name}
+           COMMAND ${I2X_PYTHON} -m pytest -q -p no:cacheprovider "${A_FILE}"
+           WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}")
+  file(RELATIVE_PATH rel "${CMAKE_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}")
+  string(REGEX REPLACE "/.*" "" part "${rel}")
+  set_tests_properties(${name} PROPERTIES LABELS "${A_LABELS};${part}" TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR};I2X_SHARED_DATA=${I2X_SHARED_DATA};I2X_SOURCE_DIR=${CMAKE_SOURCE_DIR};OMP_NUM_THREADS=1;OPENBLAS_NUM_THREADS=1;PYTHONDONTWRITEBYTECODE=1;${A_ENVIRONMENT}")
+endfunction()

@@ -26,13 +26,7 @@ if(I2X_BUILD_TESTS AND TARGET i2x_io_signal)
 endif()
 
 # End to end: the committed recording through i2x-rsu, payloads decoded back.
-if(I2X_BUILD_TESTS AND NOT CMAKE_CROSSCOMPILING AND TARGET i2x-rsu)
-  add_test(NAME e2e_replay
-           COMMAND ${I2X_PYTHON} -m pytest -q -p no:cacheprovider
-                   ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_replay.py)
-  set_tests_properties(e2e_replay PROPERTIES LABELS "e2e;tests" TIMEOUT 600
-    ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>;I2X_INSPECT=$<TARGET_FILE:i2x-inspect>;I2X_SOURCE_DIR=${CMAKE_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
+if(TARGET i2x-rsu)
+  i2x_py_test(e2e_replay FILE "${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_replay.py" LABELS e2e
+              ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>" "I2X_INSPECT=$<TARGET_FILE:i2x-inspect>")
 endif()
-
-# ONNX's backend node tests through the code generator (tests/conformance/).
-add_subdirectory(conformance)

@@ -31,10 +31,9 @@ i2x_test(payload_test
   SOURCES src/prediction_encoder_test.cc src/prediction_receiver_test.cc src/udp_test.cc
           src/capture_test.cc src/real_motion_test.cc src/test_frames.cc
   DEPS i2x_io_payload LABELS unit)
-# Counts heap allocations by replacing the global operator new: its own binary.
+# Counts heap allocations by replacing the global allocation functions: its own binary.
 i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
-          src/allocation_counter.cc
-  DEPS i2x_io_payload LABELS unit)
+  DEPS i2x_io_payload i2x_allocation_counter LABELS unit)
 
 i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS i2x_io_payload
   SECONDS 30)

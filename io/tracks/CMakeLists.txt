@@ -19,9 +19,8 @@ target_include_directories(i2x_io_tracks PUBLIC $<BUILD_INTERFACE:${generated_di
 
 i2x_test(tracks_test SOURCES src/tracks_csv_test.cc src/track_feed_test.cc
   DEPS i2x_io_tracks LABELS unit)
-# Replaces the global operator new to count allocations: its own binary.
-i2x_test(track_feed_alloc_test
-  SOURCES src/track_feed_alloc_test.cc ${CMAKE_SOURCE_DIR}/io/payload/src/allocation_counter.cc
-  DEPS i2x_io_tracks LABELS unit)
+# Replaces the global allocation functions to count allocations: its own binary.
+i2x_test(track_feed_alloc_test SOURCES src/track_feed_alloc_test.cc
+  DEPS i2x_io_tracks i2x_allocation_counter LABELS unit)
 
 i2x_fuzz_target(track_feed_fuzz SOURCES src/track_feed_fuzz.cc DEPS i2x_io_tracks SECONDS 15)

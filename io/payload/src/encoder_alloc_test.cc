@@ -5,7 +5,7 @@
 #include <chrono>
 #include <cstdio>
 
-#include "allocation_counter.h"
+#include "i2x/testing/allocation_counter.h"
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
 #include "test_frames.h"
@@ -16,9 +16,9 @@ namespace {
 TEST(PayloadAllocations, CounterSeesAnAllocation) {
   long seen = 0;
   {
-    testing::CountingWindow window;
+    ::i2x::testing::CountAllocations window;
     auto* p = new int(3);
-    seen = window.allocations();
+    seen = static_cast<long>(window.count());
     delete p;
   }
   EXPECT_EQ(seen, 1);  // the window works, so a zero below means something
@@ -35,11 +35,11 @@ TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
   const auto start = std::chrono::steady_clock::now();
   constexpr int kCycles = 20;
   {
-    testing::CountingWindow window;
+    ::i2x::testing::CountAllocations window;
     for (uint32_t cycle = 0; cycle < kCycles; ++cycle) {
       encoder.encode(testing::example_frame(agents, &signal, cycle, 6), &stats);
     }
-    during = window.allocations();
+    during = static_cast<long>(window.count());
   }
   const std::chrono::duration<double, std::milli> elapsed =
       std::chrono::steady_clock::now() - start;
@@ -60,7 +60,7 @@ TEST(PayloadAllocations, ReceiveAndReassembleAllocateNothingAfterStartUp) {
       {.max_agents = 64}, [&delivered](const ReceivedCycle& c) { delivered += c.agents.size(); });
   long during = -1;
   {
-    testing::CountingWindow window;
+    ::i2x::testing::CountAllocations window;
     for (uint32_t cycle = 0; cycle < 5; ++cycle) {
       encoder.encode(testing::example_frame(agents, nullptr, cycle, 6), nullptr);
       for (int f = 0; f < encoder.fragment_count(); ++f) {
@@ -68,7 +68,7 @@ TEST(PayloadAllocations, ReceiveAndReassembleAllocateNothingAfterStartUp) {
         receiver.accept(encoder.fragment(f), cycle * 100'000'000ll);  // duplicate path too
       }
     }
-    during = window.allocations();
+    during = static_cast<long>(window.count());
   }
   EXPECT_EQ(during, 0);
   EXPECT_EQ(delivered, 5 * agents.size());

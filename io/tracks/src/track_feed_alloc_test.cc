@@ -3,7 +3,7 @@
 
 #include <memory>
 
-#include "allocation_counter.h"
+#include "i2x/testing/allocation_counter.h"
 #include "i2x/tracks/track_feed.h"
 
 namespace i2x::tracks {
@@ -20,12 +20,12 @@ TEST(TrackFeedAllocations, EncodeAndDecodeAllocateNothingAfterConstruction) {
   long during = -1;
   int accepted = 0;
   {
-    payload::testing::CountingWindow window;
+    ::i2x::testing::CountAllocations window;
     for (uint32_t sequence = 1; sequence <= 10; ++sequence) {
       in->sequence = sequence;
       accepted += decoder.decode(encoder.encode(*in, sequence), out.get()) == FeedStatus::kAccepted;
     }
-    during = window.allocations();
+    during = static_cast<long>(window.count());
   }
   EXPECT_EQ(during, 0);
   EXPECT_EQ(accepted, 10);
