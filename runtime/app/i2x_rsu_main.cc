@@ -1,31 +1,41 @@
 // i2x-rsu: the roadside unit's prediction service.
 //
-//   i2x-rsu replay --recording DIR [--board NAME] [--realtime] [--capture FILE]
-//                  [--udp HOST:PORT] [--stats-json FILE]
+//   i2x-rsu replay --recording DIR [common options] [--realtime]
+//   i2x-rsu live   (--tracks-udp HOST:PORT | --tracks CSV)
+//                  (--can IFACE | --serial DEV[:BAUD] | --tscbm HOST:PORT) [common options]
+//   common: [--board NAME | --profile FILE] [--capture FILE] [--udp HOST:PORT]
+//           [--stats-json FILE] [--rsu-id N] [--quiet]
 //
 // `replay` runs a recorded scene (a V2X-Seq tracks CSV and the controller's
-// candump log) through the same cycle the RSU runs live, at the recording's
-// pace or as fast as possible, and prints a summary. Options may also come
-// from a TOML file (--config), one key per option under [replay].
+// candump log) through the same cycle the RSU runs live, in the log's time, at
+// the recording's pace or as fast as possible. `live` ticks at the board's
+// period on the monotonic clock, taking the newest perception frame and the
+// signal controller's state at each tick. Options may also come from a TOML
+// file (--config), one key per option under [replay] or [live].
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <chrono>
-#include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <thread>
 
 #include "i2x/io/candump.h"
 #include "i2x/io/dbc.h"
+#include "i2x/io/signal_inputs.h"
+#include "i2x/io/socketcan_source.h"
 #include "i2x/payload/capture.h"
 #include "i2x/payload/udp.h"
 #include "i2x/runtime/board_profile.h"
 #include "i2x/runtime/can_replay_input.h"
 #include "i2x/runtime/rsu_cycle.h"
+#include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
 
 namespace fs = std::filesystem;
@@ -33,21 +43,47 @@ using namespace i2x;
 
 namespace {
 
-struct ReplayOptions {
-  std::string recording;
-  std::string tracks;
-  std::string can_log;
+volatile std::sig_atomic_t g_stop = 0;
+void request_stop(int) { g_stop = 1; }
+
+void log_event(const char* what, const std::string& detail) {
+  std::fprintf(stderr, "i2x-rsu: %s: %s\n", what, detail.c_str());
+}
+
+bool split_host_port(const std::string& text, std::string* host, uint16_t* port) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon + 1 == text.size()) return false;
+  const std::string digits = text.substr(colon + 1);
+  if (digits.find_first_not_of("0123456789") != std::string::npos || digits.size() > 5)
+    return false;
+  const int value = std::stoi(digits);
+  if (value > 65535) return false;
+  *host = text.substr(0, colon);
+  *port = static_cast<uint16_t>(value);
+  return true;
+}
+
+struct CommonOptions {
   std::string board = "host-x86_64";
   std::string profile;
   std::string dbc;
   std::string capture;
   std::string udp;
   std::string stats_json;
-  bool realtime = false;
   bool quiet = false;
-  int max_cycles = 0;
   uint32_t rsu_id = 1;
 };
+
+void add_common_options(CLI::App* app, CommonOptions* o) {
+  app->add_option("--board", o->board, "Board profile name (boards/profiles/NAME.toml)");
+  app->add_option("--profile", o->profile, "Board profile file (instead of --board)");
+  app->add_option("--dbc", o->dbc, "DBC of the controller's CAN frames");
+  app->add_option("--capture", o->capture, "Write every payload fragment to this capture file");
+  app->add_option("--udp", o->udp, "Send every payload fragment to HOST:PORT");
+  app->add_option("--stats-json", o->stats_json, "Write the run's statistics as JSON");
+  app->add_option("--rsu-id", o->rsu_id, "RSU id in every payload");
+  app->add_flag("--quiet", o->quiet, "No progress line");
+}
 
 // Fans each fragment out to the capture file and the UDP socket, when set.
 class FragmentSinks : public runtime::PayloadSink {
@@ -64,21 +100,188 @@ class FragmentSinks : public runtime::PayloadSink {
   }
 };
 
-void log_event(const char* what, const std::string& detail) {
-  std::fprintf(stderr, "i2x-rsu: %s: %s\n", what, detail.c_str());
+std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std::string* error) {
+  const std::string path =
+      dbc_option.empty() ? std::string(I2X_SOURCE_DIR) + "/io/signal_controller.dbc" : dbc_option;
+  const io::DbcParseResult dbc = io::load_dbc(path);
+  if (!dbc.dbc) {
+    *error = path + ": " + dbc.error;
+    return std::nullopt;
+  }
+  return io::SignalCanCodec::create(*dbc.dbc, error);
 }
 
-nlohmann::json latency_json(const runtime::RsuCycle& cycle) {
+nlohmann::json can_codec_json(const io::SignalCanCodec& codec) {
   nlohmann::json j;
-  for (int s = 0; s < static_cast<int>(runtime::CycleStage::kCount); ++s) {
-    const auto stage = static_cast<runtime::CycleStage>(s);
-    const runtime::LatencySummary l = cycle.latency(stage);
-    j[runtime::to_string(stage)] = {{"p50_ms", static_cast<double>(l.p50_ns) * 1e-6},
-                                    {"p99_ms", static_cast<double>(l.p99_ns) * 1e-6},
-                                    {"max_ms", static_cast<double>(l.max_ns) * 1e-6}};
+  for (int e = 0; e < static_cast<int>(io::CanError::kCount); ++e) {
+    const auto cause = static_cast<io::CanError>(e);
+    j[io::to_string(cause)] = codec.count(cause);
   }
   return j;
 }
+
+// What both modes share: the board, the sinks, the cycle, the summary.
+class Service {
+ public:
+  bool setup(const CommonOptions& o) {
+    std::string error;
+    const std::string profile_path =
+        o.profile.empty() ? std::string(I2X_SOURCE_DIR) + "/boards/profiles/" + o.board + ".toml"
+                          : o.profile;
+    if (!runtime::load_board_profile(profile_path, &board, &error)) return fail(error);
+    if (board.numeric == runtime::NumericPath::kFixed) {
+      return fail(board.name + ": the fixed-point path is not built yet; use a float profile");
+    }
+    if (!o.capture.empty()) {
+      fs::create_directories(fs::absolute(o.capture).parent_path());
+      if (!sinks_.capture.open(o.capture, &error)) return fail(error);
+      sinks_.use_capture = true;
+    }
+    if (!o.udp.empty()) {
+      std::string host;
+      uint16_t port = 0;
+      if (!split_host_port(o.udp, &host, &port)) return fail("--udp " + o.udp + ": want HOST:PORT");
+      if (!sinks_.udp.open_sender(host, port, &error)) return fail("--udp " + o.udp + ": " + error);
+      sinks_.use_udp = true;
+    }
+    runtime::RsuCycleConfig config;
+    config.tracks.capacity = board.n_max;
+    config.tracks.history_steps = 50;
+    config.encoder.rsu_id = o.rsu_id;
+    config.encoder.mtu = static_cast<size_t>(board.mtu);
+    config.encoder.max_agents = board.n_max;
+    config.deadline_ns = static_cast<int64_t>(board.deadline_ms) * 1'000'000;
+    cycle = std::make_unique<runtime::RsuCycle>(config, /*model=*/nullptr, &sinks_);
+    quiet_ = o.quiet;
+    stats_json_ = o.stats_json;
+    tty_ = isatty(STDERR_FILENO);
+    return true;
+  }
+
+  // One log line when the controller goes silent or comes back.
+  void note_signal(const io::SignalSnapshot& s) {
+    if (s.controller_stale == was_stale_) return;
+    log_event("signal",
+              s.controller_stale ? "controller silent: lights unknown" : "controller alive");
+    was_stale_ = s.controller_stale;
+  }
+
+  void progress(size_t i, size_t total, const runtime::CycleResult& r) {
+    if (quiet_ || !(tty_ ? i % 10 == 9 : i % 100 == 99)) return;
+    const auto l = cycle->latency(runtime::CycleStage::kTotal);
+    std::fprintf(stderr, "%scycle %zu%s%s  agents %d  fragments %d  %zu B  p50 %.2f ms%s",
+                 tty_ ? "\r" : "", i + 1, total ? "/" : "",
+                 total ? std::to_string(total).c_str() : "", r.agents, r.fragments, r.bytes,
+                 static_cast<double>(l.p50_ns) * 1e-6, tty_ ? "" : "\n");
+  }
+
+  // Prints the summary and writes --stats-json; `inputs` describes the inputs.
+  int finish(nlohmann::json inputs) {
+    if (tty_ && !quiet_) std::fprintf(stderr, "\n");
+    const runtime::CycleCounters& c = cycle->counters();
+    const runtime::TrackTableCounters& t = cycle->tracks().counters();
+    nlohmann::json latency;
+    for (int s = 0; s < static_cast<int>(runtime::CycleStage::kCount); ++s) {
+      const auto stage = static_cast<runtime::CycleStage>(s);
+      const runtime::LatencySummary l = cycle->latency(stage);
+      latency[runtime::to_string(stage)] = {{"p50_ms", static_cast<double>(l.p50_ns) * 1e-6},
+                                            {"p99_ms", static_cast<double>(l.p99_ns) * 1e-6},
+                                            {"max_ms", static_cast<double>(l.max_ns) * 1e-6}};
+    }
+    const double per_cycle = c.cycles ? static_cast<double>(c.payload_bytes) / c.cycles : 0.0;
+    nlohmann::json stats = {
+        {"board", board.name},
+        {"predictor", cycle->last_predictor()},
+        {"cycles", c.cycles},
+        {"model_cycles", c.model_cycles},
+        {"agents_predicted", c.agents_predicted},
+        {"latency", latency},
+        {"payload",
+         {{"fragments", c.fragments},
+          {"bytes", c.payload_bytes},
+          {"bytes_per_cycle", per_cycle},
+          {"max_fragment_bytes", c.max_fragment_bytes},
+          {"mtu", board.mtu}}},
+        {"fallbacks",
+         {{"deadline", c.fallback_deadline},
+          {"model_failed", c.fallback_failed},
+          {"no_model", c.fallback_no_model}}},
+        {"drops",
+         {{"agents_over_budget", c.agents_dropped_budget},
+          {"agents_invalid", c.agents_invalid},
+          {"encode_errors", c.encode_errors},
+          {"send_failed", c.send_failed},
+          {"deadline_overruns", cycle->deadline().counters().overruns},
+          {"tracks_rejected_capacity", t.rejected_capacity},
+          {"tracks_evicted_for_capacity", t.evicted_for_capacity},
+          {"tracks_rejected_duplicate", t.rejected_duplicate},
+          {"tracks_rejected_non_finite", t.rejected_non_finite}}},
+        {"inputs", inputs},
+    };
+
+    std::printf("%s summary: %llu cycles (%s), %llu agent predictions\n",
+                inputs["mode"].get<std::string>().c_str(),
+                static_cast<unsigned long long>(c.cycles), cycle->last_predictor(),
+                static_cast<unsigned long long>(c.agents_predicted));
+    for (int s = 0; s < static_cast<int>(runtime::CycleStage::kCount); ++s) {
+      const auto stage = static_cast<runtime::CycleStage>(s);
+      const auto l = cycle->latency(stage);
+      std::printf("  %-8s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", runtime::to_string(stage),
+                  static_cast<double>(l.p50_ns) * 1e-6, static_cast<double>(l.p99_ns) * 1e-6,
+                  static_cast<double>(l.max_ns) * 1e-6);
+    }
+    std::printf("  payload  %llu fragments, %llu bytes (%.0f B/cycle), largest %llu B of MTU %d\n",
+                static_cast<unsigned long long>(c.fragments),
+                static_cast<unsigned long long>(c.payload_bytes), per_cycle,
+                static_cast<unsigned long long>(c.max_fragment_bytes), board.mtu);
+    std::printf("  signal   %s\n", inputs["signal_summary"].get<std::string>().c_str());
+    std::printf(
+        "  fallback %llu cycles to constant velocity (deadline %llu, model failed %llu, "
+        "no model %llu)\n",
+        static_cast<unsigned long long>(c.fallback_deadline + c.fallback_failed +
+                                        c.fallback_no_model),
+        static_cast<unsigned long long>(c.fallback_deadline),
+        static_cast<unsigned long long>(c.fallback_failed),
+        static_cast<unsigned long long>(c.fallback_no_model));
+    std::string drops;
+    const auto add_drops = [&drops](const nlohmann::json& counts, const std::string& prefix) {
+      for (const auto& [cause, n] : counts.items()) {
+        if (n.is_number_unsigned() && n.get<uint64_t>() > 0) {
+          drops += " " + prefix + cause + "=" + std::to_string(n.get<uint64_t>());
+        }
+      }
+    };
+    add_drops(stats["drops"], "");
+    add_drops(inputs["rejected"], "");
+    std::printf("  drops   %s\n", drops.empty() ? " none" : drops.c_str());
+    if (!stats_json_.empty()) {
+      fs::create_directories(fs::absolute(stats_json_).parent_path());
+      std::ofstream(stats_json_) << stats.dump(2) << "\n";
+    }
+    return 0;
+  }
+
+  runtime::BoardProfile board;
+  std::unique_ptr<runtime::RsuCycle> cycle;
+
+ private:
+  bool fail(const std::string& error) {
+    log_event("error", error);
+    return false;
+  }
+  FragmentSinks sinks_;
+  bool quiet_ = false, tty_ = false, was_stale_ = true;
+  std::string stats_json_;
+};
+
+// ---------------------------------------------------------------- replay
+
+struct ReplayOptions {
+  CommonOptions common;
+  std::string recording, tracks, can_log;
+  bool realtime = false;
+  int max_cycles = 0;
+};
 
 int run_replay(const ReplayOptions& o) {
   std::string tracks_path = o.tracks, can_path = o.can_log;
@@ -95,21 +298,10 @@ int run_replay(const ReplayOptions& o) {
     log_event("error", "give --recording DIR, or both --tracks and --can");
     return 2;
   }
+  Service service;
+  if (!service.setup(o.common)) return 2;
 
   std::string error;
-  runtime::BoardProfile board;
-  const std::string profile_path =
-      o.profile.empty() ? std::string(I2X_SOURCE_DIR) + "/boards/profiles/" + o.board + ".toml"
-                        : o.profile;
-  if (!runtime::load_board_profile(profile_path, &board, &error)) {
-    log_event("error", error);
-    return 2;
-  }
-  if (board.numeric == runtime::NumericPath::kFixed) {
-    log_event("error", board.name + ": the fixed-point path is not built yet; use a float profile");
-    return 2;
-  }
-
   tracks::TracksCsvReplay replay;
   if (!replay.load(tracks_path, &error)) {
     log_event("error", error);
@@ -126,182 +318,292 @@ int run_replay(const ReplayOptions& o) {
     log_event("error", error);
     return 1;
   }
-  const std::string dbc_path =
-      o.dbc.empty() ? std::string(I2X_SOURCE_DIR) + "/io/signal_controller.dbc" : o.dbc;
-  const io::DbcParseResult dbc = io::load_dbc(dbc_path);
-  if (!dbc.dbc) {
-    log_event("error", dbc_path + ": " + dbc.error);
-    return 1;
-  }
-  auto codec = io::SignalCanCodec::create(*dbc.dbc, &error);
+  auto codec = load_codec(o.common.dbc, &error);
   if (!codec) {
     log_event("error", error);
     return 1;
   }
   runtime::CanReplayInput signals(&*can_source, std::move(*codec));
 
-  FragmentSinks sinks;
-  if (!o.capture.empty()) {
-    fs::create_directories(fs::absolute(o.capture).parent_path());
-    if (!sinks.capture.open(o.capture, &error)) {
-      log_event("error", error);
-      return 1;
-    }
-    sinks.use_capture = true;
-  }
-  if (!o.udp.empty()) {
-    const auto colon = o.udp.rfind(':');
-    if (colon == std::string::npos ||
-        !sinks.udp.open_sender(o.udp.substr(0, colon),
-                               static_cast<uint16_t>(std::stoi(o.udp.substr(colon + 1))), &error)) {
-      log_event("error", "--udp " + o.udp + ": " + (error.empty() ? "want HOST:PORT" : error));
-      return 2;
-    }
-    sinks.use_udp = true;
-  }
-
-  runtime::RsuCycleConfig config;
-  config.tracks.capacity = board.n_max;
-  config.tracks.history_steps = 50;
-  config.encoder.rsu_id = o.rsu_id;
-  config.encoder.mtu = static_cast<size_t>(board.mtu);
-  config.encoder.max_agents = board.n_max;
-  config.deadline_ns = static_cast<int64_t>(board.deadline_ms) * 1'000'000;
-  runtime::RsuCycle cycle(config, /*model=*/nullptr, &sinks);
-
   const size_t frames = replay.frame_count();
-  const size_t cycles = o.max_cycles > 0 ? std::min<size_t>(frames, o.max_cycles) : frames;
+  const size_t cycles =
+      o.max_cycles > 0 ? std::min<size_t>(frames, static_cast<size_t>(o.max_cycles)) : frames;
+  const runtime::BoardProfile& board = service.board;
   std::fprintf(
       stderr, "i2x-rsu replay: %s, %zu cycles, board %s (N_max %d, MTU %d, deadline %d ms)\n",
       tracks_path.c_str(), cycles, board.name.c_str(), board.n_max, board.mtu, board.deadline_ms);
-  const bool tty = isatty(STDERR_FILENO);
-  bool was_stale = true;
+  std::signal(SIGINT, request_stop);
+  std::signal(SIGTERM, request_stop);
   io::SignalSnapshot snapshot;
   const auto wall_start = std::chrono::steady_clock::now();
-  for (size_t i = 0; i < cycles; ++i) {
+  for (size_t i = 0; i < cycles && !g_stop; ++i) {
     const tracks::TrackFrame& frame = replay.frame(i);
     const auto time_ns = static_cast<int64_t>(std::llround(frame.timestamp_s * 1e9));
     if (o.realtime) {
-      std::this_thread::sleep_until(wall_start + std::chrono::milliseconds(board.period_ms * i));
+      std::this_thread::sleep_until(wall_start + std::chrono::milliseconds(board.period_ms) *
+                                                     static_cast<int64_t>(i));
     }
     signals.poll_until(time_ns);
     signals.snapshot(time_ns, &snapshot);
-    if (snapshot.controller_stale != was_stale) {
-      log_event("signal", snapshot.controller_stale ? "controller silent: lights unknown"
-                                                    : "controller alive");
-      was_stale = snapshot.controller_stale;
-    }
-    const runtime::CycleResult r =
-        cycle.run(frame, snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
-    if (!o.quiet && (tty ? i % 10 == 9 : i % 100 == 99)) {
-      const auto l = cycle.latency(runtime::CycleStage::kTotal);
-      std::fprintf(stderr, "%scycle %zu/%zu  agents %d  fragments %d  %zu B  p50 %.2f ms%s",
-                   tty ? "\r" : "", i + 1, cycles, r.agents, r.fragments, r.bytes,
-                   static_cast<double>(l.p50_ns) * 1e-6, tty ? "" : "\n");
-    }
+    service.note_signal(snapshot);
+    const runtime::CycleResult r = service.cycle->run(
+        frame, snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
+    service.progress(i, cycles, r);
   }
-  if (tty && !o.quiet) std::fprintf(stderr, "\n");
 
-  const runtime::CycleCounters& c = cycle.counters();
-  const runtime::TrackTableCounters& t = cycle.tracks().counters();
-  nlohmann::json stats = {
-      {"tracks_file", tracks_path},
-      {"can_log", can_path},
-      {"board", board.name},
-      {"predictor", cycle.last_predictor()},
-      {"cycles", c.cycles},
-      {"model_cycles", c.model_cycles},
-      {"latency", latency_json(cycle)},
-      {"payload",
-       {{"fragments", c.fragments},
-        {"bytes", c.payload_bytes},
-        {"bytes_per_cycle", c.cycles ? static_cast<double>(c.payload_bytes) / c.cycles : 0.0},
-        {"max_fragment_bytes", c.max_fragment_bytes},
-        {"mtu", board.mtu}}},
-      {"agents_predicted", c.agents_predicted},
-      {"fallbacks",
-       {{"deadline", c.fallback_deadline},
-        {"model_failed", c.fallback_failed},
-        {"no_model", c.fallback_no_model}}},
-      {"drops",
-       {{"agents_over_budget", c.agents_dropped_budget},
-        {"agents_invalid", c.agents_invalid},
-        {"encode_errors", c.encode_errors},
-        {"send_failed", c.send_failed},
-        {"deadline_overruns", cycle.deadline().counters().overruns},
-        {"tracks_rejected_capacity", t.rejected_capacity},
-        {"tracks_evicted_for_capacity", t.evicted_for_capacity},
-        {"tracks_rejected_duplicate", t.rejected_duplicate},
-        {"tracks_rejected_non_finite", t.rejected_non_finite},
-        {"csv_bad_rows", csv.bad_rows},
-        {"csv_non_finite", csv.non_finite},
-        {"csv_duplicate_id", csv.duplicate_id},
-        {"csv_unknown_type", csv.unknown_type}}},
-      {"signal",
-       {{"can_frames", signals.counters().frames},
-        {"group_updates", signals.counters().group_updates},
-        {"heartbeats", signals.counters().heartbeats}}},
-  };
-  nlohmann::json can_errors;
-  for (int e = 0; e < static_cast<int>(io::CanError::kCount); ++e) {
-    const auto cause = static_cast<io::CanError>(e);
-    can_errors[io::to_string(cause)] = signals.codec().count(cause);
-  }
+  nlohmann::json rejected = can_codec_json(signals.codec());
   for (int e = 0; e < static_cast<int>(io::CandumpError::kCount); ++e) {
     const auto cause = static_cast<io::CandumpError>(e);
-    can_errors[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
+    rejected[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
   }
-  stats["signal"]["rejected"] = can_errors;
+  rejected["csv_bad_rows"] = csv.bad_rows;
+  rejected["csv_non_finite"] = csv.non_finite;
+  rejected["csv_duplicate_id"] = csv.duplicate_id;
+  rejected["csv_unknown_type"] = csv.unknown_type;
+  const runtime::CanReplayCounters& sc = signals.counters();
+  return service.finish({
+      {"mode", "replay"},
+      {"tracks_file", tracks_path},
+      {"can_log", can_path},
+      {"signal",
+       {{"can_frames", sc.frames},
+        {"group_updates", sc.group_updates},
+        {"heartbeats", sc.heartbeats}}},
+      {"signal_summary", std::to_string(sc.frames) + " CAN frames, " +
+                             std::to_string(sc.group_updates) + " group updates, " +
+                             std::to_string(sc.heartbeats) + " heartbeats"},
+      {"rejected", rejected},
+  });
+}
 
-  std::printf("replay summary: %llu cycles (%s), %llu agent predictions\n",
-              static_cast<unsigned long long>(c.cycles), cycle.last_predictor(),
-              static_cast<unsigned long long>(c.agents_predicted));
-  for (int s = 0; s < static_cast<int>(runtime::CycleStage::kCount); ++s) {
-    const auto stage = static_cast<runtime::CycleStage>(s);
-    const auto l = cycle.latency(stage);
-    std::printf("  %-8s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", runtime::to_string(stage),
-                static_cast<double>(l.p50_ns) * 1e-6, static_cast<double>(l.p99_ns) * 1e-6,
-                static_cast<double>(l.max_ns) * 1e-6);
-  }
-  std::printf("  payload  %llu fragments, %llu bytes (%.0f B/cycle), largest %llu B of MTU %d\n",
-              static_cast<unsigned long long>(c.fragments),
-              static_cast<unsigned long long>(c.payload_bytes),
-              stats["payload"]["bytes_per_cycle"].get<double>(),
-              static_cast<unsigned long long>(c.max_fragment_bytes), board.mtu);
-  std::printf("  signal   %llu CAN frames, %llu group updates, %llu heartbeats\n",
-              static_cast<unsigned long long>(signals.counters().frames),
-              static_cast<unsigned long long>(signals.counters().group_updates),
-              static_cast<unsigned long long>(signals.counters().heartbeats));
-  std::printf("  fallback %llu cycles to constant velocity (deadline %llu, model failed %llu, no model %llu)\n",
-              static_cast<unsigned long long>(c.fallback_deadline + c.fallback_failed + c.fallback_no_model),
-              static_cast<unsigned long long>(c.fallback_deadline),
-              static_cast<unsigned long long>(c.fallback_failed),
-              static_cast<unsigned long long>(c.fallback_no_model));
-  std::printf("  drops   ");
-  int shown = 0;
-  for (const auto& [cause, n] : stats["drops"].items()) {
-    if (n.get<uint64_t>() > 0) std::printf(" %s=%llu", cause.c_str(), n.get<unsigned long long>());
-    shown += n.get<uint64_t>() > 0;
-  }
-  for (const auto& [cause, n] : can_errors.items()) {
-    if (n.get<uint64_t>() > 0)
-      std::printf(" can_%s=%llu", cause.c_str(), n.get<unsigned long long>());
-    shown += n.get<uint64_t>() > 0;
-  }
-  std::printf("%s\n", shown ? "" : " none");
+// ---------------------------------------------------------------- live
 
-  if (!o.stats_json.empty()) {
-    fs::create_directories(fs::absolute(o.stats_json).parent_path());
-    std::ofstream(o.stats_json) << stats.dump(2) << "\n";
+struct LiveOptions {
+  CommonOptions common;
+  std::string tracks_udp, tracks_csv, can, serial, tscbm, tscbm_mapping;
+  double duration_s = 0.0;
+};
+
+// The signal controller, whichever way it is connected.
+struct LiveSignals {
+  io::SignalTracker tracker;
+  std::optional<io::SignalCanCodec> codec;
+  std::optional<io::SocketCanSource> socketcan;
+  std::unique_ptr<io::CanSignalInput> can;
+  std::unique_ptr<io::SerialSignalInput> serial;
+  io::SerialPortConfig serial_config;
+  std::optional<io::UdpReceiver> tscbm_socket;
+  std::optional<io::TscbmDecoder> tscbm_decoder;
+  std::unique_ptr<io::TscbmSignalInput> tscbm;
+  uint64_t items = 0, groups = 0, failures = 0;
+
+  void poll(int64_t now_ns) {
+    io::PollResult r;
+    if (can) r = can->poll(now_ns);
+    if (serial) {
+      // A hung-up line is reopened between cycles; the tracker flags the gap.
+      if (!serial->connected()) {
+        std::string ignored;
+        serial->connect(serial_config, &ignored);
+      }
+      if (serial->connected()) r = serial->poll(now_ns);
+    }
+    if (tscbm) r = tscbm->poll(now_ns);
+    items += static_cast<uint64_t>(r.items);
+    groups += static_cast<uint64_t>(r.groups);
+    failures += r.failed ? 1 : 0;
   }
-  return 0;
+
+  nlohmann::json rejected() const {
+    nlohmann::json j;
+    if (codec) j = can_codec_json(*codec);
+    if (socketcan) {
+      for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
+        const auto cause = static_cast<io::SocketCanError>(e);
+        j[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
+      }
+    }
+    if (tscbm_decoder) {
+      for (int e = 0; e < static_cast<int>(io::TscbmError::kCount); ++e) {
+        const auto cause = static_cast<io::TscbmError>(e);
+        j[std::string("tscbm_") + io::to_string(cause)] = tscbm_decoder->count(cause);
+      }
+    }
+    return j;
+  }
+};
+
+bool open_signals(const LiveOptions& o, LiveSignals* s, std::string* error) {
+  const int chosen = !o.can.empty() + !o.serial.empty() + !o.tscbm.empty();
+  if (chosen != 1) {
+    *error = "give exactly one of --can IFACE, --serial DEV[:BAUD], --tscbm HOST:PORT";
+    return false;
+  }
+  if (!o.can.empty() || !o.serial.empty()) {
+    s->codec = load_codec(o.common.dbc, error);
+    if (!s->codec) return false;
+  }
+  if (!o.can.empty()) {
+    io::SocketCanConfig config;
+    config.interface = o.can;
+    const auto ids = s->codec->ids();
+    config.ids.assign(ids.begin(), ids.end());
+    s->socketcan = io::SocketCanSource::open(config, error);
+    if (!s->socketcan) return false;
+    s->can = std::make_unique<io::CanSignalInput>(*s->socketcan, *s->codec, s->tracker);
+    return true;
+  }
+  if (!o.serial.empty()) {
+    s->serial_config.path = o.serial;
+    const auto colon = o.serial.rfind(':');
+    if (colon != std::string::npos) {
+      s->serial_config.path = o.serial.substr(0, colon);
+      s->serial_config.baud = std::stoi(o.serial.substr(colon + 1));
+    }
+    s->serial = std::make_unique<io::SerialSignalInput>(*s->codec, s->tracker);
+    return s->serial->connect(s->serial_config, error);
+  }
+  io::UdpReceiverConfig config;
+  if (!split_host_port(o.tscbm, &config.bind_address, &config.port)) {
+    *error = "--tscbm " + o.tscbm + ": want HOST:PORT";
+    return false;
+  }
+  std::vector<io::TscbmMapping> mapping = io::one_to_one_tscbm_mapping();
+  if (!o.tscbm_mapping.empty() && !io::load_tscbm_mapping(o.tscbm_mapping, &mapping, error)) {
+    return false;
+  }
+  s->tscbm_decoder = io::TscbmDecoder::create(mapping, error);
+  if (!s->tscbm_decoder) return false;
+  s->tscbm_socket = io::UdpReceiver::open(config, error);
+  if (!s->tscbm_socket) return false;
+  s->tscbm =
+      std::make_unique<io::TscbmSignalInput>(*s->tscbm_socket, *s->tscbm_decoder, s->tracker);
+  return true;
+}
+
+int64_t monotonic_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+int run_live(const LiveOptions& o) {
+  if (o.tracks_udp.empty() == o.tracks_csv.empty()) {
+    log_event("error", "give exactly one of --tracks-udp HOST:PORT, --tracks CSV");
+    return 2;
+  }
+  Service service;
+  if (!service.setup(o.common)) return 2;
+  std::string error;
+  LiveSignals signals;
+  if (!open_signals(o, &signals, &error)) {
+    log_event("error", error);
+    return 1;
+  }
+  // Perception: a UDP feed (the newest frame of each tick), or a tracks CSV
+  // played one frame per tick (a recorded perception stack).
+  payload::UdpSocket feed_socket;
+  tracks::TrackFeedDecoder feed;
+  tracks::TracksCsvReplay csv;
+  if (!o.tracks_udp.empty()) {
+    std::string host;
+    uint16_t port = 0;
+    if (!split_host_port(o.tracks_udp, &host, &port) ||
+        !feed_socket.open_receiver(host, port, &error)) {
+      log_event("error",
+                "--tracks-udp " + o.tracks_udp + ": " + (error.empty() ? "want HOST:PORT" : error));
+      return 1;
+    }
+  } else if (!csv.load(o.tracks_csv, &error)) {
+    log_event("error", error);
+    return 1;
+  }
+  std::vector<uint8_t> datagram(tracks::TrackFeedDecoder::kMaxDatagram);
+  auto frame = std::make_unique<tracks::TrackFrame>();
+  auto decoded = std::make_unique<tracks::TrackFrame>();
+  const tracks::TrackFrame empty_frame{};
+
+  std::signal(SIGINT, request_stop);
+  std::signal(SIGTERM, request_stop);
+  const runtime::BoardProfile& board = service.board;
+  std::fprintf(stderr, "i2x-rsu live: board %s (N_max %d, MTU %d, period %d ms, deadline %d ms)\n",
+               board.name.c_str(), board.n_max, board.mtu, board.period_ms, board.deadline_ms);
+  const auto period = std::chrono::milliseconds(board.period_ms);
+  const auto start = std::chrono::steady_clock::now();
+  io::SignalSnapshot snapshot;
+  uint64_t frames_in = 0, ticks_without_frame = 0;
+  for (size_t i = 0; !g_stop; ++i) {
+    const auto tick = start + period * static_cast<int64_t>(i);
+    if (o.duration_s > 0 && tick - start > std::chrono::duration<double>(o.duration_s)) break;
+    std::this_thread::sleep_until(tick);
+    const int64_t now_ns = monotonic_ns();
+    signals.poll(now_ns);
+    signals.tracker.snapshot(now_ns, &snapshot);
+    service.note_signal(snapshot);
+
+    const tracks::TrackFrame* current = &empty_frame;
+    if (!o.tracks_udp.empty()) {
+      bool got = false;
+      // Bounded: at most a few datagrams per tick; the newest accepted wins.
+      for (int d = 0; d < 16; ++d) {
+        const size_t n = feed_socket.receive(datagram);
+        if (n == 0) break;
+        if (feed.decode({datagram.data(), n}, decoded.get()) == tracks::FeedStatus::kAccepted) {
+          std::swap(frame, decoded);
+          got = true;
+        }
+      }
+      if (got) current = frame.get();
+    } else {
+      const tracks::TrackFrame* next = csv.next();
+      if (!next) break;  // the recording has ended
+      current = next;
+    }
+    if (current == &empty_frame) {
+      ++ticks_without_frame;
+    } else {
+      ++frames_in;
+    }
+    const auto wall_ms =
+        static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                  std::chrono::system_clock::now().time_since_epoch())
+                                  .count());
+    const runtime::CycleResult r = service.cycle->run(*current, snapshot, wall_ms);
+    service.progress(i, 0, r);
+  }
+
+  nlohmann::json rejected = signals.rejected();
+  if (!o.tracks_udp.empty()) {
+    const tracks::FeedCounters& fc = feed.counters();
+    for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
+      rejected[std::string("feed_") +
+               tracks::feed_status_name(static_cast<tracks::FeedStatus>(s))] =
+          fc.frames[static_cast<size_t>(s)];
+    }
+    rejected["feed_tracks_non_finite"] = fc.tracks_non_finite;
+    rejected["feed_tracks_duplicate_id"] = fc.tracks_duplicate_id;
+  }
+  return service.finish({
+      {"mode", "live"},
+      {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
+      {"perception_frames", frames_in},
+      {"ticks_without_frame", ticks_without_frame},
+      {"signal",
+       {{"items", signals.items},
+        {"group_updates", signals.groups},
+        {"failures", signals.failures}}},
+      {"signal_summary", std::to_string(signals.items) + " controller messages, " +
+                             std::to_string(signals.groups) + " group updates, " +
+                             std::to_string(signals.failures) + " input failures"},
+      {"rejected", rejected},
+  });
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"i2x-rsu: infrastructure-side joint trajectory prediction for V2X"};
-  app.set_config("--config", "", "TOML file with option values ([replay] section)");
+  app.set_config("--config", "", "TOML file with option values ([replay] or [live] section)");
   app.require_subcommand(1);
 
   ReplayOptions replay;
@@ -310,19 +612,25 @@ int main(int argc, char** argv) {
                 "Recording folder (tracks_observed.csv or tracks.csv, can.log)");
   r->add_option("--tracks", replay.tracks, "V2X-Seq tracks CSV (overrides the recording's)");
   r->add_option("--can", replay.can_log, "Controller candump log (overrides the recording's)");
-  r->add_option("--board", replay.board, "Board profile name (boards/profiles/NAME.toml)");
-  r->add_option("--profile", replay.profile, "Board profile file (instead of --board)");
-  r->add_option("--dbc", replay.dbc, "DBC of the controller frames");
-  r->add_option("--capture", replay.capture, "Write every payload fragment to this capture file");
-  r->add_option("--udp", replay.udp, "Send every payload fragment to HOST:PORT");
-  r->add_option("--stats-json", replay.stats_json, "Write the run's statistics as JSON");
   r->add_option("--max-cycles", replay.max_cycles, "Stop after this many cycles");
-  r->add_option("--rsu-id", replay.rsu_id, "RSU id in every payload");
   r->add_flag("--realtime", replay.realtime,
               "Pace cycles at the board's period (default: as fast as possible)");
-  r->add_flag("--quiet", replay.quiet, "No progress line");
+  add_common_options(r, &replay.common);
+
+  LiveOptions live;
+  CLI::App* l = app.add_subcommand("live", "Run at the board's period on live inputs");
+  l->add_option("--tracks-udp", live.tracks_udp, "Listen for the track feed on HOST:PORT");
+  l->add_option("--tracks", live.tracks_csv, "Play a tracks CSV, one frame per period");
+  l->add_option("--can", live.can, "Controller on this SocketCAN interface (e.g. can0)");
+  l->add_option("--serial", live.serial, "Controller on this serial line, DEV[:BAUD]");
+  l->add_option("--tscbm", live.tscbm, "Listen for NTCIP 1202 TSCBM SPaT on HOST:PORT");
+  l->add_option("--tscbm-mapping", live.tscbm_mapping, "JSON phase-to-signal-group mapping");
+  l->add_option("--duration", live.duration_s,
+                "Stop after this many seconds (default: until a signal)");
+  add_common_options(l, &live.common);
 
   CLI11_PARSE(app, argc, argv);
   if (r->parsed()) return run_replay(replay);
+  if (l->parsed()) return run_live(live);
   return 2;
 }
