@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <numeric>
+#include <set>
 
 #include "i2x/kernels/binary.h"
 #include "i2x/kernels/copy.h"
@@ -1227,9 +1228,47 @@ const std::vector<std::string>& supported_ops() {
   return ops;
 }
 
+// Attributes each operator understands; any other fails generation rather
+// than being silently ignored.
+const std::set<std::string>& known_attributes(const std::string& op) {
+  static const std::map<std::string, std::set<std::string>> table = {
+      {"LeakyRelu", {"alpha"}},
+      {"Clip", {"min", "max"}},
+      {"Cast", {"to"}},
+      {"I2xMatMul", {"activation", "activation_alpha"}},
+      {"Gemm", {"alpha", "beta", "transA", "transB", "activation", "activation_alpha"}},
+      {"Softmax", {"axis"}},
+      {"LayerNormalization", {"axis", "epsilon", "stash_type"}},
+      {"ReduceSum", {"axes", "keepdims", "noop_with_empty_axes"}},
+      {"ReduceMean", {"axes", "keepdims", "noop_with_empty_axes"}},
+      {"ReduceMax", {"axes", "keepdims", "noop_with_empty_axes"}},
+      {"ArgMax", {"axis", "keepdims", "select_last_index"}},
+      {"TopK", {"axis", "largest", "sorted", "k"}},
+      {"Gather", {"axis"}},
+      {"GatherElements", {"axis"}},
+      {"Transpose", {"perm"}},
+      {"Slice", {"starts", "ends", "axes"}},
+      {"Concat", {"axis"}},
+      {"Reshape", {"allowzero", "shape"}},
+      {"Flatten", {"axis"}},
+      {"Squeeze", {"axes"}},
+      {"Unsqueeze", {"axes"}},
+      {"Constant", {"value", "value_float", "value_floats", "value_int", "value_ints"}},
+      {"Shape", {"start", "end"}},
+      {"ConstantOfShape", {"value"}},
+  };
+  static const std::set<std::string> none;
+  auto it = table.find(op);
+  return it == table.end() ? none : it->second;
+}
+
 void lower_node(Graph& g, Node& n) {
   auto it = lowerings().find(n.op);
   if (it == lowerings().end()) fail(n, "operator is not supported");
+  for (const auto& [name, value] : n.attributes) {
+    if (known_attributes(n.op).count(name) == 0)
+      fail(n, "attribute '" + name + "' is not supported");
+  }
   for (int id : n.inputs) {
     if (id >= 0 && !g.at(id).shape_known)
       fail(n, "input '" + g.at(id).name + "' has no known shape");

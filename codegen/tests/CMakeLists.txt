@@ -2,7 +2,7 @@
 # links them: accuracy against numpy, zero heap in run(), init() hoisting,
 # out-of-range indices counted; and generation-time errors.
 set(models "${CMAKE_CURRENT_BINARY_DIR}/models")
-set(model_files attention.onnx attention.json unsupported.onnx dynamic.onnx)
+set(model_files attention.onnx attention.json unsupported.onnx unknown_attribute.onnx dynamic.onnx)
 list(TRANSFORM model_files PREPEND "${models}/" OUTPUT_VARIABLE model_outputs)
 add_custom_command(
   OUTPUT ${model_outputs}

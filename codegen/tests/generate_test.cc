@@ -77,6 +77,16 @@ TEST(Generate, UnsupportedOperatorFailsWithTheNodeName) {
   }
 }
 
+TEST(Generate, UnknownAttributeFailsWithItsName) {
+  try {
+    generate(kModels + "/unknown_attribute.onnx", "", PassOptions{}, EmitOptions{});
+    FAIL() << "generation should fail";
+  } catch (const GenerationError& e) {
+    EXPECT_NE(std::string(e.what()).find("odd_softmax"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("temperature"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Generate, DynamicShapeWithoutACardFails) {
   try {
     generate(kModels + "/dynamic.onnx", "", PassOptions{}, EmitOptions{});

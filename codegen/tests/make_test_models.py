@@ -9,6 +9,7 @@ numpy reference outputs into OUT_DIR:
                          neighbour rows by index, a shape chain that must fold
                          (Shape -> Gather -> Concat -> Reshape) and a dead branch.
   unsupported.onnx       uses an operator the generator does not know (Erf).
+  unknown_attribute.onnx a Softmax with an attribute ONNX does not define.
   dynamic.onnx           a symbolic batch dimension and no card.
 
     make_test_models.py OUT_DIR
@@ -132,6 +133,16 @@ def unsupported(out_dir):
               os.path.join(out_dir, "unsupported.onnx"))
 
 
+def unknown_attribute(out_dir):
+    graph = helper.make_graph(
+        [helper.make_node("Softmax", ["x"], ["y"], name="odd_softmax", axis=-1, temperature=2.0)],
+        "unknown_attribute",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [4])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [4])])
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]),
+              os.path.join(out_dir, "unknown_attribute.onnx"))
+
+
 def dynamic(out_dir):
     graph = helper.make_graph(
         [helper.make_node("Relu", ["x"], ["y"], name="relu")], "dynamic",
@@ -147,6 +158,7 @@ def main():
     rng = np.random.default_rng(7)
     attention(out_dir, rng)
     unsupported(out_dir)
+    unknown_attribute(out_dir)
     dynamic(out_dir)
 
 
