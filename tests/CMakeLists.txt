@@ -32,3 +32,8 @@ if(TARGET i2x-rsu)
                 ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>" "I2X_INSPECT=$<TARGET_FILE:i2x-inspect>")
   endforeach()
 endif()
+
+# ONNX's own node tests through the code generator, and the committed model's
+# golden scenes through its generated code.
+add_subdirectory(conformance)
+add_subdirectory(golden)

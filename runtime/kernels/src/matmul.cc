@@ -60,12 +60,16 @@ void blocked_product(const Lhs& lhs, const Rhs& rhs, float alpha, Map& out) {
     auto columns = out.middleCols(j, nc);
     for (Eigen::Index p = 0; p < k; p += kPanel) {
       const Eigen::Index kc = std::min(kPanel, k - p);
+      // No scalar inside the product: Eigen would fold it into the lhs, and a
+      // matrix-vector product with an expression lhs evaluates into a heap
+      // temporary. Scaling the panel afterwards keeps every product direct.
       if (p == 0) {
-        columns.noalias() = alpha * (lhs.middleCols(p, kc) * rhs.block(p, j, kc, nc));
+        columns.noalias() = lhs.middleCols(p, kc) * rhs.block(p, j, kc, nc);
       } else {
-        columns.noalias() += alpha * (lhs.middleCols(p, kc) * rhs.block(p, j, kc, nc));
+        columns.noalias() += lhs.middleCols(p, kc) * rhs.block(p, j, kc, nc);
       }
     }
+    if (alpha != 1.0f) columns *= alpha;
   }
 }
 

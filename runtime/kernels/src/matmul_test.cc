@@ -5,6 +5,8 @@
 #include <cmath>
 #include <vector>
 
+#include "i2x/testing/allocation_counter.h"
+
 namespace i2x::kernels {
 namespace {
 
@@ -100,6 +102,46 @@ TEST(MatMul, FusedActivation) {
   EXPECT_EQ(y[1], 2);
   EXPECT_EQ(y[2], -0.5f);
   EXPECT_EQ(y[3], -1.0f);
+}
+
+}  // namespace
+}  // namespace i2x::kernels
+
+namespace i2x::kernels {
+namespace {
+
+TEST(MatMul, ScaledMatrixVectorProductsDoNotAllocate) {
+  // Rows of one (a batch of vectors times a matrix, as attention scores are)
+  // with a scale: Eigen must see a direct product, or it evaluates the scaled
+  // operand into a heap temporary inside run().
+  for (const bool transpose_b : {false, true}) {
+    const int m = 1, k = 64, n = 96;
+    const auto a = ramp(m * k, 0.21f);
+    const auto b = ramp(k * n, 0.05f);
+    std::vector<float> y(static_cast<size_t>(m * n));
+    MatMulShape s;
+    s.m = m;
+    s.k = k;
+    s.n = n;
+    s.alpha = 0.125f;
+    s.transpose_b = transpose_b;
+    uint64_t allocations = 0;
+    {
+      testing::CountAllocations scope;
+      matmul(s, a.data(), b.data(), y.data());
+      allocations = scope.count();
+    }
+    EXPECT_EQ(allocations, 0u) << "transpose_b " << transpose_b;
+    // b as stored is [k, n] or, transposed, [n, k]: the reference reads [k, n].
+    std::vector<float> b_kn = b;
+    if (transpose_b) {
+      for (int p = 0; p < k; ++p)
+        for (int j = 0; j < n; ++j)
+          b_kn[static_cast<size_t>(p * n + j)] = b[static_cast<size_t>(j * k + p)];
+    }
+    const auto expected = reference(m, k, n, a, b_kn);
+    for (size_t i = 0; i < y.size(); ++i) ASSERT_NEAR(y[i], 0.125f * expected[i], 1e-5f) << i;
+  }
 }
 
 }  // namespace
