@@ -15,3 +15,5 @@ build/host-release/runtime/i2x-rsu replay \
   --capture "$out/payloads.cap" --stats-json "$out/stats.json" "$@"
 echo "payload fragments: $out/payloads.cap  statistics: $out/stats.json"
 echo "decode them: build/host-release/io/inspect/i2x-inspect payload $out/payloads.cap"
+/usr/bin/python3 scripts/plot_cycle.py --capture "$out/payloads.cap" --cycle 300 \
+  --map sim/sample/recordings/demo_medium_0_sparse_r0/map.json --out "$out/cycle_300.png"
