@@ -32,7 +32,7 @@ endif()
 
 # Data flows one way: io (inputs) -> runtime -> io (payloads). Parts are added in
 # dependency order; each owns its CMakeLists.txt.
-foreach(part io quant runtime codegen sim model bench tests)
+foreach(part io quant runtime codegen sim model tests bench)
   if(EXISTS "${CMAKE_SOURCE_DIR}/${part}/CMakeLists.txt")
     add_subdirectory(${part})
   endif()

@@ -8,3 +8,11 @@ find_package(Eigen3 REQUIRED NO_MODULE)
 add_executable(matmul_ceiling_bench matmul_ceiling_bench.cc)
 target_link_libraries(matmul_ceiling_bench PRIVATE benchmark::benchmark Eigen3::Eigen)
 i2x_warnings(matmul_ceiling_bench)
+
+# The committed model's generated float code, one cycle at N_max.
+if(TARGET i2xtraj_rt)
+  add_executable(i2xtraj_rt_bench i2xtraj_rt_bench.cc)
+  target_link_libraries(i2xtraj_rt_bench PRIVATE benchmark::benchmark i2xtraj_rt i2x_golden_tensors)
+  target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  i2x_warnings(i2xtraj_rt_bench)
+endif()

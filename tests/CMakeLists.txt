@@ -5,6 +5,13 @@ target_include_directories(i2x_allocation_counter PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/support/include>)
 i2x_warnings(i2x_allocation_counter)
 
+# Reading the exporter's golden tensors (header-only), for tests and benchmarks.
+find_package(nlohmann_json 3 REQUIRED)
+add_library(i2x_golden_tensors INTERFACE)
+target_include_directories(i2x_golden_tensors INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/support/include>)
+target_link_libraries(i2x_golden_tensors INTERFACE nlohmann_json::nlohmann_json)
+
 i2x_test(allocation_counter_test SOURCES support/allocation_counter_test.cc
          DEPS i2x_allocation_counter LABELS unit)
 

@@ -39,6 +39,5 @@ i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS 
   SECONDS 30)
 
 # The payload on the committed model's golden outputs: bytes per agent, error.
-find_package(nlohmann_json 3 REQUIRED)
 i2x_test(payload_model_output_test SOURCES src/model_output_test.cc
-  DEPS i2x_io_payload nlohmann_json::nlohmann_json LABELS golden)
+  DEPS i2x_io_payload i2x_golden_tensors LABELS golden)

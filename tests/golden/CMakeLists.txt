@@ -5,7 +5,6 @@ i2x_generate_model(i2xtraj_rt
   CARD ${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/model_card.json
   NAMESPACE i2x::models CLASS I2xTrajRt)
 if(TARGET i2xtraj_rt)
-  find_package(nlohmann_json 3 REQUIRED)
   i2x_test(i2xtraj_rt_golden_test SOURCES i2xtraj_rt_golden_test.cc
-           DEPS i2xtraj_rt i2x_allocation_counter nlohmann_json::nlohmann_json LABELS golden)
+           DEPS i2xtraj_rt i2x_allocation_counter i2x_golden_tensors LABELS golden)
 endif()

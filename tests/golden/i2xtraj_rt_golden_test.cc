@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "i2x/testing/allocation_counter.h"
+#include "i2x/testing/golden_tensors.h"
 #include "i2xtraj_rt.h"
 
 namespace {
@@ -22,27 +23,10 @@ namespace fs = std::filesystem;
 using Model = i2x::models::I2xTrajRt;
 const fs::path kGolden = fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden";
 
-// A tensor of the scene as stored (N_max-row tensors keep only present rows),
-// zero-padded to the model's element count.
 template <typename T>
 std::vector<T> load(const fs::path& dir, const std::string& manifest, const std::string& name,
                     size_t elements, int* rows = nullptr) {
-  const auto entries = nlohmann::json::parse(std::ifstream(dir / manifest));
-  for (const auto& e : entries) {
-    if (e["name"] != name) continue;
-    size_t n = 1;
-    for (const auto& d : e["shape"]) n *= d.get<size_t>();
-    EXPECT_LE(n, elements) << name;
-    EXPECT_EQ(e["dtype"].get<std::string>(), sizeof(T) == 8 ? "int64" : "float32") << name;
-    std::vector<T> v(elements, T{});
-    std::ifstream in(dir / e["file"].get<std::string>(), std::ios::binary);
-    in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
-    EXPECT_TRUE(in) << dir / e["file"].get<std::string>();
-    if (rows) *rows = e["shape"][0].get<int>();
-    return v;
-  }
-  ADD_FAILURE() << "no " << name << " in " << dir / manifest;
-  return std::vector<T>(elements);
+  return i2x::testing::load_golden_tensor<T>(dir, manifest, name, elements, rows);
 }
 
 std::vector<fs::path> scenes() {

@@ -14,6 +14,7 @@
 
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
+#include "i2x/testing/golden_tensors.h"
 
 namespace i2x::payload {
 namespace {
@@ -21,39 +22,22 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kGolden = fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden";
 
-template <typename T>
-std::vector<T> load_tensor(const fs::path& dir, const nlohmann::json& manifest,
-                           const std::string& name, std::vector<int>* shape) {
-  for (const auto& t : manifest) {
-    if (t["name"] != name) continue;
-    *shape = t["shape"].get<std::vector<int>>();
-    size_t n = 1;
-    for (int d : *shape) n *= static_cast<size_t>(d);
-    std::vector<T> v(n);
-    std::ifstream in(dir / t["file"].get<std::string>(), std::ios::binary);
-    in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
-    EXPECT_TRUE(in) << dir / t["file"].get<std::string>();
-    return v;
-  }
-  ADD_FAILURE() << "no tensor " << name << " in " << dir;
-  return {};
-}
-
 struct Scene {
   std::vector<AgentPrediction> agents;
   std::array<float, kMaxModes> scene_probabilities{};
 };
 
 Scene load_scene(const fs::path& dir) {
-  const auto outputs = nlohmann::json::parse(std::ifstream(dir / "outputs.json"));
-  const auto inputs = nlohmann::json::parse(std::ifstream(dir / "inputs.json"));
   const auto info = nlohmann::json::parse(std::ifstream(dir / "info.json"));
-  std::vector<int> traj_shape, prob_shape, scene_shape, pose_shape;
-  const auto traj = load_tensor<float>(dir, outputs, "traj_map", &traj_shape);
-  const auto probs = load_tensor<float>(dir, outputs, "agent_probs", &prob_shape);
-  const auto scene_probs = load_tensor<float>(dir, outputs, "scene_probs", &scene_shape);
-  const auto pose = load_tensor<float>(dir, inputs, "agent_pose", &pose_shape);
-  const int n = traj_shape[0], k = traj_shape[1], t = traj_shape[2];
+  constexpr int k = 6, t = 50, n_max = 256;  // the committed model's K, T_f, N_max
+  int n = 0;
+  const auto traj =
+      testing::load_golden_tensor<float>(dir, "outputs.json", "traj_map", n_max * k * t * 2, &n);
+  const auto probs =
+      testing::load_golden_tensor<float>(dir, "outputs.json", "agent_probs", n_max * k);
+  const auto scene_probs =
+      testing::load_golden_tensor<float>(dir, "outputs.json", "scene_probs", k);
+  const auto pose = testing::load_golden_tensor<float>(dir, "inputs.json", "agent_pose", n_max * 4);
   Scene s;
   const auto ids = info["agent_ids"].get<std::vector<uint32_t>>();
   for (int a = 0; a < n; ++a) {
