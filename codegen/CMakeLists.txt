@@ -28,4 +28,7 @@ endif()
 
 include(${CMAKE_CURRENT_SOURCE_DIR}/GenerateModel.cmake)
 
-add_subdirectory(tests)
+# Test graphs and their tests: not in builds without tests (e.g. the fuzz build).
+if(I2X_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

@@ -42,5 +42,7 @@ endif()
 
 # ONNX's own node tests through the code generator, and the committed model's
 # golden scenes through its generated code.
-add_subdirectory(conformance)
-add_subdirectory(golden)
+if(I2X_BUILD_TESTS)
+  add_subdirectory(conformance)
+  add_subdirectory(golden)
+endif()
