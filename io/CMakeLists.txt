@@ -1,6 +1,6 @@
 # io: everything that crosses the RSU's boundary. Inputs (signal controller,
 # track feeds) and outputs (V2X payloads) are separate libraries.
-foreach(sub signal payload tracks inspect)
+foreach(sub net signal payload tracks inspect)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt")
     add_subdirectory(${sub})
   endif()

@@ -14,7 +14,7 @@ add_custom_target(i2x_payload_schema DEPENDS "${generated_dir}/prediction_genera
 
 find_package(nlohmann_json REQUIRED)
 i2x_library(i2x_io_payload
-  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/udp.cc src/capture.cc
+  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/capture.cc
   DEPS nlohmann_json::nlohmann_json
   PUBLIC_DEPS i2x_signal_types)
 add_dependencies(i2x_io_payload i2x_payload_schema)
@@ -24,13 +24,13 @@ target_include_directories(i2x_io_payload PUBLIC
 
 add_executable(i2x-payload-listen src/payload_listen_main.cc)
 find_package(CLI11 REQUIRED)
-target_link_libraries(i2x-payload-listen PRIVATE i2x_io_payload CLI11::CLI11)
+target_link_libraries(i2x-payload-listen PRIVATE i2x_io_payload i2x_io_net CLI11::CLI11)
 i2x_warnings(i2x-payload-listen)
 
 i2x_test(payload_test
-  SOURCES src/prediction_encoder_test.cc src/prediction_receiver_test.cc src/udp_test.cc
+  SOURCES src/prediction_encoder_test.cc src/prediction_receiver_test.cc src/loopback_cycle_test.cc
           src/capture_test.cc src/real_motion_test.cc src/test_frames.cc
-  DEPS i2x_io_payload LABELS unit)
+  DEPS i2x_io_payload i2x_io_net LABELS unit)
 # Counts heap allocations by replacing the global allocation functions: its own binary.
 i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
   DEPS i2x_io_payload i2x_allocation_counter LABELS unit)

@@ -19,10 +19,9 @@ i2x_library(i2x_io_signal
     src/socketcan_source.cc
     src/tscbm.cc
     src/tscbm_mapping.cc
-    src/udp_receiver.cc
     src/signal_tracker.cc
   DEPS nlohmann_json::nlohmann_json
-  PUBLIC_DEPS i2x_signal_types)
+  PUBLIC_DEPS i2x_signal_types i2x_io_net)
 
 # The DBC every test and tool reads; the decoder follows it, never a copy of it.
 set(I2X_SIGNAL_DBC "${CMAKE_CURRENT_SOURCE_DIR}/../signal_controller.dbc" CACHE INTERNAL "")

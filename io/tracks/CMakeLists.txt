@@ -10,7 +10,7 @@ add_custom_command(
   COMMENT "flatc tracks.fbs")
 add_custom_target(i2x_tracks_schema DEPENDS "${generated_dir}/tracks_generated.h")
 
-# Depends on i2x_io_payload for AgentType, the UDP socket and the arena allocator.
+# Depends on i2x_io_payload for AgentType and the arena allocator.
 i2x_library(i2x_io_tracks
   SOURCES src/track_frame.cc src/tracks_csv.cc src/track_feed.cc
   PUBLIC_DEPS i2x_io_payload)
@@ -18,7 +18,7 @@ add_dependencies(i2x_io_tracks i2x_tracks_schema)
 target_include_directories(i2x_io_tracks PUBLIC $<BUILD_INTERFACE:${generated_dir}>)
 
 i2x_test(tracks_test SOURCES src/tracks_csv_test.cc src/track_feed_test.cc
-  DEPS i2x_io_tracks LABELS unit)
+  DEPS i2x_io_tracks i2x_io_net LABELS unit)
 # Replaces the global allocation functions to count allocations: its own binary.
 i2x_test(track_feed_alloc_test SOURCES src/track_feed_alloc_test.cc
   DEPS i2x_io_tracks i2x_allocation_counter LABELS unit)

@@ -30,8 +30,8 @@
 #include "i2x/io/dbc.h"
 #include "i2x/io/signal_inputs.h"
 #include "i2x/io/socketcan_source.h"
+#include "i2x/io/udp_socket.h"
 #include "i2x/payload/capture.h"
-#include "i2x/payload/udp.h"
 #include "i2x/runtime/board_profile.h"
 #include "i2x/runtime/can_replay_input.h"
 #include "i2x/runtime/rsu_cycle.h"
@@ -89,7 +89,7 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
 class FragmentSinks : public runtime::PayloadSink {
  public:
   payload::CaptureWriter capture;
-  payload::UdpSocket udp;
+  io::UdpSocket udp;
   bool use_capture = false;
   bool use_udp = false;
   bool send(std::span<const uint8_t> fragment) override {
@@ -392,7 +392,7 @@ struct LiveSignals {
   std::unique_ptr<io::CanSignalInput> can;
   std::unique_ptr<io::SerialSignalInput> serial;
   io::SerialPortConfig serial_config;
-  std::optional<io::UdpReceiver> tscbm_socket;
+  io::UdpSocket tscbm_socket;
   std::optional<io::TscbmDecoder> tscbm_decoder;
   std::unique_ptr<io::TscbmSignalInput> tscbm;
   uint64_t items = 0, groups = 0, failures = 0;
@@ -463,8 +463,9 @@ bool open_signals(const LiveOptions& o, LiveSignals* s, std::string* error) {
     s->serial = std::make_unique<io::SerialSignalInput>(*s->codec, s->tracker);
     return s->serial->connect(s->serial_config, error);
   }
-  io::UdpReceiverConfig config;
-  if (!split_host_port(o.tscbm, &config.bind_address, &config.port)) {
+  std::string host;
+  uint16_t port = 0;
+  if (!split_host_port(o.tscbm, &host, &port)) {
     *error = "--tscbm " + o.tscbm + ": want HOST:PORT";
     return false;
   }
@@ -474,10 +475,8 @@ bool open_signals(const LiveOptions& o, LiveSignals* s, std::string* error) {
   }
   s->tscbm_decoder = io::TscbmDecoder::create(mapping, error);
   if (!s->tscbm_decoder) return false;
-  s->tscbm_socket = io::UdpReceiver::open(config, error);
-  if (!s->tscbm_socket) return false;
-  s->tscbm =
-      std::make_unique<io::TscbmSignalInput>(*s->tscbm_socket, *s->tscbm_decoder, s->tracker);
+  if (!s->tscbm_socket.open_receiver(host, port, error)) return false;
+  s->tscbm = std::make_unique<io::TscbmSignalInput>(s->tscbm_socket, *s->tscbm_decoder, s->tracker);
   return true;
 }
 
@@ -502,7 +501,7 @@ int run_live(const LiveOptions& o) {
   }
   // Perception: a UDP feed (the newest frame of each tick), or a tracks CSV
   // played one frame per tick (a recorded perception stack).
-  payload::UdpSocket feed_socket;
+  io::UdpSocket feed_socket;
   tracks::TrackFeedDecoder feed;
   tracks::TracksCsvReplay csv;
   if (!o.tracks_udp.empty()) {

@@ -35,11 +35,15 @@ def test_live_tscbm_over_udp(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     blob = open(BLOB, "rb").read()
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    time.sleep(0.5)
+    # The start line is printed once every input is open: sending earlier could
+    # lose datagrams to a socket not yet bound (start-up is slow on a loaded host).
+    started = rsu.stderr.readline()
+    assert started.startswith("i2x-rsu live:"), started
     for i in range(12):  # 1.2 s of 10 Hz SPaT, one malformed datagram among them
         sender.sendto(blob if i != 5 else b"\xcd\x10" + b"\x00" * 20, ("127.0.0.1", port))
         time.sleep(0.1)
     out, err = rsu.communicate(timeout=60)
+    err = started + err
     assert rsu.returncode == 0, err
     assert "controller alive" in err and "controller silent" in err
 
@@ -54,9 +58,9 @@ def test_live_tscbm_over_udp(tmp_path):
                            check=True).stdout.splitlines()
     records = [json.loads(line) for line in lines[:-1]]
     assert json.loads(lines[-1])["summary"]["rejected"] == 0
-    with_groups = [r for r in records if r["signal"]["groups"]]
-    assert with_groups, "no payload carried the controller's state"
-    groups = {g["group_id"]: g for g in with_groups[len(with_groups) // 2]["signal"]["groups"]}
+    fresh = [r for r in records if r["signal"]["groups"] and not r["signal"]["controller_stale"]]
+    assert fresh, "no payload carried the controller's live state"
+    groups = {g["group_id"]: g for g in fresh[len(fresh) // 2]["signal"]["groups"]}
     # The blob: vehicle phases 2 and 6 green, 1, 3, 4, 5, 7, 8 red (one-to-one mapping);
     # colours as SignalColor numbers.
     red, green = 1, 3

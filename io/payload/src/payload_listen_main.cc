@@ -7,9 +7,9 @@
 #include <cstdio>
 #include <vector>
 
+#include "i2x/io/udp_socket.h"
 #include "i2x/payload/capture.h"
 #include "i2x/payload/prediction_receiver.h"
-#include "i2x/payload/udp.h"
 
 namespace {
 
@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   std::string error;
-  i2x::payload::UdpSocket socket;
+  i2x::io::UdpSocket socket;
   if (!socket.open_receiver(bind, port, &error)) {
     std::fprintf(stderr, "i2x-payload-listen: %s\n", error.c_str());
     return 1;
@@ -60,7 +60,6 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "i2x-payload-listen: %s\n", error.c_str());
       return 1;
     }
-    socket.set_capture(&capture);
   }
   i2x::payload::PredictionReceiver receiver({}, print_cycle);
   std::vector<uint8_t> buffer(i2x::payload::kMaxMtu);
@@ -68,6 +67,7 @@ int main(int argc, char** argv) {
   while (now_ns() < end) {
     if (socket.wait_readable(50)) {
       while (const size_t n = socket.receive(buffer)) {
+        if (!capture_path.empty()) capture.write({buffer.data(), n});
         const auto status = receiver.accept({buffer.data(), n}, now_ns());
         if (status != i2x::payload::FragmentStatus::kAccepted) {
           std::printf("rejected fragment: %s\n", i2x::payload::fragment_status_name(status));

@@ -71,15 +71,12 @@ TEST(NoAllocation, EveryInputsCycleWorkStaysOffTheHeap) {
   std::vector<uint8_t> serial_frame(static_cast<size_t>(kSerialMaxFrame));
   serial_frame.resize(static_cast<size_t>(encode_serial_frame(1, record, serial_frame)));
 
-  UdpReceiverConfig udp_config;
-  udp_config.bind_address = "127.0.0.1";
-  udp_config.port = 0;
-  auto receiver = UdpReceiver::open(udp_config, &error);
-  ASSERT_TRUE(receiver) << error;
+  UdpSocket receiver;
+  ASSERT_TRUE(receiver.open_receiver("127.0.0.1", 0, &error)) << error;
   const auto mapping = one_to_one_tscbm_mapping(8);
   auto tscbm = TscbmDecoder::create(mapping, &error);
   ASSERT_TRUE(tscbm) << error;
-  TscbmSignalInput tscbm_input(*receiver, *tscbm, tracker);
+  TscbmSignalInput tscbm_input(receiver, *tscbm, tracker);
   std::vector<uint8_t> blob(kTscbmShortSize, 0);
   blob[0] = kTscbmType;
   blob[1] = kTscbmPhases;
@@ -88,7 +85,7 @@ TEST(NoAllocation, EveryInputsCycleWorkStaysOffTheHeap) {
   const int sender = socket(AF_INET, SOCK_DGRAM, 0);
   sockaddr_in to{};
   to.sin_family = AF_INET;
-  to.sin_port = htons(receiver->port());
+  to.sin_port = htons(receiver.local_port());
   to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
 
   // The producers write before counting starts (their syscalls do not allocate

@@ -61,12 +61,12 @@ PollResult SerialSignalInput::poll(int64_t now_ns) {
 PollResult TscbmSignalInput::poll(int64_t now_ns) {
   PollResult result;
   for (int i = 0; i < max_datagrams_; ++i) {
-    const int n = receiver_.receive(datagram_);
-    if (n < 0) result.failed = true;
-    if (n <= 0) break;
+    const uint64_t failures_before = receiver_.counters().receive_failed;
+    const size_t n = receiver_.receive(datagram_);
+    if (receiver_.counters().receive_failed != failures_before) result.failed = true;
+    if (n == 0) break;
     ++result.items;
-    const int groups =
-        decoder_.decode(std::span(datagram_).first(static_cast<size_t>(n)), now_ns, groups_);
+    const int groups = decoder_.decode(std::span(datagram_).first(n), now_ns, groups_);
     for (int g = 0; g < groups; ++g)
       result.groups += tracker_.update(groups_[static_cast<size_t>(g)]) ? 1 : 0;
   }

@@ -109,21 +109,18 @@ TEST(TscbmSignalInput, UdpBlobDrivesTheTracker) {
   const std::vector<uint8_t> blob{std::istreambuf_iterator<char>(file),
                                   std::istreambuf_iterator<char>()};
   std::string error;
-  UdpReceiverConfig config;
-  config.bind_address = "127.0.0.1";
-  config.port = 0;
-  auto receiver = UdpReceiver::open(config, &error);
-  ASSERT_TRUE(receiver) << error;
+  UdpSocket receiver;
+  ASSERT_TRUE(receiver.open_receiver("127.0.0.1", 0, &error)) << error;
   const auto mapping = one_to_one_tscbm_mapping(8);
   auto decoder = TscbmDecoder::create(mapping, &error);
   ASSERT_TRUE(decoder) << error;
   SignalTracker tracker;
-  TscbmSignalInput input(*receiver, *decoder, tracker);
+  TscbmSignalInput input(receiver, *decoder, tracker);
 
   const int sender = socket(AF_INET, SOCK_DGRAM, 0);
   sockaddr_in to{};
   to.sin_family = AF_INET;
-  to.sin_port = htons(receiver->port());
+  to.sin_port = htons(receiver.local_port());
   to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   ASSERT_EQ(sendto(sender, blob.data(), blob.size(), 0, reinterpret_cast<const sockaddr*>(&to),
                    sizeof to),
@@ -131,7 +128,7 @@ TEST(TscbmSignalInput, UdpBlobDrivesTheTracker) {
   close(sender);
   PollResult r;
   for (int i = 0; i < 50 && r.items == 0; ++i) {
-    receiver->wait_readable(20);
+    receiver.wait_readable(20);
     r = input.poll(5 * kMs);
   }
   EXPECT_EQ(r.groups, 8);

@@ -9,7 +9,7 @@
 #include <iterator>
 #include <vector>
 
-#include "i2x/io/udp_receiver.h"
+#include "i2x/io/udp_socket.h"
 
 namespace i2x::io {
 namespace {
@@ -230,18 +230,15 @@ TEST(Tscbm, MappingFromJson) {
 
 TEST(TscbmUdp, ReceivesTheBlobOverLoopbackAndDropsOversizedDatagrams) {
   std::string error;
-  UdpReceiverConfig config;
-  config.bind_address = "127.0.0.1";
-  config.port = 0;
-  auto receiver = UdpReceiver::open(config, &error);
-  ASSERT_TRUE(receiver) << error;
-  ASSERT_NE(receiver->port(), 0);
+  UdpSocket receiver;
+  ASSERT_TRUE(receiver.open_receiver("127.0.0.1", 0, &error)) << error;
+  ASSERT_NE(receiver.local_port(), 0);
 
   const int sender = socket(AF_INET, SOCK_DGRAM, 0);
   ASSERT_GE(sender, 0);
   sockaddr_in to{};
   to.sin_family = AF_INET;
-  to.sin_port = htons(receiver->port());
+  to.sin_port = htons(receiver.local_port());
   to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   auto send_bytes = [&](const std::vector<uint8_t>& b) {
     ASSERT_EQ(
@@ -258,16 +255,15 @@ TEST(TscbmUdp, ReceivesTheBlobOverLoopbackAndDropsOversizedDatagrams) {
   std::array<SignalGroupState, kMaxSignalGroups> out{};
   int groups = 0;
   for (int i = 0; i < 50 && decoder->accepted_messages() == 0; ++i) {
-    receiver->wait_readable(20);
-    const int n = receiver->receive(buffer);
-    ASSERT_GE(n, 0);
-    if (n > 0) groups = decoder->decode(std::span(buffer).first(static_cast<size_t>(n)), 0, out);
+    receiver.wait_readable(20);
+    const size_t n = receiver.receive(buffer);
+    if (n > 0) groups = decoder->decode(std::span(buffer).first(n), 0, out);
   }
   EXPECT_EQ(groups, 8);
   EXPECT_EQ(out[1].color, SignalColor::kGreen);
-  EXPECT_EQ(receiver->count(UdpError::kOversized), 1u);
+  EXPECT_EQ(receiver.counters().oversized, 1u);
   EXPECT_EQ(decoder->count(TscbmError::kWrongLength), 1u);
-  EXPECT_EQ(receiver->receive(buffer), 0);
+  EXPECT_EQ(receiver.receive(buffer), 0u);
 }
 
 }  // namespace

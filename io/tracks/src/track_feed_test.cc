@@ -6,7 +6,7 @@
 #include <memory>
 #include <vector>
 
-#include "i2x/payload/udp.h"
+#include "i2x/io/udp_socket.h"
 
 namespace i2x::tracks {
 namespace {
@@ -103,9 +103,9 @@ TEST(TrackFeed, BadDatagramsAreRejectedByCause) {
 
 TEST(TrackFeed, FullFrameCrossesLoopbackUdp) {
   std::string error;
-  payload::UdpSocket rx;
+  io::UdpSocket rx;
   ASSERT_TRUE(rx.open_receiver("127.0.0.1", 0, &error)) << error;
-  payload::UdpSocket tx;
+  io::UdpSocket tx;
   ASSERT_TRUE(tx.open_sender("127.0.0.1", rx.local_port(), &error)) << error;
   TrackFeedEncoder encoder(1);
   const auto in = example_frame(9, kMaxTracksPerFrame);

@@ -14,7 +14,7 @@
 #include "i2x/io/signal_can_codec.h"
 #include "i2x/io/signal_tracker.h"
 #include "i2x/io/tscbm.h"
-#include "i2x/io/udp_receiver.h"
+#include "i2x/io/udp_socket.h"
 
 namespace i2x::io {
 
@@ -63,7 +63,7 @@ class SerialSignalInput {
 
 class TscbmSignalInput {
  public:
-  TscbmSignalInput(UdpReceiver& receiver, TscbmDecoder& decoder, SignalTracker& tracker,
+  TscbmSignalInput(UdpSocket& receiver, TscbmDecoder& decoder, SignalTracker& tracker,
                    int max_datagrams_per_poll = 16)
       : receiver_(receiver),
         decoder_(decoder),
@@ -72,7 +72,7 @@ class TscbmSignalInput {
   PollResult poll(int64_t now_ns);
 
  private:
-  UdpReceiver& receiver_;
+  UdpSocket& receiver_;
   TscbmDecoder& decoder_;
   SignalTracker& tracker_;
   int max_datagrams_;
