@@ -16,7 +16,7 @@ from .signals import SignalSchedule
 
 FRAME_SPACING_S = 0.00025
 CONTROLLER_MODE_NORMAL = 1
-MOVEMENT_OF_KIND = {"S": 1, "L": 2, "R": 3, "P": 5}
+MOVEMENT_OF_KIND = {"S": 1, "L": 2, "R": 3, "P": 5, "B": 6}
 
 
 @dataclass

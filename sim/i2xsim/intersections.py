@@ -8,7 +8,13 @@ same code serves orthogonal, skewed and three-arm junctions.
 A signal plan is a list of stages; each stage names the signal groups that are
 green in it ('G' protected, 'g' permissive, i.e. yield to conflicting traffic)
 and how long. Groups are keyed (arm index, kind), kinds S (through), L (left and
-U-turn), R (right), P (the crosswalk over that arm).
+U-turn), R (right), P (the crosswalk over that arm), B (the arm's bicycle lane:
+straight on and right).
+
+Sites with `bypass_right` turn right on a slip road: the kerb lane leaves the
+approach SPLIT_M before the centre, runs behind a channelising island and merges
+(yielding) into the exit MERGE_M after it; pedestrians cross it on a zebra at the
+split. Sites with `bike_lanes` have a bicycle lane beside the kerb on every road.
 """
 from __future__ import annotations
 
@@ -31,11 +37,22 @@ MOVEMENT_OF_LETTER = {"S": MOVE_STRAIGHT, "L": MOVE_LEFT, "R": MOVE_RIGHT, "U": 
 KIND_OF_LETTER = {"S": "S", "L": "L", "U": "L", "R": "R"}
 
 GroupKey = Tuple[int, str]
+# Bicycle groups come after the four kinds of up to four arms (17..20), so adding
+# bicycle lanes to a site leaves the numbers of its other groups alone.
+BIKE_GROUP_BASE = 16
+
+BIKE_LANE_WIDTH_M = 1.5
+SPLIT_M = 55.0  # where a slip road leaves its approach, from the centre
+MERGE_M = 50.0  # where it joins the exit
+ISLAND_M = 2.0  # the channelising island between the slip road and the main lanes
+SLIP_RADIUS_M = 20.0
 
 
 def group_id(key: GroupKey) -> int:
     """CAN signal-group id (1..32) of a group key."""
     arm, kind = key
+    if kind == "B":
+        return BIKE_GROUP_BASE + arm + 1
     return arm * len(GROUP_KINDS) + GROUP_KINDS.index(kind) + 1
 
 
@@ -43,7 +60,7 @@ def group_id(key: GroupKey) -> int:
 class Arm:
     name: str
     angle_deg: float  # direction from the centre outwards, counter-clockwise from +x
-    in_lanes: List[str]  # movements per lane, kerb lane first, e.g. ["SR", "S", "LU"]
+    in_lanes: List[str]  # movements per lane at the stop line, kerb first, e.g. ["SR", "S", "LU"]
     out_lanes: int
     length_m: float = 150.0
 
@@ -65,9 +82,11 @@ class Intersection:
     stages: List[Stage]
     cycle_s: float
     offset_s: float = 0.0
-    # Right turns from the kerb lane that bypass the signal (channelised turn).
+    # Right turns bypass the signal on a slip road (a kerb lane upstream of the
+    # split, not counted in in_lanes).
     bypass_right: bool = False
     pedestrians: bool = True
+    bike_lanes: bool = False
     extra: Dict[str, float] = field(default_factory=dict)
 
     def turn(self, from_arm: int, to_arm: int) -> str:
@@ -82,6 +101,35 @@ class Intersection:
 
     def targets(self, from_arm: int, letter: str) -> List[int]:
         return [j for j in range(len(self.arms)) if self.turn(from_arm, j) == letter]
+
+
+def right_target(inter: Intersection, arm: int):
+    targets = inter.targets(arm, "R")
+    return targets[0] if targets else None
+
+
+def has_slip(inter: Intersection, arm: int) -> bool:
+    return inter.bypass_right and right_target(inter, arm) is not None
+
+
+def movements(inter: Intersection, arm: int) -> str:
+    """Movement letters drivers can make from an arm (slip road included)."""
+    lanes = "".join(inter.arms[arm].in_lanes) + ("R" if has_slip(inter, arm) else "")
+    return "".join(m for m in "SLRU" if m in lanes)
+
+
+def _with_bike_groups(stages: List[Stage], n_arms: int) -> List[Stage]:
+    """Each arm's bicycle group is green while its vehicles go straight (or, with
+    no through movement, turn), permissive: cyclists yield to protected turns
+    and to pedestrians."""
+    for stage in stages:
+        for a in range(n_arms):
+            through = stage.green.get((a, "S"))
+            turning = any(k[0] == a and k[1] in "LR" for k in stage.green)
+            no_through = not any(k == (a, "S") for st in stages for k in st.green)
+            if through or (no_through and turning):
+                stage.green[(a, "B")] = "g"
+    return stages
 
 
 def green_durations(inter: Intersection) -> List[float]:
@@ -147,20 +195,27 @@ def make_intersection(geometry: str, variant: int, seed: int) -> Intersection:
     cycle = float(rng.integers(60, 151))
     offset = float(rng.integers(0, int(cycle)))
     if geometry == "large":
-        lanes = ["R", "S", "S", "S", "L", "LU"]
+        # The right-turn lane leaves for the slip road before the stop line.
+        lanes = ["S", "S", "S", "L", "LU"]
         arms = [Arm(n, a, list(lanes), 4) for n, a in zip("ENWS", (0, 90, 180, 270))]
         cycle = float(rng.integers(110, 151))
         inter = Intersection(iid, geometry, arms, round(float(rng.uniform(3.3, 3.6)), 2),
                              round(float(rng.uniform(15.0, 17.0)), 1),
-                             _four_arm_stages(True, False, True, right_in_stage=False),
-                             cycle, offset % cycle, bypass_right=True)
+                             _with_bike_groups(_four_arm_stages(True, False, True,
+                                                                right_in_stage=False), 4),
+                             cycle, offset % cycle, bypass_right=True, bike_lanes=True)
     elif geometry == "medium":
         lanes = ["SR", "S", "LU"]
         arms = [Arm(n, a, list(lanes), 2) for n, a in zip("ENWS", (0, 90, 180, 270))]
         cycle = float(rng.integers(80, 131))
+        # Some medium sites have bicycle lanes; at the first one cyclists ride in
+        # the kerb lane (and its recordings, the replay demo's included, stay as they were).
+        bikes = variant >= 1
+        stages = _four_arm_stages(True, True, True)
         inter = Intersection(iid, geometry, arms, round(float(rng.uniform(3.1, 3.4)), 2),
                              round(float(rng.uniform(12.5, 14.5)), 1),
-                             _four_arm_stages(True, True, True), cycle, offset % cycle)
+                             _with_bike_groups(stages, 4) if bikes else stages, cycle,
+                             offset % cycle, bike_lanes=bikes)
     elif geometry == "small":
         arms = [Arm(n, a, ["LSR"], 1) for n, a in zip("ENWS", (0, 90, 180, 270))]
         cycle = float(rng.integers(60, 91))
@@ -172,8 +227,9 @@ def make_intersection(geometry: str, variant: int, seed: int) -> Intersection:
                 Arm("S", 270, ["R", "L"], 2)]
         cycle = float(rng.integers(70, 121))
         inter = Intersection(iid, geometry, arms, round(float(rng.uniform(3.1, 3.4)), 2),
-                             round(float(rng.uniform(12.5, 14.5)), 1), _t_stages(True),
-                             cycle, offset % cycle)
+                             round(float(rng.uniform(12.5, 14.5)), 1),
+                             _with_bike_groups(_t_stages(True), 3), cycle, offset % cycle,
+                             bike_lanes=True)
     elif geometry == "skewed":
         skew = float(rng.uniform(55.0, 70.0))
         arms = [Arm("E", 0, ["SR", "LU"], 2), Arm("NE", skew, ["SR", "L"], 2),
@@ -181,8 +237,8 @@ def make_intersection(geometry: str, variant: int, seed: int) -> Intersection:
         cycle = float(rng.integers(80, 141))
         inter = Intersection(iid, geometry, arms, round(float(rng.uniform(3.2, 3.5)), 2),
                              round(float(rng.uniform(12.5, 14.5)), 1),
-                             _four_arm_stages(True, True, True), cycle, offset % cycle,
-                             extra={"skew_deg": skew})
+                             _with_bike_groups(_four_arm_stages(True, True, True), 4), cycle,
+                             offset % cycle, bike_lanes=True, extra={"skew_deg": skew})
     else:
         raise ValueError(f"unknown geometry {geometry!r}; known: {GEOMETRIES}")
     green_durations(inter)  # fails early on an impossible cycle

@@ -32,6 +32,8 @@ def to_json(map_data: MapData, intersection_id: str, extra: Optional[dict] = Non
             "r_neighbor_id": lane.r_neighbor_id,
             "signal_group": lane.signal_group,
         }
+        if lane.lane_type is not None:
+            lanes[lid]["lane_type"] = lane.lane_type
     inter = {"id": intersection_id, "center": np.round(map_data.center.astype(float), 3).tolist(),
              "diameter": round(float(map_data.diameter), 3)}
     inter.update(extra or {})
@@ -75,7 +77,8 @@ def load(path: Path) -> MapData:
             [str(x) for x in entry.get("successors") or []],
             None if entry.get("l_neighbor_id") is None else str(entry["l_neighbor_id"]),
             None if entry.get("r_neighbor_id") is None else str(entry["r_neighbor_id"]),
-            entry.get("signal_group"))
+            entry.get("signal_group"),
+            None if entry.get("lane_type") is None else str(entry["lane_type"]).upper())
     inter = doc.get("INTERSECTION", {})
     if "center" in inter:
         center = np.asarray(inter["center"], dtype=np.float32)

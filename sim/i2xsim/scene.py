@@ -54,6 +54,7 @@ class Lane:
     l_neighbor_id: Optional[str] = None
     r_neighbor_id: Optional[str] = None
     signal_group: Optional[int] = None  # controlling group for intersection connectors
+    lane_type: Optional[str] = None  # VEHICLE or BIKE (Argoverse 2's names); None: not said
 
 
 @dataclass

@@ -4,14 +4,14 @@ facts. Writing files is recording.py's job."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Set, Tuple
 
 import numpy as np
 
 from . import network
-from .intersections import Intersection
+from .intersections import Intersection, has_slip, movements
 from .scene import (AGENT_BICYCLE, AGENT_BUS, AGENT_CAR, AGENT_MOTORCYCLE, AGENT_PEDESTRIAN,
                     AGENT_TRUCK, LIGHT_UNKNOWN, STATE_DIM, MapData, Scene)
 from .signals import SignalSchedule
@@ -47,26 +47,44 @@ class Recording:
     start_epoch: float
     first_tenths: int  # simulation time of the scene's first step, in 0.1 s
     teleports: int = 0  # SUMO's way out of gridlock; each one ends a track and starts a new one
+    # SUMO vehicle id -> (type, lanes it drove on, internal lanes included); not written.
+    lanes_used: Dict[str, Tuple[str, Set[str]]] = field(default_factory=dict)
+
+
+def _vtype(name: str, extra: str = "") -> str:
+    _, length, width, _, vclass, vmax, _ = VEHICLE_TYPES[name]
+    return (f'<vType id="{name}" vClass="{vclass}" length="{length}" width="{width}" '
+            f'maxSpeed="{vmax}" minGap="2.0" sigma="0.5" speedFactor="normc(1,0.1,0.7,1.3)"{extra}/>')
 
 
 def write_routes(inter: Intersection, demand: str, duration_s: float, path: Path) -> None:
     veh_rate, ped_rate = DEMAND[demand]
     lines = ["<routes>", '  <vTypeDistribution id="mix">']
-    for name, (_, length, width, _, vclass, vmax, share) in VEHICLE_TYPES.items():
-        lines.append(f'    <vType id="{name}" vClass="{vclass}" length="{length}" width="{width}" '
-                     f'maxSpeed="{vmax}" minGap="2.0" sigma="0.5" speedFactor="normc(1,0.1,0.7,1.3)" '
-                     f'probability="{share}"/>')
+    for name, info in VEHICLE_TYPES.items():
+        if name == "bicycle" and inter.bike_lanes:
+            continue  # cyclists get their own flows, on the bicycle lanes
+        share = f' probability="{info[6]}"'
+        lines.append("    " + _vtype(name, share))
     lines.append("  </vTypeDistribution>")
+    if inter.bike_lanes:
+        lines.append(f"  {_vtype('bicycle')}")
     for i, arm in enumerate(inter.arms):
         moves = [(j, inter.turn(i, j)) for j in range(len(inter.arms))]
-        moves = [(j, m) for j, m in moves if any(m in lane for lane in arm.in_lanes)]
+        moves = [(j, m) for j, m in moves if m in movements(inter, i)]
         total = sum(TURN_SHARE[m] for _, m in moves)
-        arm_rate = veh_rate * len(arm.in_lanes) / 3600.0
+        arm_rate = veh_rate * (len(arm.in_lanes) + has_slip(inter, i)) / 3600.0
         for j, m in moves:
             p = min(arm_rate * TURN_SHARE[m] / total, 1.0)
             lines.append(f'  <flow id="f{i}_{j}" type="mix" begin="0" end="{duration_s}" '
-                         f'probability="{p:.5f}" from="{network.in_edge(i)}" '
-                         f'to="{network.out_edge(j)}" departLane="best" departSpeed="max"/>')
+                         f'probability="{p:.5f}" from="{network.first_edge(inter, i)}" '
+                         f'to="{network.last_edge(inter, j)}" departLane="best" departSpeed="max"/>')
+        bike_moves = [(j, m) for a, j, m in network.bike_connections(inter) if a == i]
+        bike_total = sum(TURN_SHARE[m] for _, m in bike_moves)
+        for j, m in bike_moves:
+            p = min(arm_rate * VEHICLE_TYPES["bicycle"][6] * TURN_SHARE[m] / bike_total, 1.0)
+            lines.append(f'  <flow id="b{i}_{j}" type="bicycle" begin="0" end="{duration_s}" '
+                         f'probability="{p:.5f}" from="{network.first_edge(inter, i)}" '
+                         f'to="{network.last_edge(inter, j)}" departLane="best" departSpeed="max"/>')
     if inter.pedestrians:
         n = len(inter.arms)
         for i in range(n):
@@ -74,8 +92,8 @@ def write_routes(inter: Intersection, demand: str, duration_s: float, path: Path
                 if i != j:
                     p = ped_rate / 3600.0 / (n - 1)
                     lines.append(f'  <personFlow id="p{i}_{j}" begin="0" end="{duration_s}" '
-                                 f'probability="{p:.5f}"><walk from="{network.in_edge(i)}" '
-                                 f'to="{network.out_edge(j)}"/></personFlow>')
+                                 f'probability="{p:.5f}"><walk from="{network.first_edge(inter, i)}" '
+                                 f'to="{network.last_edge(inter, j)}"/></personFlow>')
     lines.append("</routes>")
     path.write_text("\n".join(lines) + "\n")
 
@@ -109,7 +127,8 @@ def run(inter: Intersection, work_dir: Path, demand: str, seed: int, duration_s:
                    "--time-to-teleport", "120", "--collision.action", "warn",
                    "--begin", "0"])
     try:
-        tracks, teleports = _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m)
+        tracks, teleports, lanes_used = _record(inter, links, schedule, warmup_s, duration_s,
+                                                sensor_range_m)
     finally:
         libsumo.close()
     first_tenths = round(warmup_s / DT)
@@ -117,7 +136,7 @@ def run(inter: Intersection, work_dir: Path, demand: str, seed: int, duration_s:
                       first_tenths)
     scene.scene_id = f"{inter.intersection_id}_{demand}_s{seed}"
     return Recording(scene, inter, schedule, extra, heads, demand, seed, start_epoch, first_tenths,
-                     teleports)
+                     teleports, lanes_used)
 
 
 def _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m):
@@ -125,7 +144,8 @@ def _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m):
     in view)}}, k counted from the first recorded step (negative in the warm-up)."""
     v, p = libsumo.vehicle, libsumo.person
     var = (libsumo.constants.VAR_POSITION, libsumo.constants.VAR_ANGLE,
-           libsumo.constants.VAR_SPEED)
+           libsumo.constants.VAR_SPEED, libsumo.constants.VAR_LANE_ID)
+    lanes_used: Dict[str, Tuple[str, Set[str]]] = {}
     tracks: Dict[str, dict] = {}
     current_key: Dict[str, str] = {}
     generation: Dict[str, int] = {}
@@ -164,12 +184,15 @@ def _record(inter, links, schedule, warmup_s, duration_s, sensor_range_m):
                         type_name = v.getTypeID(aid)
                         info = VEHICLE_TYPES[type_name]
                         tracks[key] = {"type": info[0], "size": info[1:4], "steps": {}}
+                        lanes_used.setdefault(aid, (type_name, set()))
                     else:
                         tracks[key] = {"type": AGENT_PEDESTRIAN, "size": PEDESTRIAN_SIZE,
                                        "steps": {}}
                 tracks[key]["steps"][k] = (x, y, _heading(values[var[1]]), values[var[2]],
                                            k >= 0 and math.hypot(x, y) <= sensor_range_m)
-    return tracks, sum(generation.values())
+                if kind == "veh":
+                    lanes_used[aid][1].add(values[var[3]])
+    return tracks, sum(generation.values()), lanes_used
 
 
 def _centre_from_front(front: np.ndarray, heading: np.ndarray, length: float) -> np.ndarray:
