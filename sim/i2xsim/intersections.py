@@ -42,8 +42,13 @@ GroupKey = Tuple[int, str]
 BIKE_GROUP_BASE = 16
 
 BIKE_LANE_WIDTH_M = 1.5
-SPLIT_M = 55.0  # where a slip road leaves its approach, from the centre
-MERGE_M = 50.0  # where it joins the exit
+SPLIT_M = 60.0  # where a slip road leaves its approach (the split node), from the centre
+MERGE_M = 65.0  # where it joins the exit (the merge node)
+# The slip road continues its kerb lane and tapers out to the island over the
+# first metres, and back in over the last ones onto the exit's kerb lane (over
+# the exit's bicycle lane, whose cyclists it yields to).
+SPLIT_TAPER_M = 12.0
+MERGE_TAPER_M = 20.0
 ISLAND_M = 2.0  # the channelising island between the slip road and the main lanes
 SLIP_RADIUS_M = 20.0
 

@@ -13,7 +13,8 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from .intersections import (ALL_RED_S, BIKE_LANE_WIDTH_M, ISLAND_M, KIND_OF_LETTER, MERGE_M,
-                            MOVEMENT_OF_LETTER, SLIP_RADIUS_M, SPLIT_M, YELLOW_S, GroupKey,
+                            MERGE_TAPER_M, MOVEMENT_OF_LETTER, SLIP_RADIUS_M, SPLIT_M, SPLIT_TAPER_M,
+                            YELLOW_S, GroupKey,
                             Intersection, arm_point, clearance_after, ending_groups,
                             green_durations, group_id, has_slip, right_target)
 from .scene import MOVE_UNKNOWN, Lane, MapData
@@ -105,31 +106,40 @@ def _kinds(inter: Intersection, cars: int) -> List[str]:
 
 def _slip_shape(inter: Intersection, arm: int, widths: Dict[str, float]) -> List[Tuple[float, float]]:
     """The slip road's left edge (SUMO spreads its lanes to the right of the
-    shape): from the split, outside the island along the approach, a circular
-    arc round the corner, into the exit."""
+    shape): in line with the approach's kerb lane at the split, tapering out
+    past the island, a circular arc round the corner, and tapering back in
+    onto the exit's kerb lane at the merge."""
     r = right_target(inter, arm)
     a_in, a_out = math.radians(inter.arms[arm].angle_deg), math.radians(inter.arms[r].angle_deg)
     u_in, u_out = np.array([math.cos(a_in), math.sin(a_in)]), np.array([math.cos(a_out), math.sin(a_out)])
     right_in = np.array([-u_in[1], u_in[0]])  # right of a driver heading to the centre
     right_out = np.array([u_out[1], -u_out[0]])  # right of a driver heading away from it
-    main_w = sum(widths[k] for k in _kinds(inter, len(inter.arms[arm].in_lanes)))
-    exit_w = sum(widths[k] for k in _kinds(inter, inter.arms[r].out_lanes))
-    p0 = u_in * SPLIT_M + right_in * (main_w + ISLAND_M)
-    p1 = u_out * MERGE_M + right_out * (exit_w + ISLAND_M)
+    n_in, n_out = len(inter.arms[arm].in_lanes), inter.arms[r].out_lanes
+    main_w = sum(widths[k] for k in _kinds(inter, n_in))
+    exit_w = sum(widths[k] for k in _kinds(inter, n_out))
+    # Left edges of the far approach's kerb lane and of the exit's kerb car lane.
+    kerb_in = n_in * widths["car"] + (widths["bike"] if inter.bike_lanes else 0.0)
+    kerb_out = (n_out - 1) * widths["car"]
+    start = u_in * SPLIT_M + right_in * kerb_in
+    p0 = u_in * (SPLIT_M - SPLIT_TAPER_M) + right_in * (main_w + ISLAND_M)
+    p1 = u_out * (MERGE_M - MERGE_TAPER_M) + right_out * (exit_w + ISLAND_M)
+    end = u_out * MERGE_M + right_out * kerb_out
     d0, d1 = -u_in, u_out
     # Corner where the two straight parts meet; a fillet of SLIP_RADIUS_M replaces it.
     t = np.linalg.solve(np.stack([d0, -d1], axis=1), p1 - p0)
     corner = p0 + t[0] * d0
     turn = math.acos(max(-1.0, min(1.0, float(d0 @ d1))))
     tangent = SLIP_RADIUS_M * math.tan(turn / 2)
-    start, end = corner - d0 * tangent, corner + d1 * tangent
-    centre = start + np.array([d0[1], -d0[0]]) * SLIP_RADIUS_M  # a right turn: to the right of d0
-    a0 = math.atan2(*(start - centre)[::-1])
-    a1 = math.atan2(*(end - centre)[::-1])
+    arc0, arc1 = corner - d0 * tangent, corner + d1 * tangent
+    if float((arc0 - p0) @ d0) < 0 or float((p1 - arc1) @ d1) < 0:
+        raise ValueError(f"{inter.intersection_id}: slip road of arm {arm} does not fit")
+    centre = arc0 + np.array([d0[1], -d0[0]]) * SLIP_RADIUS_M  # a right turn: to the right of d0
+    a0 = math.atan2(*(arc0 - centre)[::-1])
+    a1 = math.atan2(*(arc1 - centre)[::-1])
     sweep = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
     arc = [centre + SLIP_RADIUS_M * np.array([math.cos(a0 + sweep * f), math.sin(a0 + sweep * f)])
            for f in np.linspace(0, 1, 12)]
-    return [tuple(np.round(q, 3)) for q in [p0] + arc + [p1]]
+    return [tuple(np.round(q, 3)) for q in [start, p0] + arc + [p1, end]]
 
 
 def edge_specs(inter: Intersection) -> List[EdgeSpec]:

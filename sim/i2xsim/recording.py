@@ -46,6 +46,8 @@ def meta_of(rec: Recording) -> dict:
         "program_time_of_first_step_s": rec.first_tenths / 10.0,
         "teleports": rec.teleports,
         "extra": inter.extra,
+        # Said only where there are some, so older sites' files stay as they were.
+        **({"bike_lanes": True} if inter.bike_lanes else {}),
     }
 
 
