@@ -13,7 +13,7 @@ from matplotlib.path import Path as PolygonPath
 from scipy.spatial import cKDTree
 
 from . import canlog, dbc, mapjson, v2xseq
-from .scene import AGENT_PEDESTRIAN, SIGNAL_MOVE_NAMES, Scene
+from .scene import AGENT_BICYCLE, AGENT_PEDESTRIAN, SIGNAL_MOVE_NAMES, Scene
 from .signals import COLOR_OF_EVENT
 
 LANE_TOLERANCE_M = 2.0
@@ -158,6 +158,51 @@ def map_is_consistent(folder: Path, scene: Scene) -> None:
     _require(scene.map.diameter > 10.0, folder, "intersection diameter")
 
 
+def slip_roads_and_bike_lanes(folder: Path, scene: Scene) -> int:
+    """Slip roads are chained RIGHT lanes outside the signal's control; where the
+    map has bicycle lanes every cyclist rides within 2 m of one (or of a bicycle
+    crossing), and every bicycle crossing has a signal group. Returns the number
+    of cyclist states checked."""
+    lanes = scene.map.lanes
+    extra = mapjson.load_extra(folder / "map.json")
+    for slip, entry in extra.get("slip_roads", {}).items():
+        chain = entry["lanes"]
+        _require(chain[1] == slip and len(chain) == 3, folder, f"slip road {slip}: lanes {chain}")
+        for a, b in zip(chain, chain[1:]):
+            _require(b in lanes[a].successors and a in lanes[b].predecessors, folder,
+                     f"slip road {slip}: {a} does not lead to {b}")
+        for lid in chain:
+            ln = lanes[lid]
+            _require(SIGNAL_MOVE_NAMES[ln.turn_direction] == "RIGHT" and ln.is_intersection
+                     and not ln.has_traffic_control and ln.signal_group is None, folder,
+                     f"slip road lane {lid} is not an uncontrolled right turn")
+    bike = [ln for ln in lanes.values() if ln.lane_type == "BIKE"]
+    for cid, crossing in extra.get("bicycle_crossings", {}).items():
+        _require(cid in lanes and lanes[cid].lane_type == "BIKE" and lanes[cid].has_traffic_control
+                 and crossing["signal_group"] == lanes[cid].signal_group is not None, folder,
+                 f"bicycle crossing {cid}")
+    if not bike:
+        return 0
+    tree = cKDTree(np.concatenate([_dense(ln.centerline) for ln in bike]))
+    cyclists = scene.agent_types == AGENT_BICYCLE
+    xy = scene.states[cyclists][..., :2][scene.valid[cyclists]]
+    if len(xy):
+        distance, _ = tree.query(xy)
+        worst = int(np.argmax(distance))
+        _require(distance[worst] < LANE_TOLERANCE_M, folder,
+                 f"cyclist at {xy[worst]} is {distance[worst]:.2f} m from every bicycle lane")
+    return len(xy)
+
+
+def _dense(centerline: np.ndarray, step: float = 0.1) -> np.ndarray:
+    c = centerline.astype(float)
+    parts = [c[:1]]
+    for a, b in zip(c[:-1], c[1:]):
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        parts.append(a + (b - a) * np.linspace(0, 1, n + 1)[1:, None])
+    return np.concatenate(parts)
+
+
 def check_recording(folder: Path, scene: Scene) -> None:
     schema_and_grid(folder, scene)
     countdown(folder, scene)
@@ -166,3 +211,4 @@ def check_recording(folder: Path, scene: Scene) -> None:
         can_agrees_with_lights(folder, scene, "can_fd.log")
     vehicles_on_lanes(folder, scene)
     map_is_consistent(folder, scene)
+    slip_roads_and_bike_lanes(folder, scene)

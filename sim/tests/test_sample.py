@@ -132,3 +132,28 @@ def test_colour_names_written_are_the_schema_names():
     with open(RECORDINGS[0] / "traffic_lights.csv") as f:
         rows = list(csv.DictReader(f))
     assert {r["color_1"] for r in rows} <= set(LIGHT_COLOR_NAMES[1:])
+
+
+@pytest.mark.parametrize("folder", RECORDINGS, ids=NAMES)
+def test_slip_roads_are_chained_and_cyclists_keep_to_their_lanes(folder):
+    cyclist_states = checks.slip_roads_and_bike_lanes(folder, load(folder))
+    meta = json.loads((folder / "meta.json").read_text())
+    extra = mapjson.load_extra(folder / "map.json")
+    assert bool(extra.get("slip_roads")) == (meta["geometry"] == "large")
+    assert bool(extra.get("bicycle_crossings")) == meta.get("bike_lanes", False)
+
+
+def test_the_check_catches_a_cyclist_in_a_car_lane():
+    folder = next(p for p in RECORDINGS if "t_junction" in p.name)
+    scene = copy.deepcopy(load(folder))
+    from i2xsim.scene import AGENT_BICYCLE
+    cyclists = np.flatnonzero(scene.agent_types == AGENT_BICYCLE)
+    assert len(cyclists), "the sample's T-junction has no cyclist"
+    a = cyclists[0]
+    k = np.flatnonzero(scene.valid[a])[0]
+    # The innermost car lane of a road, the farthest from its bicycle lane.
+    car_lane = next(ln for ln in scene.map.lanes.values() if ln.lane_type == "VEHICLE"
+                    and ln.l_neighbor_id is None and not ln.is_intersection)
+    scene.states[a, k, :2] = car_lane.centerline[len(car_lane.centerline) // 2]
+    with pytest.raises(checks.CheckError, match="from every bicycle lane"):
+        checks.slip_roads_and_bike_lanes(folder, scene)
