@@ -1,7 +1,9 @@
 """Map JSON in the V2X-Seq layout: a `LANE` object keyed by lane id, plus our
 `INTERSECTION` object (centre, diameter D, junction polygon, crosswalks, signal
-groups). Centerlines are lists of [x, y]; the loader also takes V2X-Seq's
-string form "[(x, y), ...]"."""
+groups; bicycle crossings and slip roads where a site has them). A lane's
+optional `lane_type` (VEHICLE, BIKE) is written only by maps with bicycle lanes.
+Centerlines are lists of [x, y]; the loader also takes V2X-Seq's string form
+"[(x, y), ...]"."""
 from __future__ import annotations
 
 import ast
