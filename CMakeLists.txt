@@ -31,8 +31,10 @@ if(I2X_BUILD_TESTS)
 endif()
 
 # Data flows one way: io (inputs) -> runtime -> io (payloads). Parts are added in
-# dependency order; each owns its CMakeLists.txt.
-foreach(part io quant runtime codegen sim model tests bench)
+# dependency order; each owns its CMakeLists.txt. codegen and the models it
+# generates come before runtime, whose executable links a generated model
+# (codegen's own link to runtime/kernels' i2x_kernels resolves at generation).
+foreach(part io quant codegen models runtime sim model tests bench)
   if(EXISTS "${CMAKE_SOURCE_DIR}/${part}/CMakeLists.txt")
     add_subdirectory(${part})
   endif()

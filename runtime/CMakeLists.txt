@@ -1,7 +1,12 @@
 i2x_library(i2x_runtime SOURCES src/cv_predictor.cc src/track_table.cc src/board_profile.cc
                           src/latency_recorder.cc src/deadline_monitor.cc
                           src/constant_velocity_predictor.cc src/rsu_cycle.cc
-                          src/can_replay_input.cc)
+                          src/can_replay_input.cc src/scene_builder.cc src/signal_heads.cc
+                          src/model_predictor.cc)
+# PREPROCESSING.md: no fused multiply-add, so float32 rounds as numpy does.
+set_source_files_properties(src/scene_builder.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+find_package(nlohmann_json 3 REQUIRED)
+target_link_libraries(i2x_runtime PRIVATE nlohmann_json::nlohmann_json)
 
 # toml++ is used header-only, so cross builds need no target-arch library.
 target_link_libraries(i2x_runtime PUBLIC i2x_io_tracks i2x_io_signal i2x_io_payload)
@@ -15,6 +20,10 @@ i2x_test(rsu_cycle_test SOURCES src/rsu_cycle_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)
 i2x_test(can_replay_input_test SOURCES src/can_replay_input_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(board_profile_test SOURCES src/board_profile_test.cc DEPS i2x_runtime LABELS unit)
+i2x_test(scene_builder_test SOURCES src/scene_builder_test.cc
+         DEPS i2x_runtime i2x_allocation_counter i2x_golden_tensors LABELS unit)
+i2x_test(signal_heads_test SOURCES src/signal_heads_test.cc DEPS i2x_runtime LABELS unit)
+i2x_test(model_predictor_test SOURCES src/model_predictor_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(track_table_test SOURCES src/track_table_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)
 
@@ -29,3 +38,11 @@ find_package(CLI11 CONFIG REQUIRED)
 target_link_libraries(i2x-rsu PRIVATE i2x_runtime nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(i2x-rsu PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 i2x_warnings(i2x-rsu)
+
+# The committed model (models/CMakeLists.txt) behind the Predictor interface.
+if(TARGET i2xtraj_rt)
+  i2x_test(model_predictor_golden_test SOURCES src/model_predictor_golden_test.cc
+           DEPS i2x_runtime i2xtraj_rt i2x_allocation_counter i2x_golden_tensors LABELS golden)
+  target_link_libraries(i2x-rsu PRIVATE i2xtraj_rt)
+  target_compile_definitions(i2x-rsu PRIVATE I2X_HAVE_I2XTRAJ_RT=1)
+endif()

@@ -72,6 +72,8 @@ bool TrackTable::observe(const AgentObservation& obs) {
   TrackStep& c = cell(slot, ring_index(step_));
   c.motion = {{obs.x, obs.y}, {obs.v_x, obs.v_y}, true};
   c.heading = obs.theta;
+  c.length = obs.length;
+  c.width = obs.width;
   ++counters_.accepted;
   return true;
 }

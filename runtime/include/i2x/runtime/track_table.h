@@ -50,6 +50,9 @@ struct TrackTableCounters {
 struct TrackStep {
   HistoryStep motion;  // position, velocity, valid
   float heading = 0.0f;
+  // As observed at this step: the model reads sizes per history step.
+  float length = 0.0f;
+  float width = 0.0f;
 };
 
 class TrackTable {

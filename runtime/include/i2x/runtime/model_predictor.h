@@ -1,0 +1,188 @@
+// The generated model behind the Predictor interface: the scene builder fills
+// its inputs, the generated class runs, the outputs are decoded into the
+// K joint scenes the encoder takes.
+//
+// GeneratedModelPredictor<Models...> is a template over generated classes
+// (codegen's i2x_generate_model: static sizes, init(StaticInputs),
+// run(Inputs, Outputs)). Several classes may be variants of one model that
+// differ only in N_max (the same weights generated for N = 16, 64, ...,
+// ascending): each cycle runs the smallest that holds the agents present now
+// (choose_bucket). That works because the builder's per-agent tensors are
+// row-major with the agent first and zero past the rows in use, so the first
+// N rows of each are exactly variant N's input, and variant N's outputs are
+// the first N rows of the largest one's.
+//
+// Decoding: rows are the agents present now (sorted by track id). Modes are
+// put in descending scene_probs order (the graph already sorts them; the
+// order is re-checked, not assumed), so mode k of every agent is joint scene
+// k; each agent keeps its own probability of each mode (agent_probs) and its
+// traj_map points. An agent the cycle asks for that is not present now (a
+// drop-out the table still carries) is no model row: it gets its
+// constant-velocity continuation in every mode, probability 1/K, counted as
+// agents_coasting. A cycle with no agent present declines (the cycle then
+// sends the CV fallback and counts it).
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+#include "i2x/runtime/predictor.h"
+#include "i2x/runtime/scene_builder.h"
+#include "i2x/runtime/signal_heads.h"
+
+namespace i2x::runtime {
+
+// The index of the smallest of `sizes` (ascending) that holds `agents`; the
+// largest when none does (the builder then cuts to it). -1 when empty.
+int choose_bucket(std::span<const int> sizes, int agents);
+
+inline constexpr int kMaxModelVariants = 8;
+
+struct ModelPredictorCounters {
+  uint64_t runs = 0;
+  uint64_t declined_no_agents = 0;
+  uint64_t agents_cut = 0;       // present beyond the largest variant's N
+  uint64_t agents_coasting = 0;  // asked for but not present now
+  uint64_t index_errors = 0;     // the generated code's own bounds checks
+  std::array<uint64_t, kMaxModelVariants> runs_per_variant{};
+};
+
+// What every variant shares: the builder, the head states, output buffers
+// sized for the largest variant, the decode.
+class ModelPredictorCore {
+ public:
+  // `heads` may be null (no signal heads: every light slot masked).
+  // `table_capacity` bounds the TrackTable slots a request may name.
+  ModelPredictorCore(SceneBuilder* builder, SignalHeadStates* heads, int table_capacity,
+                     int max_rows, int num_modes, int future_steps, float dt_s);
+
+  // Builds this cycle's frame; returns the rows (0: nothing to run).
+  int prepare(const PredictionRequest& request);
+  // Decodes outputs of `rows` rows into `out` (request order).
+  void decode(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
+              std::span<float> scene_probabilities);
+
+  // Per-head lights from elsewhere (a recording's light table, the golden
+  // scenes) instead of the snapshots, while set; the span must outlive use.
+  void set_fixed_lights(std::span<const HeadLight> lights) {
+    fixed_lights_ = lights;
+    use_fixed_lights_ = true;
+  }
+
+  SceneBuilder& builder() { return *builder_; }
+  const FrameStats& last_frame() const { return frame_; }
+  const ModelPredictorCounters& counters() const { return counters_; }
+  // Raw outputs of the last run (largest variant's layout).
+  std::span<const float> traj_map() const { return traj_map_; }
+  std::span<const float> agent_probs() const { return agent_probs_; }
+  std::span<const float> scene_probs() const { return scene_probs_; }
+  int last_variant() const { return last_variant_; }
+
+ protected:
+  SceneBuilder* builder_;
+  SignalHeadStates* heads_;
+  int max_rows_, k_, t_f_;
+  float dt_s_;
+  FrameStats frame_;
+  ModelPredictorCounters counters_;
+  std::vector<float> traj_map_, traj_local_, agent_probs_, scene_probs_;
+  std::vector<int64_t> mode_order_;
+  std::vector<int> request_index_of_slot_;
+  std::vector<TrackStep> steps_;
+  std::vector<HistoryStep> motion_;
+  std::vector<Vec2> future_;
+  int last_variant_ = -1;
+  std::span<const HeadLight> fixed_lights_;
+  bool use_fixed_lights_ = false;
+};
+
+template <class... Models>
+class GeneratedModelPredictor final : public Predictor, public ModelPredictorCore {
+  static_assert(sizeof...(Models) >= 1 && sizeof...(Models) <= kMaxModelVariants);
+  using Largest = std::tuple_element_t<sizeof...(Models) - 1, std::tuple<Models...>>;
+  static constexpr int kSizes[] = {static_cast<int>(Models::kN_max)...};
+  static_assert(std::is_sorted(std::begin(kSizes), std::end(kSizes)),
+                "variants ascending in N_max");
+
+ public:
+  GeneratedModelPredictor(SceneBuilder* builder, SignalHeadStates* heads, int table_capacity,
+                          float dt_s)
+      : ModelPredictorCore(
+            builder, heads, table_capacity,
+            std::min<int>(static_cast<int>(Largest::kN_max), builder->card().sizes.n_max),
+            static_cast<int>(Largest::kK), static_cast<int>(Largest::kT_f), dt_s),
+        models_(std::make_unique<Models>()...) {}
+
+  // The card the builder read must be the one the classes were generated
+  // from (every size but N_max); then the map stage's tensors go to init().
+  bool init(std::string* error) {
+    bool ok = true;
+    std::apply([&](auto&... m) { ((ok = ok && init_one(*m, error)), ...); }, models_);
+    return ok;
+  }
+
+  const char* name() const override { return "i2xtraj-rt (generated)"; }
+  int num_modes() const override { return k_; }
+  int future_steps() const override { return t_f_; }
+  std::span<const int> variant_sizes() const { return kSizes; }
+
+  bool predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
+               std::span<float> scene_probabilities) override {
+    const int rows = prepare(request);
+    if (rows == 0) return false;
+    const int v = choose_bucket(kSizes, rows);
+    last_variant_ = v;
+    run_variant(v, std::index_sequence_for<Models...>{});
+    ++counters_.runs;
+    ++counters_.runs_per_variant[static_cast<size_t>(v)];
+    decode(request, out, scene_probabilities);
+    return true;
+  }
+
+ private:
+  template <class M>
+  bool init_one(M& m, std::string* error) {
+    const SceneSizes& s = builder_->card().sizes;
+    if (M::kT_h != s.t_h || M::kT_f != s.t_f || M::kK != s.k || M::kk_agents != s.k_agents ||
+        M::kk_lanes != s.k_lanes || M::kL_max != s.l_max || M::klanes_count != s.lanes_count ||
+        M::kk_lane_lane != s.k_lane_lane || M::kagent_features != s.agent_features ||
+        M::kedge_features != s.edge_features || M::klane_features != s.lane_features ||
+        M::kN_max > s.n_max) {
+      *error = "the generated model's sizes differ from the model card " + builder_->card().name;
+      return false;
+    }
+    const SceneBuilder& b = *builder_;
+    m.init({b.lane_attr(), b.lane_nbr_index(), b.lane_nbr_edge(), b.lane_nbr_mask(), b.light_dir(),
+            b.mode_bounds()});
+    return true;
+  }
+
+  template <size_t... I>
+  void run_variant(int v, std::index_sequence<I...>) {
+    ((static_cast<int>(I) == v ? run_one(*std::get<I>(models_)) : void()), ...);
+  }
+
+  template <class M>
+  void run_one(M& m) {
+    const SceneBuilder& b = *builder_;
+    const typename M::Inputs in{
+        b.agent_feat(),     b.agent_mask(), b.hist_edge(), b.agent_nbr_index(), b.agent_nbr_edge(),
+        b.agent_nbr_mask(), b.lane_index(), b.lane_edge(), b.lane_edge_mask(),  b.light_edge(),
+        b.light_time(),     b.light_mask(), b.agent_pose()};
+    const typename M::Outputs o{traj_map_.data(), traj_local_.data(), agent_probs_.data(),
+                                scene_probs_.data(), mode_order_.data()};
+    const int64_t errors_before = m.index_errors();
+    m.run(in, o);
+    counters_.index_errors += static_cast<uint64_t>(m.index_errors() - errors_before);
+  }
+
+  std::tuple<std::unique_ptr<Models>...> models_;
+};
+
+}  // namespace i2x::runtime
