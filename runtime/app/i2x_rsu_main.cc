@@ -5,6 +5,14 @@
 //                  (--can IFACE | --serial DEV[:BAUD] | --tscbm HOST:PORT) [common options]
 //   common: [--board NAME | --profile FILE] [--capture FILE] [--udp HOST:PORT]
 //           [--stats-json FILE] [--rsu-id N] [--quiet]
+//           [--predictor model|cv] [--model-card FILE] [--map FILE] [--signal-heads CSV]
+//
+// The predictor is the committed I2XTraj-RT, generated at build time, unless
+// `--predictor cv`; the deadline monitor still falls back to constant velocity
+// for a cycle that would overrun, and counts it. The model needs the map JSON
+// and the intersection's traffic-light CSV (stop lines, see
+// runtime/include/i2x/runtime/signal_heads.h); replay takes both from the
+// recording folder.
 //
 // `replay` runs a recorded scene (a V2X-Seq tracks CSV and the controller's
 // candump log) through the same cycle the RSU runs live, in the log's time, at
@@ -15,6 +23,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -25,6 +34,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "i2x/io/candump.h"
 #include "i2x/io/dbc.h"
@@ -34,9 +44,15 @@
 #include "i2x/payload/udp.h"
 #include "i2x/runtime/board_profile.h"
 #include "i2x/runtime/can_replay_input.h"
+#include "i2x/runtime/model_predictor.h"
 #include "i2x/runtime/rsu_cycle.h"
+#include "i2x/runtime/scene_builder.h"
+#include "i2x/runtime/signal_heads.h"
 #include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
+#ifdef I2X_HAVE_I2XTRAJ_RT
+#include "i2xtraj_rt.h"
+#endif
 
 namespace fs = std::filesystem;
 using namespace i2x;
@@ -72,6 +88,11 @@ struct CommonOptions {
   std::string stats_json;
   bool quiet = false;
   uint32_t rsu_id = 1;
+  std::string predictor = "model";
+  int deadline_ms = 0;  // 0: the board profile's
+  std::string model_card;
+  std::string map;
+  std::string signal_heads;
 };
 
 void add_common_options(CLI::App* app, CommonOptions* o) {
@@ -83,7 +104,24 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
   app->add_option("--stats-json", o->stats_json, "Write the run's statistics as JSON");
   app->add_option("--rsu-id", o->rsu_id, "RSU id in every payload");
   app->add_flag("--quiet", o->quiet, "No progress line");
+  app->add_option("--predictor", o->predictor,
+                  "model (the generated I2XTraj-RT; default) or cv (constant velocity only)")
+      ->check(CLI::IsMember({"model", "cv"}));
+  app->add_option("--deadline-ms", o->deadline_ms,
+                  "Cycle deadline, overriding the board profile's (a slow or shared host; an "
+                  "offline check of the model's numbers)")
+      ->check(CLI::Range(1, 3'600'000));
+  app->add_option("--model-card", o->model_card,
+                  "Model card of the generated model (default models/i2xtraj-rt/model_card.json)");
+  app->add_option("--map", o->map, "Intersection map JSON (replay: the recording's map.json)");
+  app->add_option("--signal-heads", o->signal_heads,
+                  "Traffic-light CSV naming each signal head's stop line and lane "
+                  "(replay: the recording's traffic_lights.csv)");
 }
+
+#ifdef I2X_HAVE_I2XTRAJ_RT
+using ModelPredictor = runtime::GeneratedModelPredictor<models::I2xTrajRt>;
+#endif
 
 // Fans each fragment out to the capture file and the UDP socket, when set.
 class FragmentSinks : public runtime::PayloadSink {
@@ -144,18 +182,156 @@ class Service {
       if (!sinks_.udp.open_sender(host, port, &error)) return fail("--udp " + o.udp + ": " + error);
       sinks_.use_udp = true;
     }
+    // The model card is the one source of T_h, T_f and K, for the CV
+    // predictor too, so switching predictors never changes the history.
+    const std::string card_path =
+        o.model_card.empty() ? std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/model_card.json"
+                             : o.model_card;
+    if (!runtime::load_model_card(card_path, &card, &error)) return fail(error);
     runtime::RsuCycleConfig config;
     config.tracks.capacity = board.n_max;
-    config.tracks.history_steps = 50;
+    config.tracks.history_steps = card.sizes.t_h;
+    // A track with no observation left in the model's window goes.
+    config.tracks.max_missing_steps = card.sizes.t_h - 1;
+    config.future_steps = card.sizes.t_f;
+    config.dt_s = static_cast<float>(card.constants.dt_s);
     config.encoder.rsu_id = o.rsu_id;
     config.encoder.mtu = static_cast<size_t>(board.mtu);
     config.encoder.max_agents = board.n_max;
+    config.encoder.dt_s = config.dt_s;
+    if (o.deadline_ms > 0) board.deadline_ms = o.deadline_ms;
     config.deadline_ns = static_cast<int64_t>(board.deadline_ms) * 1'000'000;
-    cycle = std::make_unique<runtime::RsuCycle>(config, /*model=*/nullptr, &sinks_);
+    runtime::Predictor* predictor = nullptr;
+    if (o.predictor == "model") {
+      if (!setup_model(o, &config, &predictor)) return false;
+    }
+    cycle = std::make_unique<runtime::RsuCycle>(config, predictor, &sinks_);
     quiet_ = o.quiet;
     stats_json_ = o.stats_json;
     tty_ = isatty(STDERR_FILENO);
     return true;
+  }
+
+  bool setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
+                   runtime::Predictor** predictor) {
+#ifdef I2X_HAVE_I2XTRAJ_RT
+    std::string error;
+    runtime::SceneMap map;
+    if (o.map.empty()) return fail("--predictor model needs --map (the intersection's map JSON)");
+    if (!runtime::load_map_json(o.map, &map, &error)) return fail(error);
+    config->tracks.center = {map.center[0], map.center[1]};
+    if (o.signal_heads.empty()) {
+      log_event("signal", "no --signal-heads: every light slot of the model stays masked");
+    } else if (!runtime::load_signal_heads_csv(o.signal_heads, map, &head_table, &error)) {
+      return fail(error);
+    }
+    int unmapped = 0;
+    for (const runtime::SignalHead& h : head_table.heads) unmapped += h.signal_group == 0;
+    if (unmapped > 0) {
+      log_event("signal", std::to_string(unmapped) + " of " +
+                              std::to_string(head_table.heads.size()) +
+                              " signal heads have no signal group in the map: masked");
+    }
+    builder = std::make_unique<runtime::SceneBuilder>(card);
+    if (!builder->build_map(map, head_table.heads, &error)) return fail(error);
+    heads = std::make_unique<runtime::SignalHeadStates>(
+        head_table, static_cast<float>(card.constants.light_horizon_s));
+    model = std::make_unique<ModelPredictor>(builder.get(), heads.get(), board.n_max, config->dt_s);
+    if (!model->init(&error)) return fail(error);
+    const runtime::MapStats& ms = builder->map_stats();
+    log_event("model", card.name + ": " + std::to_string(ms.segments) + " lane segments (" +
+                           std::to_string(ms.segments_cut) + " cut), " + std::to_string(ms.heads) +
+                           " signal heads (" + std::to_string(ms.heads_cut) + " cut), N_max " +
+                           std::to_string(models::I2xTrajRt::kN_max));
+    *predictor = model.get();
+    return true;
+#else
+    (void)o;
+    (void)config;
+    (void)predictor;
+    return fail(
+        "this build has no generated model (a cross build without I2X_HOST_CODEGEN); "
+        "use --predictor cv");
+#endif
+  }
+
+  // The model's last frame and outputs, for --dump-inputs.
+  bool dump_inputs(const fs::path& dir, size_t cycle_index) {
+#ifdef I2X_HAVE_I2XTRAJ_RT
+    if (!model) return false;
+    const fs::path out = dir / ("cycle_" + std::to_string(cycle_index));
+    fs::create_directories(out);
+    nlohmann::json manifest = nlohmann::json::array();
+    const int rows = builder->rows();
+    const int n_max = card.sizes.n_max;
+    const auto write = [&](const std::string& name, const void* data, size_t bytes,
+                           const char* dtype, std::vector<int> shape) {
+      const std::string file = name + ".bin";
+      std::ofstream(out / file, std::ios::binary)
+          .write(static_cast<const char*>(data), static_cast<std::streamsize>(bytes));
+      manifest.push_back({{"name", name}, {"dtype", dtype}, {"shape", shape}, {"file", file}});
+    };
+    for (const auto& t : builder->tensors()) {
+      std::vector<int> shape = t.shape;
+      size_t elements = t.elements;
+      // Per-agent tensors keep the present rows only, as the golden files do.
+      if (!shape.empty() && shape[0] == n_max && std::string(t.name) != "light_time") {
+        elements = elements / static_cast<size_t>(n_max) * static_cast<size_t>(rows);
+        shape[0] = rows;
+      }
+      write(std::string("in_") + t.name, t.data, elements * (t.is_int64 ? 8 : 4),
+            t.is_int64 ? "int64" : "float32", shape);
+    }
+    const int k = card.sizes.k, tf = card.sizes.t_f;
+    write("out_traj_map", model->traj_map().data(),
+          static_cast<size_t>(rows) * static_cast<size_t>(k * tf * 2) * 4, "float32",
+          {rows, k, tf, 2});
+    write("out_agent_probs", model->agent_probs().data(),
+          static_cast<size_t>(rows) * static_cast<size_t>(k) * 4, "float32", {rows, k});
+    write("out_scene_probs", model->scene_probs().data(), static_cast<size_t>(k) * 4, "float32",
+          {k});
+    std::vector<uint32_t> ids;
+    for (const int slot : builder->row_slots()) ids.push_back(cycle->tracks().track_id(slot));
+    nlohmann::json meta = {{"cycle", cycle_index},
+                           {"rows", rows},
+                           {"agent_ids", ids},
+                           {"cut", model->last_frame().cut},
+                           {"lights_on", model->last_frame().lights_on},
+                           {"tensors", manifest}};
+    std::ofstream(out / "inputs.json") << manifest.dump(1) << "\n";
+    std::ofstream(out / "cycle.json") << meta.dump(1) << "\n";
+    return true;
+#else
+    (void)dir;
+    (void)cycle_index;
+    return false;
+#endif
+  }
+
+  nlohmann::json model_json() const {
+    nlohmann::json j = nullptr;
+#ifdef I2X_HAVE_I2XTRAJ_RT
+    if (!model) return j;
+    const runtime::ModelPredictorCounters& m = model->counters();
+    const runtime::SignalHeadCounters& h = heads->counters();
+    nlohmann::json variants = nlohmann::json::object();
+    const auto sizes = model->variant_sizes();
+    for (size_t v = 0; v < sizes.size(); ++v) {
+      variants[std::to_string(sizes[v])] = m.runs_per_variant[v];
+    }
+    j = {{"card", card.name},
+         {"runs", m.runs},
+         {"runs_per_n_max", variants},
+         {"declined_no_agents", m.declined_no_agents},
+         {"agents_cut", m.agents_cut},
+         {"agents_coasting", m.agents_coasting},
+         {"index_errors", m.index_errors},
+         {"signal_heads", head_table.heads.size()},
+         {"head_cycles_unknown", h.heads_unknown},
+         {"head_cycles_next_duration_unknown", h.next_duration_unknown},
+         {"durations_learned", h.durations_learned}};
+#endif
+    return j;
   }
 
   // One log line when the controller goes silent or comes back.
@@ -192,6 +368,7 @@ class Service {
     nlohmann::json stats = {
         {"board", board.name},
         {"predictor", cycle->last_predictor()},
+        {"deadline_ms", board.deadline_ms},
         {"cycles", c.cycles},
         {"model_cycles", c.model_cycles},
         {"agents_predicted", c.agents_predicted},
@@ -217,11 +394,15 @@ class Service {
           {"tracks_rejected_duplicate", t.rejected_duplicate},
           {"tracks_rejected_non_finite", t.rejected_non_finite}}},
         {"inputs", inputs},
+        {"model", model_json()},
     };
 
+    const uint64_t cv_cycles = c.cycles - c.model_cycles;
+    std::string split = std::to_string(c.model_cycles) + " model, " + std::to_string(cv_cycles) +
+                        " constant-velocity";
     std::printf("%s summary: %llu cycles (%s), %llu agent predictions\n",
                 inputs["mode"].get<std::string>().c_str(),
-                static_cast<unsigned long long>(c.cycles), cycle->last_predictor(),
+                static_cast<unsigned long long>(c.cycles), split.c_str(),
                 static_cast<unsigned long long>(c.agents_predicted));
     for (int s = 0; s < static_cast<int>(runtime::CycleStage::kCount); ++s) {
       const auto stage = static_cast<runtime::CycleStage>(s);
@@ -235,6 +416,14 @@ class Service {
                 static_cast<unsigned long long>(c.payload_bytes), per_cycle,
                 static_cast<unsigned long long>(c.max_fragment_bytes), board.mtu);
     std::printf("  signal   %s\n", inputs["signal_summary"].get<std::string>().c_str());
+    if (const nlohmann::json m = stats["model"]; !m.is_null()) {
+      std::printf(
+          "  model    %s: %llu runs, %llu agents coasting (not seen this cycle), %llu cut, "
+          "%llu head-cycles masked\n",
+          m["card"].get<std::string>().c_str(), m["runs"].get<unsigned long long>(),
+          m["agents_coasting"].get<unsigned long long>(), m["agents_cut"].get<unsigned long long>(),
+          m["head_cycles_unknown"].get<unsigned long long>());
+    }
     std::printf(
         "  fallback %llu cycles to constant velocity (deadline %llu, model failed %llu, "
         "no model %llu)\n",
@@ -262,6 +451,13 @@ class Service {
   }
 
   runtime::BoardProfile board;
+  runtime::ModelCard card;
+  runtime::SignalHeadTable head_table;
+  std::unique_ptr<runtime::SceneBuilder> builder;
+  std::unique_ptr<runtime::SignalHeadStates> heads;
+#ifdef I2X_HAVE_I2XTRAJ_RT
+  std::unique_ptr<ModelPredictor> model;
+#endif
   std::unique_ptr<runtime::RsuCycle> cycle;
 
  private:
@@ -281,6 +477,8 @@ struct ReplayOptions {
   std::string recording, tracks, can_log;
   bool realtime = false;
   int max_cycles = 0;
+  std::string dump_inputs;
+  std::vector<size_t> dump_cycles;
 };
 
 int run_replay(const ReplayOptions& o) {
@@ -294,12 +492,21 @@ int run_replay(const ReplayOptions& o) {
     }
     if (can_path.empty()) can_path = (dir / "can.log").string();
   }
+  CommonOptions common = o.common;
+  if (!o.recording.empty()) {
+    const fs::path dir(o.recording);
+    if (common.map.empty() && fs::exists(dir / "map.json"))
+      common.map = (dir / "map.json").string();
+    if (common.signal_heads.empty() && fs::exists(dir / "traffic_lights.csv")) {
+      common.signal_heads = (dir / "traffic_lights.csv").string();
+    }
+  }
   if (tracks_path.empty() || can_path.empty()) {
     log_event("error", "give --recording DIR, or both --tracks and --can");
     return 2;
   }
   Service service;
-  if (!service.setup(o.common)) return 2;
+  if (!service.setup(common)) return 2;
 
   std::string error;
   tracks::TracksCsvReplay replay;
@@ -349,6 +556,13 @@ int run_replay(const ReplayOptions& o) {
     const runtime::CycleResult r = service.cycle->run(
         frame, snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
     service.progress(i, cycles, r);
+    // Debug only, outside the cycle: the model's inputs and outputs of this cycle.
+    if (!o.dump_inputs.empty() &&
+        std::find(o.dump_cycles.begin(), o.dump_cycles.end(), i) != o.dump_cycles.end()) {
+      if (!r.used_model || !service.dump_inputs(o.dump_inputs, i)) {
+        log_event("dump", "cycle " + std::to_string(i) + " did not run the model: not dumped");
+      }
+    }
   }
 
   nlohmann::json rejected = can_codec_json(signals.codec());
@@ -615,6 +829,10 @@ int main(int argc, char** argv) {
   r->add_option("--max-cycles", replay.max_cycles, "Stop after this many cycles");
   r->add_flag("--realtime", replay.realtime,
               "Pace cycles at the board's period (default: as fast as possible)");
+  r->add_option("--dump-inputs", replay.dump_inputs,
+                "Debug: write the model's input and output tensors of --dump-cycles to DIR");
+  r->add_option("--dump-cycles", replay.dump_cycles, "Cycles (0-based) to dump, e.g. 50,150,300")
+      ->delimiter(',');
   add_common_options(r, &replay.common);
 
   LiveOptions live;

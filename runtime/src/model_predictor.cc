@@ -62,9 +62,17 @@ void ModelPredictorCore::decode(const PredictionRequest& request,
   // Joint scenes in descending scene probability (stable: ties keep the graph's order).
   std::array<int, payload::kMaxModes> order{};
   for (int m = 0; m < k_; ++m) order[static_cast<size_t>(m)] = m;
-  std::stable_sort(order.begin(), order.begin() + k_, [this](int a, int b) {
-    return scene_probs_[static_cast<size_t>(a)] > scene_probs_[static_cast<size_t>(b)];
-  });
+  // Insertion sort: stable, and std::stable_sort may take a heap buffer.
+  for (int m = 1; m < k_; ++m) {
+    const int v = order[static_cast<size_t>(m)];
+    int p = m;
+    while (p > 0 && scene_probs_[static_cast<size_t>(order[static_cast<size_t>(p - 1)])] <
+                        scene_probs_[static_cast<size_t>(v)]) {
+      order[static_cast<size_t>(p)] = order[static_cast<size_t>(p - 1)];
+      --p;
+    }
+    order[static_cast<size_t>(p)] = v;
+  }
   for (int m = 0; m < k_ && static_cast<size_t>(m) < scene_probabilities.size(); ++m) {
     scene_probabilities[static_cast<size_t>(m)] =
         scene_probs_[static_cast<size_t>(order[static_cast<size_t>(m)])];

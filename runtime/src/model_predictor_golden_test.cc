@@ -56,7 +56,9 @@ TEST(GeneratedModelPredictorGolden, DecodedScenesMatchTorchOnEveryGoldenScene) {
     for (int m = 0; m < Model::kK; ++m) {
       worst_prob = std::max(worst_prob, std::fabs(double{scene[static_cast<size_t>(m)]} -
                                                   want_scene[static_cast<size_t>(m)]));
-      if (m > 0) EXPECT_GE(scene[static_cast<size_t>(m) - 1], scene[static_cast<size_t>(m)]);
+      if (m > 0) {
+        EXPECT_GE(scene[static_cast<size_t>(m) - 1], scene[static_cast<size_t>(m)]);
+      }
     }
     int checked = 0;
     for (int r = 0; r < rows; ++r) {
