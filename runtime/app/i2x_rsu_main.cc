@@ -261,44 +261,46 @@ class Service {
     if (!model) return false;
     const fs::path out = dir / ("cycle_" + std::to_string(cycle_index));
     fs::create_directories(out);
-    nlohmann::json manifest = nlohmann::json::array();
+    // The exporter's golden layout: inputs.json / outputs.json manifests of raw files.
+    nlohmann::json inputs = nlohmann::json::array(), outputs = nlohmann::json::array();
     const int rows = builder->rows();
     const int n_max = card.sizes.n_max;
-    const auto write = [&](const std::string& name, const void* data, size_t bytes,
+    const auto write = [&](nlohmann::json* manifest, const std::string& name,
+                           const std::string& file, const void* data, size_t bytes,
                            const char* dtype, std::vector<int> shape) {
-      const std::string file = name + ".bin";
       std::ofstream(out / file, std::ios::binary)
           .write(static_cast<const char*>(data), static_cast<std::streamsize>(bytes));
-      manifest.push_back({{"name", name}, {"dtype", dtype}, {"shape", shape}, {"file", file}});
+      manifest->push_back({{"name", name}, {"dtype", dtype}, {"shape", shape}, {"file", file}});
     };
     for (const auto& t : builder->tensors()) {
       std::vector<int> shape = t.shape;
       size_t elements = t.elements;
       // Per-agent tensors keep the present rows only, as the golden files do.
-      if (!shape.empty() && shape[0] == n_max && std::string(t.name) != "light_time") {
+      if (!shape.empty() && shape[0] == n_max && std::string(t.name) != "light_time" &&
+          std::string(t.name) != "light_mask") {
         elements = elements / static_cast<size_t>(n_max) * static_cast<size_t>(rows);
         shape[0] = rows;
       }
-      write(std::string("in_") + t.name, t.data, elements * (t.is_int64 ? 8 : 4),
-            t.is_int64 ? "int64" : "float32", shape);
+      write(&inputs, t.name, std::string("in_") + t.name + ".bin", t.data,
+            elements * (t.is_int64 ? 8 : 4), t.is_int64 ? "int64" : "float32", shape);
     }
     const int k = card.sizes.k, tf = card.sizes.t_f;
-    write("out_traj_map", model->traj_map().data(),
+    write(&outputs, "traj_map", "out_traj_map.bin", model->traj_map().data(),
           static_cast<size_t>(rows) * static_cast<size_t>(k * tf * 2) * 4, "float32",
           {rows, k, tf, 2});
-    write("out_agent_probs", model->agent_probs().data(),
+    write(&outputs, "agent_probs", "out_agent_probs.bin", model->agent_probs().data(),
           static_cast<size_t>(rows) * static_cast<size_t>(k) * 4, "float32", {rows, k});
-    write("out_scene_probs", model->scene_probs().data(), static_cast<size_t>(k) * 4, "float32",
-          {k});
+    write(&outputs, "scene_probs", "out_scene_probs.bin", model->scene_probs().data(),
+          static_cast<size_t>(k) * 4, "float32", {k});
     std::vector<uint32_t> ids;
     for (const int slot : builder->row_slots()) ids.push_back(cycle->tracks().track_id(slot));
     nlohmann::json meta = {{"cycle", cycle_index},
                            {"rows", rows},
                            {"agent_ids", ids},
                            {"cut", model->last_frame().cut},
-                           {"lights_on", model->last_frame().lights_on},
-                           {"tensors", manifest}};
-    std::ofstream(out / "inputs.json") << manifest.dump(1) << "\n";
+                           {"lights_on", model->last_frame().lights_on}};
+    std::ofstream(out / "inputs.json") << inputs.dump(1) << "\n";
+    std::ofstream(out / "outputs.json") << outputs.dump(1) << "\n";
     std::ofstream(out / "cycle.json") << meta.dump(1) << "\n";
     return true;
 #else

@@ -14,7 +14,8 @@ RSU = os.environ["I2X_RSU"]
 INSPECT = os.environ["I2X_INSPECT"]
 SOURCE = os.environ["I2X_SOURCE_DIR"]
 SHARED = os.environ["I2X_SHARED_DATA"]
-TRACKS = os.path.join(SOURCE, "sim/sample/recordings/demo_medium_0_sparse_r0/tracks_observed.csv")
+DEMO = os.path.join(SOURCE, "sim/sample/recordings/demo_medium_0_sparse_r0")
+TRACKS = os.path.join(DEMO, "tracks_observed.csv")
 BLOB = os.path.join(SHARED, "tscbm/spat_1721238398773.bin")
 
 
@@ -31,6 +32,8 @@ def test_live_tscbm_over_udp(tmp_path):
     capture, stats = tmp_path / "live.cap", tmp_path / "stats.json"
     rsu = subprocess.Popen(
         [RSU, "live", "--tracks", TRACKS, "--tscbm", f"127.0.0.1:{port}", "--duration", "3",
+         "--map", os.path.join(DEMO, "map.json"),
+         "--signal-heads", os.path.join(DEMO, "traffic_lights.csv"),
          "--capture", str(capture), "--stats-json", str(stats), "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     blob = open(BLOB, "rb").read()
@@ -46,6 +49,10 @@ def test_live_tscbm_over_udp(tmp_path):
     s = json.load(open(stats))
     assert s["inputs"]["mode"] == "live"
     assert 25 <= s["cycles"] <= 31  # 3 s at 100 ms
+    # The model by default; the deadline monitor may send CV for cycles it
+    # would overrun on a loaded host, but the first cycle measures the model.
+    assert s["model"]["runs"] >= 1
+    assert s["model_cycles"] + sum(s["fallbacks"].values()) == s["cycles"]
     assert s["inputs"]["rejected"]["tscbm_wrong_length"] == 1
     assert s["inputs"]["signal"]["items"] == 12  # every datagram taken in, the bad one too
     assert s["inputs"]["signal"]["group_updates"] == 11 * 8  # 8 mapped phases per good one

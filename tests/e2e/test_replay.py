@@ -1,9 +1,10 @@
 """End to end: the committed recording through `i2x-rsu replay`, its payload
 capture decoded by `i2x-inspect payload`, checked against the recording itself.
 
-While the generated model is not wired in, every cycle is the constant-velocity
-fallback; so the decoded points must equal constant-velocity extrapolation of
-the recorded tracks, computed here independently, to the payload's resolution.
+Run with `--predictor cv` (the model's own end-to-end check is
+test_model_replay.py), every cycle is the constant-velocity predictor; so the
+decoded points must equal constant-velocity extrapolation of the recorded
+tracks, computed here independently, to the payload's resolution.
 """
 import csv
 import json
@@ -20,8 +21,9 @@ SOURCE = os.environ["I2X_SOURCE_DIR"]
 RECORDING = os.path.join(SOURCE, "sim/sample/recordings/demo_medium_0_sparse_r0")
 MTU = 1200
 DT = 0.1
-HISTORY = 50  # the track table's window (T_h)
-MAX_MISSING = 10  # steps a track survives unobserved
+CARD = json.load(open(os.path.join(SOURCE, "models/i2xtraj-rt/model_card.json")))
+HISTORY = CARD["sizes"]["T_h"]  # the track table's window
+MAX_MISSING = HISTORY - 1  # steps a track survives unobserved: while it has history left
 # Half a 0.1 m unit per axis, plus float rounding of the positions.
 TOLERANCE_M = 0.05 * math.sqrt(2) + 1e-3
 
@@ -32,7 +34,7 @@ def run(tmp_path_factory):
     capture, stats = out / "payloads.cap", out / "stats.json"
     done = subprocess.run(
         [RSU, "replay", "--recording", RECORDING, "--capture", str(capture),
-         "--stats-json", str(stats), "--quiet"],
+         "--stats-json", str(stats), "--quiet", "--predictor", "cv"],
         capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     lines = subprocess.run([INSPECT, "payload", str(capture)], capture_output=True, text=True,
