@@ -16,3 +16,11 @@ if(TARGET i2xtraj_rt)
   target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(i2xtraj_rt_bench)
 endif()
+
+# The runtime's cycle stage by stage (track ingest, scene build, model, encode).
+if(TARGET i2xtraj_rt)
+  add_executable(cycle_stages_bench cycle_stages_bench.cc)
+  target_link_libraries(cycle_stages_bench PRIVATE benchmark::benchmark i2x_runtime i2xtraj_rt)
+  target_compile_definitions(cycle_stages_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  i2x_warnings(cycle_stages_bench)
+endif()
