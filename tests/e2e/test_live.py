@@ -40,13 +40,16 @@ def test_live_tscbm_over_udp(tmp_path):
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     # The start line is printed once every input is open: sending earlier could
     # lose datagrams to a socket not yet bound (start-up is slow on a loaded host).
-    started = rsu.stderr.readline()
-    assert started.startswith("i2x-rsu live:"), started
+    started = []
+    while not (started and started[-1].startswith("i2x-rsu live:")):
+        line = rsu.stderr.readline()
+        assert line, "i2x-rsu ended before it started: " + "".join(started)
+        started.append(line)
     for i in range(12):  # 1.2 s of 10 Hz SPaT, one malformed datagram among them
         sender.sendto(blob if i != 5 else b"\xcd\x10" + b"\x00" * 20, ("127.0.0.1", port))
         time.sleep(0.1)
     out, err = rsu.communicate(timeout=60)
-    err = started + err
+    err = "".join(started) + err
     assert rsu.returncode == 0, err
     assert "controller alive" in err and "controller silent" in err
 
