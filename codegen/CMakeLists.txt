@@ -15,7 +15,7 @@ else()
   find_package(fmt REQUIRED)
   find_package(nlohmann_json REQUIRED)
   i2x_library(i2x_codegen
-    SOURCES src/ir.cc src/onnx_import.cc src/ops.cc src/passes.cc src/planner.cc src/emit.cc
+    SOURCES src/ir.cc src/onnx_import.cc src/ops.cc src/passes.cc src/fuse_attention.cc src/planner.cc src/emit.cc
             src/generate.cc
     PUBLIC_DEPS i2x_kernels fmt::fmt
     DEPS onnx_proto nlohmann_json::nlohmann_json)

@@ -41,6 +41,7 @@ std::string report_json(const Generated& m) {
   r["buffers"] = m.plan.buffers.size();
   r["in_place"] = m.plan.in_place;
   r["constant_bytes_before_dce"] = weights;
+  r["attention"] = m.stats.attention;
   return r.dump(2);
 }
 

@@ -188,6 +188,7 @@ int main(int argc, char** argv) {
   std::string batch;
   int shards = 4;
   bool no_fuse = false;
+  bool no_fuse_attention = false;
   int64_t blob_threshold = 256 * 1024;
   bool list_ops = false;
   app.add_option("--onnx", onnx, "ONNX model");
@@ -199,7 +200,8 @@ int main(int argc, char** argv) {
   app.add_option("--report", report, "write a JSON report (arena, ops, passes)");
   app.add_option("--blob-threshold", blob_threshold,
                  "constants above this many bytes go to <name>_weights.bin, linked with .incbin");
-  app.add_flag("--no-fuse", no_fuse, "skip MatMul/Gemm + bias + activation fusion");
+  app.add_flag("--no-fuse", no_fuse, "skip every fusion");
+  app.add_flag("--no-fuse-attention", no_fuse_attention, "skip the GATv2 attention fusion only");
   app.add_option("--batch", batch, "file of lines 'name model.onnx [card.json]': generate all");
   app.add_option("--shards", shards, "batch: number of shard sources")->check(CLI::Range(1, 256));
   app.add_flag("--list-ops", list_ops, "print the supported operators");
@@ -220,6 +222,7 @@ int main(int argc, char** argv) {
     emit.blob_path = fs::absolute(fs::path(out_dir) / (name + "_weights.bin")).string();
     PassOptions passes;
     passes.fuse = !no_fuse;
+    passes.fuse_attention = !no_fuse_attention;
     const Generated m = generate(onnx, card, passes, emit);
     fs::create_directories(out_dir);
     write_if_changed(fs::path(out_dir) / (name + ".h"), m.code.header);
@@ -235,6 +238,7 @@ int main(int argc, char** argv) {
         "s\n",
         onnx, out_dir, name, m.graph.nodes.size(), m.plan.arena_bytes, m.plan.peak_live_bytes,
         seconds);
+    for (const std::string& line : m.stats.attention) std::cout << "  attention " << line << "\n";
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "i2x-codegen: error: " << e.what() << "\n";

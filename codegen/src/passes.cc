@@ -214,6 +214,10 @@ PassStats run_passes(Graph& g, const PassOptions& options) {
   PassStats stats;
   lower_and_fold(g, &stats);
   eliminate_dead_nodes(g, &stats);
+  if (options.fuse && options.fuse_attention) {
+    fuse_gatv2_attention(g, &stats);
+    eliminate_dead_nodes(g, &stats);
+  }
   if (options.fuse) fuse_matmul_bias_activation(g, &stats);
   hoist_static(g, &stats);
   for (int id : g.outputs) {

@@ -1,12 +1,16 @@
 // Graph passes, run in this order by run_passes().
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "i2x/codegen/ir.h"
 
 namespace i2x::codegen {
 
 struct PassOptions {
   bool fuse = true;
+  bool fuse_attention = true;
 };
 
 struct PassStats {
@@ -14,6 +18,8 @@ struct PassStats {
   int fused = 0;    // nodes absorbed into a fused kernel
   int removed = 0;  // dead nodes dropped
   int hoisted = 0;  // nodes moved into init()
+  // One line per attention candidate (each Softmax): fused, or why not.
+  std::vector<std::string> attention;
 };
 
 // Shape inference + lowering of every node in order, evaluating at
@@ -22,6 +28,10 @@ void lower_and_fold(Graph& g, PassStats* stats);
 // MatMul + Add(bias over the last axis) [+ Relu/LeakyRelu/Sigmoid/Tanh], and
 // Gemm + activation, become one kernel call with an epilogue.
 void fuse_matmul_bias_activation(Graph& g, PassStats* stats);
+// GATv2 attention (gather, edge add, LeakyReLU, score projection, masked
+// softmax over the keys, weighted sum) becomes one I2xGatv2 kernel call where
+// the exporter's pattern matches exactly; elsewhere the unfused ops stay.
+void fuse_gatv2_attention(Graph& g, PassStats* stats);
 // Drops nodes no graph output depends on.
 void eliminate_dead_nodes(Graph& g, PassStats* stats);
 // Marks every node that depends only on static inputs and constants.

@@ -1,0 +1,431 @@
+// GATv2 attention fusion. Starting from each Softmax, matches the exporter's
+// pattern exactly
+//   z = LeakyRelu(Add(q, keys)); s = MatMul(z, W) [+ bias]; a = Softmax(s, axis=-2)
+//   out = ReduceSum(Mul(Unsqueeze(a, -1), Reshape(values, [..., H, D/H])), axis=-3)
+// where keys and values are one tensor or the sum of two, each a plain tensor
+// or a view of one through Gather(axis 0), Transpose, Unsqueeze, Squeeze and
+// Reshape (unit dims only), and replaces the ReduceSum's producer chain by one
+// I2xGatv2 call that reads those base tensors directly. Anything else is left
+// to the unfused ops, with the reason in the generator's report.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <optional>
+
+#include "i2x/codegen/passes.h"
+#include "i2x/kernels/gatv2.h"
+
+namespace i2x::codegen {
+namespace {
+
+using Shape = std::vector<int64_t>;
+
+struct NotMatched {
+  std::string why;
+};
+
+Shape contiguous(const Shape& s) {
+  Shape st(s.size(), 1);
+  for (size_t i = s.size(); i-- > 1;) st[i - 1] = st[i] * s[i];
+  return st;
+}
+
+// A tensor seen as rows of a base tensor: per dim of `shape`, the stride in
+// the base and in the gather index.
+struct RowView {
+  int base = -1;
+  int index = -1;
+  int64_t index_extent = 0;
+  int64_t index_step = 0;
+  Shape shape;
+  Shape stride;
+  Shape index_stride;
+};
+
+// The same rows in the attention space [B, Q, E, D] (right-aligned broadcast).
+struct SpaceView {
+  RowView view;
+  int64_t stride[4] = {0, 0, 0, 0};
+  int64_t index_stride[4] = {0, 0, 0, 0};
+};
+
+class Matcher {
+ public:
+  explicit Matcher(const Graph& g)
+      : g_(g), producer_(g.tensors.size(), -1), uses_(g.tensors.size(), 0) {
+    for (size_t i = 0; i < g.nodes.size(); ++i) {
+      for (int id : g.nodes[i].outputs) {
+        if (id >= 0) producer_[static_cast<size_t>(id)] = static_cast<int>(i);
+      }
+      for (int id : g.nodes[i].inputs) {
+        if (id >= 0) ++uses_[static_cast<size_t>(id)];
+      }
+    }
+    for (int id : g.outputs) uses_[static_cast<size_t>(id)] += 1000;
+  }
+
+  const Node* producer(int id) const {
+    const int p = producer_[static_cast<size_t>(id)];
+    return p < 0 ? nullptr : &g_.nodes[static_cast<size_t>(p)];
+  }
+  int uses(int id) const { return uses_[static_cast<size_t>(id)]; }
+
+  // The one node reading `id`, or null.
+  const Node* sole_consumer(int id) const {
+    if (uses(id) != 1) return nullptr;
+    for (const Node& n : g_.nodes) {
+      if (std::find(n.inputs.begin(), n.inputs.end(), id) != n.inputs.end()) return &n;
+    }
+    return nullptr;
+  }
+
+  RowView plain(int id) const {
+    RowView v;
+    v.base = id;
+    v.shape = g_.at(id).shape;
+    v.stride = contiguous(v.shape);
+    v.index_stride.assign(v.shape.size(), 0);
+    return v;
+  }
+
+  // Follows Gather / Transpose / unit-dim views back to a materialised tensor.
+  RowView trace(int id, int depth = 0) const {
+    const Node* p = producer(id);
+    if (p == nullptr || depth > 8) return plain(id);
+    const Tensor& t = g_.at(id);
+    if (p->op == "Gather" && p->attr_i("axis", 0) == 0 && p->inputs.size() == 2) {
+      const Tensor& data = g_.at(p->inputs[0]);
+      const Tensor& idx = g_.at(p->inputs[1]);
+      if (idx.dtype != DType::kInt64 || data.dtype != DType::kFloat || data.shape.empty() ||
+          idx.is_constant()) {
+        return plain(id);
+      }
+      RowView v;
+      v.base = p->inputs[0];
+      v.index = p->inputs[1];
+      const Shape ds = contiguous(data.shape);
+      v.index_extent = data.shape[0];
+      v.index_step = ds[0];
+      const Shape is = contiguous(idx.shape);
+      for (size_t i = 0; i < idx.shape.size(); ++i) {
+        v.shape.push_back(idx.shape[i]);
+        v.stride.push_back(0);
+        v.index_stride.push_back(is[i]);
+      }
+      for (size_t i = 1; i < data.shape.size(); ++i) {
+        v.shape.push_back(data.shape[i]);
+        v.stride.push_back(ds[i]);
+        v.index_stride.push_back(0);
+      }
+      return v;
+    }
+    if (p->op == "Transpose") {
+      const RowView in = trace(p->inputs[0], depth + 1);
+      std::vector<int64_t> perm = p->attr_ints("perm");
+      if (perm.empty()) {
+        for (size_t i = in.shape.size(); i-- > 0;) perm.push_back(static_cast<int64_t>(i));
+      }
+      if (perm.size() != in.shape.size()) return plain(id);
+      RowView v = in;
+      for (size_t i = 0; i < perm.size(); ++i) {
+        const size_t from = static_cast<size_t>(perm[i]);
+        v.shape[i] = in.shape[from];
+        v.stride[i] = in.stride[from];
+        v.index_stride[i] = in.index_stride[from];
+      }
+      return v;
+    }
+    if (p->call.alias) {  // Reshape, Unsqueeze, Squeeze, Identity, Flatten
+      const RowView in = trace(p->inputs[0], depth + 1);
+      if (in.base == p->inputs[0] && in.index < 0) return plain(id);  // contiguous already
+      // Only unit dims may come or go: the non-unit dims must be the same sequence.
+      RowView v = in;
+      v.shape = t.shape;
+      v.stride.clear();
+      v.index_stride.clear();
+      size_t j = 0;
+      for (int64_t d : t.shape) {
+        if (d == 1) {
+          v.stride.push_back(0);
+          v.index_stride.push_back(0);
+          continue;
+        }
+        while (j < in.shape.size() && in.shape[j] == 1) ++j;
+        if (j >= in.shape.size() || in.shape[j] != d) return plain(id);
+        v.stride.push_back(in.stride[j]);
+        v.index_stride.push_back(in.index_stride[j]);
+        ++j;
+      }
+      while (j < in.shape.size() && in.shape[j] == 1) ++j;
+      if (j != in.shape.size()) return plain(id);
+      return v;
+    }
+    return plain(id);
+  }
+
+  // Right-aligns `v` with the space; last dim must be D contiguous (or, for
+  // the bias, any broadcast).
+  static std::optional<SpaceView> in_space(const RowView& v, const Shape& space, bool rows) {
+    if (v.shape.size() > space.size()) return std::nullopt;
+    SpaceView s;
+    s.view = v;
+    const size_t lead = 4 - space.size();
+    for (size_t i = 0; i < v.shape.size(); ++i) {
+      const size_t si = space.size() - v.shape.size() + i;
+      if (v.shape[i] != 1 && v.shape[i] != space[si]) return std::nullopt;
+      if (v.shape[i] == 1) continue;
+      s.stride[lead + si] = v.stride[i];
+      s.index_stride[lead + si] = v.index_stride[i];
+    }
+    if (rows && (v.shape.empty() || v.shape.back() != space.back() || s.stride[3] != 1 ||
+                 s.index_stride[3] != 0)) {
+      return std::nullopt;
+    }
+    return s;
+  }
+
+  // One or two row sources summed by the producer of `id`.
+  std::vector<SpaceView> sources(int id, const Shape& space, const char* what) const {
+    std::vector<int> terms = {id};
+    const Node* p = producer(id);
+    if (p != nullptr && p->op == "Add" && p->inputs.size() == 2 &&
+        g_.at(p->inputs[0]).dtype == DType::kFloat) {
+      terms = {p->inputs[0], p->inputs[1]};
+    }
+    std::vector<SpaceView> out;
+    for (int t : terms) {
+      auto s = in_space(trace(t), space, true);
+      if (!s) {
+        if (terms.size() == 2) return sources_single(id, space, what);
+        throw NotMatched{
+            fmt::format("{} '{}' does not map onto [B, Q, E, D] rows", what, g_.at(t).name)};
+      }
+      out.push_back(*s);
+    }
+    return out;
+  }
+
+  std::vector<SpaceView> sources_single(int id, const Shape& space, const char* what) const {
+    auto s = in_space(trace(id), space, true);
+    if (!s)
+      throw NotMatched{
+          fmt::format("{} '{}' does not map onto [B, Q, E, D] rows", what, g_.at(id).name)};
+    return {*s};
+  }
+
+ private:
+  const Graph& g_;
+  std::vector<int> producer_;
+  std::vector<int> uses_;
+};
+
+std::string rows_literal(const SpaceView& s, const std::string& data, const std::string& index) {
+  return fmt::format("{{{}, {}, {}, {}, {{{}, {}, {}}}, {{{}, {}, {}}}}}", data,
+                     index.empty() ? "nullptr" : index, s.view.index_extent, s.view.index_step,
+                     s.stride[0], s.stride[1], s.stride[2], s.index_stride[0], s.index_stride[1],
+                     s.index_stride[2]);
+}
+
+struct Match {
+  size_t reduce_node = 0;
+  int query = -1;
+  SpaceView query_view;
+  int bias = -1;
+  SpaceView bias_view;
+  int weight = -1;
+  std::vector<SpaceView> keys;
+  std::vector<SpaceView> values;
+  Shape space;  // [B, Q, E, D]
+  int64_t heads = 0;
+  float alpha = 0.2f;
+};
+
+Match match(const Graph& g, const Matcher& m, const Node& softmax) {
+  auto need = [](bool ok, const std::string& why) {
+    if (!ok) throw NotMatched{why};
+  };
+  need(g.opset >= 13, "Softmax before opset 13 flattens its input");
+  const Tensor& s = g.at(softmax.inputs[0]);
+  need(s.dtype == DType::kFloat && s.shape.size() >= 3 && s.shape.size() <= 4,
+       "scores are not float of rank 3 or 4");
+  const int64_t rank = static_cast<int64_t>(s.shape.size());
+  const int64_t axis = softmax.attr_i("axis", -1);
+  need(axis == -2 || axis == rank - 2, "softmax is not over the keys axis (-2)");
+  Match r;
+  r.heads = s.shape.back();
+
+  // Scores: MatMul(LeakyRelu(Add(q, keys)), W) [+ bias].
+  int score = softmax.inputs[0];
+  const Node* p = m.producer(score);
+  need(p != nullptr, "scores have no producer");
+  if (p->op == "Add") {
+    const Node* a = m.producer(p->inputs[0]);
+    const Node* b = m.producer(p->inputs[1]);
+    const bool first = a != nullptr && a->op == "MatMul";
+    const bool second = b != nullptr && b->op == "MatMul";
+    need(first || second, "scores are not MatMul + bias");
+    score = first ? p->inputs[0] : p->inputs[1];
+    r.bias = first ? p->inputs[1] : p->inputs[0];
+    need(g.at(r.bias).dtype == DType::kFloat, "score bias is not float");
+    p = m.producer(score);
+  }
+  need(p->op == "MatMul", "scores are not a MatMul");
+  r.weight = p->inputs[1];
+  const Tensor& w = g.at(r.weight);
+  need(w.is_constant() && w.shape.size() == 2 && w.shape[1] == r.heads,
+       "score projection is not a constant [D, H]");
+  const int z = p->inputs[0];
+  const Node* leaky = m.producer(z);
+  need(leaky != nullptr && leaky->op == "LeakyRelu", "score input is not a LeakyRelu");
+  r.alpha = leaky->attr_f("alpha", 0.01f);
+  const int sum = leaky->inputs[0];
+  const Node* add = m.producer(sum);
+  need(add != nullptr && add->op == "Add", "LeakyRelu input is not q + keys");
+  const Tensor& zt = g.at(sum);
+  r.space = zt.shape;
+  need(r.space.size() == static_cast<size_t>(rank) && r.space.back() == w.shape[0],
+       "q + keys is not [.., Q, E, D]");
+  const int64_t d = r.space.back();
+  need(d % r.heads == 0, "D is not a multiple of the heads");
+  need(s.shape[static_cast<size_t>(rank - 2)] == r.space[static_cast<size_t>(rank - 2)] &&
+           r.space[static_cast<size_t>(rank - 2)] <= kernels::kGatv2MaxKeys,
+       fmt::format("more than {} keys", kernels::kGatv2MaxKeys));
+  const int64_t e = r.space[static_cast<size_t>(rank - 2)];
+  // q is the operand broadcast over the keys.
+  int qi = -1;
+  for (int i = 0; i < 2; ++i) {
+    const Shape& os = g.at(add->inputs[static_cast<size_t>(i)]).shape;
+    const bool over_keys = os.size() >= 2 && os[os.size() - 2] == 1;
+    if (over_keys && e > 1) {
+      need(qi < 0, "both operands of q + keys are broadcast over the keys");
+      qi = i;
+    }
+  }
+  need(qi >= 0, "no operand of q + keys is broadcast over the keys");
+  r.query = add->inputs[static_cast<size_t>(qi)];
+  {
+    auto qv = Matcher::in_space(m.plain(r.query), r.space, true);
+    need(qv.has_value() && qv->stride[2] == 0, "query rows do not map onto [B, Q, D]");
+    r.query_view = *qv;
+  }
+  r.keys = m.sources(add->inputs[static_cast<size_t>(1 - qi)], r.space, "keys");
+  if (r.bias >= 0) {
+    Shape bias_space = r.space;
+    bias_space.back() = r.heads;
+    auto bv = Matcher::in_space(m.plain(r.bias), bias_space, false);
+    need(bv.has_value(), "score bias does not broadcast to the scores");
+    r.bias_view = *bv;
+  }
+
+  // Values: ReduceSum(Mul(Unsqueeze(a, -1), Reshape(values, [.., H, D/H])), -3).
+  const Node* unsq = m.sole_consumer(softmax.outputs[0]);
+  need(unsq != nullptr && unsq->op == "Unsqueeze", "softmax output is not only unsqueezed");
+  Shape want = s.shape;
+  want.push_back(1);
+  need(g.at(unsq->outputs[0]).shape == want, "softmax output is not unsqueezed at the end");
+  const Node* mul = m.sole_consumer(unsq->outputs[0]);
+  need(mul != nullptr && mul->op == "Mul", "attention weights are not only multiplied");
+  const int vr = mul->inputs[0] == unsq->outputs[0] ? mul->inputs[1] : mul->inputs[0];
+  const Node* reshape = m.producer(vr);
+  need(reshape != nullptr && reshape->op == "Reshape", "values are not split into heads");
+  const int vx = reshape->inputs[0];
+  Shape split = g.at(vx).shape;
+  need(!split.empty() && split.back() == d, "values are not rows of D");
+  split.back() = r.heads;
+  split.push_back(d / r.heads);
+  need(g.at(vr).shape == split, "values are not split into [.., H, D/H]");
+  Shape prod = s.shape;
+  prod.push_back(d / r.heads);
+  need(g.at(mul->outputs[0]).shape == prod, "weighted values are not [.., Q, E, H, D/H]");
+  const Node* reduce = m.sole_consumer(mul->outputs[0]);
+  need(reduce != nullptr && reduce->op == "ReduceSum" && reduce->attr_i("keepdims", 1) == 0,
+       "weighted values are not only summed (keepdims=0)");
+  Shape reduced = prod;
+  reduced.erase(reduced.end() - 3);
+  need(g.at(reduce->outputs[0]).shape == reduced, "the sum is not over the keys axis");
+  std::vector<int64_t> axes = reduce->attr_ints("axes");
+  if (reduce->inputs.size() > 1 && reduce->inputs[1] >= 0) axes = g.at(reduce->inputs[1]).ints();
+  const int64_t prank = static_cast<int64_t>(prod.size());
+  need(axes.size() == 1 && (axes[0] == -3 || axes[0] == prank - 3), "the sum is not over axis -3");
+  r.values = m.sources(vx, r.space, "values");
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (&g.nodes[i] == reduce) r.reduce_node = i;
+  }
+  return r;
+}
+
+}  // namespace
+
+void fuse_gatv2_attention(Graph& g, PassStats* stats) {
+  std::vector<std::pair<size_t, Match>> found;
+  {
+    const Matcher m(g);
+    for (const Node& n : g.nodes) {
+      if (n.op != "Softmax") continue;
+      try {
+        Match r = match(g, m, n);
+        stats->attention.push_back(fmt::format(
+            "{}: fused (B {}, Q {}, E {}, D {}, H {}; {} key and {} value sources{})", n.name,
+            r.space.size() == 4 ? r.space[0] : 1, r.space[r.space.size() - 3],
+            r.space[r.space.size() - 2], r.space.back(), r.heads, r.keys.size(), r.values.size(),
+            std::any_of(r.keys.begin(), r.keys.end(),
+                        [](const SpaceView& s) { return s.view.index >= 0; })
+                ? ", gathered"
+                : ""));
+        found.emplace_back(r.reduce_node, std::move(r));
+      } catch (const NotMatched& e) {
+        stats->attention.push_back(
+            fmt::format("{}: not fused, unfused ops kept: {}", n.name, e.why));
+      }
+    }
+  }
+  for (auto& [index, r] : found) {
+    Node& n = g.nodes[index];
+    const std::string name = n.name;
+    const int out = n.outputs[0];
+    Node f;
+    f.name = name + "/gatv2";
+    f.op = "I2xGatv2";
+    f.outputs = {out};
+    // inputs: query, bias, weight, then (data, index) per key source, then per value source.
+    f.inputs = {r.query, r.bias, r.weight};
+    for (const auto* list : {&r.keys, &r.values}) {
+      for (size_t i = 0; i < 2; ++i) {
+        f.inputs.push_back(i < list->size() ? (*list)[i].view.base : -1);
+        f.inputs.push_back(i < list->size() ? (*list)[i].view.index : -1);
+      }
+    }
+    const Shape space = r.space;
+    const int64_t b = space.size() == 4 ? space[0] : 1;
+    const int64_t q = space[space.size() - 3];
+    const int64_t e = space[space.size() - 2];
+    const int64_t d = space.back();
+    f.call.emit = [r, b, q, e, d](const std::vector<std::string>& in,
+                                  const std::vector<std::string>& out_ptr) {
+      std::string ops = "i2x::kernels::Gatv2Operands{{";
+      for (size_t i = 0; i < 2; ++i) {
+        ops += i < r.keys.size() ? rows_literal(r.keys[i], in[3 + 2 * i], in[4 + 2 * i]) : "{}";
+        ops += i == 0 ? ", " : "";
+      }
+      ops += fmt::format("}}, {}, {{", r.keys.size());
+      for (size_t i = 0; i < 2; ++i) {
+        ops += i < r.values.size() ? rows_literal(r.values[i], in[7 + 2 * i], in[8 + 2 * i]) : "{}";
+        ops += i == 0 ? ", " : "";
+      }
+      ops += fmt::format("}}, {}}}", r.values.size());
+      const auto& bs = r.bias_view.stride;
+      const std::string shape = fmt::format(
+          "i2x::kernels::Gatv2Shape{{{}, {}, {}, {{{}, {}}}, {{{}, {}, {}, {}}}, {:a}f}}", b, q, e,
+          r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2], bs[3],
+          static_cast<double>(r.alpha));
+      return fmt::format(
+          "index_errors_ += i2x::kernels::gatv2_attention_f32<{}, {}>(\n    {},\n    {},\n    "
+          "{},\n    {}, {}, {});",
+          d, r.heads, shape, in[0], ops, in[2], in[1].empty() ? "nullptr" : in[1], out_ptr[0]);
+    };
+    n = std::move(f);
+    ++stats->fused;
+  }
+}
+
+}  // namespace i2x::codegen

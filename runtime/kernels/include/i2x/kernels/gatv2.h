@@ -1,0 +1,140 @@
+// Fused multi-head GATv2 attention: for every query, gather its keys (with an
+// optional edge term), score them with LeakyReLU and the score projection, add
+// the mask bias, softmax over the keys and sum the values, without ever
+// materialising the [batch, queries, keys, D] intermediates the unfused graph
+// builds. The generator emits it where it recognises the exporter's pattern
+//   z = LeakyRelu(q + (k1 + k2)); s = z W + bias; a = Softmax(s, keys)
+//   out = ReduceSum(a[..., None] * reshape(v1 + v2, [..., H, D/H]), keys)
+// and reproduces that arithmetic in the same order per element, except for
+// the score dot products (any GEMM sums in its own order).
+//
+// Key and value rows come from "row sources": a row-major tensor of D-float
+// rows addressed by (b, q, e) strides, optionally through a gather index (the
+// neighbour table, an untrusted model input: an index out of range reads a
+// zero row and is counted, as the Gather kernel does).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+#include "i2x/kernels/gather.h"
+
+namespace i2x::kernels {
+
+struct Gatv2Rows {
+  const float* data = nullptr;
+  const int64_t* index = nullptr;  // null: no gather
+  int64_t index_extent = 0;        // rows the index selects among
+  int64_t index_step = 0;          // elements between two selectable rows
+  int64_t stride[3] = {0, 0, 0};   // elements per step of b, q, e
+  int64_t index_stride[3] = {0, 0, 0};
+};
+
+struct Gatv2Operands {
+  Gatv2Rows key[2];
+  int key_count = 1;
+  Gatv2Rows value[2];
+  int value_count = 1;
+};
+
+struct Gatv2Shape {
+  int64_t batch = 1;
+  int64_t queries = 1;
+  int64_t keys = 1;
+  int64_t query_stride[2] = {0, 0};       // b, q (each query row is D contiguous floats)
+  int64_t bias_stride[4] = {0, 0, 0, 0};  // b, q, e, h of the additive score bias
+  float alpha = 0.2f;                     // LeakyReLU slope
+};
+
+// The most keys per query the fused kernel scores (its scratch is on the stack).
+constexpr int64_t kGatv2MaxKeys = 128;
+
+namespace detail {
+
+// The row of source `r` for (b, q, e), or null when its gather index is out of range.
+inline const float* gatv2_row(const Gatv2Rows& r, int64_t b, int64_t q, int64_t e) {
+  int64_t offset = b * r.stride[0] + q * r.stride[1] + e * r.stride[2];
+  if (r.index != nullptr) {
+    int64_t i = 0;
+    if (!normalize_index(
+            r.index[b * r.index_stride[0] + q * r.index_stride[1] + e * r.index_stride[2]],
+            r.index_extent, &i)) {
+      return nullptr;
+    }
+    offset += i * r.index_step;
+  }
+  return r.data + offset;
+}
+
+}  // namespace detail
+
+// query: rows of D floats; score_weight: [D, H] as in the graph's MatMul;
+// bias: null or strided per (b, q, e, h); out: [batch, queries, D] (heads
+// concatenated). Returns the number of out-of-range gather indices met
+// (counted once per key row and query row that reads it).
+template <int D, int H>
+int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2Operands& ops,
+                            const float* score_weight, const float* bias, float* out) {
+  static_assert(D % H == 0, "the heads split D evenly");
+  constexpr int kHeadDim = D / H;
+  int64_t bad = 0;
+  float scores[kGatv2MaxKeys * H];
+  float z[D];
+  const int64_t keys = s.keys < kGatv2MaxKeys ? s.keys : kGatv2MaxKeys;
+  for (int64_t b = 0; b < s.batch; ++b) {
+    for (int64_t q = 0; q < s.queries; ++q) {
+      const float* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
+      for (int64_t e = 0; e < keys; ++e) {
+        const float* k0 = detail::gatv2_row(ops.key[0], b, q, e);
+        const float* k1 = ops.key_count > 1 ? detail::gatv2_row(ops.key[1], b, q, e) : nullptr;
+        bad += (k0 == nullptr && ops.key[0].index != nullptr) +
+               (ops.key_count > 1 && k1 == nullptr && ops.key[1].index != nullptr);
+        for (int d = 0; d < D; ++d) {
+          float k = k0 != nullptr ? k0[d] : 0.0f;
+          if (ops.key_count > 1) k = k + (k1 != nullptr ? k1[d] : 0.0f);
+          const float x = qrow[d] + k;
+          z[d] = x >= 0.0f ? x : x * s.alpha;
+        }
+        float acc[H] = {};
+        for (int d = 0; d < D; ++d) {
+          for (int h = 0; h < H; ++h) acc[h] += z[d] * score_weight[d * H + h];
+        }
+        for (int h = 0; h < H; ++h) {
+          scores[e * H + h] = bias == nullptr
+                                  ? acc[h]
+                                  : acc[h] + bias[b * s.bias_stride[0] + q * s.bias_stride[1] +
+                                                  e * s.bias_stride[2] + h * s.bias_stride[3]];
+        }
+      }
+      for (int h = 0; h < H; ++h) {
+        float max = scores[h];
+        for (int64_t e = 1; e < keys; ++e) max = scores[e * H + h] > max ? scores[e * H + h] : max;
+        float sum = 0.0f;
+        for (int64_t e = 0; e < keys; ++e) {
+          scores[e * H + h] = std::exp(scores[e * H + h] - max);
+          sum += scores[e * H + h];
+        }
+        const float scale = 1.0f / sum;
+        for (int64_t e = 0; e < keys; ++e) scores[e * H + h] *= scale;
+      }
+      float* o = out + (b * s.queries + q) * D;
+      for (int d = 0; d < D; ++d) o[d] = 0.0f;
+      for (int64_t e = 0; e < keys; ++e) {
+        const float* v0 = detail::gatv2_row(ops.value[0], b, q, e);
+        const float* v1 = ops.value_count > 1 ? detail::gatv2_row(ops.value[1], b, q, e) : nullptr;
+        for (int h = 0; h < H; ++h) {
+          const float a = scores[e * H + h];
+          for (int j = 0; j < kHeadDim; ++j) {
+            const int d = h * kHeadDim + j;
+            float v = v0 != nullptr ? v0[d] : 0.0f;
+            if (ops.value_count > 1) v = v + (v1 != nullptr ? v1[d] : 0.0f);
+            o[d] += a * v;
+          }
+        }
+      }
+    }
+  }
+  return bad;
+}
+
+}  // namespace i2x::kernels
