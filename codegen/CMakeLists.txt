@@ -14,11 +14,12 @@ else()
   find_package(ONNX REQUIRED)
   find_package(fmt REQUIRED)
   find_package(nlohmann_json REQUIRED)
+  find_package(OpenSSL REQUIRED)  # SHA-256 of the ONNX file against the model card
   i2x_library(i2x_codegen
     SOURCES src/ir.cc src/onnx_import.cc src/ops.cc src/passes.cc src/fuse_attention.cc src/planner.cc src/emit.cc
             src/generate.cc
     PUBLIC_DEPS i2x_kernels fmt::fmt
-    DEPS onnx_proto nlohmann_json::nlohmann_json)
+    DEPS onnx_proto nlohmann_json::nlohmann_json OpenSSL::Crypto)
   add_executable(i2x-codegen src/main.cc)
   target_link_libraries(i2x-codegen PRIVATE i2x_codegen)
   i2x_warnings(i2x-codegen)

@@ -30,6 +30,7 @@ struct ConstantPool {
 };
 
 std::string array_name(DType t) { return "kConst_" + dtype_name(t); }
+std::string sized_array_name(DType t) { return "kSizedConst_" + dtype_name(t); }
 
 std::string element_literal(DType t, const uint8_t* p) {
   return dispatch(t, [&](auto v) -> std::string {
@@ -92,19 +93,23 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   }
 
   // Constants that remaining nodes or outputs read.
+  // Constants that depend on a re-set size (--dim) go to their own pool of
+  // text arrays, so the weights pool is the same for every size of a model.
   ConstantPool pool;
+  ConstantPool sized_pool;
   auto add_constant = [&](int id) {
     const int owner = plan.owner[static_cast<size_t>(id)];
     if (plan.storage[static_cast<size_t>(id)] != Storage::kConstant ||
-        pool.offset.count(owner) != 0)
+        pool.offset.count(owner) != 0 || sized_pool.offset.count(owner) != 0)
       return;
     const Tensor& t = g.at(owner);
     if (t.data.empty()) return;  // an empty tensor: nothing is ever read
-    auto& bytes = pool.bytes[t.dtype];
+    ConstantPool& into = t.sized ? sized_pool : pool;
+    auto& bytes = into.bytes[t.dtype];
     const size_t size = dtype_size(t.dtype);
     // 64-byte aligned starts so vector loads of a weight never split a line.
     while ((bytes.size() % 64) != 0) bytes.insert(bytes.end(), size, 0);
-    pool.offset[owner] = static_cast<int64_t>(bytes.size() / size);
+    into.offset[owner] = static_cast<int64_t>(bytes.size() / size);
     bytes.insert(bytes.end(), t.data.begin(), t.data.end());
   };
   for (const Node& n : g.nodes) {
@@ -113,6 +118,10 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     }
   }
   for (int id : g.outputs) add_constant(id);
+  int64_t weight_bytes = 0;
+  for (const auto* p : {&pool, &sized_pool}) {
+    for (const auto& [dtype, bytes] : p->bytes) weight_bytes += static_cast<int64_t>(bytes.size());
+  }
 
   // The pointer expression of tensor id, typed.
   auto pointer = [&](int id, bool writable) -> std::string {
@@ -122,11 +131,14 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     const int owner = plan.owner[static_cast<size_t>(id)];
     switch (plan.storage[static_cast<size_t>(id)]) {
       case Storage::kConstant:
+        if (sized_pool.offset.count(owner) != 0) {
+          return fmt::format("reinterpret_cast<const {}*>({} + {})", type,
+                             sized_array_name(g.at(owner).dtype), sized_pool.offset.at(owner));
+        }
         if (pool.offset.count(owner) == 0)
           return fmt::format("static_cast<const {}*>(nullptr)", type);
-        return fmt::format("{}{}", pool.offset.at(owner) == 0 ? "" : "",
-                           fmt::format("reinterpret_cast<const {}*>({} + {})", type,
-                                       array_name(g.at(owner).dtype), pool.offset.at(owner)));
+        return fmt::format("reinterpret_cast<const {}*>({} + {})", type,
+                           array_name(g.at(owner).dtype), pool.offset.at(owner));
       case Storage::kInput:
         return fmt::format("reinterpret_cast<const {}*>(in.{})", type,
                            field[static_cast<size_t>(owner)]);
@@ -193,7 +205,9 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   h += "  };\n\n";
   h += fmt::format("  static constexpr std::size_t kArenaBytes = {};\n",
                    std::max<int64_t>(plan.arena_bytes, 1));
-  h += fmt::format("  static constexpr std::size_t kPeakLiveBytes = {};\n\n", plan.peak_live_bytes);
+  h += fmt::format("  static constexpr std::size_t kPeakLiveBytes = {};\n", plan.peak_live_bytes);
+  h += fmt::format("  static constexpr std::size_t kWeightBytes = {};\n", weight_bytes);
+  h += fmt::format("  static constexpr std::size_t kKernelCalls = {};\n\n", g.nodes.size());
   h += "  // Runs the static part of the graph; call before the first run().\n";
   h += "  void init(const StaticInputs& in);\n";
   h += "  // One cycle. No heap, no exceptions, no locks; every pointer must hold its "
@@ -215,8 +229,8 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
   }
   s += "\n// A per-op timing hook: define both to time each kernel call.\n";
-  s += "#ifndef I2X_OP_BEGIN\n#define I2X_OP_BEGIN(index, name)\n#endif\n";
-  s += "#ifndef I2X_OP_END\n#define I2X_OP_END(index, name)\n#endif\n\n";
+  s += "#ifndef I2X_OP_BEGIN\n#define I2X_OP_BEGIN(index, name, op)\n#endif\n";
+  s += "#ifndef I2X_OP_END\n#define I2X_OP_END(index, name, op)\n#endif\n\n";
   s += fmt::format("namespace {} {{\nnamespace {{\n\n", o.name_space);
   int64_t constant_bytes = 0;
   for (const auto& [dtype, bytes] : pool.bytes)
@@ -225,27 +239,37 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   if (constant_bytes > o.blob_threshold_bytes && !pool.bytes.empty()) {
     if (o.blob_path.empty())
       throw GenerationError("constants exceed the text threshold: give a blob path");
-    // One section per dtype, each 64-byte aligned, linked in by the assembler.
-    // The hash makes the source change (and recompile) whenever the weights do.
-    uint64_t hash = 1469598103934665603ull;
-    std::string sections;
-    const std::string prefix = "i2x_weights_" + identifier(o.name_space + "_" + o.class_name);
+    // One blob, one 64-byte aligned part per dtype, linked in by the
+    // assembler. Its symbols and COMDAT group are named by the blob's hash:
+    // models generated from the same weights (the sizes of one model) share
+    // one copy in a binary, and the source changes (and recompiles) whenever
+    // the weights do.
+    std::vector<std::pair<DType, size_t>> parts;
     for (const auto& [dtype, bytes] : pool.bytes) {
       while (result.blob.size() % 64 != 0) result.blob.push_back(0);
-      const std::string symbol = prefix + "_" + dtype_name(dtype);
+      parts.emplace_back(dtype, result.blob.size());
+      result.blob.insert(result.blob.end(), bytes.begin(), bytes.end());
+    }
+    uint64_t hash = 1469598103934665603ull;
+    for (uint8_t b : result.blob) hash = (hash ^ b) * 1099511628211ull;
+    result.blob_hash = fmt::format("{:016x}", hash);
+    const std::string group = "i2x_weights_" + result.blob_hash;
+    std::string sections;
+    for (const auto& [dtype, offset] : parts) {
+      const std::string symbol = group + "_" + dtype_name(dtype);
       sections += fmt::format(
           "    \".balign 64\\n.global {0}\\n.hidden {0}\\n{0}:\\n.incbin \\\"{1}\\\", {2}, "
           "{3}\\n\"\n",
-          symbol, o.blob_path, result.blob.size(), bytes.size());
+          symbol, o.blob_path, offset, pool.bytes.at(dtype).size());
       s += fmt::format("extern \"C\" const {} {}[];\n", dtype_cpp_type(dtype), symbol);
       s += fmt::format("const {}* const {} = {};\n", dtype_cpp_type(dtype), array_name(dtype),
                        symbol);
-      result.blob.insert(result.blob.end(), bytes.begin(), bytes.end());
     }
-    for (uint8_t b : result.blob) hash = (hash ^ b) * 1099511628211ull;
-    s += fmt::format("\n// {} bytes of constants from {} (FNV-1a {:016x}).\n", result.blob.size(),
-                     o.blob_path, hash);
-    s += "asm(\"    .section .rodata\\n\"\n" + sections + "    \"    .text\\n\");\n\n";
+    s += fmt::format("\n// {} bytes of constants from {} (FNV-1a {}).\n", result.blob.size(),
+                     o.blob_path, result.blob_hash);
+    s += fmt::format("asm(\"    .section .rodata.{0},\\\"aG\\\",%progbits,{0},comdat\\n\"\n",
+                     group) +
+         sections + "    \"    .text\\n\");\n\n";
   } else {
     for (const auto& [dtype, bytes] : pool.bytes) {
       const size_t size = dtype_size(dtype);
@@ -259,6 +283,18 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
       s += "\n};\n\n";
     }
   }
+  for (const auto& [dtype, bytes] : sized_pool.bytes) {
+    const size_t size = dtype_size(dtype);
+    const size_t n = bytes.size() / size;
+    s += fmt::format("// Constants that follow a size re-set at generation time.\n");
+    s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype),
+                     sized_array_name(dtype), n);
+    for (size_t i = 0; i < n; ++i) {
+      s += (i % 8 == 0) ? "\n    " : " ";
+      s += element_literal(dtype, bytes.data() + i * size) + ",";
+    }
+    s += "\n};\n\n";
+  }
   s += "}  // namespace\n\n";
 
   auto emit_node = [&](size_t index, const Node& n) {
@@ -271,7 +307,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     std::string call = n.call.emit(in, out);
     if (n.call.counts_index_errors) call = "index_errors_ += " + call + ";";
     code += fmt::format("  // {} ({}) -> {}\n", n.name, n.op, tensor_comment(g.at(n.outputs[0])));
-    code += fmt::format("  I2X_OP_BEGIN({}, \"{}\");\n", index, n.name);
+    code += fmt::format("  I2X_OP_BEGIN({}, \"{}\", \"{}\");\n", index, n.name, n.op);
     size_t start = 0;
     while (start < call.size()) {
       size_t end = call.find('\n', start);
@@ -279,7 +315,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
       if (end > start) code += "  " + call.substr(start, end - start) + "\n";
       start = end + 1;
     }
-    code += fmt::format("  I2X_OP_END({}, \"{}\");\n", index, n.name);
+    code += fmt::format("  I2X_OP_END({}, \"{}\", \"{}\");\n", index, n.name, n.op);
     return code;
   };
 

@@ -8,9 +8,10 @@
 namespace i2x::codegen {
 
 Generated generate(const std::string& onnx_path, const std::string& card_path,
-                   const PassOptions& passes, const EmitOptions& emit) {
+                   const PassOptions& passes, const EmitOptions& emit,
+                   const ImportOptions& import) {
   Generated m;
-  m.graph = import_model(onnx_path, card_path);
+  m.graph = import_model(onnx_path, card_path, import);
   m.stats = run_passes(m.graph, passes);
   m.plan = plan_memory(m.graph);
   m.code = emit_model(m.graph, m.plan, m.stats, emit);
@@ -42,6 +43,9 @@ std::string report_json(const Generated& m) {
   r["in_place"] = m.plan.in_place;
   r["constant_bytes_before_dce"] = weights;
   r["attention"] = m.stats.attention;
+  r["weights_blob_bytes"] = m.code.blob.size();
+  r["weights_blob_fnv1a"] = m.code.blob_hash;
+  r["sizes"] = m.graph.sizes;
   return r.dump(2);
 }
 

@@ -191,6 +191,8 @@ int main(int argc, char** argv) {
   bool no_fuse_attention = false;
   int64_t blob_threshold = 256 * 1024;
   bool list_ops = false;
+  std::vector<std::string> dims;
+  std::string write_onnx;
   app.add_option("--onnx", onnx, "ONNX model");
   app.add_option("--card", card, "model card JSON (static inputs, shapes, sizes)");
   app.add_option("--out-dir", out_dir, "where <name>.h and <name>.cc go");
@@ -202,6 +204,11 @@ int main(int argc, char** argv) {
                  "constants above this many bytes go to <name>_weights.bin, linked with .incbin");
   app.add_flag("--no-fuse", no_fuse, "skip every fusion");
   app.add_flag("--no-fuse-attention", no_fuse_attention, "skip the GATv2 attention fusion only");
+  app.add_option("--dim", dims,
+                 "NAME=VALUE: generate for another value of a card size (e.g. N_max=64); "
+                 "fails when the graph bakes that size in where it cannot be re-set");
+  app.add_option("--write-onnx", write_onnx,
+                 "also write the (re-sized) ONNX file, for running peers on the same graph");
   app.add_option("--batch", batch, "file of lines 'name model.onnx [card.json]': generate all");
   app.add_option("--shards", shards, "batch: number of shard sources")->check(CLI::Range(1, 256));
   app.add_flag("--list-ops", list_ops, "print the supported operators");
@@ -223,8 +230,16 @@ int main(int argc, char** argv) {
     PassOptions passes;
     passes.fuse = !no_fuse;
     passes.fuse_attention = !no_fuse_attention;
-    const Generated m = generate(onnx, card, passes, emit);
+    ImportOptions import;
+    import.write_onnx = write_onnx;
+    for (const std::string& d : dims) {
+      const size_t eq = d.find('=');
+      if (eq == std::string::npos || eq == 0)
+        throw std::runtime_error("--dim wants NAME=VALUE, got " + d);
+      import.dims[d.substr(0, eq)] = std::stoll(d.substr(eq + 1));
+    }
     fs::create_directories(out_dir);
+    const Generated m = generate(onnx, card, passes, emit, import);
     write_if_changed(fs::path(out_dir) / (name + ".h"), m.code.header);
     write_if_changed(fs::path(out_dir) / (name + ".cc"), m.code.source);
     if (!m.code.blob.empty()) {

@@ -2,10 +2,13 @@
 
 #include <fmt/format.h>
 #include <onnx/onnx_pb.h>
+#include <openssl/evp.h>
 
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
 
 namespace i2x::codegen {
 namespace {
@@ -145,15 +148,248 @@ void apply_value_info(const onnx::ValueInfoProto& info, const CardTensor* card, 
   t->shape_known = true;
 }
 
+std::string sha256_hex(const std::string& bytes) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  if (EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr) != 1) {
+    throw GenerationError("SHA-256 failed");
+  }
+  std::string hex;
+  for (unsigned int i = 0; i < len; ++i) hex += fmt::format("{:02x}", md[i]);
+  return hex;
+}
+
+const char* card_dtype(int onnx_type) {
+  switch (onnx_type) {
+    case onnx::TensorProto::FLOAT:
+      return "float32";
+    case onnx::TensorProto::INT64:
+      return "int64";
+    case onnx::TensorProto::INT32:
+      return "int32";
+    case onnx::TensorProto::DOUBLE:
+      return "float64";
+    case onnx::TensorProto::BOOL:
+      return "bool";
+    case onnx::TensorProto::UINT8:
+      return "uint8";
+    case onnx::TensorProto::INT8:
+      return "int8";
+    default:
+      return "?";
+  }
+}
+
+// The card must describe this very ONNX file: its hash, and every graph input
+// and output by name, dtype and (where the file fixes it) shape.
+void check_card(const onnx::ModelProto& model, const std::string& bytes,
+                const std::string& onnx_path, const std::string& card_path) {
+  std::ifstream in(card_path);
+  nlohmann::json card;
+  try {
+    card = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw GenerationError(fmt::format("model card {}: {}", card_path, e.what()));
+  }
+  const std::string where = fmt::format("model card {} does not match {}", card_path, onnx_path);
+  if (card.contains("onnx_sha256")) {
+    const std::string want = card.at("onnx_sha256").get<std::string>();
+    const std::string got = sha256_hex(bytes);
+    if (want != got) {
+      throw GenerationError(
+          fmt::format("{}: onnx_sha256 is {}, the file's is {}", where, want, got));
+    }
+  }
+  std::set<std::string> initializers;
+  for (const auto& i : model.graph().initializer()) initializers.insert(i.name());
+  for (const char* section : {"inputs", "outputs"}) {
+    if (!card.contains(section)) continue;
+    const bool inputs = std::string(section) == "inputs";
+    std::map<std::string, const onnx::ValueInfoProto*> graph_values;
+    for (const auto& v : inputs ? model.graph().input() : model.graph().output()) {
+      if (initializers.count(v.name()) == 0) graph_values[v.name()] = &v;
+    }
+    std::set<std::string> named;
+    for (const auto& entry : card.at(section)) {
+      const std::string name = entry.value("name", "");
+      named.insert(name);
+      auto it = graph_values.find(name);
+      if (it == graph_values.end()) {
+        throw GenerationError(
+            fmt::format("{}: the card's {} '{}' is not a graph {}", where, section, name, section));
+      }
+      const auto& type = it->second->type().tensor_type();
+      if (entry.contains("dtype") &&
+          entry.at("dtype").get<std::string>() != card_dtype(type.elem_type())) {
+        throw GenerationError(fmt::format("{}: {} '{}' is {} in the card, {} in the graph", where,
+                                          section, name, entry.at("dtype").get<std::string>(),
+                                          card_dtype(type.elem_type())));
+      }
+      if (entry.contains("shape") && type.has_shape()) {
+        const auto want = entry.at("shape").get<std::vector<int64_t>>();
+        std::vector<int64_t> got;
+        bool fixed = true;
+        for (const auto& d : type.shape().dim()) {
+          fixed = fixed && d.has_dim_value();
+          got.push_back(d.has_dim_value() ? d.dim_value() : -1);
+        }
+        if (got.size() != want.size() || (fixed && got != want)) {
+          throw GenerationError(fmt::format("{}: {} '{}' has shape {} in the card, {} in the graph",
+                                            where, section, name, shape_string(want),
+                                            shape_string(got)));
+        }
+      }
+    }
+    for (const auto& [name, v] : graph_values) {
+      if (named.count(name) == 0) {
+        throw GenerationError(
+            fmt::format("{}: graph {} '{}' is missing from the card", where, section, name));
+      }
+    }
+  }
+}
+
+// Re-sizes one card size (e.g. N_max) throughout the model, before import.
+// Returns the names of the constants it rewrote.
+std::set<std::string> resize_dim(onnx::ModelProto& model, std::map<std::string, CardTensor>& card,
+                                 const Graph& g, const std::string& size, int64_t value) {
+  auto it = g.sizes.find(size);
+  if (it == g.sizes.end()) {
+    throw GenerationError(fmt::format("--dim {}: the model card has no size '{}'", size, size));
+  }
+  const int64_t old = it->second;
+  if (value <= 0) throw GenerationError(fmt::format("--dim {}={}: must be positive", size, value));
+  for (const auto& [other, v] : g.sizes) {
+    if (other != size && v == old) {
+      throw GenerationError(fmt::format(
+          "--dim {}: sizes '{}' and '{}' are both {}; a dimension of {} cannot be told apart", size,
+          size, other, old, old));
+    }
+  }
+  const std::string why = fmt::format("--dim {}={} (card value {})", size, value, old);
+  auto resize_shape = [&](std::vector<int64_t>& shape, const std::string& what, bool leading_ok) {
+    for (size_t i = 0; i < shape.size(); ++i) {
+      if (shape[i] != old) continue;
+      if (i != 0 || !leading_ok) {
+        throw GenerationError(
+            fmt::format("{}: {} has {} in dimension {} of {}; only the leading "
+                        "dimension of per-cycle tensors can be re-sized",
+                        why, what, old, i, shape_string(shape)));
+      }
+      shape[i] = value;
+    }
+  };
+  for (auto& [name, t] : card) {
+    if (t.has_shape) resize_shape(t.shape, "'" + name + "'", !t.is_static);
+  }
+  auto resize_value_info = [&](onnx::ValueInfoProto& v) {
+    auto* shape = v.mutable_type()->mutable_tensor_type()->mutable_shape();
+    for (int i = 0; i < shape->dim_size(); ++i) {
+      if (shape->dim(i).has_dim_value() && shape->dim(i).dim_value() == old && i == 0) {
+        shape->mutable_dim(i)->set_dim_value(value);
+      }
+    }
+  };
+  auto* graph = model.mutable_graph();
+  for (auto& v : *graph->mutable_input()) resize_value_info(v);
+  for (auto& v : *graph->mutable_output()) resize_value_info(v);
+  graph->clear_value_info();  // intermediate shapes went stale; they are inferred again
+
+  // Who reads each value, to tell a Reshape target from anything else.
+  std::map<std::string, std::vector<std::pair<const onnx::NodeProto*, int>>> readers;
+  for (const auto& n : graph->node()) {
+    for (int i = 0; i < n.input_size(); ++i) readers[n.input(i)].emplace_back(&n, i);
+  }
+  std::set<std::string> rewritten;
+  auto rewrite = [&](onnx::TensorProto& p, const std::string& name) {
+    Tensor t = tensor_from_proto(p, "constant '" + name + "'");
+    const bool in_shape = std::find(t.shape.begin(), t.shape.end(), old) != t.shape.end();
+    const bool integer = t.dtype == DType::kInt64 || t.dtype == DType::kInt32;
+    bool in_values = false;
+    if (integer && t.shape.size() <= 1) {
+      for (int64_t v : t.ints()) in_values = in_values || v == old;
+    }
+    if (!in_shape && !in_values) return;
+    std::vector<uint8_t> data;
+    if (in_shape) {
+      const size_t size = dtype_size(t.dtype);
+      bool uniform = t.shape[0] == old && t.data.size() >= size;
+      for (size_t i = size; uniform && i < t.data.size(); i += size) {
+        uniform = std::memcmp(t.data.data(), t.data.data() + i, size) == 0;
+      }
+      if (!uniform) {
+        throw GenerationError(fmt::format(
+            "{}: constant '{}' of shape {} is sized by {} and is not one value repeated along "
+            "its leading dimension: export the model at that size instead",
+            why, name, shape_string(t.shape), size));
+      }
+      std::vector<int64_t> shape = t.shape;
+      resize_shape(shape, "constant '" + name + "'", true);
+      int64_t count = 1;
+      for (int64_t d : shape) count *= d;
+      for (int64_t i = 0; i < count; ++i)
+        data.insert(data.end(), t.data.begin(), t.data.begin() + size);
+      p.clear_dims();
+      for (int64_t d : shape) p.add_dims(d);
+    } else {
+      // A shape baked into the graph: only Reshape targets with the size leading.
+      for (const auto& [node, slot] : readers[name]) {
+        if (node->op_type() != "Reshape" || slot != 1) {
+          throw GenerationError(fmt::format(
+              "{}: constant '{}' holds {} and feeds input {} of {} '{}', not a Reshape target", why,
+              name, old, slot, node->op_type(), node->name()));
+        }
+      }
+      std::vector<int64_t> v = t.ints();
+      for (size_t i = 0; i < v.size(); ++i) {
+        if (v[i] == old && i != 0) {
+          throw GenerationError(
+              fmt::format("{}: Reshape target '{}' = {} holds {} past its leading dimension", why,
+                          name, shape_string(v), old));
+        }
+      }
+      v[0] = value;
+      data.resize(t.data.size());
+      for (size_t i = 0; i < v.size(); ++i) {
+        if (t.dtype == DType::kInt64) {
+          std::memcpy(data.data() + i * 8, &v[i], 8);
+        } else {
+          const int32_t x = static_cast<int32_t>(v[i]);
+          std::memcpy(data.data() + i * 4, &x, 4);
+        }
+      }
+    }
+    p.clear_float_data();
+    p.clear_int32_data();
+    p.clear_int64_data();
+    p.clear_double_data();
+    p.clear_uint64_data();
+    p.set_raw_data(std::string(data.begin(), data.end()));
+    rewritten.insert(name);
+  };
+  for (auto& init : *graph->mutable_initializer()) rewrite(init, init.name());
+  for (auto& n : *graph->mutable_node()) {
+    if (n.op_type() != "Constant") continue;
+    for (auto& a : *n.mutable_attribute()) {
+      if (a.name() == "value" && a.has_t()) rewrite(*a.mutable_t(), n.output(0));
+    }
+  }
+  return rewritten;
+}
+
 }  // namespace
 
-Graph import_model(const std::string& onnx_path, const std::string& card_path) {
+Graph import_model(const std::string& onnx_path, const std::string& card_path,
+                   const ImportOptions& options) {
   onnx::ModelProto model;
   {
     std::ifstream in(onnx_path, std::ios::binary);
-    if (!in || !model.ParseFromIstream(&in)) {
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    if (!in || !model.ParseFromString(bytes.str())) {
       throw GenerationError("cannot read ONNX model " + onnx_path);
     }
+    if (!card_path.empty()) check_card(model, bytes.str(), onnx_path, card_path);
   }
   Graph g;
   for (const auto& opset : model.opset_import()) {
@@ -161,9 +397,22 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path) {
       g.opset = static_cast<int>(opset.version());
     }
   }
+  auto card = read_card(card_path, &g);
+  std::set<std::string> sized;
+  for (const auto& [size, value] : options.dims) {
+    if (card_path.empty()) throw GenerationError("--dim needs a model card");
+    const auto names = resize_dim(model, card, g, size, value);
+    sized.insert(names.begin(), names.end());
+    g.sizes[size] = value;
+  }
+  if (!options.write_onnx.empty()) {
+    std::ofstream out(options.write_onnx, std::ios::binary);
+    if (!out || !model.SerializeToOstream(&out)) {
+      throw GenerationError("cannot write " + options.write_onnx);
+    }
+  }
   const auto& graph = model.graph();
   g.name = graph.name();
-  const auto card = read_card(card_path, &g);
 
   for (const auto& init : graph.initializer()) {
     g.add_tensor(tensor_from_proto(init, "initializer"));
@@ -223,7 +472,13 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path) {
       throw GenerationError(fmt::format("graph output '{}' is never produced", out.name()));
     auto it = card.find(out.name());
     if (it != card.end()) g.at(id).meaning = it->second.meaning;
+    g.output_card_shapes.push_back(
+        it != card.end() && it->second.has_shape ? it->second.shape : std::vector<int64_t>{});
     g.outputs.push_back(id);
+  }
+  for (const std::string& name : sized) {
+    const int id = g.find(name);
+    if (id >= 0) g.at(id).sized = true;
   }
   return g;
 }

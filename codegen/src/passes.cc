@@ -16,7 +16,17 @@ bool all_inputs_constant(const Graph& g, const Node& n) {
                      [&](int id) { return id < 0 || g.at(id).is_constant(); });
 }
 
+bool any_input_sized(const Graph& g, const Node& n) {
+  return std::any_of(n.inputs.begin(), n.inputs.end(),
+                     [&](int id) { return id >= 0 && g.at(id).sized; });
+}
+
 void fold(Graph& g, Node& n) {
+  if (any_input_sized(g, n)) {
+    for (int id : n.outputs) {
+      if (id >= 0) g.at(id).sized = true;
+    }
+  }
   if (n.call.alias) {
     Tensor& out = g.at(n.outputs[0]);
     out.data = g.at(n.inputs[0]).data;
@@ -72,6 +82,11 @@ void lower_and_fold(Graph& g, PassStats* stats) {
     const bool produced_constant =
         !n.outputs.empty() && n.outputs[0] >= 0 && g.at(n.outputs[0]).is_constant();
     if (produced_constant) {
+      if (any_input_sized(g, n)) {
+        for (int id : n.outputs) {
+          if (id >= 0) g.at(id).sized = true;
+        }
+      }
       ++stats->folded;
       continue;
     }
@@ -220,8 +235,15 @@ PassStats run_passes(Graph& g, const PassOptions& options) {
   }
   if (options.fuse) fuse_matmul_bias_activation(g, &stats);
   hoist_static(g, &stats);
-  for (int id : g.outputs) {
-    if (!g.at(id).shape_known) throw GenerationError("output '" + g.at(id).name + "' has no shape");
+  for (size_t i = 0; i < g.outputs.size(); ++i) {
+    const Tensor& t = g.at(g.outputs[i]);
+    if (!t.shape_known) throw GenerationError("output '" + t.name + "' has no shape");
+    if (i < g.output_card_shapes.size() && !g.output_card_shapes[i].empty() &&
+        g.output_card_shapes[i] != t.shape) {
+      throw GenerationError(
+          fmt::format("output '{}': the graph computes shape {}, the model card says {}", t.name,
+                      shape_string(t.shape), shape_string(g.output_card_shapes[i])));
+    }
   }
   return stats;
 }

@@ -22,8 +22,10 @@ if(TARGET attention_model)
 endif()
 
 if(TARGET i2x_codegen)
-  i2x_test(codegen_generate_test SOURCES generate_test.cc DEPS i2x_codegen LABELS unit)
-  target_compile_definitions(codegen_generate_test PRIVATE I2X_TEST_MODELS="${models}")
+  i2x_test(codegen_generate_test SOURCES generate_test.cc
+           DEPS i2x_codegen nlohmann_json::nlohmann_json LABELS unit)
+  target_compile_definitions(codegen_generate_test PRIVATE I2X_TEST_MODELS="${models}"
+                             I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_custom_target(codegen_test_models DEPENDS ${model_outputs})
   add_dependencies(codegen_generate_test codegen_test_models)
 endif()

@@ -3,12 +3,37 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 
 namespace i2x::codegen {
 namespace {
 
 const std::string kModels = I2X_TEST_MODELS;
+const std::string kRealOnnx = std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/i2xtraj_rt.onnx";
+const std::string kRealCard = std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/model_card.json";
+
+// The committed model's card with one edit, written beside the test binary.
+std::string edited_card(const std::string& name, const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json card = nlohmann::json::parse(std::ifstream(kRealCard));
+  edit(card);
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("i2x_codegen_" + name + ".json")).string();
+  std::ofstream(path) << card.dump();
+  return path;
+}
+
+std::string error_of(const std::string& onnx, const std::string& card, ImportOptions import = {}) {
+  try {
+    generate(onnx, card, PassOptions{}, EmitOptions{}, import);
+  } catch (const GenerationError& e) {
+    return e.what();
+  }
+  return "";
+}
 
 Generated attention() {
   return generate(kModels + "/attention.onnx", kModels + "/attention.json", PassOptions{},
@@ -98,6 +123,88 @@ TEST(Generate, DynamicShapeWithoutACardFails) {
 
 TEST(Generate, MissingFileFails) {
   EXPECT_THROW(generate(kModels + "/nope.onnx", "", PassOptions{}, EmitOptions{}), GenerationError);
+}
+
+}  // namespace
+}  // namespace i2x::codegen
+
+namespace i2x::codegen {
+namespace {
+
+TEST(Generate, FusesEveryGatv2AttentionOfTheRealModelAndSaysWhyNotElsewhere) {
+  EmitOptions emit;
+  emit.blob_path = "/dev/null";
+  const Generated m = generate(kRealOnnx, kRealCard, PassOptions{}, emit);
+  int fused = 0;
+  int kept = 0;
+  for (const std::string& line : m.stats.attention) {
+    fused += line.find(": fused") != std::string::npos ? 1 : 0;
+    kept += line.find("not fused") != std::string::npos ? 1 : 0;
+  }
+  EXPECT_EQ(fused, 11);  // 2 + 3 per iteration of GATv2 layers, the map's, the proposals'
+  EXPECT_EQ(count_op(m.graph, "I2xGatv2"), 11);
+  EXPECT_EQ(count_op(m.graph, "LeakyRelu"), 0);
+  // The output softmax over the modes is no attention: it stays, with its reason.
+  EXPECT_EQ(kept, 1);
+  EXPECT_EQ(count_op(m.graph, "Softmax"), 1);
+  // Below the arena of the unfused graph, which materialises [N, K, k, D].
+  PassOptions unfused_attention;
+  unfused_attention.fuse_attention = false;
+  const Generated u = generate(kRealOnnx, kRealCard, unfused_attention, emit);
+  EXPECT_EQ(count_op(u.graph, "I2xGatv2"), 0);
+  EXPECT_LT(m.plan.arena_bytes * 2, u.plan.arena_bytes);
+}
+
+TEST(Generate, CardMustMatchTheOnnxFile) {
+  const std::string hash =
+      edited_card("hash", [](nlohmann::json& c) { c["onnx_sha256"] = std::string(64, '0'); });
+  EXPECT_NE(error_of(kRealOnnx, hash).find("onnx_sha256"), std::string::npos);
+  const std::string name =
+      edited_card("name", [](nlohmann::json& c) { c["inputs"][0]["name"] = "lane_attributes"; });
+  EXPECT_NE(error_of(kRealOnnx, name).find("'lane_attributes' is not a graph inputs"),
+            std::string::npos);
+  const std::string shape =
+      edited_card("shape", [](nlohmann::json& c) { c["outputs"][0]["shape"][1] = 5; });
+  EXPECT_NE(error_of(kRealOnnx, shape).find("traj_map' has shape"), std::string::npos);
+  const std::string dtype =
+      edited_card("dtype", [](nlohmann::json& c) { c["inputs"][1]["dtype"] = "float32"; });
+  EXPECT_NE(error_of(kRealOnnx, dtype).find("int64 in the graph"), std::string::npos);
+  const std::string missing = edited_card(
+      "missing", [](nlohmann::json& c) { c["outputs"].erase(c["outputs"].size() - 1); });
+  EXPECT_NE(error_of(kRealOnnx, missing).find("'mode_order' is missing from the card"),
+            std::string::npos);
+}
+
+TEST(Generate, ResizesTheAgentDimension) {
+  ImportOptions import;
+  import.dims["N_max"] = 64;
+  EmitOptions emit;
+  emit.blob_path = "/dev/null";
+  const Generated m = generate(kRealOnnx, kRealCard, PassOptions{}, emit, import);
+  EXPECT_EQ(m.graph.sizes.at("N_max"), 64);
+  const Tensor& traj = m.graph.at(m.graph.outputs[0]);
+  EXPECT_EQ(traj.shape, (std::vector<int64_t>{64, 6, 50, 2}));
+  EXPECT_EQ(m.graph.at(m.graph.outputs[3]).shape, (std::vector<int64_t>{6}));
+  // The same weights blob as at the card's size.
+  ImportOptions same;
+  same.dims["N_max"] = 256;
+  const Generated full = generate(kRealOnnx, kRealCard, PassOptions{}, emit, same);
+  EXPECT_EQ(m.code.blob_hash, full.code.blob_hash);
+  EXPECT_FALSE(m.code.blob_hash.empty());
+}
+
+TEST(Generate, ResizeFailsWhereTheSizeCannotBeToldApart) {
+  ImportOptions import;
+  import.dims["k_agents"] = 8;  // 16, as are k_lanes and L_max
+  EXPECT_NE(error_of(kRealOnnx, kRealCard, import).find("cannot be told apart"), std::string::npos);
+  ImportOptions unknown;
+  unknown.dims["agents"] = 8;
+  EXPECT_NE(error_of(kRealOnnx, kRealCard, unknown).find("has no size 'agents'"),
+            std::string::npos);
+  // lanes_count (512) sizes static inputs and lane tensors inside the graph.
+  ImportOptions lanes;
+  lanes.dims["lanes_count"] = 256;
+  EXPECT_NE(error_of(kRealOnnx, kRealCard, lanes), "");
 }
 
 }  // namespace

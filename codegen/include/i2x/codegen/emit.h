@@ -25,6 +25,7 @@ struct EmittedModel {
   std::string header;
   std::string source;
   std::vector<uint8_t> blob;  // write to EmitOptions::blob_path when not empty
+  std::string blob_hash;      // FNV-1a of the blob, names its symbols
 };
 
 // A C++ identifier for a tensor name (card and ONNX names may hold '.', '/', ':').

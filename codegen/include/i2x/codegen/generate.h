@@ -5,6 +5,7 @@
 
 #include "i2x/codegen/emit.h"
 #include "i2x/codegen/ir.h"
+#include "i2x/codegen/onnx_import.h"
 #include "i2x/codegen/passes.h"
 #include "i2x/codegen/planner.h"
 
@@ -18,7 +19,8 @@ struct Generated {
 };
 
 Generated generate(const std::string& onnx_path, const std::string& card_path,
-                   const PassOptions& passes, const EmitOptions& emit);
+                   const PassOptions& passes, const EmitOptions& emit,
+                   const ImportOptions& import = {});
 
 // A JSON report: op counts, arena size against its lower bound, pass stats.
 std::string report_json(const Generated& m);

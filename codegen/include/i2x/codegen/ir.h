@@ -88,6 +88,9 @@ struct Tensor {
   std::vector<uint8_t> data;  // kConstant only
   QuantParams quant;
   std::string meaning;  // from the model card
+  // A constant whose contents depend on a size re-set at generation time
+  // (--dim): kept out of the weights blob, so every size shares one blob.
+  bool sized = false;
 
   int64_t elements() const;
   size_t bytes() const { return static_cast<size_t>(elements()) * dtype_size(dtype); }
@@ -158,6 +161,9 @@ struct Graph {
   std::vector<int> inputs;  // run() and init() inputs, card order
   std::vector<int> outputs;
   std::map<std::string, int64_t> sizes;  // model card `sizes`
+  // The card's shape of each output (empty when the card has none), checked
+  // against the inferred shapes after the passes.
+  std::vector<std::vector<int64_t>> output_card_shapes;
   std::unordered_map<std::string, int> by_name;
 
   int add_tensor(Tensor t);

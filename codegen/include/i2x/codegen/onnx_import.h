@@ -1,6 +1,8 @@
 // Reads an ONNX model and its model card (JSON beside it) into the IR.
 #pragma once
 
+#include <cstdint>
+#include <map>
 #include <string>
 
 #include "i2x/codegen/ir.h"
@@ -10,6 +12,19 @@ namespace i2x::codegen {
 // The card names the static inputs (computed once in init()), fixes every
 // input's shape and carries `sizes`; without a card every input is per-cycle
 // and must have a static shape in the ONNX file. Throws GenerationError.
-Graph import_model(const std::string& onnx_path, const std::string& card_path);
+//
+// With a card, the ONNX file must match it: onnx_sha256 (when the card has
+// one), every input and output by name, dtype and shape.
+struct ImportOptions {
+  // Card size name -> value to generate for (e.g. N_max=64): the leading dim
+  // of every per-cycle input and output that has the card's value, and every
+  // constant baked from it by the exporter (Reshape targets, uniform fills),
+  // take the new value; anything else holding that size fails generation.
+  std::map<std::string, int64_t> dims;
+  std::string write_onnx;  // write the (re-sized) ONNX file here, for peers
+};
+
+Graph import_model(const std::string& onnx_path, const std::string& card_path,
+                   const ImportOptions& options = {});
 
 }  // namespace i2x::codegen
