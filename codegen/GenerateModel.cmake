@@ -1,12 +1,16 @@
 # i2x_generate_model(<target> ONNX <model.onnx> [CARD <card.json>]
 #                    [NAMESPACE <ns>] [CLASS <name>] [DEPENDS <files>...]
+#                    [DIMS <size>=<value>...] [WRITE_ONNX <file.onnx>]
 #                    [EXTRA_ARGS <i2x-codegen options>...])
 # Generates <target>.h / <target>.cc at build time and builds them into the
 # static library <target> (include "<target>.h"). Generated code builds with
 # the project's warnings as errors. Returns silently when no generator is
 # available (a cross build without I2X_HOST_CODEGEN).
+# DIMS re-sizes card sizes (e.g. DIMS N_max=64: the model for 64 agents); all
+# sizes of one model share one weights blob in a binary. WRITE_ONNX also
+# writes the re-sized ONNX file (for peers), as a by-product.
 function(i2x_generate_model target)
-  cmake_parse_arguments(A "" "ONNX;CARD;NAMESPACE;CLASS" "DEPENDS;EXTRA_ARGS" ${ARGN})
+  cmake_parse_arguments(A "" "ONNX;CARD;NAMESPACE;CLASS;WRITE_ONNX" "DEPENDS;EXTRA_ARGS;DIMS" ${ARGN})
   if(NOT I2X_CODEGEN_COMMAND)
     return()
   endif()
@@ -21,6 +25,15 @@ function(i2x_generate_model target)
   if(A_CARD)
     set(card_args --card "${A_CARD}")
   endif()
+  set(dim_args "")
+  foreach(d ${A_DIMS})
+    list(APPEND dim_args --dim ${d})
+  endforeach()
+  set(onnx_out "")
+  if(A_WRITE_ONNX)
+    list(APPEND dim_args --write-onnx "${A_WRITE_ONNX}")
+    set(onnx_out "${A_WRITE_ONNX}")
+  endif()
   set(generator_dep "")
   if(TARGET i2x-codegen)
     set(generator_dep i2x-codegen)
@@ -31,8 +44,8 @@ function(i2x_generate_model target)
     OUTPUT "${out}/${target}.h" "${out}/${target}.cc"
     COMMAND ${I2X_CODEGEN_COMMAND} --onnx "${A_ONNX}" ${card_args} --out-dir "${out}"
             --name ${target} --namespace ${A_NAMESPACE} --class ${A_CLASS}
-            --report "${out}/${target}_report.json" ${A_EXTRA_ARGS}
-    BYPRODUCTS "${out}/${target}_weights.bin"
+            --report "${out}/${target}_report.json" ${dim_args} ${A_EXTRA_ARGS}
+    BYPRODUCTS "${out}/${target}_weights.bin" "${out}/${target}_report.json" ${onnx_out}
     DEPENDS "${A_ONNX}" ${A_CARD} ${A_DEPENDS} ${generator_dep}
     COMMENT "i2x-codegen ${target}"
     VERBATIM)

@@ -13,7 +13,7 @@
 namespace i2x::kernels {
 namespace {
 
-constexpr int kD = 8;
+constexpr int kD = 16;
 constexpr int kH = 2;
 
 std::vector<float> random_floats(size_t n, std::mt19937* rng) {

@@ -72,38 +72,62 @@ inline const float* gatv2_row(const Gatv2Rows& r, int64_t b, int64_t q, int64_t 
 // bias: null or strided per (b, q, e, h); out: [batch, queries, D] (heads
 // concatenated). Returns the number of out-of-range gather indices met
 // (counted once per key row and query row that reads it).
+//
+// The loops are written so the compiler vectorises them without reassociating
+// anything it must not: every inner loop is elementwise over 16 lanes, the
+// score dot products keep 16 partial sums (summed in a fixed order), and a
+// missing second source or an out-of-range row reads a row of zeros (x + 0
+// is x), so there are no branches in the inner loops.
 template <int D, int H>
 int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2Operands& ops,
                             const float* score_weight, const float* bias, float* out) {
   static_assert(D % H == 0, "the heads split D evenly");
   constexpr int kHeadDim = D / H;
+  constexpr int kLanes = 16;
+  static_assert(D % kLanes == 0, "D is a multiple of 16");
+  alignas(64) static constexpr float kZeros[D] = {};
+  alignas(64) float weight_t[H][D];  // score weight per head, contiguous over D
+  for (int d = 0; d < D; ++d) {
+    for (int h = 0; h < H; ++h) weight_t[h][d] = score_weight[d * H + h];
+  }
   int64_t bad = 0;
-  float scores[kGatv2MaxKeys * H];
-  float z[D];
+  alignas(64) float scores[kGatv2MaxKeys * H];
+  alignas(64) float z[D];
   const int64_t keys = s.keys < kGatv2MaxKeys ? s.keys : kGatv2MaxKeys;
+  const float alpha = s.alpha;
+  auto row_or_zeros = [&](const Gatv2Rows& r, int64_t b, int64_t q, int64_t e) {
+    const float* row = detail::gatv2_row(r, b, q, e);
+    bad += row == nullptr ? 1 : 0;
+    return row != nullptr ? row : kZeros;
+  };
   for (int64_t b = 0; b < s.batch; ++b) {
     for (int64_t q = 0; q < s.queries; ++q) {
       const float* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
       for (int64_t e = 0; e < keys; ++e) {
-        const float* k0 = detail::gatv2_row(ops.key[0], b, q, e);
-        const float* k1 = ops.key_count > 1 ? detail::gatv2_row(ops.key[1], b, q, e) : nullptr;
-        bad += (k0 == nullptr && ops.key[0].index != nullptr) +
-               (ops.key_count > 1 && k1 == nullptr && ops.key[1].index != nullptr);
+        const float* k0 = row_or_zeros(ops.key[0], b, q, e);
+        const float* k1 = ops.key_count > 1 ? row_or_zeros(ops.key[1], b, q, e) : kZeros;
         for (int d = 0; d < D; ++d) {
-          float k = k0 != nullptr ? k0[d] : 0.0f;
-          if (ops.key_count > 1) k = k + (k1 != nullptr ? k1[d] : 0.0f);
-          const float x = qrow[d] + k;
-          z[d] = x >= 0.0f ? x : x * s.alpha;
+          const float x = qrow[d] + (k0[d] + k1[d]);
+          const float y = x * alpha;
+          z[d] = x >= 0.0f ? x : y;
         }
-        float acc[H] = {};
-        for (int d = 0; d < D; ++d) {
-          for (int h = 0; h < H; ++h) acc[h] += z[d] * score_weight[d * H + h];
+        // 16 partial sums per head, then a fixed pairwise tree.
+        alignas(64) float part[H][kLanes] = {};
+        for (int h = 0; h < H; ++h) {
+          for (int d = 0; d < D; d += kLanes) {
+            for (int j = 0; j < kLanes; ++j) part[h][j] += z[d + j] * weight_t[h][d + j];
+          }
+        }
+        for (int width = kLanes / 2; width >= 1; width /= 2) {
+          for (int h = 0; h < H; ++h) {
+            for (int j = 0; j < width; ++j) part[h][j] += part[h][j + width];
+          }
         }
         for (int h = 0; h < H; ++h) {
           scores[e * H + h] = bias == nullptr
-                                  ? acc[h]
-                                  : acc[h] + bias[b * s.bias_stride[0] + q * s.bias_stride[1] +
-                                                  e * s.bias_stride[2] + h * s.bias_stride[3]];
+                                  ? part[h][0]
+                                  : part[h][0] + bias[b * s.bias_stride[0] + q * s.bias_stride[1] +
+                                                      e * s.bias_stride[2] + h * s.bias_stride[3]];
         }
       }
       for (int h = 0; h < H; ++h) {
@@ -117,21 +141,22 @@ int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2
         const float scale = 1.0f / sum;
         for (int64_t e = 0; e < keys; ++e) scores[e * H + h] *= scale;
       }
-      float* o = out + (b * s.queries + q) * D;
-      for (int d = 0; d < D; ++d) o[d] = 0.0f;
+      alignas(64) float acc[D] = {};
       for (int64_t e = 0; e < keys; ++e) {
         const float* v0 = detail::gatv2_row(ops.value[0], b, q, e);
-        const float* v1 = ops.value_count > 1 ? detail::gatv2_row(ops.value[1], b, q, e) : nullptr;
+        const float* v1 = ops.value_count > 1 ? detail::gatv2_row(ops.value[1], b, q, e) : kZeros;
+        v0 = v0 != nullptr ? v0 : kZeros;
+        v1 = v1 != nullptr ? v1 : kZeros;
         for (int h = 0; h < H; ++h) {
           const float a = scores[e * H + h];
           for (int j = 0; j < kHeadDim; ++j) {
             const int d = h * kHeadDim + j;
-            float v = v0 != nullptr ? v0[d] : 0.0f;
-            if (ops.value_count > 1) v = v + (v1 != nullptr ? v1[d] : 0.0f);
-            o[d] += a * v;
+            acc[d] += a * (v0[d] + v1[d]);
           }
         }
       }
+      float* o = out + (b * s.queries + q) * D;
+      for (int d = 0; d < D; ++d) o[d] = acc[d];
     }
   }
   return bad;
