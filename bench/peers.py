@@ -1,15 +1,21 @@
 #!/usr/bin/env python3
-"""The generated float model against its peers on the same ONNX file and the
-same inputs, single thread, measured in the same run: ONNX Runtime (npm
-onnxruntime-node, every graph optimisation) and PyTorch eager (OpenBLAS). Prints
-each one's median time per cycle, the ratios, and the achieved GFLOP/s against
-this core's float matmul ceiling (bench/matmul_ceiling_bench, 512^3 SGEMM).
+"""The generated float model against its peers on the same ONNX graph and the
+same inputs at N = 16, 64, 128, 256 agents, single thread, measured in the same
+run: ONNX Runtime (npm onnxruntime-node, every graph optimisation) on the ONNX
+file i2x-codegen re-sized for that N (the same file the generated code comes
+from), and PyTorch eager (OpenBLAS) on the same inputs. Prints each one's
+median time per cycle, the ratios, the achieved GFLOP/s against this core's
+float matmul ceiling (bench/matmul_ceiling_bench, 512^3 SGEMM), and the memory
+report (arena, the planner's lower bound, weights, peak stack of run()).
 
-    /usr/bin/python3 bench/peers.py [--build build/host-native] [--runs 20]
+    /usr/bin/python3 bench/peers.py [--build build/host-native] [--runs 20] [--json FILE]
 
-Build the benchmarks first (cmake --build --preset host-native), and install ONNX
-Runtime once with scripts/install-ort.sh. The machine may be shared: every peer
-is timed in this one run, and medians are reported; compare ratios, not times.
+Build the benchmarks first (cmake --build --preset host-native --target
+i2xtraj_rt_bench matmul_ceiling_bench), and install ONNX Runtime once with
+scripts/install-ort.sh. The machine may be shared: every peer is timed in this
+one run, and medians are reported; compare ratios, not times. Besides wall
+time the generated code's CPU time is shown, which other processes on the
+machine inflate less.
 """
 import argparse
 import json
@@ -31,7 +37,9 @@ from i2xtraj import export, ort  # noqa: E402
 from i2xtraj.train import load_checkpoint  # noqa: E402
 
 MODEL_DIR = REPO / "models" / "i2xtraj-rt"
-SCENE = MODEL_DIR / "golden" / "scene_00"
+# 10 agents: every size holds the whole scene (bench/i2xtraj_scene.h uses the same).
+SCENE = MODEL_DIR / "golden" / "scene_01"
+SIZES = (16, 64, 128, 256)
 
 
 def matmul_flops(model_path):
@@ -61,28 +69,27 @@ def run_json(cmd, env=None):
     return json.loads(out.stdout)
 
 
-def time_generated(build, runs):
+def time_generated(build, runs, n):
+    """Median wall and CPU ms per cycle at N = n, and the memory counters."""
     res = run_json([str(build / "bench/i2xtraj_rt_bench"), "--benchmark_format=json",
-                    f"--benchmark_repetitions={runs}", "--benchmark_min_time=0.05"])
-    times = [b["real_time"] for b in res["benchmarks"] if b.get("run_type") == "iteration"]
-    return statistics.median(times)
+                    f"--benchmark_filter=I2xTrajRtN{n}>", f"--benchmark_repetitions={runs}",
+                    "--benchmark_min_time=0.05"])
+    its = [b for b in res["benchmarks"] if b.get("run_type") == "iteration"]
+    mem = {k: its[0][k] for k in ("arena_MB", "peak_live_MB", "weights_MB", "stack_KB")}
+    return statistics.median(b["real_time"] for b in its), statistics.median(b["cpu_time"] for b in its), mem
 
 
-def time_ort(inputs, runs):
+def time_ort(model, inputs, runs):
     if not ort.available():
         subprocess.run(["bash", str(REPO / "scripts/install-ort.sh")], check=True, stdout=subprocess.DEVNULL)
     with tempfile.TemporaryDirectory(prefix="i2x-peers-") as tmp:
         ort.write_tensors(Path(tmp), inputs, "inputs.json")
         env = dict(os.environ, I2X_ORT_NODE_MODULES=str(ort.node_modules()))
-        res = run_json(["node", str(REPO / "bench/ort_time.js"), str(MODEL_DIR / "i2xtraj_rt.onnx"), tmp,
-                        str(runs)], env=env)
+        res = run_json(["node", str(REPO / "bench/ort_time.js"), str(model), tmp, str(runs)], env=env)
     return res["median_ms"]
 
 
-def time_torch(inputs, runs):
-    import torch
-    torch.set_num_threads(1)
-    net, _ = load_checkpoint(MODEL_DIR / export.WEIGHTS_FILE)
+def time_torch(net, inputs, runs):
     for _ in range(3):
         export.torch_outputs(net, inputs)
     times = []
@@ -101,34 +108,45 @@ def matmul_ceiling(build):
 
 
 def main():
+    import torch
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--build", default=str(REPO / "build/host-native"))
     p.add_argument("--runs", type=int, default=20)
+    p.add_argument("--sizes", default=",".join(map(str, SIZES)))
     p.add_argument("--json", help="also write the numbers here")
     a = p.parse_args()
     build = Path(a.build)
-    net_n_max = 256
-    inputs = export.load_golden_inputs(SCENE, net_n_max)
-    flops = matmul_flops(MODEL_DIR / "i2xtraj_rt.onnx")
-
-    generated = time_generated(build, a.runs)
-    onnxruntime = time_ort(inputs, a.runs)
-    torch_ms = time_torch(inputs, a.runs)
+    torch.set_num_threads(1)
+    net, _ = load_checkpoint(MODEL_DIR / export.WEIGHTS_FILE)
     ceiling = matmul_ceiling(build)
-    achieved = flops / (generated * 1e-3) / 1e9
-    rows = [("generated (i2x-codegen, float)", generated), ("ONNX Runtime 1 thread", onnxruntime),
-            ("PyTorch eager 1 thread", torch_ms)]
-    print(f"I2XTraj-RT, N_max = {net_n_max}, one cycle, median of {a.runs}")
-    for name, ms in rows:
-        print(f"  {name:34s} {ms:9.2f} ms   {ms / generated:5.2f}x the generated time")
-    print(f"  speed-up of the generated code: {onnxruntime / generated:.2f}x over ONNX Runtime, "
-          f"{torch_ms / generated:.2f}x over PyTorch")
-    print(f"  matmul work {flops / 1e9:.2f} GFLOP per cycle: generated code achieves {achieved:.1f} GFLOP/s, "
-          f"{100 * achieved / ceiling:.0f} % of this core's {ceiling:.0f} GFLOP/s SGEMM ceiling")
+    results = []
+    for n in (int(x) for x in a.sizes.split(",")):
+        model = build / "bench" / f"i2xtraj_rt_n{n}.onnx"  # written by i2x-codegen --dim N_max=n
+        inputs = export.load_golden_inputs(SCENE, n)
+        flops = matmul_flops(model)
+        wall, cpu, mem = time_generated(build, a.runs, n)
+        onnxruntime = time_ort(model, inputs, a.runs)
+        torch_ms = time_torch(net, inputs, a.runs)
+        results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu, "onnxruntime_ms": onnxruntime,
+                        "torch_ms": torch_ms, "matmul_gflop": flops / 1e9,
+                        "achieved_gflops": flops / (wall * 1e-3) / 1e9,
+                        "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall, **mem})
+    print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {SCENE.name}; "
+          f"SGEMM ceiling {ceiling:.0f} GFLOP/s")
+    print(f"{'N':>4} {'generated':>10} {'(cpu)':>8} {'ORT':>9} {'PyTorch':>9} {'ORT/gen':>8} {'torch/gen':>9} "
+          f"{'GFLOP':>6} {'GFLOP/s':>8} {'ceil%':>6}")
+    for r in results:
+        print(f"{r['N']:>4} {r['generated_ms']:>8.2f}ms {r['generated_cpu_ms']:>6.2f}ms {r['onnxruntime_ms']:>7.2f}ms "
+              f"{r['torch_ms']:>7.2f}ms {r['ort_over_generated']:>7.2f}x {r['torch_over_generated']:>8.2f}x "
+              f"{r['matmul_gflop']:>6.3f} {r['achieved_gflops']:>8.1f} {100 * r['achieved_gflops'] / ceiling:>5.0f}%")
+    print("memory of the generated model:")
+    for r in results:
+        total = r["arena_MB"] + r["weights_MB"]
+        print(f"  N = {r['N']:>3}: arena {r['arena_MB']:.2f} MB (planner lower bound {r['peak_live_MB']:.2f} MB) "
+              f"+ weights {r['weights_MB']:.2f} MB = {total:.2f} MB; peak stack of run() {r['stack_KB']:.1f} KB")
     if a.json:
-        Path(a.json).write_text(json.dumps({"generated_ms": generated, "onnxruntime_ms": onnxruntime,
-                                            "torch_ms": torch_ms, "matmul_gflop": flops / 1e9,
-                                            "ceiling_gflops": ceiling, "achieved_gflops": achieved}, indent=1))
+        Path(a.json).write_text(json.dumps({"ceiling_gflops": ceiling, "scene": SCENE.name, "runs": a.runs,
+                                            "sizes": results}, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <map>
+#include <optional>
 #include <set>
 
 #include "i2x/codegen/ops.h"
@@ -175,6 +177,117 @@ void fuse_matmul_bias_activation(Graph& g, PassStats* stats) {
   g.nodes = std::move(kept);
 }
 
+void factor_shared_matmul(Graph& g, PassStats* stats) {
+  const std::vector<int> consumers = consumer_counts(g);
+  std::vector<int> producer(g.tensors.size(), -1);
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    for (int id : g.nodes[i].outputs) {
+      if (id >= 0) producer[static_cast<size_t>(id)] = static_cast<int>(i);
+    }
+  }
+  // t = A W, or t = c + A W with c a constant row: (matmul node, bias-add node or -1).
+  struct Linear {
+    int matmul = -1;
+    int bias_add = -1;
+    int bias = -1;
+  };
+  auto linear = [&](int t) -> std::optional<Linear> {
+    if (consumers[static_cast<size_t>(t)] != 1) return std::nullopt;
+    const int p = producer[static_cast<size_t>(t)];
+    if (p < 0) return std::nullopt;
+    const Node& n = g.nodes[static_cast<size_t>(p)];
+    auto plain = [&](int node) {
+      const Node& m = g.nodes[static_cast<size_t>(node)];
+      return m.op == "MatMul" && g.at(m.inputs[1]).is_constant() &&
+             g.at(m.inputs[1]).shape.size() == 2 && g.at(m.inputs[0]).dtype == DType::kFloat;
+    };
+    if (plain(p)) return Linear{p, -1, -1};
+    if (n.op != "Add") return std::nullopt;
+    for (int side = 0; side < 2; ++side) {
+      const int c = n.inputs[static_cast<size_t>(side)];
+      const int m = n.inputs[static_cast<size_t>(1 - side)];
+      const int mp = producer[static_cast<size_t>(m)];
+      if (g.at(c).is_constant() && g.at(c).shape.size() == 1 && mp >= 0 && plain(mp) &&
+          consumers[static_cast<size_t>(m)] == 1 && g.at(c).elements() == g.at(m).shape.back()) {
+        return Linear{mp, p, c};
+      }
+    }
+    return std::nullopt;
+  };
+  std::set<size_t> removed;
+  std::map<size_t, std::vector<Node>> replace;  // at the Add's place
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    const Node& n = g.nodes[i];
+    if (n.op != "Add" || n.inputs.size() != 2 || removed.count(i) != 0) continue;
+    auto x = linear(n.inputs[0]);
+    auto y = linear(n.inputs[1]);
+    if (!x || !y || (x->bias >= 0 && y->bias >= 0)) continue;
+    if (x->bias < 0 && y->bias >= 0) std::swap(x, y);
+    const Node& mx = g.nodes[static_cast<size_t>(x->matmul)];
+    const Node& my = g.nodes[static_cast<size_t>(y->matmul)];
+    const Tensor& a = g.at(mx.inputs[0]);
+    const Tensor& b = g.at(my.inputs[0]);
+    const Tensor& wx = g.at(mx.inputs[1]);
+    const Tensor& wy = g.at(my.inputs[1]);
+    if (a.shape != b.shape || a.dtype != b.dtype || wx.shape != wy.shape || wx.data != wy.data)
+      continue;
+    if (g.at(n.outputs[0]).shape != g.at(mx.outputs[0]).shape) continue;  // no broadcast
+    for (int r : {x->matmul, y->matmul, x->bias_add}) {
+      if (r >= 0 && removed.count(static_cast<size_t>(r)) != 0) goto next;
+    }
+    {
+      // A W + B W (+ c) = (A + B) W (+ c): one product instead of two.
+      Tensor sum;
+      sum.name = g.at(n.outputs[0]).name + "/factored_sum";
+      const int sum_id = g.add_tensor(std::move(sum));
+      Node add;
+      add.name = n.name + "/factored";
+      add.op = "Add";
+      add.inputs = {mx.inputs[0], my.inputs[0]};
+      add.outputs = {sum_id};
+      Node mm = g.nodes[static_cast<size_t>(x->matmul)];
+      mm.inputs[0] = sum_id;
+      std::vector<Node> seq;
+      lower_node(g, add);
+      seq.push_back(std::move(add));
+      if (x->bias >= 0) {
+        Node bias_add = g.nodes[static_cast<size_t>(x->bias_add)];
+        Tensor product;
+        product.name = g.at(n.outputs[0]).name + "/factored_product";
+        const int product_id = g.add_tensor(std::move(product));
+        mm.outputs = {product_id};
+        lower_node(g, mm);
+        bias_add.inputs = {x->bias, product_id};
+        bias_add.outputs = {n.outputs[0]};
+        lower_node(g, bias_add);
+        seq.push_back(std::move(mm));
+        seq.push_back(std::move(bias_add));
+        removed.insert(static_cast<size_t>(x->bias_add));
+      } else {
+        mm.outputs = {n.outputs[0]};
+        lower_node(g, mm);
+        seq.push_back(std::move(mm));
+      }
+      removed.insert(static_cast<size_t>(x->matmul));
+      removed.insert(static_cast<size_t>(y->matmul));
+      removed.insert(i);
+      replace[i] = std::move(seq);
+      ++stats->fused;
+    }
+  next:;
+  }
+  std::vector<Node> kept;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    auto it = replace.find(i);
+    if (it != replace.end()) {
+      for (Node& n : it->second) kept.push_back(std::move(n));
+    } else if (removed.count(i) == 0) {
+      kept.push_back(std::move(g.nodes[i]));
+    }
+  }
+  g.nodes = std::move(kept);
+}
+
 void eliminate_dead_nodes(Graph& g, PassStats* stats) {
   std::vector<bool> needed(g.tensors.size(), false);
   for (int id : g.outputs) needed[static_cast<size_t>(id)] = true;
@@ -229,6 +342,7 @@ PassStats run_passes(Graph& g, const PassOptions& options) {
   PassStats stats;
   lower_and_fold(g, &stats);
   eliminate_dead_nodes(g, &stats);
+  if (options.fuse) factor_shared_matmul(g, &stats);
   if (options.fuse && options.fuse_attention) {
     fuse_gatv2_attention(g, &stats);
     eliminate_dead_nodes(g, &stats);

@@ -9,11 +9,7 @@
 'use strict';
 const fs = require('fs');
 const path = require('path');
-
-const ortDir = process.env.I2X_ORT_NODE_MODULES;
-const ort = require(ortDir ? path.join(ortDir, 'onnxruntime-node') : 'onnxruntime-node');
-
-const arrayTypes = {float32: Float32Array, int64: BigInt64Array};
+const {loadOrt, readFeeds, createSession} = require('./ort_tensors.js');
 
 async function main() {
   const [modelPath, dir] = process.argv.slice(2);
@@ -21,20 +17,9 @@ async function main() {
     console.error('usage: node ort_run.js MODEL.onnx DIR');
     process.exit(2);
   }
-  const specs = JSON.parse(fs.readFileSync(path.join(dir, 'inputs.json'), 'utf8'));
-  const feeds = {};
-  for (const spec of specs) {
-    const ArrayType = arrayTypes[spec.dtype];
-    if (!ArrayType) throw new Error(`input ${spec.name}: unsupported dtype ${spec.dtype}`);
-    const bytes = fs.readFileSync(path.join(dir, spec.file));
-    const data = new ArrayType(bytes.buffer, bytes.byteOffset, bytes.byteLength / ArrayType.BYTES_PER_ELEMENT);
-    feeds[spec.name] = new ort.Tensor(spec.dtype, data, spec.shape);
-  }
-  const session = await ort.InferenceSession.create(modelPath, {
-    intraOpNumThreads: 1,
-    interOpNumThreads: 1,
-    graphOptimizationLevel: 'all',
-  });
+  const ort = loadOrt();
+  const feeds = readFeeds(ort, dir);
+  const session = await createSession(ort, modelPath);
   const results = await session.run(feeds);
   const written = [];
   for (const name of session.outputNames) {

@@ -28,6 +28,9 @@ void lower_and_fold(Graph& g, PassStats* stats);
 // MatMul + Add(bias over the last axis) [+ Relu/LeakyRelu/Sigmoid/Tanh], and
 // Gemm + activation, become one kernel call with an epilogue.
 void fuse_matmul_bias_activation(Graph& g, PassStats* stats);
+// A W + B W (+ c) with one constant W (by value) and A, B of one shape
+// becomes (A + B) W (+ c): the exporter projects keys and their edges apart.
+void factor_shared_matmul(Graph& g, PassStats* stats);
 // GATv2 attention (gather, edge add, LeakyReLU, score projection, masked
 // softmax over the keys, weighted sum) becomes one I2xGatv2 kernel call where
 // the exporter's pattern matches exactly; elsewhere the unfused ops stay.

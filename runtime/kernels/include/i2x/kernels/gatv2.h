@@ -16,6 +16,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include "i2x/kernels/gather.h"
 
@@ -50,6 +51,30 @@ struct Gatv2Shape {
 constexpr int64_t kGatv2MaxKeys = 128;
 
 namespace detail {
+
+// exp(x) for the softmax, written so the compiler vectorises a loop of it
+// (std::exp is a scalar call): Cephes' expf polynomial after a range
+// reduction by round-to-nearest through the 1.5 * 2^23 trick. Relative error
+// about 2e-7 on [-87, 88]; below -87 (a masked key) it returns exp(-87),
+// about 1.6e-38, where the reference has 0.
+inline float gatv2_exp(float x) {
+  x = x < -87.0f ? -87.0f : (x > 88.0f ? 88.0f : x);
+  constexpr float kRound = 12582912.0f;  // 1.5 * 2^23
+  const float n = (x * 1.44269504088896341f + kRound) - kRound;
+  float r = x - n * 0.693359375f;
+  r = r - n * -2.12194440e-4f;
+  float p = 1.9875691500E-4f;
+  p = p * r + 1.3981999507E-3f;
+  p = p * r + 8.3334519073E-3f;
+  p = p * r + 4.1665795894E-2f;
+  p = p * r + 1.6666665459E-1f;
+  p = p * r + 5.0000001201E-1f;
+  p = p * r * r + r + 1.0f;
+  const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof(scale));
+  return p * scale;
+}
 
 // The row of source `r` for (b, q, e), or null when its gather index is out of range.
 inline const float* gatv2_row(const Gatv2Rows& r, int64_t b, int64_t q, int64_t e) {
@@ -91,7 +116,7 @@ int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2
     for (int h = 0; h < H; ++h) weight_t[h][d] = score_weight[d * H + h];
   }
   int64_t bad = 0;
-  alignas(64) float scores[kGatv2MaxKeys * H];
+  alignas(64) float scores[H][kGatv2MaxKeys];
   alignas(64) float z[D];
   const int64_t keys = s.keys < kGatv2MaxKeys ? s.keys : kGatv2MaxKeys;
   const float alpha = s.alpha;
@@ -124,22 +149,21 @@ int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2
           }
         }
         for (int h = 0; h < H; ++h) {
-          scores[e * H + h] = bias == nullptr
-                                  ? part[h][0]
-                                  : part[h][0] + bias[b * s.bias_stride[0] + q * s.bias_stride[1] +
-                                                      e * s.bias_stride[2] + h * s.bias_stride[3]];
+          scores[h][e] = bias == nullptr
+                             ? part[h][0]
+                             : part[h][0] + bias[b * s.bias_stride[0] + q * s.bias_stride[1] +
+                                                 e * s.bias_stride[2] + h * s.bias_stride[3]];
         }
       }
       for (int h = 0; h < H; ++h) {
-        float max = scores[h];
-        for (int64_t e = 1; e < keys; ++e) max = scores[e * H + h] > max ? scores[e * H + h] : max;
+        float* sh = scores[h];
+        float max = sh[0];
+        for (int64_t e = 1; e < keys; ++e) max = sh[e] > max ? sh[e] : max;
+        for (int64_t e = 0; e < keys; ++e) sh[e] = detail::gatv2_exp(sh[e] - max);
         float sum = 0.0f;
-        for (int64_t e = 0; e < keys; ++e) {
-          scores[e * H + h] = std::exp(scores[e * H + h] - max);
-          sum += scores[e * H + h];
-        }
+        for (int64_t e = 0; e < keys; ++e) sum += sh[e];
         const float scale = 1.0f / sum;
-        for (int64_t e = 0; e < keys; ++e) scores[e * H + h] *= scale;
+        for (int64_t e = 0; e < keys; ++e) sh[e] *= scale;
       }
       alignas(64) float acc[D] = {};
       for (int64_t e = 0; e < keys; ++e) {
@@ -148,7 +172,7 @@ int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2
         v0 = v0 != nullptr ? v0 : kZeros;
         v1 = v1 != nullptr ? v1 : kZeros;
         for (int h = 0; h < H; ++h) {
-          const float a = scores[e * H + h];
+          const float a = scores[h][e];
           for (int j = 0; j < kHeadDim; ++j) {
             const int d = h * kHeadDim + j;
             acc[d] += a * (v0[d] + v1[d]);
