@@ -24,8 +24,21 @@ endif()
 if(TARGET i2x_codegen)
   i2x_test(codegen_generate_test SOURCES generate_test.cc
            DEPS i2x_codegen nlohmann_json::nlohmann_json LABELS unit)
-  target_compile_definitions(codegen_generate_test PRIVATE I2X_TEST_MODELS="${models}"
-                             I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  target_compile_definitions(codegen_generate_test PRIVATE I2X_TEST_MODELS="${models}")
   add_custom_target(codegen_test_models DEPENDS ${model_outputs})
   add_dependencies(codegen_generate_test codegen_test_models)
+endif()
+
+# The committed model at 16 agents and at the card's 256 (--dim): same outputs
+# for the present agents, one weights blob.
+foreach(n 16 256)
+  i2x_generate_model(i2xtraj_rt_resized_n${n}
+    ONNX ${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/model_card.json
+    NAMESPACE i2x::test_models CLASS I2xTrajRtN${n}
+    DIMS N_max=${n})
+endforeach()
+if(TARGET i2xtraj_rt_resized_n16)
+  i2x_test(codegen_resized_model_test SOURCES resized_model_test.cc
+           DEPS i2xtraj_rt_resized_n16 i2xtraj_rt_resized_n256 i2x_golden_tensors LABELS golden)
 endif()
