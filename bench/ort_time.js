@@ -3,7 +3,9 @@
 //
 //   node bench/ort_time.js MODEL.onnx DIR RUNS
 // DIR/inputs.json: [{name, dtype, shape, file}] (model/i2xtraj/ort.py's form).
-// Prints {"median_ms": ..., "runs_ms": [...]} after 3 warm-up runs.
+// Prints {"median_ms", "median_cpu_ms", "runs_ms"} after 3 warm-up runs; the
+// CPU time is the whole process's (user + system), which other processes on a
+// shared machine inflate less than the wall time.
 'use strict';
 const path = require('path');
 const {loadOrt, readFeeds, createSession} = require(path.join(__dirname, '../model/i2xtraj/ort_tensors.js'));
@@ -16,13 +18,17 @@ async function main() {
   const session = await createSession(ort, modelPath);
   for (let i = 0; i < 3; ++i) await session.run(feeds);
   const times = [];
+  const cpu = [];
   for (let i = 0; i < runs; ++i) {
+    const c0 = process.cpuUsage();
     const t0 = process.hrtime.bigint();
     await session.run(feeds);
     times.push(Number(process.hrtime.bigint() - t0) / 1e6);
+    const c = process.cpuUsage(c0);
+    cpu.push((c.user + c.system) / 1e3);
   }
-  const sorted = [...times].sort((a, b) => a - b);
-  console.log(JSON.stringify({median_ms: sorted[Math.floor(sorted.length / 2)], runs_ms: times}));
+  const median = (v) => [...v].sort((a, b) => a - b)[Math.floor(v.length / 2)];
+  console.log(JSON.stringify({median_ms: median(times), median_cpu_ms: median(cpu), runs_ms: times}));
 }
 
 main().catch((err) => {

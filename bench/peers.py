@@ -43,15 +43,22 @@ SIZES = (16, 64, 128, 256)
 
 
 def matmul_flops(model_path):
-    """2 * M * K * N (times the batch) of every MatMul and Gemm, from ONNX shape inference."""
+    """2 * M * K * N (times the batch) of every MatMul and Gemm, from ONNX shape inference: of the
+    whole graph (what ONNX Runtime runs every cycle) and of the nodes that depend on a per-cycle
+    input (what the generated run() runs; the map's part is in init())."""
+    card = json.loads((MODEL_DIR / "model_card.json").read_text())
     m = shape_inference.infer_shapes(onnx.load(str(model_path)))
+    fixed = {t["name"] for t in card["inputs"] if t.get("static")} | {i.name for i in m.graph.initializer}
     shapes = {}
     for v in list(m.graph.input) + list(m.graph.value_info) + list(m.graph.output):
         shapes[v.name] = [d.dim_value for d in v.type.tensor_type.shape.dim]
     for init in m.graph.initializer:
         shapes[init.name] = list(init.dims)
-    flops = 0
+    flops = per_cycle = 0
     for node in m.graph.node:
+        is_fixed = all(not i or i in fixed for i in node.input)
+        if is_fixed:
+            fixed.update(node.output)
         if node.op_type not in ("MatMul", "Gemm"):
             continue
         a, b = shapes.get(node.input[0]), shapes.get(node.input[1])
@@ -61,7 +68,8 @@ def matmul_flops(model_path):
         trans_a = any(at.name == "transA" and at.i for at in node.attribute)
         k = a[-2] if trans_a else a[-1]
         flops += 2 * int(np.prod(out)) * k
-    return flops
+        per_cycle += 0 if is_fixed else 2 * int(np.prod(out)) * k
+    return flops, per_cycle
 
 
 def run_json(cmd, env=None):
@@ -86,18 +94,19 @@ def time_ort(model, inputs, runs):
         ort.write_tensors(Path(tmp), inputs, "inputs.json")
         env = dict(os.environ, I2X_ORT_NODE_MODULES=str(ort.node_modules()))
         res = run_json(["node", str(REPO / "bench/ort_time.js"), str(model), tmp, str(runs)], env=env)
-    return res["median_ms"]
+    return res["median_ms"], res["median_cpu_ms"]
 
 
 def time_torch(net, inputs, runs):
     for _ in range(3):
         export.torch_outputs(net, inputs)
-    times = []
+    times, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         export.torch_outputs(net, inputs)
         times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
+        cpu.append((time.process_time() - c0) * 1e3)
+    return statistics.median(times), statistics.median(cpu)
 
 
 def matmul_ceiling(build):
@@ -123,22 +132,31 @@ def main():
     for n in (int(x) for x in a.sizes.split(",")):
         model = build / "bench" / f"i2xtraj_rt_n{n}.onnx"  # written by i2x-codegen --dim N_max=n
         inputs = export.load_golden_inputs(SCENE, n)
-        flops = matmul_flops(model)
+        flops, cycle_flops = matmul_flops(model)
         wall, cpu, mem = time_generated(build, a.runs, n)
-        onnxruntime = time_ort(model, inputs, a.runs)
-        torch_ms = time_torch(net, inputs, a.runs)
+        onnxruntime, ort_cpu = time_ort(model, inputs, a.runs)
+        torch_ms, torch_cpu = time_torch(net, inputs, a.runs)
         results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu, "onnxruntime_ms": onnxruntime,
-                        "torch_ms": torch_ms, "matmul_gflop": flops / 1e9,
-                        "achieved_gflops": flops / (wall * 1e-3) / 1e9,
-                        "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall, **mem})
+                        "onnxruntime_cpu_ms": ort_cpu, "torch_ms": torch_ms, "torch_cpu_ms": torch_cpu,
+                        "matmul_gflop": flops / 1e9, "cycle_matmul_gflop": cycle_flops / 1e9,
+                        "achieved_gflops": cycle_flops / (wall * 1e-3) / 1e9,
+                        "achieved_gflops_cpu": cycle_flops / (cpu * 1e-3) / 1e9,
+                        "ort_gflops": flops / (onnxruntime * 1e-3) / 1e9,
+                        "ort_gflops_cpu": flops / (ort_cpu * 1e-3) / 1e9,
+                        "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall,
+                        "ort_over_generated_cpu": ort_cpu / cpu, "torch_over_generated_cpu": torch_cpu / cpu, **mem})
     print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {SCENE.name}; "
           f"SGEMM ceiling {ceiling:.0f} GFLOP/s")
-    print(f"{'N':>4} {'generated':>10} {'(cpu)':>8} {'ORT':>9} {'PyTorch':>9} {'ORT/gen':>8} {'torch/gen':>9} "
-          f"{'GFLOP':>6} {'GFLOP/s':>8} {'ceil%':>6}")
-    for r in results:
-        print(f"{r['N']:>4} {r['generated_ms']:>8.2f}ms {r['generated_cpu_ms']:>6.2f}ms {r['onnxruntime_ms']:>7.2f}ms "
-              f"{r['torch_ms']:>7.2f}ms {r['ort_over_generated']:>7.2f}x {r['torch_over_generated']:>8.2f}x "
-              f"{r['matmul_gflop']:>6.3f} {r['achieved_gflops']:>8.1f} {100 * r['achieved_gflops'] / ceiling:>5.0f}%")
+    for kind, suffix in (("wall time", ""), ("CPU time", "_cpu")):
+        print(f"{kind}:")
+        print(f"{'N':>6} {'generated':>10} {'ORT':>10} {'PyTorch':>10} {'ORT/gen':>8} {'torch/gen':>9} "
+              f"{'GFLOP gen/ORT':>14} {'GFLOP/s gen':>12} {'ORT':>6}  (of the {ceiling:.0f} GFLOP/s ceiling)")
+        for r in results:
+            g, o, t = (r[name + suffix + "_ms"] for name in ("generated", "onnxruntime", "torch"))
+            rate, ort_rate = r["achieved_gflops" + suffix], r["ort_gflops" + suffix]
+            print(f"{r['N']:>6} {g:>8.2f}ms {o:>8.2f}ms {t:>8.2f}ms {o / g:>7.2f}x {t / g:>8.2f}x "
+                  f"{r['cycle_matmul_gflop']:>6.3f}/{r['matmul_gflop']:.3f} {rate:>7.1f} {100 * rate / ceiling:>3.0f}% "
+                  f"{ort_rate:>6.1f} {100 * ort_rate / ceiling:>3.0f}%")
     print("memory of the generated model:")
     for r in results:
         total = r["arena_MB"] + r["weights_MB"]
