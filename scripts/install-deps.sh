@@ -18,7 +18,7 @@ host_packages=(
   # C++ libraries
   libeigen3-dev libflatbuffers-dev flatbuffers-compiler
   libgtest-dev libgmock-dev libbenchmark-dev
-  libonnx-dev libprotobuf-dev protobuf-compiler
+  libonnx-dev libprotobuf-dev protobuf-compiler libssl-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev libfmt-dev libboost-dev
   # Python: model, data, plots (always run as /usr/bin/python3)
   python3 python3-numpy python3-torch python3-onnx python3-matplotlib

@@ -253,7 +253,17 @@ int main(int argc, char** argv) {
         "s\n",
         onnx, out_dir, name, m.graph.nodes.size(), m.plan.arena_bytes, m.plan.peak_live_bytes,
         seconds);
-    for (const std::string& line : m.stats.attention) std::cout << "  attention " << line << "\n";
+    int fused = 0;
+    for (const std::string& line : m.stats.attention) {
+      fused += line.find(": fused") != std::string::npos ? 1 : 0;
+    }
+    if (!m.stats.attention.empty()) {
+      std::cout << fmt::format("  GATv2 attention: {} fused, {} left to the unfused ops\n", fused,
+                               m.stats.attention.size() - static_cast<size_t>(fused));
+    }
+    for (const std::string& line : m.stats.attention) {
+      if (line.find(": fused") == std::string::npos) std::cout << "    " << line << "\n";
+    }
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "i2x-codegen: error: " << e.what() << "\n";
