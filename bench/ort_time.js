@@ -3,41 +3,32 @@
 //
 //   node bench/ort_time.js MODEL.onnx DIR RUNS
 // DIR/inputs.json: [{name, dtype, shape, file}] (model/i2xtraj/ort.py's form).
-// Prints {"median_ms": ..., "runs_ms": [...]} after 3 warm-up runs.
+// Prints {"median_ms", "median_cpu_ms", "runs_ms"} after 3 warm-up runs; the
+// CPU time is the whole process's (user + system), which other processes on a
+// shared machine inflate less than the wall time.
 'use strict';
-const fs = require('fs');
 const path = require('path');
-
-const ortDir = process.env.I2X_ORT_NODE_MODULES;
-const ort = require(ortDir ? path.join(ortDir, 'onnxruntime-node') : 'onnxruntime-node');
-const arrayTypes = {float32: Float32Array, int64: BigInt64Array};
+const {loadOrt, readFeeds, createSession} = require(path.join(__dirname, '../model/i2xtraj/ort_tensors.js'));
 
 async function main() {
   const [modelPath, dir, runsText] = process.argv.slice(2);
   const runs = Number(runsText || 20);
-  const specs = JSON.parse(fs.readFileSync(path.join(dir, 'inputs.json'), 'utf8'));
-  const feeds = {};
-  for (const spec of specs) {
-    const ArrayType = arrayTypes[spec.dtype];
-    const bytes = fs.readFileSync(path.join(dir, spec.file));
-    const data = new ArrayType(bytes.buffer, bytes.byteOffset, bytes.byteLength / ArrayType.BYTES_PER_ELEMENT);
-    feeds[spec.name] = new ort.Tensor(spec.dtype, data, spec.shape);
-  }
-  const session = await ort.InferenceSession.create(modelPath, {
-    intraOpNumThreads: 1,
-    interOpNumThreads: 1,
-    graphOptimizationLevel: 'all',
-    executionMode: 'sequential',
-  });
+  const ort = loadOrt();
+  const feeds = readFeeds(ort, dir);
+  const session = await createSession(ort, modelPath);
   for (let i = 0; i < 3; ++i) await session.run(feeds);
   const times = [];
+  const cpu = [];
   for (let i = 0; i < runs; ++i) {
+    const c0 = process.cpuUsage();
     const t0 = process.hrtime.bigint();
     await session.run(feeds);
     times.push(Number(process.hrtime.bigint() - t0) / 1e6);
+    const c = process.cpuUsage(c0);
+    cpu.push((c.user + c.system) / 1e3);
   }
-  const sorted = [...times].sort((a, b) => a - b);
-  console.log(JSON.stringify({median_ms: sorted[Math.floor(sorted.length / 2)], runs_ms: times}));
+  const median = (v) => [...v].sort((a, b) => a - b)[Math.floor(v.length / 2)];
+  console.log(JSON.stringify({median_ms: median(times), median_cpu_ms: median(cpu), runs_ms: times}));
 }
 
 main().catch((err) => {

@@ -188,8 +188,11 @@ int main(int argc, char** argv) {
   std::string batch;
   int shards = 4;
   bool no_fuse = false;
+  bool no_fuse_attention = false;
   int64_t blob_threshold = 256 * 1024;
   bool list_ops = false;
+  std::vector<std::string> dims;
+  std::string write_onnx;
   app.add_option("--onnx", onnx, "ONNX model");
   app.add_option("--card", card, "model card JSON (static inputs, shapes, sizes)");
   app.add_option("--out-dir", out_dir, "where <name>.h and <name>.cc go");
@@ -199,7 +202,13 @@ int main(int argc, char** argv) {
   app.add_option("--report", report, "write a JSON report (arena, ops, passes)");
   app.add_option("--blob-threshold", blob_threshold,
                  "constants above this many bytes go to <name>_weights.bin, linked with .incbin");
-  app.add_flag("--no-fuse", no_fuse, "skip MatMul/Gemm + bias + activation fusion");
+  app.add_flag("--no-fuse", no_fuse, "skip every fusion");
+  app.add_flag("--no-fuse-attention", no_fuse_attention, "skip the GATv2 attention fusion only");
+  app.add_option("--dim", dims,
+                 "NAME=VALUE: generate for another value of a card size (e.g. N_max=64); "
+                 "fails when the graph bakes that size in where it cannot be re-set");
+  app.add_option("--write-onnx", write_onnx,
+                 "also write the (re-sized) ONNX file, for running peers on the same graph");
   app.add_option("--batch", batch, "file of lines 'name model.onnx [card.json]': generate all");
   app.add_option("--shards", shards, "batch: number of shard sources")->check(CLI::Range(1, 256));
   app.add_flag("--list-ops", list_ops, "print the supported operators");
@@ -220,8 +229,17 @@ int main(int argc, char** argv) {
     emit.blob_path = fs::absolute(fs::path(out_dir) / (name + "_weights.bin")).string();
     PassOptions passes;
     passes.fuse = !no_fuse;
-    const Generated m = generate(onnx, card, passes, emit);
+    passes.fuse_attention = !no_fuse_attention;
+    ImportOptions import;
+    import.write_onnx = write_onnx;
+    for (const std::string& d : dims) {
+      const size_t eq = d.find('=');
+      if (eq == std::string::npos || eq == 0)
+        throw std::runtime_error("--dim wants NAME=VALUE, got " + d);
+      import.dims[d.substr(0, eq)] = std::stoll(d.substr(eq + 1));
+    }
     fs::create_directories(out_dir);
+    const Generated m = generate(onnx, card, passes, emit, import);
     write_if_changed(fs::path(out_dir) / (name + ".h"), m.code.header);
     write_if_changed(fs::path(out_dir) / (name + ".cc"), m.code.source);
     if (!m.code.blob.empty()) {
@@ -235,6 +253,17 @@ int main(int argc, char** argv) {
         "s\n",
         onnx, out_dir, name, m.graph.nodes.size(), m.plan.arena_bytes, m.plan.peak_live_bytes,
         seconds);
+    int fused = 0;
+    for (const std::string& line : m.stats.attention) {
+      fused += line.find(": fused") != std::string::npos ? 1 : 0;
+    }
+    if (!m.stats.attention.empty()) {
+      std::cout << fmt::format("  GATv2 attention: {} fused, {} left to the unfused ops\n", fused,
+                               m.stats.attention.size() - static_cast<size_t>(fused));
+    }
+    for (const std::string& line : m.stats.attention) {
+      if (line.find(": fused") == std::string::npos) std::cout << "    " << line << "\n";
+    }
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "i2x-codegen: error: " << e.what() << "\n";
