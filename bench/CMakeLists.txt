@@ -9,41 +9,30 @@ add_executable(matmul_ceiling_bench matmul_ceiling_bench.cc)
 target_link_libraries(matmul_ceiling_bench PRIVATE benchmark::benchmark Eigen3::Eigen)
 i2x_warnings(matmul_ceiling_bench)
 
-# The committed model generated at N = 16, 64, 128, 256 agents from its one
-# ONNX file; the re-sized ONNX files go beside them for the peers (peers.py).
-set(I2X_BENCH_MODEL_SIZES 16 64 128 256)
-foreach(n ${I2X_BENCH_MODEL_SIZES})
-  i2x_generate_model(i2xtraj_rt_n${n}
-    ONNX ${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/i2xtraj_rt.onnx
-    CARD ${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/model_card.json
-    NAMESPACE i2x::bench_models CLASS I2xTrajRtN${n}
-    DIMS N_max=${n}
-    WRITE_ONNX ${CMAKE_CURRENT_BINARY_DIR}/i2xtraj_rt_n${n}.onnx)
-endforeach()
-
-if(TARGET i2xtraj_rt_n256)
+# The committed model at N = 16, 64, 128 (models/) and at its card's 256.
+if(TARGET i2xtraj_rt AND TARGET i2xtraj_rt_n16)
   add_executable(i2xtraj_rt_bench i2xtraj_rt_bench.cc)
   target_link_libraries(i2xtraj_rt_bench PRIVATE benchmark::benchmark i2x_golden_tensors
-                        i2xtraj_rt_n16 i2xtraj_rt_n64 i2xtraj_rt_n128 i2xtraj_rt_n256)
+                        i2xtraj_rt_n16 i2xtraj_rt_n64 i2xtraj_rt_n128 i2xtraj_rt)
   target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(i2xtraj_rt_bench)
 
-  # The N = 256 source built once more with the per-op timing hook.
-  set(gen "${CMAKE_CURRENT_BINARY_DIR}/i2xtraj_rt_n256_generated")
-  add_executable(i2xtraj_rt_profile i2xtraj_rt_profile.cc "${gen}/i2xtraj_rt_n256.cc")
+  # The N = 256 source built once more, with the per-op timing hook.
+  set(gen "${CMAKE_BINARY_DIR}/models/i2xtraj_rt_generated")
+  add_executable(i2xtraj_rt_profile i2xtraj_rt_profile.cc "${gen}/i2xtraj_rt.cc")
   target_include_directories(i2xtraj_rt_profile PRIVATE "${gen}" "${CMAKE_CURRENT_SOURCE_DIR}")
   target_compile_options(i2xtraj_rt_profile PRIVATE
                          -include "${CMAKE_CURRENT_SOURCE_DIR}/op_profile.h")
   target_link_libraries(i2xtraj_rt_profile PRIVATE i2x_kernels i2x_golden_tensors)
   target_compile_definitions(i2xtraj_rt_profile PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-  add_dependencies(i2xtraj_rt_profile i2xtraj_rt_n256)
+  add_dependencies(i2xtraj_rt_profile i2xtraj_rt)
   i2x_warnings(i2xtraj_rt_profile)
 endif()
 
 # The runtime's cycle stage by stage (track ingest, scene build, model, encode).
-if(TARGET i2xtraj_rt)
+if(TARGET i2xtraj_rt_sizes)
   add_executable(cycle_stages_bench cycle_stages_bench.cc)
-  target_link_libraries(cycle_stages_bench PRIVATE benchmark::benchmark i2x_runtime i2xtraj_rt)
+  target_link_libraries(cycle_stages_bench PRIVATE benchmark::benchmark i2x_runtime i2xtraj_rt_sizes)
   target_compile_definitions(cycle_stages_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(cycle_stages_bench)
 endif()

@@ -17,14 +17,15 @@
 #include "i2x/runtime/scene_builder.h"
 #include "i2x/runtime/signal_heads.h"
 #include "i2x/runtime/track_table.h"
-#include "i2xtraj_rt.h"
+#include "i2xtraj_rt_sizes.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 using namespace i2x;
 using Model = models::I2xTrajRt;
-using Predictor = runtime::GeneratedModelPredictor<Model>;
+// The runtime's predictor: every generated size, the smallest that holds the agents.
+using Predictor = models::WithI2xTrajRtSizes<runtime::GeneratedModelPredictor>;
 
 const fs::path kSource(I2X_SOURCE_DIR);
 const fs::path kDemo = kSource / "sim/sample/recordings/demo_medium_0_sparse_r0";

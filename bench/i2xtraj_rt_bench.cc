@@ -8,9 +8,9 @@
 // same ONNX graphs and inputs and prints the ratios.
 #include <benchmark/benchmark.h>
 
+#include "i2xtraj_rt.h"
 #include "i2xtraj_rt_n128.h"
 #include "i2xtraj_rt_n16.h"
-#include "i2xtraj_rt_n256.h"
 #include "i2xtraj_rt_n64.h"
 #include "i2xtraj_scene.h"
 
@@ -33,10 +33,10 @@ void BM_I2xTrajRtFloat_Run(benchmark::State& state) {
   state.counters["stack_KB"] = static_cast<double>(stack - baseline) / 1e3;
 }
 
-using i2x::bench_models::I2xTrajRtN128;
-using i2x::bench_models::I2xTrajRtN16;
-using i2x::bench_models::I2xTrajRtN256;
-using i2x::bench_models::I2xTrajRtN64;
+using i2x::models::I2xTrajRtN128;
+using i2x::models::I2xTrajRtN16;
+using i2x::models::I2xTrajRtN64;
+using I2xTrajRtN256 = i2x::models::I2xTrajRt;  // the card's own size
 
 }  // namespace
 

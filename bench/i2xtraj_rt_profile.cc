@@ -13,12 +13,12 @@
 #include <string>
 #include <vector>
 
-#include "i2xtraj_rt_n256.h"
+#include "i2xtraj_rt.h"
 #include "i2xtraj_scene.h"
 #include "op_profile.h"
 
 int main(int argc, char** argv) {
-  using Model = i2x::bench_models::I2xTrajRtN256;
+  using Model = i2x::models::I2xTrajRt;
   int runs = 20;
   std::string json_path;
   for (int i = 1; i < argc; ++i) {

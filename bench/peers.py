@@ -37,6 +37,7 @@ from i2xtraj import export, ort  # noqa: E402
 from i2xtraj.train import load_checkpoint  # noqa: E402
 
 MODEL_DIR = REPO / "models" / "i2xtraj-rt"
+CARD_N_MAX = json.loads((MODEL_DIR / "model_card.json").read_text())["sizes"]["N_max"]
 # 10 agents: every size holds the whole scene (bench/i2xtraj_scene.h uses the same).
 SCENE = MODEL_DIR / "golden" / "scene_01"
 SIZES = (16, 64, 128, 256)
@@ -130,7 +131,9 @@ def main():
     ceiling = matmul_ceiling(build)
     results = []
     for n in (int(x) for x in a.sizes.split(",")):
-        model = build / "bench" / f"i2xtraj_rt_n{n}.onnx"  # written by i2x-codegen --dim N_max=n
+        # The card's own size is the committed file; the others i2x-codegen --dim N_max=n wrote.
+        model = (MODEL_DIR / "i2xtraj_rt.onnx" if n == CARD_N_MAX
+                 else build / "models" / f"i2xtraj_rt_n{n}.onnx")
         inputs = export.load_golden_inputs(SCENE, n)
         flops, cycle_flops = matmul_flops(model)
         wall, cpu, mem = time_generated(build, a.runs, n)

@@ -42,9 +42,9 @@ i2x_warnings(i2x-rsu)
 # The committed model (models/CMakeLists.txt) behind the Predictor interface.
 if(TARGET i2xtraj_rt)
   i2x_test(model_predictor_golden_test SOURCES src/model_predictor_golden_test.cc
-           DEPS i2x_runtime i2xtraj_rt i2x_allocation_counter i2x_golden_tensors LABELS golden)
+           DEPS i2x_runtime i2xtraj_rt_sizes i2x_allocation_counter i2x_golden_tensors LABELS golden)
   i2x_test(rsu_cycle_model_test SOURCES src/rsu_cycle_model_test.cc
-           DEPS i2x_runtime i2xtraj_rt i2x_allocation_counter LABELS unit)
-  target_link_libraries(i2x-rsu PRIVATE i2xtraj_rt)
+           DEPS i2x_runtime i2xtraj_rt_sizes i2x_allocation_counter LABELS unit)
+  target_link_libraries(i2x-rsu PRIVATE i2xtraj_rt_sizes)
   target_compile_definitions(i2x-rsu PRIVATE I2X_HAVE_I2XTRAJ_RT=1)
 endif()

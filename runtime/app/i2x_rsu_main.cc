@@ -51,7 +51,7 @@
 #include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
 #ifdef I2X_HAVE_I2XTRAJ_RT
-#include "i2xtraj_rt.h"
+#include "i2xtraj_rt_sizes.h"
 #endif
 
 namespace fs = std::filesystem;
@@ -64,6 +64,12 @@ void request_stop(int) { g_stop = 1; }
 
 void log_event(const char* what, const std::string& detail) {
   std::fprintf(stderr, "i2x-rsu: %s: %s\n", what, detail.c_str());
+}
+
+std::string join_sizes(std::span<const int> sizes) {
+  std::string text;
+  for (const int n : sizes) text += (text.empty() ? "" : "/") + std::to_string(n);
+  return text;
 }
 
 bool split_host_port(const std::string& text, std::string* host, uint16_t* port) {
@@ -120,7 +126,9 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
 }
 
 #ifdef I2X_HAVE_I2XTRAJ_RT
-using ModelPredictor = runtime::GeneratedModelPredictor<models::I2xTrajRt>;
+// The committed model at every generated size (models/), one weights blob:
+// each cycle runs the smallest that holds the agents present.
+using ModelPredictor = models::WithI2xTrajRtSizes<runtime::GeneratedModelPredictor>;
 #endif
 
 // Fans each fragment out to the capture file and the UDP socket, when set.
@@ -241,8 +249,8 @@ class Service {
     const runtime::MapStats& ms = builder->map_stats();
     log_event("model", card.name + ": " + std::to_string(ms.segments) + " lane segments (" +
                            std::to_string(ms.segments_cut) + " cut), " + std::to_string(ms.heads) +
-                           " signal heads (" + std::to_string(ms.heads_cut) + " cut), N_max " +
-                           std::to_string(models::I2xTrajRt::kN_max));
+                           " signal heads (" + std::to_string(ms.heads_cut) +
+                           " cut), generated for N_max " + join_sizes(model->variant_sizes()));
     *predictor = model.get();
     return true;
 #else

@@ -9,12 +9,14 @@
 #include "golden_scene.h"
 #include "i2x/runtime/model_predictor.h"
 #include "i2x/testing/allocation_counter.h"
-#include "i2xtraj_rt.h"
+#include "i2xtraj_rt_sizes.h"
 
 namespace i2x::runtime {
 namespace {
 
-using Model = i2x::models::I2xTrajRt;
+using Model = i2x::models::I2xTrajRt;  // the card's size: the golden files' layout
+// Every generated size: each scene runs on the smallest that holds its agents.
+using Predictor = i2x::models::WithI2xTrajRtSizes<GeneratedModelPredictor>;
 
 TEST(GeneratedModelPredictorGolden, DecodedScenesMatchTorchOnEveryGoldenScene) {
   const ModelCard c = card();
@@ -25,7 +27,7 @@ TEST(GeneratedModelPredictorGolden, DecodedScenesMatchTorchOnEveryGoldenScene) {
     GoldenScene g = replay_scene(dir, c);
     std::string error;
     ASSERT_TRUE(builder->build_map(g.map, g.heads, &error)) << error;
-    GeneratedModelPredictor<Model> predictor(builder.get(), nullptr, g.table->capacity(), 0.1f);
+    Predictor predictor(builder.get(), nullptr, g.table->capacity(), 0.1f);
     ASSERT_TRUE(predictor.init(&error)) << error;
     predictor.set_fixed_lights(g.lights);
     std::vector<int> slots(g.table->live_slots().begin(), g.table->live_slots().end());
@@ -42,7 +44,8 @@ TEST(GeneratedModelPredictorGolden, DecodedScenesMatchTorchOnEveryGoldenScene) {
     ASSERT_TRUE(ok);
     EXPECT_EQ(allocations, 0u);
     EXPECT_EQ(predictor.counters().index_errors, 0u);
-    EXPECT_EQ(predictor.last_variant(), 0);
+    EXPECT_EQ(predictor.last_variant(),
+              choose_bucket(predictor.variant_sizes(), static_cast<int>(slots.size())));
 
     int rows = 0;
     const auto want_map = testing::load_golden_tensor<float>(dir, "outputs.json", "traj_map",

@@ -16,7 +16,7 @@
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/testing/allocation_counter.h"
 #include "i2x/tracks/tracks_csv.h"
-#include "i2xtraj_rt.h"
+#include "i2xtraj_rt_sizes.h"
 
 namespace i2x::runtime {
 namespace {
@@ -50,7 +50,7 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   auto builder = std::make_unique<SceneBuilder>(card);
   ASSERT_TRUE(builder->build_map(map, heads.heads, &error)) << error;
   SignalHeadStates head_states(heads, static_cast<float>(card.constants.light_horizon_s));
-  auto model = std::make_unique<GeneratedModelPredictor<models::I2xTrajRt>>(
+  auto model = std::make_unique<models::WithI2xTrajRtSizes<GeneratedModelPredictor>>(
       builder.get(), &head_states, 256, 0.1f);
   ASSERT_TRUE(model->init(&error)) << error;
 
