@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# HIL live run: boots the VM of ARCH with RSU (i2x-rsu built for ARCH) inside;
+# `i2x-rsu live --recording-clock --can vcan0 --tracks` runs while canplayer
+# replays the controller log of an 8 s slice of RECORDING (MODE faults: with
+# the controller silent for 2 s, corrupt frames and error frames). The host
+# then checks (live_check.py compare) that vcan0 carried the log frame for
+# frame, that live equals `i2x-rsu replay` of the same tracks with the frames
+# as they arrived (same cycles, predictions to 1e-4 m, same signal state and
+# counters), reports how far it is from replay of the log's own times, and in
+# faults mode that the silence was flagged stale, every corrupt frame counted
+# and the controller recovered.
+#   tests/hil/hil_live.sh ARCH WORK_DIR MODE RSU DBC RECORDING START_S HOST_RSU_CMD HOST_INSPECT_CMD
+# (the host commands may carry an emulator prefix, e.g. "qemu-aarch64 -L ... i2x-rsu")
+set -euo pipefail
+arch=$1 root=$(realpath -m "$2") mode=$3 rsu=$4 dbc=$5 recording=$6 start=$7 host_rsu=$8 host_inspect=$9
+here=$(cd "$(dirname "$0")" && pwd)
+work="$root/live-$mode-$arch"
+export I2X_HIL_CACHE="$root/debs-$arch"
+check=(/usr/bin/python3 "$here/live_check.py")
+
+payload="$work/payload"
+rm -rf "$work" && mkdir -p "$payload"
+"${check[@]}" slice "$recording" "$start" 8 "$payload"
+faults=()
+if [ "$mode" = faults ]; then
+  mv "$payload/can.log" "$work/recording_can.log"
+  "${check[@]}" faults "$work/recording_can.log" "$payload/can.log" "$work/faults.json"
+  faults=(--faults "$work/faults.json")
+fi
+cp "$here/live/run.sh" "$dbc" "$payload/"
+cp "$here/../../boards/profiles/hil-vm.toml" "$payload/board.toml"
+cp "$rsu" "$payload/i2x-rsu"
+bash "$here/build-vm.sh" "$arch" "$work/vm" "$payload"
+bash "$here/run-vm.sh" "$arch" "$work/vm" "$work/result" 400
+"${check[@]}" compare "$work" --rsu "$host_rsu" --inspect "$host_inspect" "${faults[@]}"
