@@ -15,21 +15,10 @@ target_link_libraries(i2x_golden_tensors INTERFACE nlohmann_json::nlohmann_json)
 i2x_test(allocation_counter_test SOURCES support/allocation_counter_test.cc
          DEPS i2x_allocation_counter LABELS unit)
 
-# Hardware in the loop: a Debian kernel under qemu-system with vcan (tests/hil/),
-# booted for the architecture this build targets, with this build's binaries.
-if(I2X_BUILD_TESTS AND TARGET i2x_io_signal)
-  add_executable(socketcan_probe hil/socketcan_probe.cc)
-  target_link_libraries(socketcan_probe PRIVATE i2x_io_signal)
-  i2x_warnings(socketcan_probe)
-  if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|aarch64)$")
-    set(arch ${CMAKE_SYSTEM_PROCESSOR})
-    add_test(NAME hil_socketcan_${arch}
-             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/hil/hil_socketcan.sh ${arch}
-                     ${CMAKE_BINARY_DIR}/hil $<TARGET_FILE:socketcan_probe> ${I2X_SIGNAL_DBC}
-                     ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:i2x-inspect>)
-    set_tests_properties(hil_socketcan_${arch} PROPERTIES
-      LABELS "hil;tests" TIMEOUT 600 RESOURCE_LOCK hil_vm)
-  endif()
+# Hardware in the loop (tests/hil/): the VM tests need i2x-rsu, so they come
+# after the runtime.
+if(I2X_BUILD_TESTS)
+  add_subdirectory(hil)
 endif()
 
 # End to end: the committed recording through i2x-rsu, payloads decoded back.

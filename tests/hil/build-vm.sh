@@ -27,13 +27,19 @@ meta_pkg="linux-image-$deb_arch"
 resolve_kernel() {
   apt-cache depends "$meta_pkg" 2>/dev/null | sed -n 's/^ *Depends: \(linux-image-[0-9][^ ]*\)$/\1/p' | head -1
 }
-kernel_pkg=$(resolve_kernel)
+# apt-cache takes seconds on a busy host: the answer is kept with the cache
+# (delete the cache folder to pick up a newer kernel).
+kernel_pkg=$(cat "$cache/kernel-package" 2>/dev/null || true)
 if [ -z "$kernel_pkg" ]; then
-  apt-get update -q </dev/null >/dev/null
   kernel_pkg=$(resolve_kernel)
+  if [ -z "$kernel_pkg" ]; then
+    apt-get update -q </dev/null >/dev/null
+    kernel_pkg=$(resolve_kernel)
+  fi
+  [ -n "$kernel_pkg" ] || { echo "build-vm: cannot resolve $meta_pkg" >&2; exit 1; }
+  kernel_pkg=${kernel_pkg%%:*}
+  echo "$kernel_pkg" > "$cache/kernel-package"
 fi
-[ -n "$kernel_pkg" ] || { echo "build-vm: cannot resolve $meta_pkg" >&2; exit 1; }
-kernel_pkg=${kernel_pkg%%:*}
 
 pkgs=("$kernel_pkg" busybox-static can-utils libc6)
 missing_debs() {
@@ -50,44 +56,58 @@ if [ ${#need[@]} -gt 0 ]; then apt-get update -q </dev/null >/dev/null; fetch "$
 need=($(missing_debs))
 [ ${#need[@]} -eq 0 ] || { echo "build-vm: could not download ${need[*]}" >&2; exit 1; }
 
-stage="$out/stage"
-rm -rf "$stage" "$out/root"
-mkdir -p "$stage"
-for p in "${pkgs[@]}"; do dpkg -x "$cache/${p}_"*"_$deb_arch.deb" "$stage"; done
+# The base image (kernel, modules, busybox, can-utils, libraries) depends only
+# on the kernel package: built once per cache and shared by every payload. The
+# payload and init go in a second archive; the kernel unpacks both in turn.
+base="$cache/base-$kernel_pkg"
+if [ ! -f "$base/initrd.cpio.gz" ] || [ ! -f "$base/vmlinuz" ]; then
+  tmp="$base.tmp.$$"
+  rm -rf "$tmp" && mkdir -p "$tmp"
+  stage="$tmp/stage"
+  mkdir -p "$stage"
+  for p in "${pkgs[@]}"; do dpkg -x "$cache/${p}_"*"_$deb_arch.deb" "$stage"; done
 
+  root="$tmp/root"
+  mkdir -p "$root"/{bin,sbin,dev,proc,sys,tmp,etc,lib/modules,usr/bin}
+  cp "$stage/bin/busybox" "$root/bin/busybox"
+  for tool in candump canplayer cansend cangen; do cp "$stage/usr/bin/$tool" "$root/usr/bin/"; done
+  # glibc for can-utils and the project's dynamically linked binaries.
+  mkdir -p "$root/lib/$triplet" "$root/lib64"
+  cp -a "$stage/lib/$triplet/." "$root/lib/$triplet/" 2>/dev/null || true
+  cp -a "$stage/usr/lib/$triplet/." "$root/lib/$triplet/" 2>/dev/null || true
+  if [ "$arch" = x86_64 ]; then
+    ln -sf "../lib/$triplet/ld-linux-x86-64.so.2" "$root/lib64/ld-linux-x86-64.so.2"
+  else
+    ln -sf "$triplet/ld-linux-aarch64.so.1" "$root/lib/ld-linux-aarch64.so.1"
+  fi
+  # libstdc++ and libgcc for C++ binaries: from the cross sysroot or the host.
+  if [ "$arch" = x86_64 ]; then
+    for lib in libstdc++.so.6 libgcc_s.so.1; do cp -L "/usr/lib/$triplet/$lib" "$root/lib/$triplet/"; done
+  else
+    for lib in libstdc++.so.6 libgcc_s.so.1; do cp -L "/usr/$triplet/lib/$lib" "$root/lib/$triplet/"; done
+  fi
+
+  moddir=$(ls -d "$stage"/lib/modules/* | head -1)
+  for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
+    src="$moddir/kernel/$m"
+    if [ -f "$src" ]; then cp "$src" "$root/lib/modules/"
+    elif [ -f "$src.xz" ]; then xz -dc "$src.xz" > "$root/lib/modules/$(basename "$m")"
+    else echo "build-vm: module $m missing in $kernel_pkg" >&2; exit 1; fi
+  done
+
+  cp "$(ls "$stage"/boot/vmlinuz-* | head -1)" "$tmp/vmlinuz"
+  (cd "$root" && find . | cpio -o -H newc --quiet | gzip -1) > "$tmp/initrd.cpio.gz"
+  rm -rf "$stage" "$root"
+  rm -rf "$base" && mv "$tmp" "$base"
+fi
+
+rm -rf "$out/root" "$out/stage"
 root="$out/root"
-mkdir -p "$root"/{bin,sbin,dev,proc,sys,tmp,etc,lib/modules,usr/bin,payload}
-cp "$stage/bin/busybox" "$root/bin/busybox"
-for tool in candump canplayer cansend cangen; do cp "$stage/usr/bin/$tool" "$root/usr/bin/"; done
-# glibc for can-utils and the project's dynamically linked binaries.
-mkdir -p "$root/lib/$triplet" "$root/lib64"
-cp -a "$stage/lib/$triplet/." "$root/lib/$triplet/" 2>/dev/null || true
-cp -a "$stage/usr/lib/$triplet/." "$root/lib/$triplet/" 2>/dev/null || true
-if [ "$arch" = x86_64 ]; then
-  ln -sf "../lib/$triplet/ld-linux-x86-64.so.2" "$root/lib64/ld-linux-x86-64.so.2"
-else
-  ln -sf "$triplet/ld-linux-aarch64.so.1" "$root/lib/ld-linux-aarch64.so.1"
-fi
-# libstdc++ and libgcc for C++ binaries: from the cross sysroot or the host.
-if [ "$arch" = x86_64 ]; then
-  for lib in libstdc++.so.6 libgcc_s.so.1; do cp -L "/usr/lib/$triplet/$lib" "$root/lib/$triplet/"; done
-else
-  for lib in libstdc++.so.6 libgcc_s.so.1; do cp -L "/usr/$triplet/lib/$lib" "$root/lib/$triplet/"; done
-fi
-
-moddir=$(ls -d "$stage"/lib/modules/* | head -1)
-for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
-  src="$moddir/kernel/$m"
-  if [ -f "$src" ]; then cp "$src" "$root/lib/modules/"
-  elif [ -f "$src.xz" ]; then xz -dc "$src.xz" > "$root/lib/modules/$(basename "$m")"
-  else echo "build-vm: module $m missing in $kernel_pkg" >&2; exit 1; fi
-done
-
+mkdir -p "$root/payload"
 cp "$here/init.sh" "$root/init"
 chmod +x "$root/init"
 cp -a "$payload/." "$root/payload/"
-
-cp "$(ls "$stage"/boot/vmlinuz-* | head -1)" "$out/vmlinuz"
-(cd "$root" && find . | cpio -o -H newc --quiet | gzip -1) > "$out/initrd.cpio.gz"
-rm -rf "$stage"
+cp "$base/vmlinuz" "$out/vmlinuz"
+{ cat "$base/initrd.cpio.gz"; (cd "$root" && find . | cpio -o -H newc --quiet | gzip -1); } > "$out/initrd.cpio.gz"
+rm -rf "$root"
 echo "build-vm: $arch $kernel_pkg -> $out ($(du -h "$out/initrd.cpio.gz" | cut -f1) initrd)"

@@ -13,11 +13,12 @@ ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 && ip link set vcan0
 cd /payload
 sh ./run.sh > /tmp/run.log 2>&1
 echo "HIL: run.sh exit $?"
-# Everything the payload left in /tmp/out goes to the host through the console.
+# Everything the payload left in /tmp/out goes to the host through the console,
+# gzipped (the emulated console is slow under TCG).
 for f in /tmp/run.log /tmp/out/*; do
   [ -f "$f" ] || continue
   echo "=== HIL-BEGIN $(basename "$f")"
-  base64 "$f"
+  gzip -c "$f" | base64
   echo "=== HIL-END"
 done
 echo "HIL: done"

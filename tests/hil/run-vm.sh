@@ -21,7 +21,7 @@ tr -d '\r' < "$console" | awk -v dir="$result" '
   file != "" { print >> file }'
 for b in "$result"/*.b64; do
   [ -f "$b" ] || continue
-  base64 -d "$b" > "${b%.b64}" && rm "$b"
+  base64 -d "$b" | gunzip > "${b%.b64}" && rm "$b"
 done
 status=$(tr -d '\r' < "$console" | sed -n 's/.*HIL: run.sh exit \([0-9]*\)$/\1/p' | tail -1)
 grep -aq "HIL: vcan0 up" "$console" || { echo "run-vm: vcan0 did not come up (see $console)" >&2; exit 1; }
