@@ -5,6 +5,7 @@
 // file and inputs and prints the ratios.
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <vector>
@@ -56,7 +57,10 @@ struct Scene {
 };
 
 void BM_I2xTrajRtFloat_Run(benchmark::State& state) {
-  const Scene s(fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden/scene_00");
+  // On a board the source tree is not there: scripts/board-bench.sh ships the scene.
+  const char* scene = std::getenv("I2X_GOLDEN_SCENE");
+  const Scene s(scene ? fs::path(scene)
+                      : fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden/scene_00");
   auto model = std::make_unique<Model>();
   model->init({s.lane_attr.data(), s.lane_nbr_index.data(), s.lane_nbr_edge.data(),
                s.lane_nbr_mask.data(), s.light_dir.data(), s.mode_bounds.data()});

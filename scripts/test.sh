@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The whole test suite, as CI runs it: installs what is missing, then builds and
-# tests the host release build (every label but `slow`), the sanitizer build's
-# unit tests, the aarch64 cross build's unit tests under qemu-aarch64, and a
-# bounded libFuzzer run of every decoder (clang).
+# tests the host release build (every label but `slow`, the x86_64 HIL VM runs
+# among them), the sanitizer build's unit tests, the aarch64 cross build's unit,
+# golden and HIL tests (qemu-aarch64, qemu-system-aarch64), the armv7 cross
+# build's unit and golden tests (qemu-arm), and a bounded libFuzzer run of every
+# decoder (clang).
 #
 #   scripts/test.sh                 everything above
 #   scripts/test.sh host-release    one preset only (host-release, host-debug-asan, aarch64, armv7, host-fuzz)
@@ -13,7 +15,7 @@ jobs=$(nproc)
 bash scripts/install-deps.sh
 
 presets=("$@")
-[ ${#presets[@]} -gt 0 ] || presets=(host-release host-debug-asan aarch64 host-fuzz)
+[ ${#presets[@]} -gt 0 ] || presets=(host-release host-debug-asan aarch64 armv7 host-fuzz)
 
 failed=()
 for preset in "${presets[@]}"; do

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # HIL live run: boots the VM of ARCH with RSU (i2x-rsu built for ARCH) inside;
 # `i2x-rsu live --recording-clock --can vcan0 --tracks` runs while canplayer
-# replays the controller log of an 8 s slice of RECORDING (MODE faults: with
+# replays the controller log of a slice of RECORDING (3 s; MODE faults: 4.5 s with
 # the controller silent for 2 s, corrupt frames and error frames). The host
 # then checks (live_check.py compare) that vcan0 carried the log frame for
 # frame, that live equals `i2x-rsu replay` of the same tracks with the frames
@@ -20,7 +20,11 @@ check=(/usr/bin/python3 "$here/live_check.py")
 
 payload="$work/payload"
 rm -rf "$work" && mkdir -p "$payload"
-"${check[@]}" slice "$recording" "$start" 8 "$payload"
+# 3 s (30 cycles) clean, 4.5 s with faults: a few minutes even if every cycle
+# runs the model at TCG speed.
+seconds=3
+[ "$mode" = faults ] && seconds=4.5
+"${check[@]}" slice "$recording" "$start" "$seconds" "$payload"
 faults=()
 if [ "$mode" = faults ]; then
   mv "$payload/can.log" "$work/recording_can.log"
@@ -30,6 +34,11 @@ fi
 cp "$here/live/run.sh" "$dbc" "$payload/"
 cp "$here/../../boards/profiles/hil-vm.toml" "$payload/board.toml"
 cp "$rsu" "$payload/i2x-rsu"
+# Whichever predictor the build has: the model once i2x-rsu offers it.
+: > "$payload/rsu_args"
+if $host_rsu replay --help 2>/dev/null | grep -q -- '--predictor'; then
+  echo "--predictor model" > "$payload/rsu_args"
+fi
 bash "$here/build-vm.sh" "$arch" "$work/vm" "$payload"
 bash "$here/run-vm.sh" "$arch" "$work/vm" "$work/result" 400
 "${check[@]}" compare "$work" --rsu "$host_rsu" --inspect "$host_inspect" "${faults[@]}"

@@ -71,8 +71,8 @@ def cmd_slice(a):
 def cmd_faults(a):
     frames = read_log(a.can_log)
     t0 = frames[0][0]
-    silence = (t0 + 2_000_000, t0 + 4_000_000)
-    burst_at, errors_at = t0 + 5_050_000, t0 + 5_550_000
+    silence = (t0 + 1_000_000, t0 + 3_000_000)
+    burst_at, errors_at = t0 + 3_250_000, t0 + 3_550_000
     kept = [(t, f) for t, f in frames if not silence[0] <= t < silence[1]]
     heartbeat = next(f for t, f in frames if f.startswith("2FF#"))
     hb = bytes.fromhex(heartbeat[4:])
@@ -162,10 +162,11 @@ def max_point_error(live, ref):
 
 def replay(work, rsu, log, name):
     cap, stats = work / f"{name}.cap", work / f"{name}_stats.json"
-    subprocess.run(rsu + ["replay", "--tracks", str(work / "payload/tracks.csv"), "--can", str(log),
-                          "--profile", str(work / "payload/board.toml"),
-                          "--dbc", str(work / "payload/signal_controller.dbc"),
-                          "--capture", str(cap), "--stats-json", str(stats), "--quiet"],
+    args = (work / "payload/rsu_args").read_text().split()
+    subprocess.run(rsu + ["replay"] + args +
+                   ["--tracks", str(work / "payload/tracks.csv"), "--can", str(log), "--profile", str(work / "payload/board.toml"),
+                    "--dbc", str(work / "payload/signal_controller.dbc"),
+                    "--capture", str(cap), "--stats-json", str(stats), "--quiet"],
                    check=True, stdout=subprocess.DEVNULL)
     return cap, json.loads(stats.read_text())
 
@@ -276,7 +277,12 @@ def cmd_compare(a):
                   f"{rej.get('bad_crc')} out_of_range {rej.get('out_of_range')} error_frame "
                   f"{rej.get('error_frame')}")
     late = live_stats["inputs"]
-    if late.get("ticks_late_over_period", 0):
+    period_ms = int(re.search(r"^period_ms *= *(\d+)", (work / "payload/board.toml").read_text(),
+                              re.M)[1])
+    spacing_ms = (times[1] - times[0]) // 1000 if len(times) > 1 else period_ms
+    # A VM profile slower than the recording (a model at TCG speed) cannot keep
+    # its pace; the comparison above still holds, the pace is only reported.
+    if period_ms <= spacing_ms and late.get("ticks_late_over_period", 0):
         problems.append(f"{late['ticks_late_over_period']} ticks later than a period "
                         f"(max {late['ticks_late_max_ms']:.1f} ms)")
 

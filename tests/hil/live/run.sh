@@ -4,11 +4,15 @@
 # arrived, with the kernel receive times both readers see, for the host's
 # replay. Everything the host checks goes to /tmp/out.
 mkdir -p /tmp/out
+# A cycle slower than the log under TCG (a model) leaves frames queued on the
+# socket until the next poll: room for the whole log, so none is dropped.
+echo 16777216 > /proc/sys/net/core/rmem_default
+args=$(cat rsu_args 2>/dev/null || true)
 candump -L vcan0,0:0,#FFFFFFFF > /tmp/out/received.log 2>/tmp/out/candump.err &
 dump=$!
 ./i2x-rsu live --recording-clock --can vcan0 --tracks tracks.csv --profile board.toml \
   --dbc signal_controller.dbc --capture /tmp/out/live.cap --stats-json /tmp/out/live_stats.json \
-  --duration 120 --quiet > /tmp/out/live.log 2>&1 &
+  --duration 600 --quiet $args > /tmp/out/live.log 2>&1 &
 rsu=$!
 i=0
 until grep -q "waiting for the first frame" /tmp/out/live.log 2>/dev/null || [ $i -ge 300 ]; do
