@@ -164,7 +164,8 @@ def replay(work, rsu, log, name):
     cap, stats = work / f"{name}.cap", work / f"{name}_stats.json"
     args = (work / "payload/rsu_args").read_text().split()
     subprocess.run(rsu + ["replay"] + args +
-                   ["--tracks", str(work / "payload/tracks.csv"), "--can", str(log), "--profile", str(work / "payload/board.toml"),
+                   ["--tracks", str(work / "payload/tracks.csv"), "--can", str(log),
+                    "--profile", str(work / "payload/board.toml"),
                     "--dbc", str(work / "payload/signal_controller.dbc"),
                     "--capture", str(cap), "--stats-json", str(stats), "--quiet"],
                    check=True, stdout=subprocess.DEVNULL)
