@@ -27,6 +27,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "i2x/io/candump.h"
 #include "i2x/io/dbc.h"
@@ -575,7 +576,9 @@ int run_live_recording_clock(const LiveOptions& o) {
           std::chrono::nanoseconds(source.epoch_wall_ns()))};
   io::SignalSnapshot snapshot;
   const size_t cycles = csv.frame_count();
-  int64_t late_max_ns = 0;
+  // How late each tick woke: sized before the loop, summarised after it.
+  std::vector<int64_t> late(cycles, 0);
+  size_t ran = 0;
   uint64_t late_over_period = 0;
   for (size_t i = 0; i < cycles && !g_stop; ++i) {
     const tracks::TrackFrame& frame = csv.frame(i);
@@ -587,7 +590,7 @@ int run_live_recording_clock(const LiveOptions& o) {
     const int64_t late_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                                 std::chrono::system_clock::now() - tick)
                                 .count();
-    late_max_ns = std::max(late_max_ns, late_ns);
+    late[ran++] = late_ns;
     if (late_ns > static_cast<int64_t>(board.period_ms) * 1'000'000) ++late_over_period;
     signals.poll_until(time_ns);
     signals.snapshot(time_ns, &snapshot);
@@ -596,6 +599,9 @@ int run_live_recording_clock(const LiveOptions& o) {
         frame, snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
     service.progress(i, cycles, r);
   }
+
+  const double last_late_ms = ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0;
+  std::sort(late.begin(), late.begin() + static_cast<std::ptrdiff_t>(ran));
 
   nlohmann::json rejected = can_codec_json(signals.codec());
   for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
@@ -607,8 +613,11 @@ int run_live_recording_clock(const LiveOptions& o) {
       {"mode", "live"},
       {"clock", "recording"},
       {"tracks", o.tracks_csv},
-      {"perception_frames", cycles},
-      {"ticks_late_max_ms", static_cast<double>(late_max_ns) * 1e-6},
+      {"perception_frames", ran},
+      {"ticks_late_ms",
+       {{"p50", ran ? static_cast<double>(late[ran / 2]) * 1e-6 : 0.0},
+        {"max", ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0},
+        {"last", last_late_ms}}},
       {"ticks_late_over_period", late_over_period},
       {"signal",
        {{"can_frames", sc.frames},

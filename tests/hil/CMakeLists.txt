@@ -30,6 +30,6 @@ if(TARGET i2x-rsu AND TARGET i2x-inspect)
                      ${CMAKE_SOURCE_DIR}/sim/sample/recordings/demo_medium_0_sparse_r0 1700018020.0
                      "${emulator} $<TARGET_FILE:i2x-rsu>" "${emulator} $<TARGET_FILE:i2x-inspect>")
     set_tests_properties(hil_live_${mode}_${arch} PROPERTIES
-      LABELS "hil;tests" TIMEOUT 600 RESOURCE_LOCK hil_vm)
+      LABELS "hil;tests" TIMEOUT 900 RESOURCE_LOCK hil_vm)
   endforeach()
 endif()

@@ -32,13 +32,16 @@ if [ "$mode" = faults ]; then
   faults=(--faults "$work/faults.json")
 fi
 cp "$here/live/run.sh" "$dbc" "$payload/"
-cp "$here/../../boards/profiles/hil-vm.toml" "$payload/board.toml"
 cp "$rsu" "$payload/i2x-rsu"
-# Whichever predictor the build has: the model once i2x-rsu offers it.
+# Whichever predictor the build has: the model once i2x-rsu offers it, with the
+# VM profile whose deadline it meets under TCG (boards/profiles/hil-vm*.toml).
+profile=hil-vm
 : > "$payload/rsu_args"
 if $host_rsu replay --help 2>/dev/null | grep -q -- '--predictor'; then
   echo "--predictor model" > "$payload/rsu_args"
+  profile=hil-vm-model
 fi
+cp "$here/../../boards/profiles/$profile.toml" "$payload/board.toml"
 bash "$here/build-vm.sh" "$arch" "$work/vm" "$payload"
-bash "$here/run-vm.sh" "$arch" "$work/vm" "$work/result" 400
+bash "$here/run-vm.sh" "$arch" "$work/vm" "$work/result" 600
 "${check[@]}" compare "$work" --rsu "$host_rsu" --inspect "$host_inspect" "${faults[@]}"

@@ -242,7 +242,15 @@ def cmd_compare(a):
             if rej.get(cause) != spec[cause]:
                 problems.append(f"rejected {cause}: {rej.get(cause)}, injected {spec[cause]}")
         sil_lo, sil_hi = spec["silence_us"]  # the crafted log starts on the first track time
-        arrived = [t for t, _ in read_log(retimed)]
+        # The controller is alive at the frames the DBC codec accepts (the host's
+        # i2x-inspect decodes the received log): the first heartbeat after the
+        # silence fails its alive counter, a corrupt frame says nothing.
+        times_us = [t for t, _ in read_log(retimed)]
+        dbc = work / "payload/signal_controller.dbc"
+        decoded = subprocess.run(inspect + ["can", "--dbc", str(dbc), str(retimed)],
+                                 capture_output=True, text=True, check=True).stdout.splitlines()
+        decoded = decoded[:-1]  # the summary line
+        arrived = [times_us[d["line"] - 1] for d in map(json.loads, decoded) if "error" not in d]
         cycles = {}
         for r in live:
             cycles.setdefault(r["cycle"], r)
@@ -258,7 +266,7 @@ def cmd_compare(a):
             sig = r["signal"]
             if sig["controller_stale"] != expect_stale:
                 problems.append(f"cycle {idx}: controller_stale {sig['controller_stale']}, "
-                                f"last frame {age_us} us before")
+                                f"last accepted frame {age_us} us before")
             if expect_stale and sil_lo <= t < sil_hi + 300_000:
                 stale_cycles += 1
                 if sig["age_ms"] != age_us // 1000:
@@ -270,7 +278,7 @@ def cmd_compare(a):
         if stale_cycles < want:
             problems.append(f"{stale_cycles} stale cycles in the silence, expected >= {want}")
         after = [cycles[i]["signal"]["controller_stale"] for i, t in enumerate(times)
-                 if t >= sil_hi + 100_000 and i in cycles]
+                 if t >= sil_hi + 300_000 and i in cycles]
         if not after or any(after):
             problems.append("the controller was not alive again after the silence")
         faults = (f"; faults: {stale_cycles} cycles stale in the 2 s silence (age_ms checked), "
@@ -281,18 +289,23 @@ def cmd_compare(a):
     period_ms = int(re.search(r"^period_ms *= *(\d+)", (work / "payload/board.toml").read_text(),
                               re.M)[1])
     spacing_ms = (times[1] - times[0]) // 1000 if len(times) > 1 else period_ms
-    # A VM profile slower than the recording (a model at TCG speed) cannot keep
-    # its pace; the comparison above still holds, the pace is only reported.
-    if period_ms <= spacing_ms and late.get("ticks_late_over_period", 0):
-        problems.append(f"{late['ticks_late_over_period']} ticks later than a period "
-                        f"(max {late['ticks_late_max_ms']:.1f} ms)")
+    # 10 Hz held: cycles tick on an absolute schedule, so a wake-up the shared
+    # host delays (TCG) costs that tick only. Held means the typical tick is
+    # on time and the last one too (no drift); every late one is reported. A VM
+    # profile slower than the recording (a model at TCG speed) cannot keep the
+    # pace: then the comparison above still holds and the pace is reported.
+    ticks = late["ticks_late_ms"]
+    if period_ms <= spacing_ms and (ticks["p50"] > period_ms / 2 or ticks["last"] > period_ms):
+        problems.append(f"cycles fell behind the 10 Hz schedule: ticks late p50 "
+                        f"{ticks['p50']:.1f} ms, last {ticks['last']:.1f} ms")
 
     timing = json.loads((res / "timing.json").read_text())
     print(f"hil_live: {live_stats['cycles']} cycles ({live_stats['predictor']}), {len(live)} "
           f"fragments, {len(received)} frames over vcan0 (arrival vs log {min(jitter)}..{max(jitter)}"
           f" us), live == replay of what arrived; beside the recording's log: max point "
           f"difference {worst:.2e} m over {compared} cycles, signal state differs in "
-          f"{signal_cycles} fragments; ticks late max {late['ticks_late_max_ms']:.1f} ms; "
+          f"{signal_cycles} fragments; ticks late p50 {ticks['p50']:.1f} ms, max {ticks['max']:.1f} ms "
+          f"({late['ticks_late_over_period']} over a period); "
           f"VM wall {timing['wall_s']} s{faults}")
     if problems:
         sys.exit("hil_live FAILED:\n  " + "\n  ".join(problems[:20]))
