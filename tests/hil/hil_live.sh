@@ -20,11 +20,21 @@ check=(/usr/bin/python3 "$here/live_check.py")
 
 payload="$work/payload"
 rm -rf "$work" && mkdir -p "$payload"
-# 3 s (30 cycles) clean, 4.5 s with faults: a few minutes even if every cycle
-# runs the model at TCG speed.
-seconds=3
+# Whichever predictor the build has. Without a choice (constant velocity):
+# 3 s (30 cycles) clean, 4.5 s with faults. Once i2x-rsu offers --predictor,
+# the clean run predicts with the model on a 1.5 s slice and the VM profile
+# whose deadline it meets under TCG (seconds a cycle: boards/profiles/
+# hil-vm-model.toml); the fault run, which is about the signal path, keeps
+# constant velocity and the 10 Hz pace.
+profile=hil-vm seconds=3 args=""
+if $host_rsu replay --help 2>/dev/null | grep -q -- '--predictor'; then
+  if [ "$mode" = faults ]; then args="--predictor cv"; else
+    args="--predictor model" profile=hil-vm-model seconds=1.5
+  fi
+fi
 [ "$mode" = faults ] && seconds=4.5
 "${check[@]}" slice "$recording" "$start" "$seconds" "$payload"
+echo "$args" > "$payload/rsu_args"
 faults=()
 if [ "$mode" = faults ]; then
   mv "$payload/can.log" "$work/recording_can.log"
@@ -33,14 +43,6 @@ if [ "$mode" = faults ]; then
 fi
 cp "$here/live/run.sh" "$dbc" "$payload/"
 cp "$rsu" "$payload/i2x-rsu"
-# Whichever predictor the build has: the model once i2x-rsu offers it, with the
-# VM profile whose deadline it meets under TCG (boards/profiles/hil-vm*.toml).
-profile=hil-vm
-: > "$payload/rsu_args"
-if $host_rsu replay --help 2>/dev/null | grep -q -- '--predictor'; then
-  echo "--predictor model" > "$payload/rsu_args"
-  profile=hil-vm-model
-fi
 cp "$here/../../boards/profiles/$profile.toml" "$payload/board.toml"
 bash "$here/build-vm.sh" "$arch" "$work/vm" "$payload"
 bash "$here/run-vm.sh" "$arch" "$work/vm" "$work/result" 600
