@@ -18,7 +18,12 @@ i=0
 until grep -q "waiting for the first frame" /tmp/out/live.log 2>/dev/null || [ $i -ge 300 ]; do
   sleep 0.1; i=$((i+1))
 done
-sleep 0.5  # candump has bound its socket by now
+# candump binds right after it opens its socket.
+i=0
+until ls -l /proc/$dump/fd 2>/dev/null | grep -q socket || [ $i -ge 100 ]; do
+  sleep 0.1; i=$((i+1))
+done
+sleep 0.3
 start=$(date +%s)
 canplayer vcan0=can0 -I can.log
 wait $rsu
