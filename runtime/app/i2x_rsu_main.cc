@@ -3,6 +3,8 @@
 //   i2x-rsu replay --recording DIR [common options] [--realtime]
 //   i2x-rsu live   (--tracks-udp HOST:PORT | --tracks CSV)
 //                  (--can IFACE | --serial DEV[:BAUD] | --tscbm HOST:PORT) [common options]
+//   i2x-rsu live   --recording-clock --tracks CSV --can IFACE [common options]
+//                  (a recording against its controller log replayed onto CAN: HIL tests)
 //   common: [--board NAME | --profile FILE] [--capture FILE] [--udp HOST:PORT]
 //           [--stats-json FILE] [--rsu-id N] [--quiet]
 //
