@@ -12,3 +12,10 @@ set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE BOTH)
 set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE BOTH)
 set(CMAKE_CROSSCOMPILING_EMULATOR qemu-arm;-L;/usr/arm-linux-gnueabihf)
 # Debian armhf is ARMv7 + VFPv3-D16; NEON comes from the board profile (-DI2X_BOARD).
+# Debian 12's GCC 12 at -O3 on 32-bit targets reports std::string assignment
+# from a char pointer as an overlapping memcpy (-Wrestrict, GCC bug 105329,
+# fixed in GCC 13): a false positive inside libstdc++ that -Werror turns into a
+# failed build. (The toolchain file runs before the compiler's version is known.)
+if(NOT CMAKE_CXX_FLAGS_INIT MATCHES "-Wno-restrict")
+  string(APPEND CMAKE_CXX_FLAGS_INIT " -Wno-restrict")
+endif()
