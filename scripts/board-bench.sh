@@ -23,7 +23,7 @@ qemu=0
 case "$preset" in
   aarch64*) triplet=aarch64-linux-gnu emulator=qemu-aarch64 ;;
   armv7*) triplet=arm-linux-gnueabihf emulator=qemu-arm ;;
-  *) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  *) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac
 board=$(cmake --preset "$preset" -N 2>/dev/null | sed -n 's/^ *I2X_BOARD="\(.*\)"$/\1/p')
 profile=boards/profiles/${board:-}.toml
