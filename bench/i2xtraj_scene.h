@@ -7,6 +7,7 @@
 #include <sys/mman.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -21,8 +22,10 @@ namespace i2x::bench {
 namespace fs = std::filesystem;
 
 // scene_01 has 10 agents: every size from 16 up holds all of them, so every
-// size runs the same scene.
+// size runs the same scene. On a board the source tree is not there:
+// scripts/board-bench.sh ships the scene and names it in I2X_GOLDEN_SCENE.
 inline fs::path default_scene() {
+  if (const char* shipped = std::getenv("I2X_GOLDEN_SCENE")) return fs::path(shipped);
   return fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden/scene_01";
 }
 
