@@ -26,10 +26,17 @@ rm -rf "$work" && mkdir -p "$payload"
 # whose deadline it meets under TCG (seconds a cycle: boards/profiles/
 # hil-vm-model.toml); the fault run, which is about the signal path, keeps
 # constant velocity and the 10 Hz pace.
+# (The help text is read whole first: `grep -q` in a pipe would end it early,
+# and under pipefail the SIGPIPE would read as "no --predictor".)
 profile=hil-vm seconds=3 args=""
-if $host_rsu replay --help 2>/dev/null | grep -q -- '--predictor'; then
-  if [ "$mode" = faults ]; then args="--predictor cv"; else
-    args="--predictor model" profile=hil-vm-model seconds=1.5
+help=$($host_rsu replay --help 2>/dev/null || true)
+if grep -q -- '--predictor' <<<"$help"; then
+  # The card (history length, horizon, dt) and the model's start-up inputs
+  # travel with the payload; both sides read them relative to its folder.
+  if [ "$mode" = faults ]; then args="--predictor cv --model-card model_card.json"; else
+    args="--predictor model --model-card model_card.json --map map.json"
+    args+=" --signal-heads traffic_lights.csv"
+    profile=hil-vm-model seconds=1.5
   fi
 fi
 [ "$mode" = faults ] && seconds=4.5
@@ -42,6 +49,10 @@ if [ "$mode" = faults ]; then
   faults=(--faults "$work/faults.json")
 fi
 cp "$here/live/run.sh" "$dbc" "$payload/"
+if [[ "$args" == *model-card* ]]; then
+  cp "$here/../../models/i2xtraj-rt/model_card.json" "$recording/map.json" \
+    "$recording/traffic_lights.csv" "$payload/"
+fi
 cp "$rsu" "$payload/i2x-rsu"
 cp "$here/../../boards/profiles/$profile.toml" "$payload/board.toml"
 bash "$here/build-vm.sh" "$arch" "$work/vm" "$payload"

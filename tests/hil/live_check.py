@@ -168,7 +168,7 @@ def replay(work, rsu, log, name):
                     "--profile", str(work / "payload/board.toml"),
                     "--dbc", str(work / "payload/signal_controller.dbc"),
                     "--capture", str(cap), "--stats-json", str(stats), "--quiet"],
-                   check=True, stdout=subprocess.DEVNULL)
+                   check=True, stdout=subprocess.DEVNULL, cwd=work / "payload")
     return cap, json.loads(stats.read_text())
 
 
