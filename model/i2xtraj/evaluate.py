@@ -126,6 +126,9 @@ def add_arguments(p) -> None:
     p.add_argument("--limit", type=int, default=0, help="at most this many samples (0 = all)")
     p.add_argument("--ablation", action="append", default=[], help="NAME=CHECKPOINT, e.g. 'w/o CSI=runs/csi/checkpoint.pt'")
     p.add_argument("--ablation-note", default="", help="how the ablation models were trained")
+    p.add_argument("--real", action="append", default=[],
+                   help="LABEL=REPORT.json of a real recording's own evaluation (this command on sind:/vtp: data), "
+                        "tabled next to CV in this report")
     p.add_argument("--no-robustness", action="store_true")
     p.add_argument("--robustness-every", type=int, default=2, help="robustness runs on every N-th scored sample")
     p.add_argument("--quiet", action="store_true")
@@ -163,6 +166,7 @@ def run(args) -> dict:
         subset = samples[:: max(args.robustness_every, 1)]
         report["robustness"] = robustness(subset, net, sizes, geo, args.quiet)
         report["robustness_samples"] = len(subset)
+    report["real"] = [real_row(spec) for spec in args.real]
     m, c = results["I2XTraj-RT"]["all"], results["CV"]["all"]
     report["summary"] = {
         "test_samples": len(samples), "minADE": m["minADE"], "minFDE": m["minFDE"], "MR": m["MR"],
@@ -179,6 +183,24 @@ def run(args) -> dict:
     (out / "report.json").write_text(json.dumps(report, indent=1))
     (out / "report.md").write_text(markdown(report))
     return report["summary"]
+
+
+def real_row(spec: str) -> dict:
+    """One real recording's model and CV errors from its report.json; VTP-TL in pixels
+    when its data spec gives metres per pixel (D2-TPred reports pixels)."""
+    label, path = spec.split("=", 1)
+    rep = json.loads(Path(path).read_text())
+    parts = str(rep["data"]).split(":")
+    scale, unit = 1.0, "m"
+    if parts[0] == "vtp" and len(parts) > 3:
+        scale, unit = 1.0 / float(parts[3]), "px"
+    m, c = rep["results"]["I2XTraj-RT"]["all"], rep["results"]["CV"]["all"]
+    t = rep["training"]
+    return {"label": label, "report": path, "data": rep["data"], "unit": unit,
+            "minADE": m["minADE"] * scale, "minFDE": m["minFDE"] * scale,
+            "CV_minADE": c["minADE"] * scale, "CV_minFDE": c["minFDE"] * scale, "agents": m["agents"],
+            "train_steps": t.get("step"), "train_minutes": round(float(t.get("elapsed_s") or 0) / 60.0, 1),
+            "train_scenes": t.get("train_scenes")}
 
 
 def _ratio(a: float, b: float) -> float:
@@ -230,6 +252,16 @@ def markdown(rep: dict) -> str:
               "## Ablation (CSI, MAP, DSA)", "", rep.get("ablation_note") or "", "", HEADER]
     for name, r in rep["ablation"].items():
         lines.append(_row(name, r))
+    if rep.get("real"):
+        lines += ["", "## Real recordings", "",
+                  "Each model trained on the first 70 % of one recording's time and evaluated on the rest (its own "
+                  "report, by this command); minADE/minFDE best of K modes, CV has one mode.", "",
+                  "| recording, task | unit | model minADE | model minFDE | CV minADE | CV minFDE | agents | training |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rep["real"]:
+            lines.append(f"| {r['label']} | {r['unit']} | {r['minADE']:.3f} | {r['minFDE']:.3f} | {r['CV_minADE']:.3f} | "
+                         f"{r['CV_minFDE']:.3f} | {r['agents']} | {r['train_steps']} steps, {r['train_minutes']} min, "
+                         f"{r['train_scenes']} windows |")
     if "robustness" in rep:
         lines += ["", "## Robustness", "", f"On {rep.get('robustness_samples')} of the samples above.", "",
                   "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE |",

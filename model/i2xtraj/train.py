@@ -10,6 +10,7 @@ every epoch and when the time budget runs out; --resume continues from it.
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import time
@@ -37,11 +38,22 @@ def add_arguments(p) -> None:
     p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none")
     p.add_argument("--batch-scenes", type=int, default=4)
     p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
+                   help="cosine: linear warm-up, then cosine decay to --lr-floor x lr over the whole budget")
+    p.add_argument("--warmup-steps", type=int, default=50)
+    p.add_argument("--lr-floor", type=float, default=0.02)
+    p.add_argument("--schedule-minutes", type=float, default=0.0,
+                   help="wall time the cosine spans, counted over resumed runs too; 0 = --max-minutes")
     p.add_argument("--stride", type=int, default=0, help="steps between extra 'now' steps of a window; 0 = its own now only")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--snapshot-steps", type=int, default=0,
                    help="also keep RUN/checkpoint_step<N>.pt at step N (the ablation budget)")
+    p.add_argument("--save-minutes", type=float, default=0.0,
+                   help="also write RUN/checkpoint.pt every this many minutes inside an epoch (resume skips the batches done)")
+    p.add_argument("--init", default="",
+                   help="start from another run's checkpoint (weights, optimiser, step and wall time carry over; "
+                        "epochs count anew on this --data)")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
     p.add_argument("--no-csi", action="store_true", help="ablation: drop the traffic-light input")
     p.add_argument("--no-map", action="store_true", help="ablation: drop the map")
@@ -50,6 +62,16 @@ def add_arguments(p) -> None:
     p.add_argument("--t-h", type=int, default=Sizes.t_h, help="history steps (12 for SinD's 12 -> 12)")
     p.add_argument("--t-f", type=int, default=Sizes.t_f, help="future steps")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def lr_factor(schedule: str, step: int, progress: float, warmup_steps: int, floor: float) -> float:
+    """Multiplier of the base rate at optimiser step `step` (0-based) with `progress` in [0, 1]
+    of the budget spent; a budget that is not reached still ends in the decayed tail if stopped late."""
+    if schedule == "constant":
+        return 1.0
+    warm = min(1.0, (step + 1) / warmup_steps) if warmup_steps > 0 else 1.0
+    p = min(max(progress, 0.0), 1.0)
+    return warm * (floor + (1.0 - floor) * 0.5 * (1.0 + math.cos(math.pi * p)))
 
 
 def switches_from(args) -> Switches:
@@ -67,8 +89,12 @@ def load_checkpoint(path: Path):
     return net, ckpt
 
 
-def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, split, world) -> dict:
-    return {"model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch, "step": step,
+def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, split, world, batch: int = 0,
+           init_from=None) -> dict:
+    """batch: batches of the unfinished `epoch` already trained (a stop inside an epoch);
+    init_from: the run this one started from (--init), whose steps and time are counted in."""
+    return {"init_from": init_from, "model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
+            "batch": batch, "step": step,
             "elapsed_s": elapsed_s, "sizes": asdict(sizes), "geometry": asdict(geo), "switches": asdict(sw),
             "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world}
 
@@ -90,13 +116,22 @@ def run(args) -> Dict[str, float]:
     geo = Geometry()
     sw = switches_from(args)
 
-    start_epoch, step, elapsed_before = 0, 0, 0.0
+    start_epoch, start_batch, step, elapsed_before = 0, 0, 0, 0.0
     ckpt_path = out / CHECKPOINT
     ckpt = None
     if args.resume and ckpt_path.exists():
         ckpt = torch.load(ckpt_path, map_location="cpu")
         sizes, geo, sw = Sizes(**ckpt["sizes"]), Geometry(**ckpt["geometry"]), Switches(**ckpt["switches"])
         start_epoch, step, elapsed_before = ckpt["epoch"], ckpt["step"], ckpt["elapsed_s"]
+        start_batch = int(ckpt.get("batch", 0))
+    elif args.init:
+        ckpt = torch.load(args.init, map_location="cpu")
+        sizes, geo, sw = Sizes(**ckpt["sizes"]), Geometry(**ckpt["geometry"]), Switches(**ckpt["switches"])
+        step, elapsed_before = ckpt["step"], ckpt["elapsed_s"]
+    init_from = ckpt.get("init_from") if ckpt is not None and not args.init else None
+    if args.init:
+        init_from = {"checkpoint": args.init, **{k: ckpt.get(k) for k in ("step", "elapsed_s", "data", "train_scenes",
+                                                                          "train_samples", "epoch")}}
 
     torch.manual_seed(args.seed)  # same initial weights on every rank
     net = I2XTrajRT(sizes, geo, sw)
@@ -116,11 +151,14 @@ def run(args) -> Dict[str, float]:
     log = open(out / "train_log.jsonl", "a") if rank == 0 else None
     if rank == 0:
         meta = {"event": "start", "samples": len(samples), "scenes": len(split.scenes), "world": world,
-                "parameters": parameter_count(net), "resumed_from_epoch": start_epoch if ckpt else None,
-                "switches": asdict(sw)}
+                "parameters": parameter_count(net), "resumed_from_epoch": start_epoch if ckpt and not args.init else None,
+                "init_from": init_from,
+                "switches": asdict(sw), "lr": args.lr, "lr_schedule": args.lr_schedule,
+                "batch_scenes": args.batch_scenes, "threads": args.threads}
         log.write(json.dumps(meta) + "\n")
         log.flush()
     t0 = time.time()
+    last_save = t0
     stop = False
     last = {}
     epoch = start_epoch
@@ -131,7 +169,24 @@ def run(args) -> Dict[str, float]:
         bar = tqdm(range(batches_per_epoch), desc=f"epoch {epoch + 1}/{args.epochs}", disable=rank != 0 or args.quiet,
                    leave=False)
         sums: Dict[str, float] = {}
+        first = start_batch if epoch == start_epoch else 0
+        b = first - 1
         for b in bar:
+            if b < first:  # trained before the checkpoint this run resumed from
+                continue
+            if args.lr_schedule != "constant":
+                fractions = [step / (args.epochs * batches_per_epoch)]
+                if args.max_steps > 0:
+                    fractions.append(step / args.max_steps)
+                minutes = args.schedule_minutes or args.max_minutes
+                if minutes > 0:
+                    fractions.append((elapsed_before + time.time() - t0) / 60.0 / minutes)
+                progress = torch.tensor([max(fractions)])
+                if world > 1:  # one rate on every rank, whatever their clocks say
+                    dist.all_reduce(progress, op=dist.ReduceOp.MAX)
+                for group in opt.param_groups:
+                    group["lr"] = args.lr * lr_factor(args.lr_schedule, step, float(progress), args.warmup_steps,
+                                                      args.lr_floor)
             chosen: List[data.Sample] = [mine[i] for i in order[b * args.batch_scenes:(b + 1) * args.batch_scenes]]
             batch = data.collate(chosen)
             traj, logits = model(batch)
@@ -143,10 +198,11 @@ def run(args) -> Dict[str, float]:
             step += 1
             if rank == 0 and args.snapshot_steps and step == args.snapshot_steps:
                 torch.save(_state(net, opt, epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
-                                  samples, split, world), out / f"checkpoint_step{step}.pt")
+                                  samples, split, world, init_from=init_from), out / f"checkpoint_step{step}.pt")
             for k, v in parts.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
-            bar.set_postfix(loss=f"{float(parts['loss']):.3f}", reg=f"{float(parts['reg']):.3f}")
+            bar.set_postfix(loss=f"{float(parts['loss']):.3f}", reg=f"{float(parts['reg']):.3f}",
+                            lr=f"{opt.param_groups[0]['lr']:.2e}")
             over = (args.max_minutes > 0 and (time.time() - t0) / 60.0 >= args.max_minutes) or (
                 args.max_steps > 0 and step >= args.max_steps)
             flag = torch.tensor([1.0 if over else 0.0])
@@ -155,9 +211,17 @@ def run(args) -> Dict[str, float]:
             if flag.item() > 0:
                 stop = True
                 break
+            if rank == 0 and args.save_minutes > 0 and time.time() - last_save >= 60.0 * args.save_minutes:
+                last_save = time.time()
+                save = _state(net, opt, epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
+                              samples, split, world, batch=b + 1, init_from=init_from)
+                torch.save(save, ckpt_path.with_suffix(".tmp"))
+                os.replace(ckpt_path.with_suffix(".tmp"), ckpt_path)
         done = b + 1
-        last = {k: v / done for k, v in sums.items()}
-        finished_epoch = epoch + 1 if not stop or done == batches_per_epoch else epoch
+        trained = max(done - first, 1)
+        last = {k: v / trained for k, v in sums.items()}
+        complete = done == batches_per_epoch
+        finished_epoch = epoch + 1 if complete else epoch
         if rank == 0:
             rec = {"event": "epoch", "epoch": epoch + 1, "step": step, "batches": done,
                    "elapsed_s": round(elapsed_before + time.time() - t0, 1), **{k: round(v, 5) for k, v in last.items()}}
@@ -166,7 +230,8 @@ def run(args) -> Dict[str, float]:
             if not args.quiet:
                 tqdm.write(json.dumps(rec))
             save = _state(net, opt, finished_epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
-                          samples, split, world)
+                          samples, split, world, batch=0 if complete else done,
+                          init_from=init_from)
             torch.save(save, ckpt_path.with_suffix(".tmp"))
             os.replace(ckpt_path.with_suffix(".tmp"), ckpt_path)
         if stop:
