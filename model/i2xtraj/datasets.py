@@ -57,17 +57,44 @@ def _real(spec: str, split: str) -> Split:
     return Split(split, [w for w in windows if w.num_agents > 0])
 
 
-def load_split(spec: str, split: str, task: str = "50+50") -> Split:
+def split_size(spec: str, split: str, task: str = "50+50") -> int:
+    """Windows in a split without cutting them (a dataset folder's splits.json)."""
+    if spec.startswith(("synthetic:", "sind:", "vtp:")):
+        return len(load_split(spec, split, task).scenes)
+    return len(importlib.import_module("i2xsim.dataset").split_entries(Path(spec), split, task))
+
+
+def _sim_windows(root: Path, split: str, task: str, every: int):
+    """Every `every`-th window of a split, in splits.json order (i2xsim.dataset.load_split
+    cuts them all; cutting only the kept ones is what makes a strided read fast)."""
+    sim_dataset = importlib.import_module("i2xsim.dataset")
+    if every <= 1:
+        yield from sim_dataset.load_split(root, split, task=task)
+        return
+    recording = importlib.import_module("i2xsim.recording")
+    slicing = importlib.import_module("i2xsim.slicing")
+    history, future = slicing.TASKS[task]
+    loaded: dict = {}
+    for name, start in sim_dataset.split_entries(root, split, task)[::every]:
+        if name not in loaded:
+            loaded.clear()  # entries come recording by recording
+            loaded[name] = recording.load(root / "recordings" / name)
+        yield slicing.window(loaded[name], start, history, future)
+
+
+def load_split(spec: str, split: str, task: str = "50+50", every: int = 1) -> Split:
+    """every: keep the split's every N-th window (the same ones as slicing the full list)."""
     if spec.startswith("synthetic:"):
-        return _synthetic(spec, split)
+        sp = _synthetic(spec, split)
+        return Split(split, sp.scenes[:: max(every, 1)])
     if spec.startswith(("sind:", "vtp:")):
-        return _real(spec, split)
+        sp = _real(spec, split)
+        return Split(split, sp.scenes[:: max(every, 1)])
     root = Path(spec)
     if not root.exists():
         raise ValueError(f"data {spec}: no such folder")
-    sim_dataset = importlib.import_module("i2xsim.dataset")
     scenes = []
-    for scene in sim_dataset.load_split(root, split, task=task):
+    for scene in _sim_windows(root, split, task, every):
         try:
             scene.validate()
         except ValueError as err:

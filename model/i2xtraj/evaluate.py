@@ -139,8 +139,8 @@ def run(args) -> dict:
     t0 = time.time()
     net, ckpt = load_checkpoint(Path(args.checkpoint))
     sizes, geo = net.sizes, net.geo
-    split = datasets.load_split(args.data, args.split)
-    scenes = split.scenes[:: max(args.every, 1)]
+    split = datasets.load_split(args.data, args.split, every=max(args.every, 1))
+    scenes = split.scenes
     samples = data.make_samples(scenes, sizes, geo, stride=args.stride)
     cut = int(sum(int(s.frame["meta_agents_cut"]) for s in samples))
     if args.limit:
@@ -149,10 +149,10 @@ def run(args) -> dict:
                   "CV-lane": lane_predictor(sizes.t_f, geo.dt_s)}
     results = evaluate_set(samples, predictors, "evaluate", args.quiet)
     report = {"data": args.data, "split": args.split, "samples": len(samples), "scenes": len(scenes),
-              "split_windows": len(split.scenes), "every": args.every,
+              "split_windows": datasets.split_size(args.data, args.split), "every": args.every,
               "agents_cut_over_n_max": cut, "checkpoint": str(args.checkpoint),
               "training": {k: ckpt.get(k) for k in ("epoch", "step", "elapsed_s", "train_scenes", "train_samples",
-                                                    "world", "data")},
+                                                    "world", "data", "init_from")},
               "results": results}
     ablation = {"full": results["I2XTraj-RT"]["all"]}
     for spec in args.ablation:
@@ -203,6 +203,13 @@ def real_row(spec: str) -> dict:
             "train_scenes": t.get("train_scenes")}
 
 
+def _init_text(init) -> str:
+    if not init:
+        return ""
+    return (f" Of these, the first {init.get('step')} steps ({float(init.get('elapsed_s') or 0) / 60:.1f} min) are the "
+            f"run it started from (`train --init`), on {init.get('train_scenes')} windows of `{init.get('data')}`.")
+
+
 def _ratio(a: float, b: float) -> float:
     return float(a / b) if b and not math.isnan(b) else float("nan")
 
@@ -227,7 +234,8 @@ def markdown(rep: dict) -> str:
         f"agents cut over N_max: {rep['agents_cut_over_n_max']}.",
         f"Model trained {t.get('step')} steps, {t.get('epoch')} epochs, {float(t.get('elapsed_s') or 0) / 60:.1f} min "
         f"wall on {t.get('world')} process(es), {t.get('train_scenes')} training scenes / {t.get('train_samples')} "
-        "samples. Produced by `python3 -m i2xtraj evaluate` (command in models/README.md).",
+        "samples." + _init_text(t.get("init_from")) + " Produced by `python3 -m i2xtraj evaluate` (command in "
+        "models/README.md).",
         "",
         "## Targets",
         "",

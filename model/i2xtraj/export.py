@@ -229,13 +229,16 @@ def _pad_rows(a: np.ndarray, n_max: int) -> np.ndarray:
     return out
 
 
-def write_calibration(scenes: List[st.Scene], sizes: Sizes, geo: Geometry, path: Path, count: int) -> dict:
-    """At least `count` frames of graph inputs for int8 calibration, rows trimmed to present agents."""
+def write_calibration(scenes: List[st.Scene], sizes: Sizes, geo: Geometry, path: Path, count: int,
+                      every: int = 1) -> dict:
+    """At least `count` frames of graph inputs for int8 calibration, rows trimmed to present agents.
+    every > 1: `scenes` are already the split's every-th windows (spread over every recording)."""
     cache = data.MapCache(sizes, geo, rasters=False)
     frames, refs = [], []
-    step = max(1, len(scenes) // count)  # spread over every recording of the split
-    picked = scenes[::step] if len(scenes) >= count else scenes
-    stride = 0 if len(scenes) >= count else 5  # a small split gives several "now" steps per window
+    total = len(scenes) * every
+    step = 1 if every > 1 else max(1, len(scenes) // count)  # spread over every recording of the split
+    picked = scenes[::step] if total >= count else scenes
+    stride = 0 if total >= count else 5  # a small split gives several "now" steps per window
     for scene in picked:
         map_t, _ = cache.get(scene)
         for now in data.now_steps(scene, sizes, stride=stride):
@@ -300,7 +303,8 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
         "training": {"data": ckpt.get("data"), "dataset": _dataset_summary(ckpt.get("data")),
                      "scenes": ckpt.get("train_scenes"), "samples": ckpt.get("train_samples"),
                      "epochs": ckpt.get("epoch"), "steps": ckpt.get("step"),
-                     "wall_time_s": round(float(ckpt.get("elapsed_s", 0.0)), 1), "processes": ckpt.get("world", 1)},
+                     "wall_time_s": round(float(ckpt.get("elapsed_s", 0.0)), 1), "processes": ckpt.get("world", 1),
+                     "init_from": _init_summary(ckpt.get("init_from"))},
         "metrics": report.get("summary") if report else None,
         "golden": {"folder": "golden", "scenes": golden,
                    "format": "per scene: scene.json + scene_*.bin (raw scene; its map in the shared map_<intersection>.json), inputs.json + in_*.bin, outputs.json + "
@@ -310,6 +314,15 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
         "calibration": calib,
     }
     return card
+
+
+def _init_summary(init: dict | None) -> dict | None:
+    """The run the committed one started from (train --init); its steps and time are in the totals."""
+    if not init:
+        return None
+    # No dataset summary: the folder at that path may hold another build by now.
+    return {"data": init.get("data"), "scenes": init.get("train_scenes"), "steps": init.get("step"),
+            "wall_time_s": round(float(init.get("elapsed_s") or 0.0), 1)}
 
 
 def _dataset_summary(spec) -> dict | None:
@@ -343,10 +356,10 @@ def run(args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     # Held-out intersections first; the val split tops up a small test split.
     test = datasets.load_split(args.data, "test").scenes
-    val = datasets.load_split(args.data, "val").scenes
-    train_split = datasets.load_split(args.data, "train").scenes
     golden_scenes = _pick_golden(test, args.golden)
-    golden_scenes += _pick_golden(val, args.golden - len(golden_scenes))
+    if len(golden_scenes) < args.golden:
+        val = datasets.load_split(args.data, "val").scenes
+        golden_scenes += _pick_golden(val, args.golden - len(golden_scenes))
     if len(golden_scenes) < args.golden:
         raise ValueError(f"only {len(golden_scenes)} usable test scenes for {args.golden} golden files")
     map_t = pp.build_map(golden_scenes[0], sizes, geo)
@@ -358,7 +371,11 @@ def run(args) -> dict:
     if (out / "golden").exists():
         shutil.rmtree(out / "golden")
     golden = write_golden(net, golden_scenes, sizes, geo, out / "golden")
-    calib = write_calibration(train_split, sizes, geo, out / "calibration.npz", args.calibration)
+    # Only the windows write_calibration keeps are cut from the recordings.
+    n_train = datasets.split_size(args.data, "train")
+    every = max(1, n_train // args.calibration) if n_train >= args.calibration else 1
+    calib = write_calibration(datasets.load_split(args.data, "train", every=every).scenes, sizes, geo,
+                              out / "calibration.npz", args.calibration, every=every)
     report_path = out / "report.json"
     report = json.loads(report_path.read_text()) if report_path.exists() else None
     card = build_card(net, sizes, geo, ckpt, ops, example, torch_outputs(net, example), onnx_path, report, golden, calib)
