@@ -346,10 +346,29 @@ def add_arguments(p) -> None:
     p.add_argument("--golden", type=int, default=8)
     p.add_argument("--calibration", type=int, default=256)
     p.add_argument("--skip-ort", action="store_true", help="do not cross-check with ONNX Runtime")
+    p.add_argument("--metrics-only", action="store_true",
+                   help="only copy OUT/report.json's summary into the existing card (an evaluation that ran beside "
+                        "the export); the checkpoint must be the one the card was exported from")
+
+
+def refresh_metrics(checkpoint: Path, out: Path) -> dict:
+    card = json.loads((out / CARD_FILE).read_text())
+    report = json.loads((out / "report.json").read_text())
+    weights = torch.load(out / WEIGHTS_FILE, map_location="cpu")["model"]
+    _, ckpt = load_checkpoint(checkpoint)
+    if set(weights) != set(ckpt["model"]) or any(not torch.equal(weights[k], v) for k, v in ckpt["model"].items()):
+        raise ValueError(f"{checkpoint} is not the model exported to {out}")
+    if Path(report["checkpoint"]).resolve() != checkpoint.resolve():
+        raise ValueError(f"{out / 'report.json'} evaluates {report['checkpoint']}, not {checkpoint}")
+    card["metrics"] = report["summary"]
+    (out / CARD_FILE).write_text(json.dumps(card, indent=1))
+    return {"card": str(out / CARD_FILE), "metrics": card["metrics"]}
 
 
 def run(args) -> dict:
     torch.set_num_threads(1)
+    if args.metrics_only:
+        return refresh_metrics(Path(args.checkpoint), Path(args.out))
     net, ckpt = load_checkpoint(Path(args.checkpoint))
     sizes, geo = net.sizes, net.geo
     out = Path(args.out)
