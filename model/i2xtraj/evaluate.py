@@ -126,6 +126,9 @@ def add_arguments(p) -> None:
     p.add_argument("--limit", type=int, default=0, help="at most this many samples (0 = all)")
     p.add_argument("--ablation", action="append", default=[], help="NAME=CHECKPOINT, e.g. 'w/o CSI=runs/csi/checkpoint.pt'")
     p.add_argument("--ablation-note", default="", help="how the ablation models were trained")
+    p.add_argument("--real", action="append", default=[],
+                   help="LABEL=REPORT.json of a real recording's own evaluation (this command on sind:/vtp: data), "
+                        "tabled next to CV in this report")
     p.add_argument("--no-robustness", action="store_true")
     p.add_argument("--robustness-every", type=int, default=2, help="robustness runs on every N-th scored sample")
     p.add_argument("--quiet", action="store_true")
@@ -136,8 +139,8 @@ def run(args) -> dict:
     t0 = time.time()
     net, ckpt = load_checkpoint(Path(args.checkpoint))
     sizes, geo = net.sizes, net.geo
-    split = datasets.load_split(args.data, args.split)
-    scenes = split.scenes[:: max(args.every, 1)]
+    split = datasets.load_split(args.data, args.split, every=max(args.every, 1))
+    scenes = split.scenes
     samples = data.make_samples(scenes, sizes, geo, stride=args.stride)
     cut = int(sum(int(s.frame["meta_agents_cut"]) for s in samples))
     if args.limit:
@@ -146,10 +149,10 @@ def run(args) -> dict:
                   "CV-lane": lane_predictor(sizes.t_f, geo.dt_s)}
     results = evaluate_set(samples, predictors, "evaluate", args.quiet)
     report = {"data": args.data, "split": args.split, "samples": len(samples), "scenes": len(scenes),
-              "split_windows": len(split.scenes), "every": args.every,
+              "split_windows": datasets.split_size(args.data, args.split), "every": args.every,
               "agents_cut_over_n_max": cut, "checkpoint": str(args.checkpoint),
               "training": {k: ckpt.get(k) for k in ("epoch", "step", "elapsed_s", "train_scenes", "train_samples",
-                                                    "world", "data")},
+                                                    "world", "data", "init_from")},
               "results": results}
     ablation = {"full": results["I2XTraj-RT"]["all"]}
     for spec in args.ablation:
@@ -163,6 +166,7 @@ def run(args) -> dict:
         subset = samples[:: max(args.robustness_every, 1)]
         report["robustness"] = robustness(subset, net, sizes, geo, args.quiet)
         report["robustness_samples"] = len(subset)
+    report["real"] = [real_row(spec) for spec in args.real]
     m, c = results["I2XTraj-RT"]["all"], results["CV"]["all"]
     report["summary"] = {
         "test_samples": len(samples), "minADE": m["minADE"], "minFDE": m["minFDE"], "MR": m["MR"],
@@ -179,6 +183,31 @@ def run(args) -> dict:
     (out / "report.json").write_text(json.dumps(report, indent=1))
     (out / "report.md").write_text(markdown(report))
     return report["summary"]
+
+
+def real_row(spec: str) -> dict:
+    """One real recording's model and CV errors from its report.json; VTP-TL in pixels
+    when its data spec gives metres per pixel (D2-TPred reports pixels)."""
+    label, path = spec.split("=", 1)
+    rep = json.loads(Path(path).read_text())
+    parts = str(rep["data"]).split(":")
+    scale, unit = 1.0, "m"
+    if parts[0] == "vtp" and len(parts) > 3:
+        scale, unit = 1.0 / float(parts[3]), "px"
+    m, c = rep["results"]["I2XTraj-RT"]["all"], rep["results"]["CV"]["all"]
+    t = rep["training"]
+    return {"label": label, "report": path, "data": rep["data"], "unit": unit,
+            "minADE": m["minADE"] * scale, "minFDE": m["minFDE"] * scale,
+            "CV_minADE": c["minADE"] * scale, "CV_minFDE": c["minFDE"] * scale, "agents": m["agents"],
+            "train_steps": t.get("step"), "train_minutes": round(float(t.get("elapsed_s") or 0) / 60.0, 1),
+            "train_scenes": t.get("train_scenes")}
+
+
+def _init_text(init) -> str:
+    if not init:
+        return ""
+    return (f" Of these, the first {init.get('step')} steps ({float(init.get('elapsed_s') or 0) / 60:.1f} min) are the "
+            f"run it started from (`train --init`), on {init.get('train_scenes')} windows of `{init.get('data')}`.")
 
 
 def _ratio(a: float, b: float) -> float:
@@ -205,7 +234,8 @@ def markdown(rep: dict) -> str:
         f"agents cut over N_max: {rep['agents_cut_over_n_max']}.",
         f"Model trained {t.get('step')} steps, {t.get('epoch')} epochs, {float(t.get('elapsed_s') or 0) / 60:.1f} min "
         f"wall on {t.get('world')} process(es), {t.get('train_scenes')} training scenes / {t.get('train_samples')} "
-        "samples. Produced by `python3 -m i2xtraj evaluate` (command in models/README.md).",
+        "samples." + _init_text(t.get("init_from")) + " Produced by `python3 -m i2xtraj evaluate` (command in "
+        "models/README.md).",
         "",
         "## Targets",
         "",
@@ -230,6 +260,16 @@ def markdown(rep: dict) -> str:
               "## Ablation (CSI, MAP, DSA)", "", rep.get("ablation_note") or "", "", HEADER]
     for name, r in rep["ablation"].items():
         lines.append(_row(name, r))
+    if rep.get("real"):
+        lines += ["", "## Real recordings", "",
+                  "Each model trained on the first 70 % of one recording's time and evaluated on the rest (its own "
+                  "report, by this command); minADE/minFDE best of K modes, CV has one mode.", "",
+                  "| recording, task | unit | model minADE | model minFDE | CV minADE | CV minFDE | agents | training |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rep["real"]:
+            lines.append(f"| {r['label']} | {r['unit']} | {r['minADE']:.3f} | {r['minFDE']:.3f} | {r['CV_minADE']:.3f} | "
+                         f"{r['CV_minFDE']:.3f} | {r['agents']} | {r['train_steps']} steps, {r['train_minutes']} min, "
+                         f"{r['train_scenes']} windows |")
     if "robustness" in rep:
         lines += ["", "## Robustness", "", f"On {rep.get('robustness_samples')} of the samples above.", "",
                   "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE |",
