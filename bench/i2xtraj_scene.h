@@ -21,7 +21,7 @@ namespace i2x::bench {
 
 namespace fs = std::filesystem;
 
-// scene_01 has 10 agents: every size from 16 up holds all of them, so every
+// scene_01 has fewer than 16 agents: every size from 16 up holds all of them, so every
 // size runs the same scene. On a board the source tree is not there:
 // scripts/board-bench.sh ships the scene and names it in I2X_GOLDEN_SCENE.
 inline fs::path default_scene() {
