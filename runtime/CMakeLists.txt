@@ -1,7 +1,7 @@
 i2x_library(i2x_runtime SOURCES src/cv_predictor.cc src/track_table.cc src/board_profile.cc
                           src/latency_recorder.cc src/deadline_monitor.cc
                           src/constant_velocity_predictor.cc src/rsu_cycle.cc
-                          src/can_replay_input.cc src/scene_builder.cc src/signal_heads.cc
+                          src/scene_builder.cc src/signal_heads.cc
                           src/model_predictor.cc)
 # PREPROCESSING.md: no fused multiply-add, so float32 rounds as numpy does.
 set_source_files_properties(src/scene_builder.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
@@ -18,7 +18,6 @@ i2x_test(cycle_timing_test SOURCES src/cycle_timing_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)
 i2x_test(rsu_cycle_test SOURCES src/rsu_cycle_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)
-i2x_test(can_replay_input_test SOURCES src/can_replay_input_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(board_profile_test SOURCES src/board_profile_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(scene_builder_test SOURCES src/scene_builder_test.cc
          DEPS i2x_runtime i2x_allocation_counter i2x_golden_tensors LABELS unit)

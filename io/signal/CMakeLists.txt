@@ -10,6 +10,7 @@ find_package(nlohmann_json CONFIG REQUIRED)  # start-up configuration only
 
 i2x_library(i2x_io_signal
   SOURCES
+    src/can_log_time_input.cc
     src/candump.cc
     src/dbc.cc
     src/serial_port.cc
@@ -43,6 +44,7 @@ i2x_signal_test(serial_protocol_test)
 i2x_signal_test(serial_port_test)
 i2x_signal_test(tscbm_test)
 i2x_signal_test(signal_inputs_test)
+i2x_signal_test(can_log_time_input_test)
 i2x_signal_test(no_allocation_test)
 
 

@@ -39,6 +39,7 @@
 #include <thread>
 #include <vector>
 
+#include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
 #include "i2x/io/dbc.h"
 #include "i2x/io/signal_inputs.h"
@@ -46,7 +47,6 @@
 #include "i2x/io/udp_socket.h"
 #include "i2x/payload/capture.h"
 #include "i2x/runtime/board_profile.h"
-#include "i2x/runtime/can_replay_input.h"
 #include "i2x/runtime/model_predictor.h"
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/runtime/scene_builder.h"
@@ -543,7 +543,7 @@ int run_replay(const ReplayOptions& o) {
     log_event("error", error);
     return 1;
   }
-  runtime::CanReplayInput signals(&*can_source, std::move(*codec));
+  io::CanLogTimeInput signals(&*can_source, std::move(*codec));
 
   const size_t frames = replay.frame_count();
   const size_t cycles =
@@ -587,7 +587,7 @@ int run_replay(const ReplayOptions& o) {
   rejected["csv_non_finite"] = csv.non_finite;
   rejected["csv_duplicate_id"] = csv.duplicate_id;
   rejected["csv_unknown_type"] = csv.unknown_type;
-  const runtime::CanReplayCounters& sc = signals.counters();
+  const io::CanFeedCounters& sc = signals.counters();
   return service.finish({
       {"mode", "replay"},
       {"tracks_file", tracks_path},
@@ -775,7 +775,7 @@ int run_live_recording_clock(const LiveOptions& o) {
   }
   const auto first_ns = static_cast<int64_t>(std::llround(csv.frame(0).timestamp_s * 1e9));
   RecordingClockSource source(&*socketcan, first_ns);
-  runtime::CanReplayInput signals(&source, std::move(*codec));
+  io::CanLogTimeInput signals(&source, std::move(*codec));
 
   std::signal(SIGINT, request_stop);
   std::signal(SIGTERM, request_stop);
@@ -831,7 +831,7 @@ int run_live_recording_clock(const LiveOptions& o) {
     const auto cause = static_cast<io::SocketCanError>(e);
     rejected[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
   }
-  const runtime::CanReplayCounters& sc = signals.counters();
+  const io::CanFeedCounters& sc = signals.counters();
   return service.finish({
       {"mode", "live"},
       {"clock", "recording"},

@@ -9,9 +9,9 @@
 #include <filesystem>
 #include <memory>
 
+#include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
 #include "i2x/io/dbc.h"
-#include "i2x/runtime/can_replay_input.h"
 #include "i2x/runtime/model_predictor.h"
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/testing/allocation_counter.h"
@@ -73,7 +73,7 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   ASSERT_TRUE(dbc.dbc) << dbc.error;
   auto codec = io::SignalCanCodec::create(*dbc.dbc, &error);
   ASSERT_TRUE(codec) << error;
-  CanReplayInput signals(&*can, std::move(*codec));
+  io::CanLogTimeInput signals(&*can, std::move(*codec));
 
   io::SignalSnapshot snapshot;
   const auto step = [&](size_t i) {

@@ -11,10 +11,7 @@ PollResult CanSignalInput::poll(int64_t now_ns) {
     if (status == ReadStatus::kFailed) result.failed = true;
     if (status != ReadStatus::kFrame) break;
     ++result.items;
-    codec_.decode(frame, now_ns, &decoded);
-    if (decoded.has_heartbeat) tracker_.heartbeat(now_ns);
-    for (int g = 0; g < decoded.group_count; ++g)
-      result.groups += tracker_.update(decoded.groups[static_cast<size_t>(g)]) ? 1 : 0;
+    result.groups += feed_can_frame(frame, now_ns, codec_, tracker_, &decoded, &counters_);
   }
   return result;
 }

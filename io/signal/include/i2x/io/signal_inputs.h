@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "i2x/io/can_frame.h"
+#include "i2x/io/can_log_time_input.h"
 #include "i2x/io/serial_port.h"
 #include "i2x/io/serial_protocol.h"
 #include "i2x/io/signal_can_codec.h"
@@ -31,12 +32,14 @@ class CanSignalInput {
                  int max_frames_per_poll = 256)
       : source_(source), codec_(codec), tracker_(tracker), max_frames_(max_frames_per_poll) {}
   PollResult poll(int64_t now_ns);
+  const CanFeedCounters& counters() const { return counters_; }
 
  private:
   CanFrameSource& source_;
   SignalCanCodec& codec_;
   SignalTracker& tracker_;
   int max_frames_;
+  CanFeedCounters counters_;
 };
 
 class SerialSignalInput {
