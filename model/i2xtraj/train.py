@@ -34,6 +34,7 @@ def add_arguments(p) -> None:
     p.add_argument("--data", required=True, help="scene folder, or synthetic:N for hand-made scenes")
     p.add_argument("--out", required=True, help="run folder (checkpoint, log)")
     p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--data-every", type=int, default=1, help="train on every N-th window of the split (short runs)")
     p.add_argument("--max-minutes", type=float, default=0.0, help="wall-time budget; 0 = none")
     p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none")
     p.add_argument("--batch-scenes", type=int, default=4)
@@ -141,7 +142,7 @@ def run(args) -> Dict[str, float]:
         opt.load_state_dict(ckpt["optimizer"])
     model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
 
-    split = datasets.load_split(args.data, "train")
+    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1))
     samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
     mine = samples[rank::world]
     if not mine:

@@ -84,3 +84,9 @@ def test_cosine_schedule_warms_up_then_decays_to_the_floor():
     assert lr_factor("cosine", 100, 0.5, 50, 0.02) == pytest.approx(0.02 + 0.98 * 0.5)
     assert lr_factor("cosine", 100, 1.0, 50, 0.02) == pytest.approx(0.02)
     assert lr_factor("cosine", 100, 3.0, 50, 0.02) == pytest.approx(0.02)  # over budget: stays at the floor
+
+
+def test_data_every_trains_on_every_nth_window(tmp_path):
+    assert main(["train", "--out", str(tmp_path), "--epochs", "1", "--data-every", "2", *COMMON]) == 0
+    start = json.loads((tmp_path / "train_log.jsonl").read_text().splitlines()[0])
+    assert start["samples"] == 2 and _weights(tmp_path)["step"] == 1
