@@ -19,3 +19,9 @@ set(CMAKE_CROSSCOMPILING_EMULATOR qemu-arm;-L;/usr/arm-linux-gnueabihf)
 if(NOT CMAKE_CXX_FLAGS_INIT MATCHES "-Wno-restrict")
   string(APPEND CMAKE_CXX_FLAGS_INIT " -Wno-restrict")
 endif()
+# GCC notes every std::span passed by value that its ARM EABI parameter passing
+# changed in GCC 7.1 (-Wpsabi): nothing here links against objects built by a
+# GCC older than 7, so the notes only bury real diagnostics.
+if(NOT CMAKE_CXX_FLAGS_INIT MATCHES "-Wno-psabi")
+  string(APPEND CMAKE_CXX_FLAGS_INIT " -Wno-psabi")
+endif()

@@ -286,8 +286,10 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (const auto& [dtype, bytes] : sized_pool.bytes) {
     const size_t size = dtype_size(dtype);
     const size_t n = bytes.size() / size;
+    // [[maybe_unused]]: a re-sized shape operand (a Reshape target) may be read
+    // only at generation time, and clang warns on an unread constant.
     s += fmt::format("// Constants that follow a size re-set at generation time.\n");
-    s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype),
+    s += fmt::format("[[maybe_unused]] alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype),
                      sized_array_name(dtype), n);
     for (size_t i = 0; i < n; ++i) {
       s += (i % 8 == 0) ? "\n    " : " ";

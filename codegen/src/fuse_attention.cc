@@ -379,8 +379,10 @@ void fuse_gatv2_attention(Graph& g, PassStats* stats) {
       }
     }
   }
-  for (auto& [index, r] : found) {
-    Node& n = g.nodes[index];
+  // Not a structured binding: clang 14 (the fuzz build) cannot capture one in the lambda below.
+  for (auto& entry : found) {
+    const Match& r = entry.second;
+    Node& n = g.nodes[entry.first];
     const std::string name = n.name;
     const int out = n.outputs[0];
     Node f;

@@ -338,8 +338,10 @@ bool load_map_json(const std::string& path, SceneMap* map, std::string* error) {
       *error = where + ": unknown turn_direction " + turn.dump();
       return false;
     }
-    const auto flag = [&entry](const char* key) {
-      return entry.contains(key) && entry[key].is_boolean() && entry[key].get<bool>();
+    // A named reference: clang 14 (the fuzz build) cannot capture a structured binding.
+    const json& fields = entry;
+    const auto flag = [&fields](const char* key) {
+      return fields.contains(key) && fields[key].is_boolean() && fields[key].get<bool>();
     };
     lane.is_intersection = flag("is_intersection");
     lane.has_traffic_control = flag("has_traffic_control");
