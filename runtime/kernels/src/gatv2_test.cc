@@ -13,9 +13,6 @@
 namespace i2x::kernels {
 namespace {
 
-constexpr int kD = 16;
-constexpr int kH = 2;
-
 std::vector<float> random_floats(size_t n, std::mt19937* rng) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   std::vector<float> v(n);
@@ -26,8 +23,11 @@ std::vector<float> random_floats(size_t n, std::mt19937* rng) {
 // The spatial attention of the model: B agents, Q modes; the keys of agent b
 // in mode q are the projected mode rows src[index[b, e], q] plus an edge row
 // edge[b, e] shared by all modes; mask[b, e] gives the bias (m - 1) * 1e9.
+template <int D, int H, int E>
 struct Case {
-  int64_t b = 3, q = 2, e = 4, rows = 5;
+  static constexpr int kD = D;
+  static constexpr int kH = H;
+  int64_t b = 3, q = 2, e = E, rows = 5;
   std::vector<float> query, key_src, key_edge, value_src, value_edge, weight, mask, bias;
   std::vector<int64_t> index;
 
@@ -133,47 +133,55 @@ struct Case {
   }
 };
 
-TEST(Gatv2, GatheredKeysWithEdgesAndMaskMatchTheUnfusedGraph) {
+template <class C>
+class Gatv2 : public ::testing::Test {};
+// D = 16 over 2 heads and 4 keys; the model's D = 64 over 4 heads and 19
+// keys (a part-filled vector of scores); more heads than the narrowest vector
+// has lanes, and more keys than two vectors of the widest.
+using Shapes = ::testing::Types<Case<16, 2, 4>, Case<64, 4, 19>, Case<32, 8, 33>>;
+TYPED_TEST_SUITE(Gatv2, Shapes);
+
+TYPED_TEST(Gatv2, GatheredKeysWithEdgesAndMaskMatchTheUnfusedGraph) {
   std::mt19937 rng(7);
-  const Case c(&rng);
-  std::vector<float> out(static_cast<size_t>(c.b * c.q * kD));
-  const int64_t bad = gatv2_attention_f32<kD, kH>(c.shape(), c.query.data(), c.operands(),
-                                                  c.weight.data(), c.bias.data(), out.data());
+  const TypeParam c(&rng);
+  std::vector<float> out(static_cast<size_t>(c.b * c.q * TypeParam::kD));
+  const int64_t bad = gatv2_attention_f32<TypeParam::kD, TypeParam::kH>(
+      c.shape(), c.query.data(), c.operands(), c.weight.data(), c.bias.data(), out.data());
   EXPECT_EQ(bad, 0);
   const std::vector<float> want = c.reference();
   for (size_t i = 0; i < out.size(); ++i) EXPECT_NEAR(out[i], want[i], 1e-5f) << i;
 }
 
-TEST(Gatv2, PlainKeysWithoutBiasMatchTheUnfusedGraph) {
+TYPED_TEST(Gatv2, PlainKeysWithoutBiasMatchTheUnfusedGraph) {
   std::mt19937 rng(11);
-  Case c(&rng);
+  TypeParam c(&rng);
   // Every key present and every index the identity of a one-mode source.
   for (float& x : c.bias) x = 0.0f;
-  std::vector<float> out(static_cast<size_t>(c.b * c.q * kD));
-  gatv2_attention_f32<kD, kH>(c.shape(), c.query.data(), c.operands(), c.weight.data(),
-                              c.bias.data(), out.data());
+  std::vector<float> out(static_cast<size_t>(c.b * c.q * TypeParam::kD));
+  gatv2_attention_f32<TypeParam::kD, TypeParam::kH>(c.shape(), c.query.data(), c.operands(),
+                                                    c.weight.data(), c.bias.data(), out.data());
   std::vector<float> no_bias(out.size());
-  gatv2_attention_f32<kD, kH>(c.shape(), c.query.data(), c.operands(), c.weight.data(), nullptr,
-                              no_bias.data());
+  gatv2_attention_f32<TypeParam::kD, TypeParam::kH>(c.shape(), c.query.data(), c.operands(),
+                                                    c.weight.data(), nullptr, no_bias.data());
   for (size_t i = 0; i < out.size(); ++i) EXPECT_FLOAT_EQ(out[i], no_bias[i]) << i;
   const std::vector<float> want = c.reference();
   for (size_t i = 0; i < out.size(); ++i) EXPECT_NEAR(out[i], want[i], 1e-5f) << i;
 }
 
-TEST(Gatv2, OutOfRangeIndexReadsZerosAndIsCounted) {
+TYPED_TEST(Gatv2, OutOfRangeIndexReadsZerosAndIsCounted) {
   std::mt19937 rng(3);
-  Case c(&rng);
+  TypeParam c(&rng);
   c.index[1] = 99;  // agent 0, key 1: out of range
   c.index[2] = -1;  // negative counts from the end, as ONNX Gather says
-  std::vector<float> out(static_cast<size_t>(c.b * c.q * kD));
-  const int64_t bad = gatv2_attention_f32<kD, kH>(c.shape(), c.query.data(), c.operands(),
-                                                  c.weight.data(), c.bias.data(), out.data());
+  std::vector<float> out(static_cast<size_t>(c.b * c.q * TypeParam::kD));
+  const int64_t bad = gatv2_attention_f32<TypeParam::kD, TypeParam::kH>(
+      c.shape(), c.query.data(), c.operands(), c.weight.data(), c.bias.data(), out.data());
   // Only the first key source is gathered; its bad row is read once per query (Q = 2).
   EXPECT_EQ(bad, c.q);
   for (float x : out) EXPECT_TRUE(std::isfinite(x));
   // The reference with the bad row replaced by zeros.
-  Case zeroed = c;
-  zeroed.key_src.resize(static_cast<size_t>((c.rows + 1) * c.q * kD), 0.0f);
+  TypeParam zeroed = c;
+  zeroed.key_src.resize(static_cast<size_t>((c.rows + 1) * c.q * TypeParam::kD), 0.0f);
   zeroed.value_src.resize(zeroed.key_src.size(), 0.0f);
   zeroed.rows += 1;
   zeroed.index[1] = c.rows;  // the appended zero row

@@ -9,23 +9,23 @@ namespace i2x::kernels::simd {
 namespace {
 
 template <int N>
-void expect_sum_each_matches_reduce_add() {
+void expect_reduce_each_matches_reduce_add() {
   std::mt19937 rng(N);
   std::uniform_real_distribution<float> u(-10.0f, 10.0f);
   F32Vec v[N];
   for (F32Vec& x : v) {
     for (int i = 0; i < kF32Lanes; ++i) x[i] = u(rng);
   }
-  const F32Vec sums = sum_each<N>(v);
+  const F32Vec sums = reduce_each<N>(v);
   for (int i = 0; i < N; ++i) EXPECT_EQ(sums[i], reduce_add(v[i])) << "vector " << i;
 }
 
 TEST(Simd, SumEachIsReduceAddOfEveryVectorBitForBit) {
-  expect_sum_each_matches_reduce_add<1>();
-  expect_sum_each_matches_reduce_add<2>();
-  expect_sum_each_matches_reduce_add<4>();
-  if constexpr (kF32Lanes >= 8) expect_sum_each_matches_reduce_add<8>();
-  if constexpr (kF32Lanes >= 16) expect_sum_each_matches_reduce_add<16>();
+  expect_reduce_each_matches_reduce_add<1>();
+  expect_reduce_each_matches_reduce_add<2>();
+  expect_reduce_each_matches_reduce_add<4>();
+  if constexpr (kF32Lanes >= 8) expect_reduce_each_matches_reduce_add<8>();
+  if constexpr (kF32Lanes >= 16) expect_reduce_each_matches_reduce_add<16>();
 }
 
 TEST(Simd, ReduceAddSumsByHalving) {

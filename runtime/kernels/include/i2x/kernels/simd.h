@@ -38,10 +38,23 @@ inline void store(float* p, F32Vec v) { std::memcpy(p, &v, sizeof(v)); }
 // Every lane x (x - 0 is x for every float, -0 and NaN included).
 inline F32Vec splat(float x) { return x - F32Vec{}; }
 
-// Lanewise a >= 0 ? a : a * alpha, the LeakyReLU of the graph.
-inline F32Vec leaky_relu(F32Vec a, float alpha) { return a >= 0.0f ? a : a * alpha; }
-
 inline F32Vec max(F32Vec a, F32Vec b) { return a > b ? a : b; }
+inline F32Vec min(F32Vec a, F32Vec b) { return a < b ? a : b; }
+
+// Lanewise a >= 0 ? a : a * alpha, the LeakyReLU of the graph, as one max
+// (alpha <= 1) or min (alpha > 1) of a and a * alpha: the same value for
+// a, -0 and NaN included (but for +-inf when alpha is 0).
+inline F32Vec leaky_relu(F32Vec a, float alpha) {
+  return alpha <= 1.0f ? max(a, a * alpha) : min(a, a * alpha);
+}
+
+// The lanewise operations the reductions below fold with.
+struct Add {
+  F32Vec operator()(F32Vec a, F32Vec b) const { return a + b; }
+};
+struct Max {
+  F32Vec operator()(F32Vec a, F32Vec b) const { return max(a, b); }
+};
 
 namespace detail {
 
@@ -62,70 +75,56 @@ inline F32Vec fold_pick(F32Vec a, F32Vec b, std::index_sequence<Lane...>) {
 }  // namespace detail
 
 // Pairwise reduction of blocks: a and b are read as blocks of `Width` lanes;
-// the result holds, block by block, low half + high half of every block of a
-// and then of every block of b (blocks of Width / 2 lanes). Applied to H
+// the result holds, block by block, op(low half, high half) of every block of
+// a and then of every block of b (blocks of Width / 2 lanes). Applied to H
 // partial-sum vectors it leaves each one's partial sums in its own block.
-template <int Width>
+template <int Width, class Op = Add>
 inline F32Vec fold_pairs(F32Vec a, F32Vec b) {
   static_assert(Width >= 2 && Width <= kF32Lanes && kF32Lanes % Width == 0);
   using Lanes = std::make_index_sequence<kF32Lanes>;
-  return detail::fold_pick<Width, false>(a, b, Lanes{}) +
-         detail::fold_pick<Width, true>(a, b, Lanes{});
+  return Op{}(detail::fold_pick<Width, false>(a, b, Lanes{}),
+              detail::fold_pick<Width, true>(a, b, Lanes{}));
 }
 
 namespace detail {
 
-template <int Width>
+template <int Width, class Op>
 inline F32Vec fold_to_lanes(F32Vec v) {
   if constexpr (Width == 1) {
     return v;
   } else {
-    return fold_to_lanes<Width / 2>(fold_pairs<Width>(v, v));
+    return fold_to_lanes<Width / 2, Op>(fold_pairs<Width, Op>(v, v));
   }
 }
 
 // N vectors, each holding blocks of Width lanes: fold them in pairs until
 // one vector holds every source in its own block, then fold the blocks.
-template <int N, int Width>
-inline F32Vec sum_blocks(const F32Vec (&v)[N]) {
+template <int N, int Width, class Op>
+inline F32Vec reduce_blocks(const F32Vec (&v)[N]) {
   if constexpr (N == 1) {
-    return fold_to_lanes<Width>(v[0]);
+    return fold_to_lanes<Width, Op>(v[0]);
   } else {
     F32Vec folded[N / 2];
-    for (int i = 0; i < N / 2; ++i) folded[i] = fold_pairs<Width>(v[2 * i], v[2 * i + 1]);
-    return sum_blocks<N / 2, Width / 2>(folded);
+    for (int i = 0; i < N / 2; ++i) folded[i] = fold_pairs<Width, Op>(v[2 * i], v[2 * i + 1]);
+    return reduce_blocks<N / 2, Width / 2, Op>(folded);
   }
 }
 
 }  // namespace detail
 
-// Lane i of the result is the sum of the lanes of v[i] (lanes from N on are
+// Lane i of the result is op over the lanes of v[i] (lanes from N on are
 // unspecified), for N a power of two up to kF32Lanes: about N shuffles and
-// adds for all N sums, not N whole reductions. Each sum is pairwise by
-// halving, as reduce_add: for 16 lanes ((l0 + l8) + (l4 + l12)) + ... .
-template <int N>
-inline F32Vec sum_each(const F32Vec (&v)[N]) {
+// ops for all N results, not N whole reductions. Each is taken by halving:
+// for 16 lanes and Add ((l0 + l8) + (l4 + l12)) + ((l2 + l10) + (l6 + l14)) + ... .
+template <int N, class Op = Add>
+inline F32Vec reduce_each(const F32Vec (&v)[N]) {
   static_assert(N >= 1 && N <= kF32Lanes && (N & (N - 1)) == 0, "N is a power of two");
-  return detail::sum_blocks<N, kF32Lanes>(v);
+  return detail::reduce_blocks<N, kF32Lanes, Op>(v);
 }
 
-// Sum of the lanes of v by halving (lanes 0..n/2 plus lanes n/2..n, and so
-// on): a fixed order, the same on every target with the same kF32Lanes.
-inline float reduce_add(F32Vec v) {
-  float lanes[kF32Lanes];
-  store(lanes, v);
-  for (int width = kF32Lanes / 2; width >= 1; width /= 2) {
-    for (int i = 0; i < width; ++i) lanes[i] += lanes[i + width];
-  }
-  return lanes[0];
-}
+// The sum of the lanes of v, by halving as reduce_each.
+inline float reduce_add(F32Vec v) { return detail::fold_to_lanes<kF32Lanes, Add>(v)[0]; }
 
-inline float reduce_max(F32Vec v) {
-  float lanes[kF32Lanes];
-  store(lanes, v);
-  float m = lanes[0];
-  for (int i = 1; i < kF32Lanes; ++i) m = lanes[i] > m ? lanes[i] : m;
-  return m;
-}
+inline float reduce_max(F32Vec v) { return detail::fold_to_lanes<kF32Lanes, Max>(v)[0]; }
 
 }  // namespace i2x::kernels::simd
