@@ -36,6 +36,7 @@ std::string report_json(const Generated& m) {
   r["ops"] = ops;
   r["folded"] = m.stats.folded;
   r["fused"] = m.stats.fused;
+  r["merged"] = m.stats.merged;
   r["dead_removed"] = m.stats.removed;
   r["arena_bytes"] = m.plan.arena_bytes;
   r["peak_live_bytes"] = m.plan.peak_live_bytes;

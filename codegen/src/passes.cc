@@ -288,6 +288,69 @@ void factor_shared_matmul(Graph& g, PassStats* stats) {
   g.nodes = std::move(kept);
 }
 
+namespace {
+
+bool same_attribute(const Attribute& a, const Attribute& b) {
+  const bool same_tensor =
+      a.t.has_value() == b.t.has_value() &&
+      (!a.t || (a.t->dtype == b.t->dtype && a.t->shape == b.t->shape && a.t->data == b.t->data));
+  return a.i == b.i && a.f == b.f && a.s == b.s && a.ints == b.ints && a.floats == b.floats &&
+         same_tensor;
+}
+
+bool same_computation(const Node& a, const Node& b) {
+  if (a.op != b.op || a.inputs != b.inputs || a.outputs.size() != b.outputs.size() ||
+      a.attributes.size() != b.attributes.size()) {
+    return false;
+  }
+  for (const auto& [name, value] : a.attributes) {
+    auto it = b.attributes.find(name);
+    if (it == b.attributes.end() || !same_attribute(value, it->second)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+void eliminate_common_subexpressions(Graph& g, PassStats* stats) {
+  std::vector<int> replacement(g.tensors.size(), -1);
+  std::set<int> graph_outputs(g.outputs.begin(), g.outputs.end());
+  std::map<std::pair<std::string, std::vector<int>>, std::vector<size_t>> seen;
+  std::vector<bool> keep(g.nodes.size(), true);
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    Node& n = g.nodes[i];
+    for (int& id : n.inputs) {
+      if (id >= 0 && replacement[static_cast<size_t>(id)] >= 0) {
+        id = replacement[static_cast<size_t>(id)];
+      }
+    }
+    // A kernel that counts bad indices counts them once per call: keep every call.
+    const bool mergeable = !n.call.counts_index_errors &&
+                           std::none_of(n.outputs.begin(), n.outputs.end(), [&](int id) {
+                             return id < 0 || graph_outputs.count(id) != 0;
+                           });
+    if (!mergeable) continue;
+    std::vector<size_t>& same_key = seen[{n.op, n.inputs}];
+    auto earlier = std::find_if(same_key.begin(), same_key.end(),
+                                [&](size_t j) { return same_computation(g.nodes[j], n); });
+    if (earlier == same_key.end()) {
+      same_key.push_back(i);
+      continue;
+    }
+    const Node& first = g.nodes[*earlier];
+    for (size_t k = 0; k < n.outputs.size(); ++k) {
+      replacement[static_cast<size_t>(n.outputs[k])] = first.outputs[k];
+    }
+    keep[i] = false;
+    ++stats->merged;
+  }
+  std::vector<Node> kept;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (keep[i]) kept.push_back(std::move(g.nodes[i]));
+  }
+  g.nodes = std::move(kept);
+}
+
 void eliminate_dead_nodes(Graph& g, PassStats* stats) {
   std::vector<bool> needed(g.tensors.size(), false);
   for (int id : g.outputs) needed[static_cast<size_t>(id)] = true;
@@ -342,7 +405,10 @@ PassStats run_passes(Graph& g, const PassOptions& options) {
   PassStats stats;
   lower_and_fold(g, &stats);
   eliminate_dead_nodes(g, &stats);
-  if (options.fuse) factor_shared_matmul(g, &stats);
+  if (options.fuse) {
+    factor_shared_matmul(g, &stats);
+    eliminate_common_subexpressions(g, &stats);
+  }
   if (options.fuse && options.fuse_attention) {
     fuse_gatv2_attention(g, &stats);
     eliminate_dead_nodes(g, &stats);

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 
 namespace i2x::codegen {
@@ -153,6 +154,22 @@ TEST(Generate, FusesEveryGatv2AttentionOfTheRealModelAndSaysWhyNotElsewhere) {
   const Generated u = generate(kRealOnnx, kRealCard, unfused_attention, emit);
   EXPECT_EQ(count_op(u.graph, "I2xGatv2"), 0);
   EXPECT_LT(m.plan.arena_bytes * 2, u.plan.arena_bytes);
+}
+
+TEST(Generate, ComputesEachFactoredSumOnceForAllItsProjections) {
+  EmitOptions emit;
+  emit.blob_path = "/dev/null";
+  const Generated m = generate(kRealOnnx, kRealCard, PassOptions{}, emit);
+  // Keys and values of an attention project the same (A + B): one sum feeds both.
+  EXPECT_GE(m.stats.merged, 5);
+  std::set<std::pair<std::string, std::vector<int>>> seen;
+  for (const Node& n : m.graph.nodes) {
+    if (n.call.counts_index_errors || !n.attributes.empty()) continue;
+    EXPECT_TRUE(seen.insert({n.op, n.inputs}).second) << n.name << " repeats an earlier node";
+  }
+  PassOptions unfused;
+  unfused.fuse = false;
+  EXPECT_EQ(generate(kRealOnnx, kRealCard, unfused, emit).stats.merged, 0);
 }
 
 TEST(Generate, CardMustMatchTheOnnxFile) {

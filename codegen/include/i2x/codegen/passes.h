@@ -17,6 +17,7 @@ struct PassStats {
   int folded = 0;   // nodes evaluated at generation time
   int fused = 0;    // nodes absorbed into a fused kernel
   int removed = 0;  // dead nodes dropped
+  int merged = 0;   // nodes computing what an earlier node computes
   int hoisted = 0;  // nodes moved into init()
   // One line per attention candidate (each Softmax): fused, or why not.
   std::vector<std::string> attention;
@@ -31,6 +32,10 @@ void fuse_matmul_bias_activation(Graph& g, PassStats* stats);
 // A W + B W (+ c) with one constant W (by value) and A, B of one shape
 // becomes (A + B) W (+ c): the exporter projects keys and their edges apart.
 void factor_shared_matmul(Graph& g, PassStats* stats);
+// A node computing what an earlier node computes (same op, inputs and
+// attributes) is dropped and its consumers read the earlier outputs: the
+// factoring above makes one (A + B) per projection of the same A and B.
+void eliminate_common_subexpressions(Graph& g, PassStats* stats);
 // GATv2 attention (gather, edge add, LeakyReLU, score projection, masked
 // softmax over the keys, weighted sum) becomes one I2xGatv2 kernel call where
 // the exporter's pattern matches exactly; elsewhere the unfused ops stay.
