@@ -169,6 +169,22 @@ nlohmann::json can_codec_json(const io::SignalCanCodec& codec) {
   return j;
 }
 
+// One count of the signal input: its key under --stats-json's inputs.signal
+// and the words after it on the summary's "signal" line.
+struct SignalCount {
+  const char* key;
+  const char* words;
+  uint64_t n;
+};
+using SignalCounts = std::vector<SignalCount>;
+
+// A CAN feed's counts (replay, live on the recording clock).
+SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c) {
+  return {{"can_frames", "CAN frames", c.frames},
+          {"group_updates", "group updates", c.group_updates},
+          {"heartbeats", "heartbeats", c.heartbeats}};
+}
+
 // What both modes share: the board, the sinks, the cycle, the summary.
 class Service {
  public:
@@ -364,9 +380,18 @@ class Service {
                  static_cast<double>(l.p50_ns) * 1e-6, tty_ ? "" : "\n");
   }
 
-  // Prints the summary and writes --stats-json; `inputs` describes the inputs.
-  int finish(nlohmann::json inputs) {
+  // Prints the summary and writes --stats-json; `inputs` describes the
+  // inputs, `signal` counts the signal input.
+  int finish(nlohmann::json inputs, const SignalCounts& signal) {
     if (tty_ && !quiet_) std::fprintf(stderr, "\n");
+    nlohmann::json signal_json = nlohmann::json::object();
+    std::string signal_summary;
+    for (const SignalCount& s : signal) {
+      signal_json[s.key] = s.n;
+      signal_summary += (signal_summary.empty() ? "" : ", ") + std::to_string(s.n) + " " + s.words;
+    }
+    inputs["signal"] = signal_json;
+    inputs["signal_summary"] = signal_summary;
     const runtime::CycleCounters& c = cycle->counters();
     const runtime::TrackTableCounters& t = cycle->tracks().counters();
     nlohmann::json latency;
@@ -587,20 +612,14 @@ int run_replay(const ReplayOptions& o) {
   rejected["csv_non_finite"] = csv.non_finite;
   rejected["csv_duplicate_id"] = csv.duplicate_id;
   rejected["csv_unknown_type"] = csv.unknown_type;
-  const io::CanFeedCounters& sc = signals.counters();
-  return service.finish({
-      {"mode", "replay"},
-      {"tracks_file", tracks_path},
-      {"can_log", can_path},
-      {"signal",
-       {{"can_frames", sc.frames},
-        {"group_updates", sc.group_updates},
-        {"heartbeats", sc.heartbeats}}},
-      {"signal_summary", std::to_string(sc.frames) + " CAN frames, " +
-                             std::to_string(sc.group_updates) + " group updates, " +
-                             std::to_string(sc.heartbeats) + " heartbeats"},
-      {"rejected", rejected},
-  });
+  return service.finish(
+      {
+          {"mode", "replay"},
+          {"tracks_file", tracks_path},
+          {"can_log", can_path},
+          {"rejected", rejected},
+      },
+      can_feed_signal_counts(signals.counters()));
 }
 
 // ---------------------------------------------------------------- live
@@ -831,26 +850,20 @@ int run_live_recording_clock(const LiveOptions& o) {
     const auto cause = static_cast<io::SocketCanError>(e);
     rejected[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
   }
-  const io::CanFeedCounters& sc = signals.counters();
-  return service.finish({
-      {"mode", "live"},
-      {"clock", "recording"},
-      {"tracks", o.tracks_csv},
-      {"perception_frames", ran},
-      {"ticks_late_ms",
-       {{"p50", ran ? static_cast<double>(late[ran / 2]) * 1e-6 : 0.0},
-        {"max", ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0},
-        {"last", last_late_ms}}},
-      {"ticks_late_over_period", late_over_period},
-      {"signal",
-       {{"can_frames", sc.frames},
-        {"group_updates", sc.group_updates},
-        {"heartbeats", sc.heartbeats}}},
-      {"signal_summary", std::to_string(sc.frames) + " CAN frames, " +
-                             std::to_string(sc.group_updates) + " group updates, " +
-                             std::to_string(sc.heartbeats) + " heartbeats"},
-      {"rejected", rejected},
-  });
+  return service.finish(
+      {
+          {"mode", "live"},
+          {"clock", "recording"},
+          {"tracks", o.tracks_csv},
+          {"perception_frames", ran},
+          {"ticks_late_ms",
+           {{"p50", ran ? static_cast<double>(late[ran / 2]) * 1e-6 : 0.0},
+            {"max", ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0},
+            {"last", last_late_ms}}},
+          {"ticks_late_over_period", late_over_period},
+          {"rejected", rejected},
+      },
+      can_feed_signal_counts(signals.counters()));
 }
 
 int run_live(const LiveOptions& o) {
@@ -950,20 +963,17 @@ int run_live(const LiveOptions& o) {
     rejected["feed_tracks_non_finite"] = fc.tracks_non_finite;
     rejected["feed_tracks_duplicate_id"] = fc.tracks_duplicate_id;
   }
-  return service.finish({
-      {"mode", "live"},
-      {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
-      {"perception_frames", frames_in},
-      {"ticks_without_frame", ticks_without_frame},
-      {"signal",
-       {{"items", signals.items},
-        {"group_updates", signals.groups},
-        {"failures", signals.failures}}},
-      {"signal_summary", std::to_string(signals.items) + " controller messages, " +
-                             std::to_string(signals.groups) + " group updates, " +
-                             std::to_string(signals.failures) + " input failures"},
-      {"rejected", rejected},
-  });
+  return service.finish(
+      {
+          {"mode", "live"},
+          {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
+          {"perception_frames", frames_in},
+          {"ticks_without_frame", ticks_without_frame},
+          {"rejected", rejected},
+      },
+      {{"items", "controller messages", signals.items},
+       {"group_updates", "group updates", signals.groups},
+       {"failures", "input failures", signals.failures}});
 }
 
 }  // namespace
