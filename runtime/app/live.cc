@@ -1,0 +1,230 @@
+// i2x-rsu live: ticks at the board's period on the monotonic clock, taking the
+// newest perception frame and the signal controller's state at each tick.
+// `--recording-clock` is recording_clock.cc.
+#include <chrono>
+#include <thread>
+
+#include "i2x/io/signal_inputs.h"
+#include "i2x/io/socketcan_source.h"
+#include "i2x/tracks/track_feed.h"
+#include "i2x/tracks/tracks_csv.h"
+#include "service.h"
+
+namespace i2x::rsu_app {
+
+namespace {
+
+// The signal controller, whichever way it is connected.
+struct LiveSignals {
+  io::SignalTracker tracker;
+  std::optional<io::SignalCanCodec> codec;
+  std::optional<io::SocketCanSource> socketcan;
+  std::unique_ptr<io::CanSignalInput> can;
+  std::unique_ptr<io::SerialSignalInput> serial;
+  io::SerialPortConfig serial_config;
+  io::UdpSocket tscbm_socket;
+  std::optional<io::TscbmDecoder> tscbm_decoder;
+  std::unique_ptr<io::TscbmSignalInput> tscbm;
+  uint64_t items = 0, groups = 0, failures = 0;
+
+  void poll(int64_t now_ns) {
+    io::PollResult r;
+    if (can) r = can->poll(now_ns);
+    if (serial) {
+      // A hung-up line is reopened between cycles; the tracker flags the gap.
+      if (!serial->connected()) {
+        std::string ignored;
+        serial->connect(serial_config, &ignored);
+      }
+      if (serial->connected()) r = serial->poll(now_ns);
+    }
+    if (tscbm) r = tscbm->poll(now_ns);
+    items += static_cast<uint64_t>(r.items);
+    groups += static_cast<uint64_t>(r.groups);
+    failures += r.failed ? 1 : 0;
+  }
+
+  nlohmann::json rejected() const {
+    nlohmann::json j;
+    if (codec) j = can_codec_json(*codec);
+    if (socketcan) {
+      for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
+        const auto cause = static_cast<io::SocketCanError>(e);
+        j[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
+      }
+    }
+    if (tscbm_decoder) {
+      for (int e = 0; e < static_cast<int>(io::TscbmError::kCount); ++e) {
+        const auto cause = static_cast<io::TscbmError>(e);
+        j[std::string("tscbm_") + io::to_string(cause)] = tscbm_decoder->count(cause);
+      }
+    }
+    return j;
+  }
+};
+
+bool open_signals(const LiveOptions& o, LiveSignals* s, std::string* error) {
+  const int chosen = !o.can.empty() + !o.serial.empty() + !o.tscbm.empty();
+  if (chosen != 1) {
+    *error = "give exactly one of --can IFACE, --serial DEV[:BAUD], --tscbm HOST:PORT";
+    return false;
+  }
+  if (!o.can.empty() || !o.serial.empty()) {
+    s->codec = load_codec(o.common.dbc, error);
+    if (!s->codec) return false;
+  }
+  if (!o.can.empty()) {
+    io::SocketCanConfig config;
+    config.interface = o.can;
+    const auto ids = s->codec->ids();
+    config.ids.assign(ids.begin(), ids.end());
+    s->socketcan = io::SocketCanSource::open(config, error);
+    if (!s->socketcan) return false;
+    s->can = std::make_unique<io::CanSignalInput>(*s->socketcan, *s->codec, s->tracker);
+    return true;
+  }
+  if (!o.serial.empty()) {
+    s->serial_config.path = o.serial;
+    const auto colon = o.serial.rfind(':');
+    if (colon != std::string::npos) {
+      s->serial_config.path = o.serial.substr(0, colon);
+      s->serial_config.baud = std::stoi(o.serial.substr(colon + 1));
+    }
+    s->serial = std::make_unique<io::SerialSignalInput>(*s->codec, s->tracker);
+    return s->serial->connect(s->serial_config, error);
+  }
+  std::string host;
+  uint16_t port = 0;
+  if (!split_host_port(o.tscbm, &host, &port)) {
+    *error = "--tscbm " + o.tscbm + ": want HOST:PORT";
+    return false;
+  }
+  std::vector<io::TscbmMapping> mapping = io::one_to_one_tscbm_mapping();
+  if (!o.tscbm_mapping.empty() && !io::load_tscbm_mapping(o.tscbm_mapping, &mapping, error)) {
+    return false;
+  }
+  s->tscbm_decoder = io::TscbmDecoder::create(mapping, error);
+  if (!s->tscbm_decoder) return false;
+  if (!s->tscbm_socket.open_receiver(host, port, error)) return false;
+  s->tscbm = std::make_unique<io::TscbmSignalInput>(s->tscbm_socket, *s->tscbm_decoder, s->tracker);
+  return true;
+}
+
+int64_t monotonic_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+int run_live(const LiveOptions& o) {
+  if (o.recording_clock) return run_live_recording_clock(o);
+  if (o.tracks_udp.empty() == o.tracks_csv.empty()) {
+    log_event("error", "give exactly one of --tracks-udp HOST:PORT, --tracks CSV");
+    return 2;
+  }
+  Service service;
+  if (!service.setup(o.common)) return 2;
+  std::string error;
+  LiveSignals signals;
+  if (!open_signals(o, &signals, &error)) {
+    log_event("error", error);
+    return 1;
+  }
+  // Perception: a UDP feed (the newest frame of each tick), or a tracks CSV
+  // played one frame per tick (a recorded perception stack).
+  io::UdpSocket feed_socket;
+  tracks::TrackFeedDecoder feed;
+  tracks::TracksCsvReplay csv;
+  if (!o.tracks_udp.empty()) {
+    std::string host;
+    uint16_t port = 0;
+    if (!split_host_port(o.tracks_udp, &host, &port) ||
+        !feed_socket.open_receiver(host, port, &error)) {
+      log_event("error",
+                "--tracks-udp " + o.tracks_udp + ": " + (error.empty() ? "want HOST:PORT" : error));
+      return 1;
+    }
+  } else if (!csv.load(o.tracks_csv, &error)) {
+    log_event("error", error);
+    return 1;
+  }
+  std::vector<uint8_t> datagram(tracks::TrackFeedDecoder::kMaxDatagram);
+  auto frame = std::make_unique<tracks::TrackFrame>();
+  auto decoded = std::make_unique<tracks::TrackFrame>();
+  const tracks::TrackFrame empty_frame{};
+
+  install_stop_handlers();
+  const runtime::BoardProfile& board = service.board;
+  std::fprintf(stderr, "i2x-rsu live: board %s (N_max %d, MTU %d, period %d ms, deadline %d ms)\n",
+               board.name.c_str(), board.n_max, board.mtu, board.period_ms, board.deadline_ms);
+  const auto period = std::chrono::milliseconds(board.period_ms);
+  const auto start = std::chrono::steady_clock::now();
+  io::SignalSnapshot snapshot;
+  uint64_t frames_in = 0, ticks_without_frame = 0;
+  for (size_t i = 0; !stop_requested(); ++i) {
+    const auto tick = start + period * static_cast<int64_t>(i);
+    if (o.duration_s > 0 && tick - start > std::chrono::duration<double>(o.duration_s)) break;
+    std::this_thread::sleep_until(tick);
+    const int64_t now_ns = monotonic_ns();
+    signals.poll(now_ns);
+    signals.tracker.snapshot(now_ns, &snapshot);
+    service.note_signal(snapshot);
+
+    const tracks::TrackFrame* current = &empty_frame;
+    if (!o.tracks_udp.empty()) {
+      bool got = false;
+      // Bounded: at most a few datagrams per tick; the newest accepted wins.
+      for (int d = 0; d < 16; ++d) {
+        const size_t n = feed_socket.receive(datagram);
+        if (n == 0) break;
+        if (feed.decode({datagram.data(), n}, decoded.get()) == tracks::FeedStatus::kAccepted) {
+          std::swap(frame, decoded);
+          got = true;
+        }
+      }
+      if (got) current = frame.get();
+    } else {
+      const tracks::TrackFrame* next = csv.next();
+      if (!next) break;  // the recording has ended
+      current = next;
+    }
+    if (current == &empty_frame) {
+      ++ticks_without_frame;
+    } else {
+      ++frames_in;
+    }
+    const auto wall_ms =
+        static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                  std::chrono::system_clock::now().time_since_epoch())
+                                  .count());
+    const runtime::CycleResult r = service.cycle->run(*current, snapshot, wall_ms);
+    service.progress(i, 0, r);
+  }
+
+  nlohmann::json rejected = signals.rejected();
+  if (!o.tracks_udp.empty()) {
+    const tracks::FeedCounters& fc = feed.counters();
+    for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
+      rejected[std::string("feed_") +
+               tracks::feed_status_name(static_cast<tracks::FeedStatus>(s))] =
+          fc.frames[static_cast<size_t>(s)];
+    }
+    rejected["feed_tracks_non_finite"] = fc.tracks_non_finite;
+    rejected["feed_tracks_duplicate_id"] = fc.tracks_duplicate_id;
+  }
+  return service.finish(
+      {
+          {"mode", "live"},
+          {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
+          {"perception_frames", frames_in},
+          {"ticks_without_frame", ticks_without_frame},
+          {"rejected", rejected},
+      },
+      {{"items", "controller messages", signals.items},
+       {"group_updates", "group updates", signals.groups},
+       {"failures", "input failures", signals.failures}});
+}
+
+}  // namespace i2x::rsu_app

@@ -1,0 +1,148 @@
+// What every i2x-rsu mode shares (i2x_rsu_main.cc has the CLI, replay.cc,
+// live.cc and recording_clock.cc one mode each): the common options, the
+// board, the payload sinks, the model, the cycle and the end-of-run summary.
+// Internal to the executable.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "i2x/io/can_log_time_input.h"
+#include "i2x/io/dbc.h"
+#include "i2x/io/signal_snapshot.h"
+#include "i2x/io/udp_socket.h"
+#include "i2x/payload/capture.h"
+#include "i2x/runtime/board_profile.h"
+#include "i2x/runtime/model_predictor.h"
+#include "i2x/runtime/rsu_cycle.h"
+#include "i2x/runtime/scene_builder.h"
+#include "i2x/runtime/signal_heads.h"
+#ifdef I2X_HAVE_I2XTRAJ_RT
+#include "i2xtraj_rt_sizes.h"
+#endif
+
+namespace i2x::rsu_app {
+
+// SIGINT and SIGTERM end the run after the current cycle.
+void install_stop_handlers();
+bool stop_requested();
+
+// "i2x-rsu: <what>: <detail>" on stderr.
+void log_event(const char* what, const std::string& detail);
+
+bool split_host_port(const std::string& text, std::string* host, uint16_t* port);
+
+struct CommonOptions {
+  std::string board = "host-x86_64";
+  std::string profile;
+  std::string dbc;
+  std::string capture;
+  std::string udp;
+  std::string stats_json;
+  bool quiet = false;
+  uint32_t rsu_id = 1;
+  std::string predictor = "model";
+  int deadline_ms = 0;  // 0: the board profile's
+  std::string model_card;
+  std::string map;
+  std::string signal_heads;
+};
+
+void add_common_options(CLI::App* app, CommonOptions* o);
+
+struct ReplayOptions {
+  CommonOptions common;
+  std::string recording, tracks, can_log;
+  bool realtime = false;
+  int max_cycles = 0;
+  std::string dump_inputs;
+  std::vector<size_t> dump_cycles;
+};
+
+struct LiveOptions {
+  CommonOptions common;
+  std::string tracks_udp, tracks_csv, can, serial, tscbm, tscbm_mapping;
+  double duration_s = 0.0;
+  bool recording_clock = false;
+};
+
+// The modes; each returns the process's exit code.
+int run_replay(const ReplayOptions& o);              // replay.cc
+int run_live(const LiveOptions& o);                  // live.cc
+int run_live_recording_clock(const LiveOptions& o);  // recording_clock.cc
+
+// The controller's DBC (--dbc, default io/signal_controller.dbc) as a codec.
+std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std::string* error);
+// The codec's rejected frames by cause.
+nlohmann::json can_codec_json(const io::SignalCanCodec& codec);
+
+// One count of the signal input: its key under --stats-json's inputs.signal
+// and the words after it on the summary's "signal" line.
+struct SignalCount {
+  const char* key;
+  const char* words;
+  uint64_t n;
+};
+using SignalCounts = std::vector<SignalCount>;
+// A CAN feed's counts (replay, live on the recording clock).
+SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c);
+
+#ifdef I2X_HAVE_I2XTRAJ_RT
+// The committed model at every generated size (models/), one weights blob:
+// each cycle runs the smallest that holds the agents present.
+using ModelPredictor = models::WithI2xTrajRtSizes<runtime::GeneratedModelPredictor>;
+#endif
+
+// Fans each fragment out to the capture file and the UDP socket, when set.
+class FragmentSinks : public runtime::PayloadSink {
+ public:
+  payload::CaptureWriter capture;
+  io::UdpSocket udp;
+  bool use_capture = false;
+  bool use_udp = false;
+  bool send(std::span<const uint8_t> fragment) override;
+};
+
+// What every mode shares: the board, the sinks, the cycle, the summary.
+class Service {
+ public:
+  // False (the error logged) when an option or a file is wrong.
+  bool setup(const CommonOptions& o);
+  // The model's last frame and outputs, for --dump-inputs.
+  bool dump_inputs(const std::filesystem::path& dir, size_t cycle_index);
+  // One log line when the controller goes silent or comes back.
+  void note_signal(const io::SignalSnapshot& s);
+  void progress(size_t i, size_t total, const runtime::CycleResult& r);
+  // Prints the summary and writes --stats-json; `inputs` describes the
+  // inputs, `signal` counts the signal input. Returns the exit code.
+  int finish(nlohmann::json inputs, const SignalCounts& signal);
+
+  runtime::BoardProfile board;
+  runtime::ModelCard card;
+  runtime::SignalHeadTable head_table;
+  std::unique_ptr<runtime::SceneBuilder> builder;
+  std::unique_ptr<runtime::SignalHeadStates> heads;
+#ifdef I2X_HAVE_I2XTRAJ_RT
+  std::unique_ptr<ModelPredictor> model;
+#endif
+  std::unique_ptr<runtime::RsuCycle> cycle;
+
+ private:
+  bool setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
+                   runtime::Predictor** predictor);
+  nlohmann::json model_json() const;
+  bool fail(const std::string& error);
+
+  FragmentSinks sinks_;
+  bool quiet_ = false, tty_ = false, was_stale_ = true;
+  std::string stats_json_;
+};
+
+}  // namespace i2x::rsu_app
