@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <memory>
 
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
@@ -47,12 +46,9 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   SignalHeadTable heads;
   ASSERT_TRUE(load_signal_heads_csv((kDemo / "traffic_lights.csv").string(), map, &heads, &error))
       << error;
-  auto builder = std::make_unique<SceneBuilder>(card);
-  ASSERT_TRUE(builder->build_map(map, heads.heads, &error)) << error;
-  SignalHeadStates head_states(heads, static_cast<float>(card.constants.light_horizon_s));
-  auto model = std::make_unique<models::WithI2xTrajRtSizes<GeneratedModelPredictor>>(
-      builder.get(), &head_states, 256, 0.1f);
-  ASSERT_TRUE(model->init(&error)) << error;
+  ModelPredictorParts<models::WithI2xTrajRtSizes<GeneratedModelPredictor>> parts;
+  ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &parts, &error)) << error;
+  auto* model = parts.predictor.get();
 
   RsuCycleConfig config;
   config.tracks.capacity = 256;
@@ -62,7 +58,7 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   config.future_steps = card.sizes.t_f;
   config.deadline_ns = 3'600'000'000'000;  // the numbers, not this shared host's timing
   CountingSink sink;
-  RsuCycle cycle(config, model.get(), &sink);
+  RsuCycle cycle(config, model, &sink);
 
   tracks::TracksCsvReplay replay;
   ASSERT_TRUE(replay.load((kDemo / "tracks_observed.csv").string(), &error)) << error;

@@ -185,4 +185,35 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   std::tuple<std::unique_ptr<Models>...> models_;
 };
 
+// The generated model's start-up, in one place: from a model card, the
+// intersection's map and its signal heads (an empty table: every light slot
+// masked), the scene builder and its map stage, the head states (the card's
+// light horizon), the predictor over a TrackTable of `table_capacity` slots at
+// the card's dt, and its init. Start-up only (it allocates); the predictor's
+// cycle then does not. The parts own what the predictor points at.
+template <class P>
+struct ModelPredictorParts {
+  std::unique_ptr<SceneBuilder> builder;
+  std::unique_ptr<SignalHeadStates> heads;
+  std::unique_ptr<P> predictor;
+};
+
+// P is a GeneratedModelPredictor<...>. False with `error` when the card's
+// sizes cannot hold the map or the generated classes differ from the card;
+// `out` is then left as it was.
+template <class P>
+bool make_model_predictor(const ModelCard& card, const SceneMap& map, const SignalHeadTable& heads,
+                          int table_capacity, ModelPredictorParts<P>* out, std::string* error) {
+  ModelPredictorParts<P> parts;
+  parts.builder = std::make_unique<SceneBuilder>(card);
+  if (!parts.builder->build_map(map, heads.heads, error)) return false;
+  parts.heads =
+      std::make_unique<SignalHeadStates>(heads, static_cast<float>(card.constants.light_horizon_s));
+  parts.predictor = std::make_unique<P>(parts.builder.get(), parts.heads.get(), table_capacity,
+                                        static_cast<float>(card.constants.dt_s));
+  if (!parts.predictor->init(error)) return false;
+  *out = std::move(parts);
+  return true;
+}
+
 }  // namespace i2x::runtime
