@@ -178,18 +178,16 @@ bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* confi
                             std::to_string(head_table.heads.size()) +
                             " signal heads have no signal group in the map: masked");
   }
-  builder = std::make_unique<runtime::SceneBuilder>(card);
-  if (!builder->build_map(map, head_table.heads, &error)) return fail(error);
-  heads = std::make_unique<runtime::SignalHeadStates>(
-      head_table, static_cast<float>(card.constants.light_horizon_s));
-  model = std::make_unique<ModelPredictor>(builder.get(), heads.get(), board.n_max, config->dt_s);
-  if (!model->init(&error)) return fail(error);
-  const runtime::MapStats& ms = builder->map_stats();
+  if (!runtime::make_model_predictor(card, map, head_table, board.n_max, &model, &error)) {
+    return fail(error);
+  }
+  const runtime::MapStats& ms = model.builder->map_stats();
   log_event("model", card.name + ": " + std::to_string(ms.segments) + " lane segments (" +
                          std::to_string(ms.segments_cut) + " cut), " + std::to_string(ms.heads) +
                          " signal heads (" + std::to_string(ms.heads_cut) +
-                         " cut), generated for N_max " + join_sizes(model->variant_sizes()));
-  *predictor = model.get();
+                         " cut), generated for N_max " +
+                         join_sizes(model.predictor->variant_sizes()));
+  *predictor = model.predictor.get();
   return true;
 #else
   (void)o;
@@ -203,12 +201,14 @@ bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* confi
 
 bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
 #ifdef I2X_HAVE_I2XTRAJ_RT
-  if (!model) return false;
+  if (!model.predictor) return false;
+  const runtime::SceneBuilder& builder = *model.builder;
+  const ModelPredictor& predictor = *model.predictor;
   const fs::path out = dir / ("cycle_" + std::to_string(cycle_index));
   fs::create_directories(out);
   // The exporter's golden layout: inputs.json / outputs.json manifests of raw files.
   nlohmann::json inputs = nlohmann::json::array(), outputs = nlohmann::json::array();
-  const int rows = builder->rows();
+  const int rows = builder.rows();
   const int n_max = card.sizes.n_max;
   const auto write = [&](nlohmann::json* manifest, const std::string& name, const std::string& file,
                          const void* data, size_t bytes, const char* dtype,
@@ -217,7 +217,7 @@ bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
         .write(static_cast<const char*>(data), static_cast<std::streamsize>(bytes));
     manifest->push_back({{"name", name}, {"dtype", dtype}, {"shape", shape}, {"file", file}});
   };
-  for (const auto& t : builder->tensors()) {
+  for (const auto& t : builder.tensors()) {
     std::vector<int> shape = t.shape;
     size_t elements = t.elements;
     // Per-agent tensors keep the present rows only, as the golden files do.
@@ -230,20 +230,20 @@ bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
           elements * (t.is_int64 ? 8 : 4), t.is_int64 ? "int64" : "float32", shape);
   }
   const int k = card.sizes.k, tf = card.sizes.t_f;
-  write(&outputs, "traj_map", "out_traj_map.bin", model->traj_map().data(),
+  write(&outputs, "traj_map", "out_traj_map.bin", predictor.traj_map().data(),
         static_cast<size_t>(rows) * static_cast<size_t>(k * tf * 2) * 4, "float32",
         {rows, k, tf, 2});
-  write(&outputs, "agent_probs", "out_agent_probs.bin", model->agent_probs().data(),
+  write(&outputs, "agent_probs", "out_agent_probs.bin", predictor.agent_probs().data(),
         static_cast<size_t>(rows) * static_cast<size_t>(k) * 4, "float32", {rows, k});
-  write(&outputs, "scene_probs", "out_scene_probs.bin", model->scene_probs().data(),
+  write(&outputs, "scene_probs", "out_scene_probs.bin", predictor.scene_probs().data(),
         static_cast<size_t>(k) * 4, "float32", {k});
   std::vector<uint32_t> ids;
-  for (const int slot : builder->row_slots()) ids.push_back(cycle->tracks().track_id(slot));
+  for (const int slot : builder.row_slots()) ids.push_back(cycle->tracks().track_id(slot));
   nlohmann::json meta = {{"cycle", cycle_index},
                          {"rows", rows},
                          {"agent_ids", ids},
-                         {"cut", model->last_frame().cut},
-                         {"lights_on", model->last_frame().lights_on}};
+                         {"cut", predictor.last_frame().cut},
+                         {"lights_on", predictor.last_frame().lights_on}};
   std::ofstream(out / "inputs.json") << inputs.dump(1) << "\n";
   std::ofstream(out / "outputs.json") << outputs.dump(1) << "\n";
   std::ofstream(out / "cycle.json") << meta.dump(1) << "\n";
@@ -258,11 +258,11 @@ bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
 nlohmann::json Service::model_json() const {
   nlohmann::json j = nullptr;
 #ifdef I2X_HAVE_I2XTRAJ_RT
-  if (!model) return j;
-  const runtime::ModelPredictorCounters& m = model->counters();
-  const runtime::SignalHeadCounters& h = heads->counters();
+  if (!model.predictor) return j;
+  const runtime::ModelPredictorCounters& m = model.predictor->counters();
+  const runtime::SignalHeadCounters& h = model.heads->counters();
   nlohmann::json variants = nlohmann::json::object();
-  const auto sizes = model->variant_sizes();
+  const auto sizes = model.predictor->variant_sizes();
   for (size_t v = 0; v < sizes.size(); ++v) {
     variants[std::to_string(sizes[v])] = m.runs_per_variant[v];
   }

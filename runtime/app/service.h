@@ -127,10 +127,8 @@ class Service {
   runtime::BoardProfile board;
   runtime::ModelCard card;
   runtime::SignalHeadTable head_table;
-  std::unique_ptr<runtime::SceneBuilder> builder;
-  std::unique_ptr<runtime::SignalHeadStates> heads;
 #ifdef I2X_HAVE_I2XTRAJ_RT
-  std::unique_ptr<ModelPredictor> model;
+  runtime::ModelPredictorParts<ModelPredictor> model;
 #endif
   std::unique_ptr<runtime::RsuCycle> cycle;
 
