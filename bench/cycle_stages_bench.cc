@@ -56,8 +56,8 @@ struct Setup {
   runtime::ModelCard card;
   runtime::SceneMap map;
   runtime::SignalHeadTable heads;
-  std::unique_ptr<runtime::SceneBuilder> builder;
-  std::unique_ptr<runtime::SignalHeadStates> head_states;
+  // The scene builder, the head states and the predictor, as the app starts them.
+  runtime::ModelPredictorParts<Predictor> model;
   std::unique_ptr<runtime::TrackTable> table;
   std::vector<tracks::TrackFrame> frames;
   io::SignalSnapshot signals;
@@ -68,12 +68,10 @@ struct Setup {
                                   &error) ||
         !runtime::load_map_json((kDemo / "map.json").string(), &map, &error) ||
         !runtime::load_signal_heads_csv((kDemo / "traffic_lights.csv").string(), map, &heads,
-                                        &error)) {
+                                        &error) ||
+        !runtime::make_model_predictor(card, map, heads, card.sizes.n_max, &model, &error)) {
       throw std::runtime_error(error);
     }
-    builder = std::make_unique<runtime::SceneBuilder>(card);
-    builder->build_map(map, heads.heads, &error);
-    head_states = std::make_unique<runtime::SignalHeadStates>(heads, 90.0f);
     runtime::TrackTableConfig tc;
     tc.capacity = card.sizes.n_max;
     tc.history_steps = card.sizes.t_h;
@@ -88,7 +86,7 @@ struct Setup {
       s.color = g % 2 ? io::SignalColor::kGreen : io::SignalColor::kRed;
       s.likely_end_s = 12.0f;
     }
-    head_states->update(signals);
+    model.heads->update(signals);
   }
   void ingest(const tracks::TrackFrame& f) {
     table->begin_step();
@@ -111,7 +109,7 @@ void BM_SceneBuild(benchmark::State& state) {
   Setup s(static_cast<int>(state.range(0)));
   for (auto _ : state) {
     const runtime::FrameStats f =
-        s.builder->build_frame(*s.table, s.head_states->lights(), s.card.sizes.n_max);
+        s.model.builder->build_frame(*s.table, s.model.heads->lights(), s.card.sizes.n_max);
     benchmark::DoNotOptimize(f);
     benchmark::ClobberMemory();
   }
@@ -121,10 +119,10 @@ void BM_SceneBuild(benchmark::State& state) {
 void BM_ModelRun(benchmark::State& state) {
   Setup s(static_cast<int>(state.range(0)));
   auto model = std::make_unique<Model>();
-  const runtime::SceneBuilder& b = *s.builder;
+  const runtime::SceneBuilder& b = *s.model.builder;
   model->init({b.lane_attr(), b.lane_nbr_index(), b.lane_nbr_edge(), b.lane_nbr_mask(),
                b.light_dir(), b.mode_bounds()});
-  s.builder->build_frame(*s.table, s.head_states->lights(), s.card.sizes.n_max);
+  s.model.builder->build_frame(*s.table, s.model.heads->lights(), s.card.sizes.n_max);
   std::vector<float> traj_map(Model::k_traj_map_elements), traj_local(Model::k_traj_local_elements),
       agent_probs(Model::k_agent_probs_elements), scene_probs(Model::k_scene_probs_elements);
   std::vector<int64_t> mode_order(Model::k_mode_order_elements);
@@ -145,10 +143,7 @@ void BM_ModelRun(benchmark::State& state) {
 // Scene build + model + decode, as the cycle's predict stage runs them.
 void BM_PredictStage(benchmark::State& state) {
   Setup s(static_cast<int>(state.range(0)));
-  auto predictor =
-      std::make_unique<Predictor>(s.builder.get(), s.head_states.get(), s.table->capacity(), 0.1f);
-  std::string error;
-  if (!predictor->init(&error)) state.SkipWithError(error.c_str());
+  Predictor* predictor = s.model.predictor.get();
   std::vector<int> slots(s.table->live_slots().begin(), s.table->live_slots().end());
   std::vector<payload::AgentPrediction> out(slots.size());
   std::array<float, payload::kMaxModes> scene{};
@@ -162,10 +157,7 @@ void BM_PredictStage(benchmark::State& state) {
 
 void BM_Encode(benchmark::State& state) {
   Setup s(static_cast<int>(state.range(0)));
-  auto predictor =
-      std::make_unique<Predictor>(s.builder.get(), s.head_states.get(), s.table->capacity(), 0.1f);
-  std::string error;
-  predictor->init(&error);
+  Predictor* predictor = s.model.predictor.get();
   std::vector<int> slots(s.table->live_slots().begin(), s.table->live_slots().end());
   std::vector<payload::AgentPrediction> agents(slots.size());
   std::array<float, payload::kMaxModes> scene{};
