@@ -5,6 +5,13 @@ target_include_directories(i2x_allocation_counter PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/support/include>)
 i2x_warnings(i2x_allocation_counter)
 
+# Receiving datagrams over a loopback socket (io's UDP tests).
+add_library(i2x_udp_receive STATIC support/udp_receive.cc)
+target_include_directories(i2x_udp_receive PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/support/include>)
+target_link_libraries(i2x_udp_receive PUBLIC i2x_io_net)
+i2x_warnings(i2x_udp_receive)
+
 # Reading the exporter's golden tensors (header-only), for tests and benchmarks.
 find_package(nlohmann_json 3 REQUIRED)
 add_library(i2x_golden_tensors INTERFACE)

@@ -4,20 +4,12 @@
 
 #include <vector>
 
+#include "i2x/testing/udp_receive.h"
+
 namespace i2x::io {
 namespace {
 
-// Receives until `want` datagrams arrived or 2 s passed.
-std::vector<std::vector<uint8_t>> receive_some(UdpSocket& rx, size_t want, size_t buffer_bytes) {
-  std::vector<std::vector<uint8_t>> got;
-  std::vector<uint8_t> buffer(buffer_bytes);
-  for (int wait = 0; wait < 40 && got.size() < want; ++wait) {
-    if (!rx.wait_readable(50)) continue;
-    while (const size_t n = rx.receive(buffer))
-      got.emplace_back(buffer.begin(), buffer.begin() + n);
-  }
-  return got;
-}
+using i2x::testing::receive_some;
 
 struct Pair {
   UdpSocket rx, tx;
