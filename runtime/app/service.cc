@@ -16,11 +16,13 @@ namespace {
 volatile std::sig_atomic_t g_stop = 0;
 void request_stop(int) { g_stop = 1; }
 
+#ifdef I2X_HAVE_I2XTRAJ_RT
 std::string join_sizes(std::span<const int> sizes) {
   std::string text;
   for (const int n : sizes) text += (text.empty() ? "" : "/") + std::to_string(n);
   return text;
 }
+#endif
 
 }  // namespace
 
