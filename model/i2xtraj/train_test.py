@@ -1,5 +1,6 @@
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -38,10 +39,17 @@ def test_time_budget_stops_training_and_leaves_a_checkpoint(tmp_path):
     assert ckpt["step"] == 3 and ckpt["epoch"] < 50
 
 
+def _free_port():
+    # A fixed port fails when another checkout runs this test at the same time.
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return str(s.getsockname()[1])
+
+
 def test_two_process_data_parallel_training_with_gloo(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(PACKAGE_DIR), "OMP_NUM_THREADS": "1"}
     # -r 1 -t 1: Debian torch 1.13 on Python 3.11 cannot parse its own default "0" for these.
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29641", "-r", "1", "-t", "1",
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", _free_port(), "-r", "1", "-t", "1",
            "-m", "i2xtraj", "train", "--out", str(tmp_path), "--epochs", "1", *COMMON]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240, cwd=PACKAGE_DIR)
     assert proc.returncode == 0, proc.stderr[-3000:]
