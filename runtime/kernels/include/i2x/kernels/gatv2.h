@@ -5,8 +5,11 @@
 // builds. The generator emits it where it recognises the exporter's pattern
 //   z = LeakyRelu(q + (k1 + k2)); s = z W + bias; a = Softmax(s, keys)
 //   out = ReduceSum(a[..., None] * reshape(v1 + v2, [..., H, D/H]), keys)
-// and reproduces that arithmetic in the same order per element, except for
-// the score dot products (any GEMM sums in its own order).
+// and reproduces that arithmetic elementwise, with three sums in their own
+// order: the score dot products (as any GEMM), the softmax's denominator (by
+// vectors, then halving), and the weights' 1 / sum, applied to the weighted
+// sum of the values instead of to each weight (exp(s) v / sum, not
+// (exp(s) / sum) v). The kernel test bounds the difference (1e-5).
 //
 // Key and value rows come from "row sources": a row-major tensor of D-float
 // rows addressed by (b, q, e) strides, optionally through a gather index (the
