@@ -4,7 +4,7 @@ find_package(Eigen3 REQUIRED NO_MODULE)
 
 i2x_library(i2x_kernels SOURCES src/matmul.cc PUBLIC_DEPS Eigen3::Eigen)
 
-foreach(kernel binary copy elementwise gather gatv2 layer_norm reduce simd softmax topk)
+foreach(kernel binary copy elementwise f32_gemm gather gatv2 layer_norm reduce simd softmax topk)
   i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
 endforeach()
 i2x_test(kernel_matmul_test SOURCES src/matmul_test.cc DEPS i2x_kernels i2x_allocation_counter
