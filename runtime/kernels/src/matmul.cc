@@ -11,6 +11,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "i2x/kernels/f32_gemm.h"
+
 namespace i2x::kernels {
 namespace {
 
@@ -18,15 +20,16 @@ using RowMajor = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Row
 using ConstMap = Eigen::Map<const RowMajor>;
 using Map = Eigen::Map<RowMajor>;
 
-void apply_epilogue(const MatMulEpilogue& e, int64_t m, int64_t n, float* y) {
-  if (e.bias != nullptr) {
-    for (int64_t i = 0; i < m; ++i) {
-      for (int64_t j = 0; j < n; ++j) {
-        y[i * n + j] += e.beta * e.bias[i * e.row_stride + j * e.column_stride];
-      }
+void apply_bias(const MatMulEpilogue& e, int64_t m, int64_t n, float* y) {
+  if (e.bias == nullptr) return;
+  for (int64_t i = 0; i < m; ++i) {
+    for (int64_t j = 0; j < n; ++j) {
+      y[i * n + j] += e.beta * e.bias[i * e.row_stride + j * e.column_stride];
     }
   }
-  const int64_t count = m * n;
+}
+
+void apply_activation(const MatMulEpilogue& e, int64_t count, float* y) {
   switch (e.activation) {
     case Activation::kNone:
       return;
@@ -73,7 +76,7 @@ void blocked_product(const Lhs& lhs, const Rhs& rhs, float alpha, Map& out) {
   }
 }
 
-void product(const MatMulShape& s, const float* a, const float* b, float* y) {
+void eigen_product(const MatMulShape& s, const float* a, const float* b, float* y) {
   Map out(y, s.m, s.n);
   const int64_t a_rows = s.transpose_a ? s.k : s.m;
   const int64_t a_cols = s.transpose_a ? s.m : s.k;
@@ -92,12 +95,101 @@ void product(const MatMulShape& s, const float* a, const float* b, float* y) {
   }
 }
 
+// B^T panels for f32_gemm, on the stack: columns of the [N, K] operand are
+// copied to a [K, columns] row-major block, whole vectors at a time.
+constexpr int64_t kTransposeScratch = 16 * 1024;  // floats (64 KiB)
+
+int64_t transposed_columns(int64_t k) {
+  const int64_t lanes = simd::kF32Lanes;
+  return std::min<int64_t>(kTransposeScratch / std::max<int64_t>(k, 1) / lanes * lanes, 1024);
+}
+
+// y = act(alpha * a * b^T + beta * bias) for b [n, k]: f32_gemm over
+// transposed column panels of b, the bias offset to each panel's columns.
+__attribute__((noinline)) void gemm_transposed_b(const MatMulShape& s, const float* a,
+                                                 const float* b, float* y,
+                                                 const MatMulEpilogue& e) {
+  alignas(64) float scratch[kTransposeScratch];
+  const int64_t panel = transposed_columns(s.k);
+  for (int64_t j = 0; j < s.n; j += panel) {
+    const int64_t columns = std::min(panel, s.n - j);
+    for (int64_t c = 0; c < columns; ++c) {
+      const float* row = b + (j + c) * s.k;
+      for (int64_t p = 0; p < s.k; ++p) scratch[p * columns + c] = row[p];
+    }
+    MatMulEpilogue panel_epilogue = e;
+    if (e.bias != nullptr) panel_epilogue.bias = e.bias + j * e.column_stride;
+    f32_gemm(s.m, columns, s.k, a, s.k, scratch, columns, y + j, s.n, s.alpha, panel_epilogue);
+  }
+}
+
+// Which kernel computes one product (with the bias and activation).
+enum class Path { kEigen, kDirect, kDirectTransposedB };
+
+Path choose_path(const MatMulShape& s, const MatMulEpilogue& e) {
+  if (s.transpose_a || s.k == 0) return Path::kEigen;
+  const bool fused_bias = e.bias == nullptr || e.column_stride == 0 || e.column_stride == 1;
+  if (!fused_bias || s.n < simd::kF32Lanes) return Path::kEigen;
+  if (!s.transpose_b) return f32_gemm_fits(s.k, s.n) ? Path::kDirect : Path::kEigen;
+  // b^T costs k * n copies: worth it once a few rows share it.
+  const bool panels = transposed_columns(s.k) >= simd::kF32Lanes;
+  return panels && s.m >= 4 ? Path::kDirectTransposedB : Path::kEigen;
+}
+
+void product(const MatMulShape& s, Path path, const float* a, const float* b, float* y,
+             const MatMulEpilogue& e) {
+  // Sigmoid and tanh are not fused into f32_gemm's store: applied after.
+  MatMulEpilogue fused = e;
+  const bool late_activation =
+      e.activation == Activation::kSigmoid || e.activation == Activation::kTanh;
+  if (late_activation) fused.activation = Activation::kNone;
+  switch (path) {
+    case Path::kDirect:
+      f32_gemm(s.m, s.n, s.k, a, s.k, b, s.n, y, s.n, s.alpha, fused);
+      break;
+    case Path::kDirectTransposedB:
+      gemm_transposed_b(s, a, b, y, fused);
+      break;
+    case Path::kEigen:
+      if (s.k == 0) {
+        for (int64_t j = 0; j < s.m * s.n; ++j) y[j] = 0.0f;
+      } else {
+        eigen_product(s, a, b, y);
+      }
+      apply_bias(e, s.m, s.n, y);
+      apply_activation(e, s.m * s.n, y);
+      return;
+  }
+  if (late_activation) apply_activation(e, s.m * s.n, y);
+}
+
+// Folds trailing batch dimensions into the rows of one product where that
+// is the same arithmetic: a walks them contiguously (one [m, k] after
+// another, not transposed), b is shared (stride 0) and the bias is the same
+// for every row. y is contiguous, so its rows follow along.
+MatMulShape fold_batch_into_rows(const MatMulShape& s, const MatMulEpilogue& e) {
+  MatMulShape f = s;
+  if (s.transpose_a || (e.bias != nullptr && e.row_stride != 0)) return f;
+  while (f.batch.rank > 0) {
+    const int d = f.batch.rank - 1;
+    if (f.batch.strides[1][d] != 0 || f.batch.strides[0][d] != f.m * f.k) break;
+    f.m *= f.batch.dims[d];
+    f.batch.dims[d] = 0;
+    f.batch.strides[0][d] = 0;
+    f.batch.strides[2][d] = 0;
+    --f.batch.rank;
+  }
+  return f;
+}
+
 }  // namespace
 
-void matmul(const MatMulShape& s, const float* a, const float* b, float* y,
+void matmul(const MatMulShape& shape, const float* a, const float* b, float* y,
             const MatMulEpilogue& epilogue) {
+  const MatMulShape s = fold_batch_into_rows(shape, epilogue);
   const int64_t out_size = s.m * s.n;
   if (out_size == 0) return;
+  const Path path = choose_path(s, epilogue);
   float* out = y;
   for_each_row<2>(s.batch, [&](const int64_t* row) {
     // The batch's last dimension is walked here; for_each_row walks the rest.
@@ -105,12 +197,7 @@ void matmul(const MatMulShape& s, const float* a, const float* b, float* y,
     for (int64_t i = 0; i < count; ++i) {
       const float* pa = a + row[0] + i * inner_stride(s.batch, 0);
       const float* pb = b + row[1] + i * inner_stride(s.batch, 1);
-      if (s.k == 0) {
-        for (int64_t j = 0; j < out_size; ++j) out[j] = 0.0f;
-      } else {
-        product(s, pa, pb, out);
-      }
-      apply_epilogue(epilogue, s.m, s.n, out);
+      product(s, path, pa, pb, out, epilogue);
       out += out_size;
     }
   });
