@@ -6,7 +6,7 @@ find_package(benchmark REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 
 add_executable(matmul_ceiling_bench matmul_ceiling_bench.cc)
-target_link_libraries(matmul_ceiling_bench PRIVATE benchmark::benchmark Eigen3::Eigen)
+target_link_libraries(matmul_ceiling_bench PRIVATE benchmark::benchmark Eigen3::Eigen i2x_kernels)
 i2x_warnings(matmul_ceiling_bench)
 
 # The committed model at N = 16, 64, 128 (models/) and at its card's 256.

@@ -6,6 +6,9 @@
 
 #include <Eigen/Core>
 
+#include "i2x/kernels/f32_gemm.h"
+#include "i2x/kernels/matmul.h"
+
 namespace {
 
 using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -23,9 +26,36 @@ void BM_SgemmEigen(benchmark::State& state) {
                                                  benchmark::Counter::kIs1000);
 }
 
+// The model's own path: i2x::kernels::f32_gemm, the direct register-tiled
+// kernel matmul() runs for these shapes (no packing), with a per-column bias.
+void BM_F32GemmDirect(benchmark::State& state) {
+  const Eigen::Index m = state.range(0), k = state.range(1), n = state.range(2);
+  Matrix a = Matrix::Random(m, k), b = Matrix::Random(k, n), c(m, n);
+  Eigen::VectorXf bias = Eigen::VectorXf::Random(n);
+  i2x::kernels::MatMulEpilogue e;
+  e.bias = bias.data();
+  e.column_stride = 1;
+  for (auto _ : state) {
+    i2x::kernels::f32_gemm(m, n, k, a.data(), k, b.data(), n, c.data(), n, 1.0f, e);
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * static_cast<double>(m * k * n),
+                                                 benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+}
+
 }  // namespace
 
+BENCHMARK(BM_F32GemmDirect)
+    ->Args({1536, 64, 64})   // a batch of 256 [6, 64] x [64, 64], folded into one product
+    ->Args({4096, 64, 64})   // one agent-edge MLP layer at N = 256, k = 16
+    ->Args({16384, 64, 64})  // the same over K = 6 modes (rounded)
+    ->Args({1536, 128, 100})
+    ->Unit(benchmark::kMicrosecond);
+
 BENCHMARK(BM_SgemmEigen)
+    ->Args({1536, 64, 64})
     ->Args({4096, 64, 64})   // one agent-edge MLP layer at N = 256, k = 16
     ->Args({16384, 64, 64})  // the same over K = 6 modes (rounded)
     ->Args({256, 256, 256})
