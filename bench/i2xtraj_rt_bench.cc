@@ -33,6 +33,20 @@ void BM_I2xTrajRtFloat_Run(benchmark::State& state) {
   state.counters["stack_KB"] = static_cast<double>(stack - baseline) / 1e3;
 }
 
+// The whole graph every cycle, map encoder included: the work ONNX Runtime
+// and PyTorch do per call, which run() alone skips (init() did it once).
+template <class Model>
+void BM_I2xTrajRtFloat_InitAndRun(benchmark::State& state) {
+  i2x::bench::Runner<Model> r;
+  for (auto _ : state) {
+    r.init();
+    r.run();
+    benchmark::DoNotOptimize(r.traj_map.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["N"] = static_cast<double>(Model::kN_max);
+}
+
 using i2x::models::I2xTrajRtN128;
 using i2x::models::I2xTrajRtN16;
 using i2x::models::I2xTrajRtN64;
@@ -53,4 +67,16 @@ BENCHMARK_TEMPLATE(BM_I2xTrajRtFloat_Run, I2xTrajRtN256)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+BENCHMARK_TEMPLATE(BM_I2xTrajRtFloat_InitAndRun, I2xTrajRtN16)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_TEMPLATE(BM_I2xTrajRtFloat_InitAndRun, I2xTrajRtN64)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_TEMPLATE(BM_I2xTrajRtFloat_InitAndRun, I2xTrajRtN128)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_TEMPLATE(BM_I2xTrajRtFloat_InitAndRun, I2xTrajRtN256)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_MAIN();

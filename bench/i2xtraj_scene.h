@@ -84,9 +84,8 @@ struct Runner {
         agent_probs(Model::k_agent_probs_elements),
         scene_probs(Model::k_scene_probs_elements),
         mode_order(Model::k_mode_order_elements) {
+    init();
     const Scene<Model>& s = scene;
-    model->init({s.lane_attr.data(), s.lane_nbr_index.data(), s.lane_nbr_edge.data(),
-                 s.lane_nbr_mask.data(), s.light_dir.data(), s.mode_bounds.data()});
     in = {s.agent_feat.data(),      s.agent_mask.data(),     s.hist_edge.data(),
           s.agent_nbr_index.data(), s.agent_nbr_edge.data(), s.agent_nbr_mask.data(),
           s.lane_index.data(),      s.lane_edge.data(),      s.lane_edge_mask.data(),
@@ -94,6 +93,12 @@ struct Runner {
           s.agent_pose.data()};
     out = {traj_map.data(), traj_local.data(), agent_probs.data(), scene_probs.data(),
            mode_order.data()};
+  }
+  // The map's part of the graph (static inputs), which the runtime runs once per intersection.
+  void init() {
+    const Scene<Model>& s = scene;
+    model->init({s.lane_attr.data(), s.lane_nbr_index.data(), s.lane_nbr_edge.data(),
+                 s.lane_nbr_mask.data(), s.light_dir.data(), s.mode_bounds.data()});
   }
   void run() { model->run(in, out); }
 };

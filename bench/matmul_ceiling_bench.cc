@@ -1,13 +1,16 @@
 // This core's float matrix-multiply ceiling: the yardstick the cycle benchmark
-// reports its achieved GFLOP/s against. Square single-threaded Eigen GEMMs at
-// the sizes the model's matmuls have (hidden 64: [N*k, 64] x [64, 64]) and
-// larger ones that reach the peak.
+// reports its achieved GFLOP/s against (bench/peers.py takes the best GEMM
+// rate of this run). Single-threaded GEMMs, Eigen's and the model's own
+// kernel, at the sizes the model's matmuls have (hidden 64: [N*k, 64] x
+// [64, 64]) and larger ones, and the core's multiply-add peak with every
+// operand in registers, which no GEMM reaches.
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
 
 #include "i2x/kernels/f32_gemm.h"
 #include "i2x/kernels/matmul.h"
+#include "i2x/kernels/simd.h"
 
 namespace {
 
@@ -45,7 +48,32 @@ void BM_F32GemmDirect(benchmark::State& state) {
                                                  benchmark::Counter::kIs1000);
 }
 
+// Independent multiply-add chains on vectors in registers: enough of them to
+// cover the FMA latency on every pipe (2 pipes x 4 cycles x 1.5).
+void BM_FmaPeak(benchmark::State& state) {
+  using i2x::kernels::simd::F32Vec;
+  using i2x::kernels::simd::splat;
+  constexpr int kChains = 12;
+  constexpr int kSteps = 1024;
+  F32Vec acc[kChains];
+  for (int i = 0; i < kChains; ++i) acc[i] = splat(0.5f + 0.01f * static_cast<float>(i));
+  F32Vec x = splat(0.999f), y = splat(0.001f);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(x);
+    benchmark::DoNotOptimize(y);
+    for (int s = 0; s < kSteps; ++s) {
+      for (F32Vec& a : acc) a = a * x + y;
+    }
+    for (F32Vec& a : acc) benchmark::DoNotOptimize(a);
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      2.0 * kChains * kSteps * i2x::kernels::simd::kF32Lanes,
+      benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
+}
+
 }  // namespace
+
+BENCHMARK(BM_FmaPeak)->Unit(benchmark::kMicrosecond);
 
 BENCHMARK(BM_F32GemmDirect)
     ->Args({1536, 64, 64})   // a batch of 256 [6, 64] x [64, 64], folded into one product

@@ -5,7 +5,8 @@ run: ONNX Runtime (npm onnxruntime-node, every graph optimisation) on the ONNX
 file i2x-codegen re-sized for that N (the same file the generated code comes
 from), and PyTorch eager (OpenBLAS) on the same inputs. Prints each one's
 median time per cycle, the ratios, the achieved GFLOP/s against this core's
-float matmul ceiling (bench/matmul_ceiling_bench, 512^3 SGEMM), and the memory
+float matmul ceiling (the best GEMM of bench/matmul_ceiling_bench in the same run,
+beside the core's FMA peak), and the memory
 report (arena, the planner's lower bound, weights, peak stack of run()).
 
     /usr/bin/python3 bench/peers.py [--build build/host-native] [--runs 20] [--json FILE]
@@ -27,9 +28,13 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import onnx
-from onnx import shape_inference
+# Every peer single-threaded: OpenBLAS (under numpy and torch) reads these when it loads.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
+import onnx  # noqa: E402
+from onnx import shape_inference  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "model"))
@@ -78,13 +83,15 @@ def run_json(cmd, env=None):
     return json.loads(out.stdout)
 
 
-def time_generated(build, runs, n):
-    """Median wall and CPU ms per cycle at N = n, and the memory counters."""
+def time_generated(build, runs, n, bench="Run"):
+    """Median wall and CPU ms per cycle at N = n, and the memory counters. bench "Run" is run()
+    alone (the runtime's cycle: the map's part ran once in init()); "InitAndRun" is init() + run(),
+    the whole graph every call as the peers run it."""
     res = run_json([str(build / "bench/i2xtraj_rt_bench"), "--benchmark_format=json",
-                    f"--benchmark_filter=I2xTrajRtN{n}>", f"--benchmark_repetitions={runs}",
-                    "--benchmark_min_time=0.05"])
+                    f"--benchmark_filter=BM_I2xTrajRtFloat_{bench}<I2xTrajRtN{n}>",
+                    f"--benchmark_repetitions={runs}", "--benchmark_min_time=0.05"])
     its = [b for b in res["benchmarks"] if b.get("run_type") == "iteration"]
-    mem = {k: its[0][k] for k in ("arena_MB", "peak_live_MB", "weights_MB", "stack_KB")}
+    mem = {k: its[0][k] for k in ("arena_MB", "peak_live_MB", "weights_MB", "stack_KB") if k in its[0]}
     return statistics.median(b["real_time"] for b in its), statistics.median(b["cpu_time"] for b in its), mem
 
 
@@ -111,10 +118,19 @@ def time_torch(net, inputs, runs):
 
 
 def matmul_ceiling(build):
+    """The best GEMM rate of bench/matmul_ceiling_bench in this run (median of 3 per shape and
+    library: Eigen's SGEMM and the model's own f32_gemm) and the core's multiply-add peak with every
+    operand in registers, in GFLOP/s: (ceiling, name of the best GEMM, FMA peak)."""
     res = run_json([str(build / "bench/matmul_ceiling_bench"), "--benchmark_format=json",
-                    "--benchmark_filter=512/512/512", "--benchmark_repetitions=3"])
-    rates = [b["GFLOP/s"] for b in res["benchmarks"] if b.get("run_type") == "iteration"]
-    return statistics.median(rates) / 1e9
+                    "--benchmark_repetitions=3"])
+    rates = {}
+    for b in res["benchmarks"]:
+        if b.get("run_type") == "iteration":
+            rates.setdefault(b["run_name"], []).append(b["GFLOP/s"] / 1e9)
+    medians = {name: statistics.median(r) for name, r in rates.items()}
+    peak = medians.pop("BM_FmaPeak")
+    best = max(medians, key=medians.get)
+    return medians[best], best, peak
 
 
 def main():
@@ -128,7 +144,7 @@ def main():
     build = Path(a.build)
     torch.set_num_threads(1)
     net, _ = load_checkpoint(MODEL_DIR / export.WEIGHTS_FILE)
-    ceiling = matmul_ceiling(build)
+    ceiling, ceiling_name, fma_peak = matmul_ceiling(build)
     results = []
     for n in (int(x) for x in a.sizes.split(",")):
         # The card's own size is the committed file; the others i2x-codegen --dim N_max=n wrote.
@@ -137,9 +153,13 @@ def main():
         inputs = export.load_golden_inputs(SCENE, n)
         flops, cycle_flops = matmul_flops(model)
         wall, cpu, mem = time_generated(build, a.runs, n)
+        whole, whole_cpu, _ = time_generated(build, a.runs, n, "InitAndRun")
         onnxruntime, ort_cpu = time_ort(model, inputs, a.runs)
         torch_ms, torch_cpu = time_torch(net, inputs, a.runs)
-        results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu, "onnxruntime_ms": onnxruntime,
+        results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu,
+                        "generated_whole_graph_ms": whole, "generated_whole_graph_cpu_ms": whole_cpu,
+                        "ort_over_generated_whole_graph": onnxruntime / whole,
+                        "ort_over_generated_whole_graph_cpu": ort_cpu / whole_cpu, "onnxruntime_ms": onnxruntime,
                         "onnxruntime_cpu_ms": ort_cpu, "torch_ms": torch_ms, "torch_cpu_ms": torch_cpu,
                         "matmul_gflop": flops / 1e9, "cycle_matmul_gflop": cycle_flops / 1e9,
                         "achieved_gflops": cycle_flops / (wall * 1e-3) / 1e9,
@@ -149,24 +169,31 @@ def main():
                         "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall,
                         "ort_over_generated_cpu": ort_cpu / cpu, "torch_over_generated_cpu": torch_cpu / cpu, **mem})
     print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {SCENE.name}; "
-          f"SGEMM ceiling {ceiling:.0f} GFLOP/s")
+          f"matmul ceiling {ceiling:.0f} GFLOP/s (the best GEMM measured, {ceiling_name}; "
+          f"FMA peak with operands in registers {fma_peak:.0f} GFLOP/s)")
     for kind, suffix in (("wall time", ""), ("CPU time", "_cpu")):
         print(f"{kind}:")
         print(f"{'N':>6} {'generated':>10} {'ORT':>10} {'PyTorch':>10} {'ORT/gen':>8} {'torch/gen':>9} "
+              f"{'whole graph':>11} {'ORT/whole':>9} "
               f"{'GFLOP gen/ORT':>14} {'GFLOP/s gen':>12} {'ORT':>6}  (of the {ceiling:.0f} GFLOP/s ceiling)")
         for r in results:
-            g, o, t = (r[name + suffix + "_ms"] for name in ("generated", "onnxruntime", "torch"))
+            g, o, t, w = (r[name + suffix + "_ms"]
+                          for name in ("generated", "onnxruntime", "torch", "generated_whole_graph"))
             rate, ort_rate = r["achieved_gflops" + suffix], r["ort_gflops" + suffix]
             print(f"{r['N']:>6} {g:>8.2f}ms {o:>8.2f}ms {t:>8.2f}ms {o / g:>7.2f}x {t / g:>8.2f}x "
+                  f"{w:>9.2f}ms {o / w:>8.2f}x "
                   f"{r['cycle_matmul_gflop']:>6.3f}/{r['matmul_gflop']:.3f} {rate:>7.1f} {100 * rate / ceiling:>3.0f}% "
                   f"{ort_rate:>6.1f} {100 * ort_rate / ceiling:>3.0f}%")
+    print("generated = run(), the runtime's cycle (the map's part of the graph runs once, in init()); "
+          "whole graph = init() + run(), the work ONNX Runtime and PyTorch do in every call")
     print("memory of the generated model:")
     for r in results:
         total = r["arena_MB"] + r["weights_MB"]
         print(f"  N = {r['N']:>3}: arena {r['arena_MB']:.2f} MB (planner lower bound {r['peak_live_MB']:.2f} MB) "
               f"+ weights {r['weights_MB']:.2f} MB = {total:.2f} MB; peak stack of run() {r['stack_KB']:.1f} KB")
     if a.json:
-        Path(a.json).write_text(json.dumps({"ceiling_gflops": ceiling, "scene": SCENE.name, "runs": a.runs,
+        Path(a.json).write_text(json.dumps({"ceiling_gflops": ceiling, "ceiling_benchmark": ceiling_name,
+                                            "fma_peak_gflops": fma_peak, "scene": SCENE.name, "runs": a.runs,
                                             "sizes": results}, indent=1) + "\n")
 
 
