@@ -112,9 +112,19 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     into.offset[owner] = static_cast<int64_t>(bytes.size() / size);
     bytes.insert(bytes.end(), t.data.begin(), t.data.end());
   };
+  // Only what a kernel call reads at run time: a shape operand (a Reshape's
+  // target, a Slice's bounds) went into the call's parameters at generation
+  // time, and the call text does not mention it.
   for (const Node& n : g.nodes) {
-    for (int id : n.inputs) {
-      if (id >= 0) add_constant(id);
+    if (n.call.alias) continue;  // a view: no code
+    std::vector<std::string> in;
+    std::vector<std::string> out(n.outputs.size(), "out");
+    for (size_t k = 0; k < n.inputs.size(); ++k) {
+      in.push_back(n.inputs[k] < 0 ? "" : fmt::format("\x01input{}\x02", k));
+    }
+    const std::string probe = n.call.emit(in, out);
+    for (size_t k = 0; k < n.inputs.size(); ++k) {
+      if (n.inputs[k] >= 0 && probe.find(in[k]) != std::string::npos) add_constant(n.inputs[k]);
     }
   }
   for (int id : g.outputs) add_constant(id);
@@ -286,10 +296,8 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (const auto& [dtype, bytes] : sized_pool.bytes) {
     const size_t size = dtype_size(dtype);
     const size_t n = bytes.size() / size;
-    // [[maybe_unused]]: a re-sized shape operand (a Reshape target) may be read
-    // only at generation time, and clang warns on an unread constant.
     s += fmt::format("// Constants that follow a size re-set at generation time.\n");
-    s += fmt::format("[[maybe_unused]] alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype),
+    s += fmt::format("alignas(64) const {} {}[{}] = {{", dtype_cpp_type(dtype),
                      sized_array_name(dtype), n);
     for (size_t i = 0; i < n; ++i) {
       s += (i % 8 == 0) ? "\n    " : " ";
