@@ -115,12 +115,7 @@ int run_live_recording_clock(const LiveOptions& o) {
                                 .count();
     late[ran++] = late_ns;
     if (late_ns > static_cast<int64_t>(board.period_ms) * 1'000'000) ++late_over_period;
-    signals.poll_until(time_ns);
-    signals.snapshot(time_ns, &snapshot);
-    service.note_signal(snapshot);
-    const runtime::CycleResult r = service.cycle->run(
-        frame, snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
-    service.progress(i, cycles, r);
+    service.run_recorded(signals, frame, time_ns, i, cycles, &snapshot);
   }
 
   const double last_late_ms = ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0;

@@ -83,12 +83,8 @@ int run_replay(const ReplayOptions& o) {
       std::this_thread::sleep_until(wall_start + std::chrono::milliseconds(board.period_ms) *
                                                      static_cast<int64_t>(i));
     }
-    signals.poll_until(time_ns);
-    signals.snapshot(time_ns, &snapshot);
-    service.note_signal(snapshot);
-    const runtime::CycleResult r = service.cycle->run(
-        frame, snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
-    service.progress(i, cycles, r);
+    const runtime::CycleResult r =
+        service.run_recorded(signals, frame, time_ns, i, cycles, &snapshot);
     // Debug only, outside the cycle: the model's inputs and outputs of this cycle.
     if (!o.dump_inputs.empty() &&
         std::find(o.dump_cycles.begin(), o.dump_cycles.end(), i) != o.dump_cycles.end()) {

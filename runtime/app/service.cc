@@ -290,6 +290,18 @@ void Service::note_signal(const io::SignalSnapshot& s) {
   was_stale_ = s.controller_stale;
 }
 
+runtime::CycleResult Service::run_recorded(io::CanLogTimeInput& signals,
+                                           const tracks::TrackFrame& frame, int64_t time_ns,
+                                           size_t i, size_t total, io::SignalSnapshot* snapshot) {
+  signals.poll_until(time_ns);
+  signals.snapshot(time_ns, snapshot);
+  note_signal(*snapshot);
+  const runtime::CycleResult r =
+      cycle->run(frame, *snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
+  progress(i, total, r);
+  return r;
+}
+
 void Service::progress(size_t i, size_t total, const runtime::CycleResult& r) {
   if (quiet_ || !(tty_ ? i % 10 == 9 : i % 100 == 99)) return;
   const auto l = cycle->latency(runtime::CycleStage::kTotal);

@@ -120,6 +120,11 @@ class Service {
   // One log line when the controller goes silent or comes back.
   void note_signal(const io::SignalSnapshot& s);
   void progress(size_t i, size_t total, const runtime::CycleResult& r);
+  // Cycle i of a recording: the controller log read up to the frame's time,
+  // the signal snapshot then, the cycle, the progress line.
+  runtime::CycleResult run_recorded(io::CanLogTimeInput& signals, const tracks::TrackFrame& frame,
+                                    int64_t time_ns, size_t i, size_t total,
+                                    io::SignalSnapshot* snapshot);
   // Prints the summary and writes --stats-json; `inputs` describes the
   // inputs, `signal` counts the signal input. Returns the exit code.
   int finish(nlohmann::json inputs, const SignalCounts& signal);
