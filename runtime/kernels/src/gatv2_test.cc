@@ -190,5 +190,17 @@ TYPED_TEST(Gatv2, OutOfRangeIndexReadsZerosAndIsCounted) {
   for (size_t i = 0; i < out.size(); ++i) EXPECT_NEAR(out[i], want[i], 1e-5f) << i;
 }
 
+TYPED_TEST(Gatv2, NoKeysGivesZerosAsASumOverAnEmptyAxis) {
+  std::mt19937 rng(5);
+  const TypeParam c(&rng);
+  Gatv2Shape s = c.shape();
+  s.keys = 0;
+  std::vector<float> out(static_cast<size_t>(c.b * c.q * TypeParam::kD), std::nanf(""));
+  const int64_t bad = gatv2_attention_f32<TypeParam::kD, TypeParam::kH>(
+      s, c.query.data(), c.operands(), c.weight.data(), c.bias.data(), out.data());
+  EXPECT_EQ(bad, 0);
+  for (float x : out) EXPECT_EQ(x, 0.0f);
+}
+
 }  // namespace
 }  // namespace i2x::kernels

@@ -45,6 +45,9 @@ TEST(Simd, SplatKeepsNegativeZeroAndLeakyReluMatchesTheGraph) {
     EXPECT_EQ(y[i], lanes[i] >= 0.0f ? lanes[i] : lanes[i] * 0.2f);
   }
   EXPECT_EQ(reduce_max(load(lanes)), lanes[kF32Lanes - 1]);
+  // Exactly the graph's select, also where a * alpha is NaN.
+  EXPECT_EQ(leaky_relu(splat(INFINITY), 0.0f)[0], INFINITY);
+  EXPECT_TRUE(std::isnan(leaky_relu(splat(-INFINITY), 0.0f)[0]));
 }
 
 }  // namespace

@@ -214,6 +214,10 @@ int64_t gatv2_attention_f32(const Gatv2Shape& s, const float* query, const Gatv2
   const int64_t keys = s.keys < kGatv2MaxKeys ? s.keys : kGatv2MaxKeys;
   const int64_t padded_keys = (keys + kLanes - 1) / kLanes * kLanes;
   const float alpha = s.alpha;
+  if (keys == 0) {  // a sum over no keys, as ReduceSum over an empty axis: zeros
+    for (int64_t i = 0; i < s.batch * s.queries * D; ++i) out[i] = 0.0f;
+    return 0;
+  }
   auto row_or_zeros = [&](const Gatv2Rows& r, int64_t b, int64_t q, int64_t e) {
     const float* row = detail::gatv2_row(r, b, q, e);
     bad += row == nullptr ? 1 : 0;

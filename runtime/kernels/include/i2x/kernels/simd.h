@@ -41,12 +41,9 @@ inline F32Vec splat(float x) { return x - F32Vec{}; }
 inline F32Vec max(F32Vec a, F32Vec b) { return a > b ? a : b; }
 inline F32Vec min(F32Vec a, F32Vec b) { return a < b ? a : b; }
 
-// Lanewise a >= 0 ? a : a * alpha, the LeakyReLU of the graph, as one max
-// (alpha <= 1) or min (alpha > 1) of a and a * alpha: the same value for
-// a, -0 and NaN included (but for +-inf when alpha is 0).
-inline F32Vec leaky_relu(F32Vec a, float alpha) {
-  return alpha <= 1.0f ? max(a, a * alpha) : min(a, a * alpha);
-}
+// Lanewise a >= 0 ? a : a * alpha, the LeakyReLU of the graph (exactly: a
+// max(a, a * alpha) would give NaN for +inf when alpha is 0).
+inline F32Vec leaky_relu(F32Vec a, float alpha) { return a >= 0.0f ? a : a * alpha; }
 
 // The lanewise operations the reductions below fold with.
 struct Add {
