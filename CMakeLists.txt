@@ -8,6 +8,18 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
+# ccache as the compiler launcher when installed (scripts/install-deps.sh installs
+# it). The base dir makes paths relative, so a clone in another folder (CI's)
+# hits the cache that a developer's build warmed; hash_dir off for the same reason
+# in the builds with debug info.
+find_program(I2X_CCACHE ccache)
+if(I2X_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(_i2x_launcher ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} CCACHE_NOHASHDIR=1
+                    CCACHE_SLOPPINESS=include_file_mtime,include_file_ctime,time_macros ${I2X_CCACHE})
+  set(CMAKE_C_COMPILER_LAUNCHER ${_i2x_launcher})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${_i2x_launcher})
+endif()
+
 option(I2X_BUILD_TESTS "Build the test suite" ON)
 option(I2X_BUILD_BENCH "Build Google Benchmark targets" ON)
 option(I2X_FUZZ "Build libFuzzer targets (needs clang)" OFF)

@@ -13,7 +13,7 @@ SUDO=""
 
 host_packages=(
   # build
-  build-essential cmake ninja-build pkg-config git
+  build-essential cmake ninja-build pkg-config git ccache
   clang libclang-rt-14-dev clang-format lld
   # C++ libraries
   libeigen3-dev libflatbuffers-dev flatbuffers-compiler
