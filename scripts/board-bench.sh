@@ -45,9 +45,13 @@ rm -rf "$bundle" && mkdir -p "$bundle/lib" "$bundle/scene" "$bundle/recording"
 cp "$build/bench/i2xtraj_rt_bench" "$build/runtime/i2x-rsu" "$bundle/"
 cp models/i2xtraj-rt/golden/scene_01/* "$bundle/scene/"  # bench/i2xtraj_scene.h: default_scene()
 cp "$profile" "$bundle/board.toml"
-cp io/signal_controller.dbc "$bundle/"
+cp io/signal_controller.dbc models/i2xtraj-rt/model_card.json "$bundle/"
+# Running it as a service (boards/README.md): the unit and the sample /etc config.
+mkdir -p "$bundle/systemd" && cp boards/systemd/i2x-rsu.service boards/systemd/i2x-rsu.toml "$bundle/systemd/"
 rec=sim/sample/recordings/demo_medium_0_sparse_r0
-cp "$rec/tracks_observed.csv" "$rec/can.log" "$bundle/recording/"
+# The whole recording the model needs: tracks, controller log, the map (lanes and
+# each head's signal group) and the stop lines (traffic_lights.csv).
+cp "$rec/tracks_observed.csv" "$rec/can.log" "$rec/map.json" "$rec/traffic_lights.csv" "$bundle/recording/"
 # Shared libraries a board may lack (Google Benchmark, ...); glibc, libstdc++
 # and libgcc come from the board's own system.
 for bin in "$bundle/i2xtraj_rt_bench" "$bundle/i2x-rsu"; do
@@ -78,8 +82,8 @@ $run ./i2xtraj_rt_bench --benchmark_repetitions=$reps --benchmark_report_aggrega
 echo "== RSU cycle: i2x-rsu replay of the recording"
 predictor=""
 if $run ./i2x-rsu replay --help 2>/dev/null | grep -q -- --predictor; then predictor="--predictor model"; fi
-$run ./i2x-rsu replay --tracks recording/tracks_observed.csv --can recording/can.log \
-  --profile board.toml --dbc signal_controller.dbc --max-cycles $cycles $predictor \
+$run ./i2x-rsu replay --recording recording \
+  --profile board.toml --dbc signal_controller.dbc --model-card model_card.json --max-cycles $cycles $predictor \
   --stats-json results/rsu_cycle.json --quiet
 echo "results in $PWD/results"
 EOF

@@ -4,7 +4,9 @@
 # among them), the sanitizer build's unit tests, the aarch64 cross build's unit,
 # golden and HIL tests (qemu-aarch64, qemu-system-aarch64), the armv7 cross
 # build's unit and golden tests (qemu-arm), and a bounded libFuzzer run of every
-# decoder (clang).
+# decoder (clang); after the aarch64 preset, the board bundle's smoke under
+# qemu-aarch64 (scripts/board-bench.sh aarch64 --qemu: the bundle a board
+# runs, from the same build, so it cannot rot).
 #
 #   scripts/test.sh                 everything above
 #   scripts/test.sh host-release    one preset only (host-release, host-debug-asan, aarch64, armv7, host-fuzz)
@@ -24,6 +26,10 @@ for preset in "${presets[@]}"; do
   cmake --build --preset "$preset" -j "$jobs"
   echo "=== ${preset}: test"
   if ! ctest --preset "$preset" -j "$jobs"; then failed+=("$preset"); fi
+  if [ "$preset" = aarch64 ]; then
+    echo "=== aarch64: the board bundle's smoke under qemu"
+    if ! bash scripts/board-bench.sh aarch64 --qemu; then failed+=("board-bench-aarch64"); fi
+  fi
 done
 
 if [ ${#failed[@]} -gt 0 ]; then

@@ -9,6 +9,7 @@
 #include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
 #include "service.h"
+#include "systemd_notify.h"
 
 namespace i2x::rsu_app {
 
@@ -163,6 +164,8 @@ int run_live(const LiveOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   io::SignalSnapshot snapshot;
   uint64_t frames_in = 0, ticks_without_frame = 0;
+  SystemdNotifier systemd;  // Type=notify: ready now, a watchdog ping per completed cycle
+  systemd.ready();
   for (size_t i = 0; !stop_requested(); ++i) {
     const auto tick = start + period * static_cast<int64_t>(i);
     if (o.duration_s > 0 && tick - start > std::chrono::duration<double>(o.duration_s)) break;
@@ -201,7 +204,9 @@ int run_live(const LiveOptions& o) {
                                   .count());
     const runtime::CycleResult r = service.cycle->run(*current, snapshot, wall_ms);
     service.progress(i, 0, r);
+    systemd.watchdog();
   }
+  systemd.stopping();
 
   nlohmann::json rejected = signals.rejected();
   if (!o.tracks_udp.empty()) {

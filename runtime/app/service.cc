@@ -56,6 +56,10 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
   app->add_option("--dbc", o->dbc, "DBC of the controller's CAN frames");
   app->add_option("--capture", o->capture, "Write every payload fragment to this capture file");
   app->add_option("--udp", o->udp, "Send every payload fragment to HOST:PORT");
+  app->add_option("--radio", o->radio,
+                  "Hand every fragment to a roadside radio at HOST[:PORT] (default port 1516) as "
+                  "an RSU 4.1 immediate-forward message; PSID, channel, priority from the board "
+                  "profile's [radio]");
   app->add_option("--stats-json", o->stats_json, "Write the run's statistics as JSON");
   app->add_option("--rsu-id", o->rsu_id, "RSU id in every payload");
   app->add_flag("--quiet", o->quiet, "No progress line");
@@ -78,7 +82,32 @@ bool FragmentSinks::send(std::span<const uint8_t> fragment) {
   bool ok = true;
   if (use_capture) ok = capture.write(fragment) && ok;
   if (use_udp) ok = udp.send(fragment) && ok;
+  if (use_radio) ok = send_to_radio(fragment) && ok;
   return ok;
+}
+
+bool FragmentSinks::send_to_radio(std::span<const uint8_t> fragment) {
+  const std::string_view message = radio_message.format(fragment);
+  if (message.empty()) {
+    ++radio_counters.refused;
+    return false;
+  }
+  if (!radio.send({reinterpret_cast<const uint8_t*>(message.data()), message.size()})) {
+    ++radio_counters.send_failed;
+    return false;
+  }
+  ++radio_counters.sent;
+  return true;
+}
+
+io::ImmediateForwardConfig radio_config(const runtime::RadioProfile& p) {
+  io::ImmediateForwardConfig c;
+  c.type = p.type;
+  c.psid = static_cast<uint32_t>(p.psid);
+  c.tx_channel = p.channel;
+  c.priority = p.priority;
+  c.tx_mode = p.tx_mode == "ALT" ? io::RadioTxMode::kAlternating : io::RadioTxMode::kContinuous;
+  return c;
 }
 
 std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std::string* error) {
@@ -130,6 +159,7 @@ bool Service::setup(const CommonOptions& o) {
     if (!sinks_.udp.open_sender(host, port, &error)) return fail("--udp " + o.udp + ": " + error);
     sinks_.use_udp = true;
   }
+  if (!o.radio.empty() && !setup_radio(o.radio)) return false;
   // The model card is the one source of T_h, T_f and K, for the CV
   // predictor too, so switching predictors never changes the history.
   const std::string card_path =
@@ -345,7 +375,11 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
         {"bytes", c.payload_bytes},
         {"bytes_per_cycle", per_cycle},
         {"max_fragment_bytes", c.max_fragment_bytes},
-        {"mtu", board.mtu}}},
+        {"mtu", board.mtu},
+        {"radio",
+         {{"sent", sinks_.radio_counters.sent},
+          {"refused", sinks_.radio_counters.refused},
+          {"send_failed", sinks_.radio_counters.send_failed}}}}},
       {"fallbacks",
        {{"deadline", c.fallback_deadline},
         {"model_failed", c.fallback_failed},
@@ -381,6 +415,13 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
               static_cast<unsigned long long>(c.fragments),
               static_cast<unsigned long long>(c.payload_bytes), per_cycle,
               static_cast<unsigned long long>(c.max_fragment_bytes), board.mtu);
+  if (sinks_.use_radio) {
+    const RadioCounters& radio = sinks_.radio_counters;
+    std::printf("  radio    %llu immediate-forward messages sent, %llu refused, %llu failed\n",
+                static_cast<unsigned long long>(radio.sent),
+                static_cast<unsigned long long>(radio.refused),
+                static_cast<unsigned long long>(radio.send_failed));
+  }
   std::printf("  signal   %s\n", inputs["signal_summary"].get<std::string>().c_str());
   if (const nlohmann::json m = stats["model"]; !m.is_null()) {
     std::printf(
@@ -414,6 +455,25 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
     std::ofstream(stats_json_) << stats.dump(2) << "\n";
   }
   return 0;
+}
+
+bool Service::setup_radio(const std::string& where) {
+  std::string host = where, error;
+  uint16_t port = 1516;  // RSU 4.1's immediate-forward port
+  if (where.find(':') != std::string::npos && !split_host_port(where, &host, &port)) {
+    return fail("--radio " + where + ": want HOST or HOST:PORT");
+  }
+  if (!sinks_.radio_message.configure(radio_config(board.radio), &error)) {
+    return fail(board.name + ": [radio]: " + error);
+  }
+  if (static_cast<size_t>(board.mtu) > sinks_.radio_message.max_fragment_bytes()) {
+    return fail("--radio: an MTU of " + std::to_string(board.mtu) +
+                " bytes does not fit one immediate-forward message (at most " +
+                std::to_string(sinks_.radio_message.max_fragment_bytes()) + ")");
+  }
+  if (!sinks_.radio.open_sender(host, port, &error)) return fail("--radio " + where + ": " + error);
+  sinks_.use_radio = true;
+  return true;
 }
 
 bool Service::fail(const std::string& error) {

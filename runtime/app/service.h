@@ -16,6 +16,7 @@
 
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/dbc.h"
+#include "i2x/io/immediate_forward.h"
 #include "i2x/io/signal_snapshot.h"
 #include "i2x/io/udp_socket.h"
 #include "i2x/payload/capture.h"
@@ -45,6 +46,7 @@ struct CommonOptions {
   std::string dbc;
   std::string capture;
   std::string udp;
+  std::string radio;  // HOST[:PORT] of a roadside radio taking RSU 4.1 immediate-forward messages
   std::string stats_json;
   bool quiet = false;
   uint32_t rsu_id = 1;
@@ -100,15 +102,33 @@ SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c);
 using ModelPredictor = models::WithI2xTrajRtSizes<runtime::GeneratedModelPredictor>;
 #endif
 
-// Fans each fragment out to the capture file and the UDP socket, when set.
+// What the radio hand-off did with the fragments it was given.
+struct RadioCounters {
+  uint64_t sent = 0;
+  uint64_t refused = 0;  // the message would exceed what the radio takes: never sent
+  uint64_t send_failed = 0;
+};
+
+// Fans each fragment out to the capture file, the UDP socket and the roadside
+// radio (as an immediate-forward message), when set.
 class FragmentSinks : public runtime::PayloadSink {
  public:
   payload::CaptureWriter capture;
   io::UdpSocket udp;
+  io::UdpSocket radio;
+  io::ImmediateForwardWriter radio_message;
+  RadioCounters radio_counters;
   bool use_capture = false;
   bool use_udp = false;
+  bool use_radio = false;
   bool send(std::span<const uint8_t> fragment) override;
+
+ private:
+  bool send_to_radio(std::span<const uint8_t> fragment);
 };
+
+// The board profile's [radio] section as the immediate-forward configuration.
+io::ImmediateForwardConfig radio_config(const runtime::RadioProfile& profile);
 
 // What every mode shares: the board, the sinks, the cycle, the summary.
 class Service {
@@ -141,6 +161,7 @@ class Service {
   bool setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
                    runtime::Predictor** predictor);
   nlohmann::json model_json() const;
+  bool setup_radio(const std::string& where);
   bool fail(const std::string& error);
 
   FragmentSinks sinks_;

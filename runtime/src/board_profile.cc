@@ -27,17 +27,40 @@ struct Reader {
     return true;
   }
 
-  bool integer(const char* section, const char* key, int lo, int hi, int* out) {
+  bool integer(const char* section, const char* key, int lo, int hi, int* out,
+               bool required = true) {
+    int64_t wide = *out;
+    if (!integer64(section, key, lo, hi, &wide, required)) return false;
+    *out = static_cast<int>(wide);
+    return true;
+  }
+
+  bool integer64(const char* section, const char* key, int64_t lo, int64_t hi, int64_t* out,
+                 bool required) {
     const auto node = root[section][key];
     const std::string name = std::string(section) + "." + key;
-    if (!node) return fail(name, "missing");
+    if (!node) return required ? fail(name, "missing") : true;
     const auto value = node.value<int64_t>();
     if (!value || !node.is_integer()) return fail(name, "must be an integer");
     if (*value < lo || *value > hi) {
       return fail(name, std::to_string(*value) + " outside [" + std::to_string(lo) + ", " +
                             std::to_string(hi) + "]");
     }
-    *out = static_cast<int>(*value);
+    *out = *value;
+    return true;
+  }
+
+  // The optional [radio] section; every key has a default.
+  bool radio(RadioProfile* out) {
+    if (!text("radio", "type", &out->type, false) ||
+        !integer64("radio", "psid", 0, 0xEFFFFFFF, &out->psid, false) ||
+        !integer("radio", "channel", 172, 184, &out->channel, false) ||
+        !integer("radio", "priority", 0, 7, &out->priority, false) ||
+        !text("radio", "tx_mode", &out->tx_mode, false)) {
+      return false;
+    }
+    if (out->tx_mode != "CONT" && out->tx_mode != "ALT")
+      return fail("radio.tx_mode", "'" + out->tx_mode + "' is neither \"CONT\" nor \"ALT\"");
     return true;
   }
 };
@@ -63,7 +86,7 @@ bool load_board_profile(const std::string& path, BoardProfile* profile, std::str
       !r.text("signal", "can_interface", &p.can_interface, true) ||
       !r.integer("v2x", "mtu", 256, 65507, &p.mtu) ||
       !r.integer("cycle", "period_ms", 1, 10000, &p.period_ms) ||
-      !r.integer("cycle", "deadline_ms", 1, 10000, &p.deadline_ms)) {
+      !r.integer("cycle", "deadline_ms", 1, 10000, &p.deadline_ms) || !r.radio(&p.radio)) {
     return false;
   }
   if (numeric == "float") {
