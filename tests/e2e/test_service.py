@@ -54,7 +54,7 @@ def test_live_under_a_service_manager(tmp_path):
     manager.settimeout(30)
     env = dict(os.environ, NOTIFY_SOCKET=notify_path, WATCHDOG_USEC="2000000")
     stats = tmp_path / "stats.json"
-    rsu = subprocess.Popen([RSU, "live", "--config", str(sample_config(tmp_path)),
+    rsu = subprocess.Popen([RSU, "--config", str(sample_config(tmp_path)), "live",
                             "--stats-json", str(stats)],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
