@@ -8,6 +8,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <ctime>
 #include <utility>
 
 namespace i2x::io {
@@ -15,19 +16,34 @@ namespace {
 
 std::string errno_text(const std::string& what) { return what + ": " + std::strerror(errno); }
 
+int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
 }  // namespace
+
+DrainTimer::DrainTimer(const DrainBudget& budget) : budget_(budget), start_ns_(monotonic_ns()) {}
+
+bool DrainTimer::expired(int reads) const {
+  return reads >= budget_.max_reads || monotonic_ns() - start_ns_ > budget_.time_ns;
+}
 
 UdpSocket::~UdpSocket() {
   if (fd_ >= 0) ::close(fd_);
 }
 
 UdpSocket::UdpSocket(UdpSocket&& other) noexcept
-    : fd_(std::exchange(other.fd_, -1)), counters_(other.counters_) {}
+    : fd_(std::exchange(other.fd_, -1)),
+      kernel_dropped_seen_(other.kernel_dropped_seen_),
+      counters_(other.counters_) {}
 
 UdpSocket& UdpSocket::operator=(UdpSocket&& other) noexcept {
   if (this != &other) {
     if (fd_ >= 0) ::close(fd_);
     fd_ = std::exchange(other.fd_, -1);
+    kernel_dropped_seen_ = other.kernel_dropped_seen_;
     counters_ = other.counters_;
   }
   return *this;
@@ -48,9 +64,13 @@ bool UdpSocket::open(const std::string& host, uint16_t port, bool bind_here, std
     return false;
   }
   const std::string where = host + ":" + std::to_string(port);
+  kernel_dropped_seen_ = 0;
   if (bind_here) {
     const int one = 1;
     ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    // The kernel's count of datagrams dropped for a full receive buffer comes
+    // with each datagram read: a flood that outruns us is counted, not silent.
+    ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one);
     if (::bind(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
       if (error) *error = errno_text("bind " + where);
       ::close(std::exchange(fd_, -1));
@@ -89,22 +109,61 @@ bool UdpSocket::send(std::span<const uint8_t> datagram) {
   return true;
 }
 
+void UdpSocket::note_kernel_drops(uint32_t dropped_since_open) {
+  // A running 32-bit total: the difference survives its wrap.
+  counters_.kernel_dropped += static_cast<uint32_t>(dropped_since_open - kernel_dropped_seen_);
+  kernel_dropped_seen_ = dropped_since_open;
+}
+
+UdpRead UdpSocket::read(std::span<uint8_t> buffer, size_t* size) {
+  *size = 0;
+  iovec iov{buffer.data(), buffer.size()};
+  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(uint32_t))];
+  msghdr msg{};
+  msg.msg_iov = &iov;
+  msg.msg_iovlen = 1;
+  msg.msg_control = control;
+  msg.msg_controllen = sizeof control;
+  // MSG_TRUNC makes recvmsg report the datagram's real length, so an oversized
+  // datagram is recognised and dropped instead of read as a cut-off message.
+  const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT | MSG_TRUNC);
+  if (n < 0) {
+    if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) return UdpRead::kNone;
+    ++counters_.receive_failed;
+    return UdpRead::kFailed;
+  }
+  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+    if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+      uint32_t dropped = 0;
+      std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
+      note_kernel_drops(dropped);
+    }
+  }
+  if (static_cast<size_t>(n) > buffer.size()) {
+    ++counters_.oversized;
+    return UdpRead::kOversized;
+  }
+  ++counters_.received;
+  *size = static_cast<size_t>(n);
+  return UdpRead::kDatagram;
+}
+
 size_t UdpSocket::receive(std::span<uint8_t> buffer) {
   for (int skipped = 0; skipped <= kMaxSkippedPerReceive; ++skipped) {
-    // MSG_TRUNC makes recv report the datagram's real length, so an oversized
-    // datagram is recognised and dropped instead of read as a cut-off message.
-    const ssize_t n = ::recv(fd_, buffer.data(), buffer.size(), MSG_DONTWAIT | MSG_TRUNC);
-    if (n < 0) {
-      if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) ++counters_.receive_failed;
-      return 0;
-    }
-    if (static_cast<size_t>(n) <= buffer.size()) {
-      ++counters_.received;
-      return static_cast<size_t>(n);
-    }
-    ++counters_.oversized;
+    size_t n = 0;
+    const UdpRead r = read(buffer, &n);
+    if (r == UdpRead::kNone || r == UdpRead::kFailed) return 0;
+    if (r == UdpRead::kOversized) continue;
+    if (n > 0) return n;
+    // An empty datagram is no message; returning 0 would also mean "none
+    // waiting" and end the caller's read with real datagrams still queued.
+    ++counters_.empty;
   }
   return 0;
+}
+
+bool UdpSocket::set_receive_buffer(int bytes) {
+  return fd_ >= 0 && ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &bytes, sizeof bytes) == 0;
 }
 
 bool UdpSocket::wait_readable(int timeout_ms) const {

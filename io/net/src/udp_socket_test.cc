@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <thread>
 #include <vector>
 
 #include "i2x/testing/udp_receive.h"
@@ -79,6 +81,70 @@ TEST(UdpSocket, AMovedSocketKeepsItsPortAndCounters) {
   EXPECT_EQ(moved.counters().received, 1u);
   ASSERT_TRUE(p.tx.send(std::vector<uint8_t>{8}));
   EXPECT_EQ(receive_some(moved, 1, 64).size(), 1u);
+}
+
+// Reads until `want` datagrams arrived or ~2 s passed: loopback delivery is
+// asynchronous to send().
+std::vector<size_t> read_sizes(UdpSocket& rx, size_t want) {
+  std::vector<uint8_t> buffer(1500);
+  std::vector<size_t> sizes;
+  for (int tries = 0; tries < 200 && sizes.size() < want; ++tries) {
+    size_t n = 0;
+    const UdpRead r = rx.read(buffer, &n);
+    if (r == UdpRead::kDatagram) {
+      sizes.push_back(n);
+    } else if (r == UdpRead::kNone) {
+      rx.wait_readable(10);
+    }
+  }
+  return sizes;
+}
+
+TEST(UdpSocket, AnEmptyDatagramIsCountedAndDoesNotHideTheNextOne) {
+  Pair p = loopback_pair();
+  ASSERT_TRUE(p.tx.send(std::vector<uint8_t>{}));
+  ASSERT_TRUE(p.tx.send(std::vector<uint8_t>{}));
+  ASSERT_TRUE(p.tx.send(std::vector<uint8_t>{5, 6}));
+  // Once all three are queued, one receive() must find the real one.
+  ASSERT_TRUE(p.rx.wait_readable(2000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::vector<uint8_t> buffer(64);
+  size_t n = p.rx.receive(buffer);
+  EXPECT_EQ(n, 2u);
+  EXPECT_EQ(p.rx.counters().empty, 2u);
+  // read() reports an empty datagram as one, of size 0, not as "none waiting".
+  ASSERT_TRUE(p.tx.send(std::vector<uint8_t>{}));
+  EXPECT_EQ(read_sizes(p.rx, 1), std::vector<size_t>{0});
+  EXPECT_EQ(p.rx.read(buffer, &n), UdpRead::kNone);
+}
+
+TEST(UdpSocket, DatagramsTheKernelDroppedAreCounted) {
+  Pair p = loopback_pair();
+  ASSERT_TRUE(p.rx.set_receive_buffer(4096));  // room for a few datagrams only
+  const std::vector<uint8_t> datagram(1000, 3);
+  constexpr size_t kSent = 300;
+  for (size_t i = 0; i < kSent; ++i) ASSERT_TRUE(p.tx.send(datagram));
+  // Let loopback deliver everything before reading (the buffer stays full).
+  p.rx.wait_readable(100);
+  std::vector<size_t> got = read_sizes(p.rx, 1);
+  for (std::vector<size_t> more = read_sizes(p.rx, 1); !more.empty(); more = read_sizes(p.rx, 1)) {
+    got.push_back(more[0]);
+    if (!p.rx.wait_readable(20)) break;
+  }
+  ASSERT_LT(got.size(), kSent);  // the buffer did overflow
+  // The kernel's count rides on the next datagram queued after the drops.
+  ASSERT_TRUE(p.tx.send(datagram));
+  ASSERT_EQ(read_sizes(p.rx, 1).size(), 1u);
+  EXPECT_EQ(p.rx.counters().received + p.rx.counters().kernel_dropped, kSent + 1);
+  EXPECT_GT(p.rx.counters().kernel_dropped, 0u);
+}
+
+TEST(DrainTimer, EndsAtMaxReadsOrWhenTheTimeIsUp) {
+  const DrainTimer reads({.time_ns = 1'000'000'000, .max_reads = 3});
+  EXPECT_FALSE(reads.expired(2));
+  EXPECT_TRUE(reads.expired(3));
+  const DrainTimer time({.time_ns = -1, .max_reads = 100});
+  EXPECT_TRUE(time.expired(0));
 }
 
 TEST(UdpSocket, SendingOnAClosedSocketFailsAndCounts) {

@@ -6,13 +6,16 @@ PollResult CanSignalInput::poll(int64_t now_ns) {
   PollResult result;
   CanFrame frame;
   CanDecodeResult decoded;
-  for (int i = 0; i < max_frames_; ++i) {
+  const DrainTimer timer(budget_);
+  for (int i = 0; !timer.expired(i); ++i) {
     const ReadStatus status = source_.read(&frame);
     if (status == ReadStatus::kFailed) result.failed = true;
-    if (status != ReadStatus::kFrame) break;
+    if (status != ReadStatus::kFrame) return result;
     ++result.items;
     result.groups += feed_can_frame(frame, now_ns, codec_, tracker_, &decoded, &counters_);
   }
+  result.over_budget = true;
+  ++polls_over_budget_;
   return result;
 }
 
@@ -57,16 +60,21 @@ PollResult SerialSignalInput::poll(int64_t now_ns) {
 
 PollResult TscbmSignalInput::poll(int64_t now_ns) {
   PollResult result;
-  for (int i = 0; i < max_datagrams_; ++i) {
-    const uint64_t failures_before = receiver_.counters().receive_failed;
-    const size_t n = receiver_.receive(datagram_);
-    if (receiver_.counters().receive_failed != failures_before) result.failed = true;
-    if (n == 0) break;
+  const DrainTimer timer(budget_);
+  for (int i = 0; !timer.expired(i); ++i) {
+    size_t n = 0;
+    const UdpRead read = receiver_.read(datagram_, &n);
+    if (read == UdpRead::kFailed) result.failed = true;
+    if (read == UdpRead::kNone || read == UdpRead::kFailed) return result;
+    if (read == UdpRead::kOversized) continue;  // counted by the socket
     ++result.items;
+    // An empty datagram is a wrong_length message: counted, and the read goes on.
     const int groups = decoder_.decode(std::span(datagram_).first(n), now_ns, groups_);
     for (int g = 0; g < groups; ++g)
       result.groups += tracker_.update(groups_[static_cast<size_t>(g)]) ? 1 : 0;
   }
+  result.over_budget = true;
+  ++polls_over_budget_;
   return result;
 }
 

@@ -6,8 +6,10 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <fstream>
 #include <iterator>
+#include <thread>
 #include <vector>
 
 #include "i2x/io/candump.h"
@@ -136,6 +138,93 @@ TEST(TscbmSignalInput, UdpBlobDrivesTheTracker) {
   EXPECT_EQ(s.groups[1].color, SignalColor::kGreen);
   EXPECT_EQ(s.groups[0].color, SignalColor::kRed);
   EXPECT_NEAR(s.groups[0].min_end_s, 3.9f, 1e-4f);  // 4.0 s counted down by 100 ms
+}
+
+std::vector<uint8_t> real_tscbm() {
+  std::ifstream file(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin",
+                     std::ios::binary);
+  return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+}
+
+void send_to(uint16_t port, const std::vector<uint8_t>& bytes) {
+  const int sender = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(port);
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(sendto(sender, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&to),
+                   sizeof to),
+            static_cast<ssize_t>(bytes.size()));
+  close(sender);
+}
+
+// Empty datagrams and a burst beyond what a fixed count would read: one poll
+// reads them all, counts the empty ones and keeps the newest blob.
+TEST(TscbmSignalInput, OnePollReadsEveryWaitingDatagramAndTheNewestWins) {
+  const std::vector<uint8_t> blob = real_tscbm();
+  ASSERT_EQ(blob.size(), 241u);
+  std::vector<uint8_t> newest = blob;  // phase 2 red instead of green
+  newest[210] = newest[211] = 0xFF;    // reds mask: every phase
+  newest[214] = newest[215] = 0x00;    // greens mask: none
+  std::string error;
+  UdpSocket receiver;
+  ASSERT_TRUE(receiver.open_receiver("127.0.0.1", 0, &error)) << error;
+  auto decoder = TscbmDecoder::create(one_to_one_tscbm_mapping(8), &error);
+  ASSERT_TRUE(decoder) << error;
+  SignalTracker tracker;
+  TscbmSignalInput input(receiver, *decoder, tracker,
+                         {.time_ns = 60'000'000'000, .max_reads = 1000});
+  send_to(receiver.local_port(), blob);
+  for (int i = 0; i < 10; ++i) send_to(receiver.local_port(), {});
+  for (int i = 0; i < 30; ++i) send_to(receiver.local_port(), blob);
+  send_to(receiver.local_port(), newest);
+  ASSERT_TRUE(receiver.wait_readable(2000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // all 42 queued
+  const PollResult r = input.poll(5 * kMs);
+  EXPECT_EQ(r.items, 42);
+  EXPECT_FALSE(r.over_budget);
+  EXPECT_EQ(decoder->count(TscbmError::kWrongLength), 10u);
+  EXPECT_EQ(decoder->accepted_messages(), 32u);
+  EXPECT_EQ(tracker.snapshot(6 * kMs).groups[1].color, SignalColor::kRed);
+}
+
+TEST(TscbmSignalInput, APollThatRunsOutOfBudgetSaysSoAndTheNextGoesOn) {
+  const std::vector<uint8_t> blob = real_tscbm();
+  std::string error;
+  UdpSocket receiver;
+  ASSERT_TRUE(receiver.open_receiver("127.0.0.1", 0, &error)) << error;
+  auto decoder = TscbmDecoder::create(one_to_one_tscbm_mapping(8), &error);
+  ASSERT_TRUE(decoder) << error;
+  SignalTracker tracker;
+  TscbmSignalInput input(receiver, *decoder, tracker, {.time_ns = 1'000'000'000, .max_reads = 3});
+  for (int i = 0; i < 5; ++i) send_to(receiver.local_port(), blob);
+  ASSERT_TRUE(receiver.wait_readable(2000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  const PollResult first = input.poll(5 * kMs);
+  EXPECT_EQ(first.items, 3);
+  EXPECT_TRUE(first.over_budget);
+  EXPECT_EQ(input.polls_over_budget(), 1u);
+  const PollResult second = input.poll(6 * kMs);
+  EXPECT_EQ(second.items, 2);
+  EXPECT_FALSE(second.over_budget);
+}
+
+TEST(CanSignalInput, OnePollReadsEveryFrameWaitingNotAFixedCount) {
+  SignalCanCodec codec = make_codec();
+  std::string log;
+  for (int i = 0; i < 5000; ++i) {
+    char time[32];
+    std::snprintf(time, sizeof time, "1.%06d", i);
+    log += candump_line(time, codec.encode_state(green(1, static_cast<float>(i % 100))));
+  }
+  CandumpReplaySource replay(log, ReplayPacing::kAsFastAsPossible);
+  SignalTracker tracker;
+  // A budget no loaded test machine runs out of: the count is what is tested.
+  CanSignalInput input(replay, codec, tracker, {.time_ns = 60'000'000'000, .max_reads = 100'000});
+  const PollResult r = input.poll(1000 * kMs);
+  EXPECT_EQ(r.items, 5000);
+  EXPECT_FALSE(r.over_budget);
+  EXPECT_NEAR(tracker.snapshot(1000 * kMs).groups[0].likely_end_s, 99.0f, 1e-4f);  // the last
 }
 
 }  // namespace

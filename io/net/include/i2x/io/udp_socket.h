@@ -15,7 +15,39 @@ struct UdpCounters {
   uint64_t send_failed = 0;  // e.g. the socket buffer was full
   uint64_t received = 0;
   uint64_t oversized = 0;  // larger than the receive buffer: dropped whole, never cut short
+  uint64_t empty = 0;      // zero-length datagrams: no protocol of ours has one
   uint64_t receive_failed = 0;
+  // Datagrams the kernel dropped before we read them (receive buffer full),
+  // from SO_RXQ_OVFL: known when the next datagram after the drops is read.
+  uint64_t kernel_dropped = 0;
+};
+
+// What one read() found.
+enum class UdpRead : uint8_t {
+  kDatagram,   // *size bytes (0 for an empty datagram) are in the buffer
+  kNone,       // nothing waiting
+  kOversized,  // one datagram larger than the buffer: dropped whole, counted
+  kFailed,     // recv failed (counted)
+};
+
+// How long one cycle may spend emptying a socket: until it is empty or the
+// budget has run out (the rest waits for the next cycle; what the kernel then
+// drops is counted). max_reads bounds the loop even if the clock stands still.
+struct DrainBudget {
+  int64_t time_ns = 5'000'000;  // of a 100 ms cycle
+  int max_reads = 100'000;
+};
+
+// The budget of one drain, started at construction (CLOCK_MONOTONIC).
+class DrainTimer {
+ public:
+  explicit DrainTimer(const DrainBudget& budget);
+  // True once `reads` reached max_reads or the time is up.
+  bool expired(int reads) const;
+
+ private:
+  DrainBudget budget_;
+  int64_t start_ns_;
 };
 
 class UdpSocket {
@@ -35,10 +67,15 @@ class UdpSocket {
   uint16_t local_port() const;
 
   bool send(std::span<const uint8_t> datagram);
+  // One recv at most (see UdpRead); never blocks. For loops that drain the
+  // socket and must tell "nothing waiting" from an empty datagram.
+  UdpRead read(std::span<uint8_t> buffer, size_t* size);
   // Size of the next datagram, written to `buffer`; 0 when none is waiting.
-  // Oversized datagrams in front of it are dropped and counted (at most
-  // kMaxSkippedPerReceive per call, so a flood cannot hold the caller).
+  // Oversized and empty datagrams in front of it are dropped and counted (at
+  // most kMaxSkippedPerReceive per call, so a flood cannot hold the caller).
   size_t receive(std::span<uint8_t> buffer);
+  // SO_RCVBUF (the kernel doubles it); for tests and start-up tuning.
+  bool set_receive_buffer(int bytes);
   // For programs outside the cycle: waits up to timeout_ms for a datagram.
   bool wait_readable(int timeout_ms) const;
 
@@ -49,7 +86,10 @@ class UdpSocket {
  private:
   bool open(const std::string& host, uint16_t port, bool bind_here, std::string* error);
 
+  void note_kernel_drops(uint32_t dropped_since_open);
+
   int fd_ = -1;
+  uint32_t kernel_dropped_seen_ = 0;  // SO_RXQ_OVFL's running total, as last read
   UdpCounters counters_;
 };
 

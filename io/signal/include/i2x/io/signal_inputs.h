@@ -1,7 +1,9 @@
 // The three controller inputs wired to a SignalTracker, one poll() per cycle.
-// poll() drains what is waiting (bounded), decodes it and updates the tracker,
-// stamping accepted groups with the caller's monotonic now: no heap, no
-// blocking. Opening and reopening devices happens outside the cycle.
+// poll() drains what is waiting until the source is empty or its DrainBudget
+// is spent (then the rest waits for the next cycle, and the poll is counted),
+// decodes it and updates the tracker, stamping accepted groups with the
+// caller's monotonic now: the newest message read wins. No heap, no blocking.
+// Opening and reopening devices happens outside the cycle.
 #pragma once
 
 #include <array>
@@ -20,26 +22,29 @@
 namespace i2x::io {
 
 struct PollResult {
-  int items = 0;        // frames, serial frames or datagrams taken in
-  int groups = 0;       // group states handed to the tracker
-  bool failed = false;  // the source broke (socket error, hang-up)
+  int items = 0;             // frames, serial frames or datagrams taken in
+  int groups = 0;            // group states handed to the tracker
+  bool failed = false;       // the source broke (socket error, hang-up)
+  bool over_budget = false;  // the budget ran out with input still waiting
 };
 
 class CanSignalInput {
  public:
   // All referenced objects must outlive the input.
   CanSignalInput(CanFrameSource& source, SignalCanCodec& codec, SignalTracker& tracker,
-                 int max_frames_per_poll = 256)
-      : source_(source), codec_(codec), tracker_(tracker), max_frames_(max_frames_per_poll) {}
+                 DrainBudget budget = {})
+      : source_(source), codec_(codec), tracker_(tracker), budget_(budget) {}
   PollResult poll(int64_t now_ns);
   const CanFeedCounters& counters() const { return counters_; }
+  uint64_t polls_over_budget() const { return polls_over_budget_; }
 
  private:
   CanFrameSource& source_;
   SignalCanCodec& codec_;
   SignalTracker& tracker_;
-  int max_frames_;
+  DrainBudget budget_;
   CanFeedCounters counters_;
+  uint64_t polls_over_budget_ = 0;
 };
 
 class SerialSignalInput {
@@ -67,18 +72,19 @@ class SerialSignalInput {
 class TscbmSignalInput {
  public:
   TscbmSignalInput(UdpSocket& receiver, TscbmDecoder& decoder, SignalTracker& tracker,
-                   int max_datagrams_per_poll = 16)
-      : receiver_(receiver),
-        decoder_(decoder),
-        tracker_(tracker),
-        max_datagrams_(max_datagrams_per_poll) {}
+                   DrainBudget budget = {})
+      : receiver_(receiver), decoder_(decoder), tracker_(tracker), budget_(budget) {}
+  // Every datagram waiting is decoded in arrival order (an empty or bad one is
+  // counted by the decoder and skipped), so the newest valid blob wins.
   PollResult poll(int64_t now_ns);
+  uint64_t polls_over_budget() const { return polls_over_budget_; }
 
  private:
   UdpSocket& receiver_;
   TscbmDecoder& decoder_;
   SignalTracker& tracker_;
-  int max_datagrams_;
+  DrainBudget budget_;
+  uint64_t polls_over_budget_ = 0;
   std::array<uint8_t, 512> datagram_{};  // a TSCBM is 245 bytes at most
   std::array<SignalGroupState, kMaxSignalGroups> groups_{};
 };
