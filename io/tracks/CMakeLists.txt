@@ -13,7 +13,7 @@ add_custom_target(i2x_tracks_schema DEPENDS "${generated_dir}/tracks_generated.h
 # Depends on i2x_io_payload for AgentType and the arena allocator.
 i2x_library(i2x_io_tracks
   SOURCES src/track_frame.cc src/tracks_csv.cc src/track_feed.cc
-  PUBLIC_DEPS i2x_io_payload)
+  PUBLIC_DEPS i2x_io_payload i2x_io_net)
 add_dependencies(i2x_io_tracks i2x_tracks_schema)
 target_include_directories(i2x_io_tracks PUBLIC $<BUILD_INTERFACE:${generated_dir}>)
 

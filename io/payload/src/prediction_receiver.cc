@@ -198,12 +198,19 @@ struct PredictionReceiver::Impl {
     ReceivedCycle cycle;
     std::vector<ReceivedAgent> agents;
   };
+  struct Seen {
+    uint32_t cycle = 0;
+    uint64_t time_ms = 0;
+    int64_t local_ns = 0;  // when it completed here
+  };
   struct Source {
     bool in_use = false;
     uint32_t rsu_id = 0;
-    uint32_t newest_cycle = 0;
-    uint64_t newest_time_ms = 0;
     int64_t last_heard_ns = 0;
+    bool has_newest = false, has_candidate = false;
+    Seen newest, candidate;
+    std::array<Seen, kRecentDelivered> delivered{};
+    int delivered_count = 0, next_delivered = 0;
   };
 
   ReceiverConfig config;
@@ -225,14 +232,75 @@ struct PredictionReceiver::Impl {
     }
   }
 
-  void deliver(Slot& slot) {
+  void deliver(Slot& slot, int64_t now_ns) {
     ReceivedCycle& c = slot.cycle;
     c.complete = c.fragments_received ==
                  (c.fragment_count >= 64 ? ~uint64_t{0} : (uint64_t{1} << c.fragment_count) - 1);
     c.agents = {slot.agents.data(), static_cast<size_t>(slot.num_agents)};
     ++(c.complete ? counters.cycles_complete : counters.cycles_incomplete);
+    if (Source* src = find_source(c.rsu_id))
+      note_delivered(*src, {c.cycle, c.time_ms, now_ns}, c.complete);
     if (on_cycle) on_cycle(c);
     slot.in_use = false;
+  }
+
+  Source* find_source(uint32_t rsu) {
+    for (Source& s : sources) {
+      if (s.in_use && s.rsu_id == rsu) return &s;
+    }
+    return nullptr;
+  }
+
+  // `b` is the cycle after `a`: both counter and time ahead, by no more than
+  // the time that passed here (plus slack); no RSU runs faster than 100 Hz.
+  bool follows(const Seen& a, const Seen& b) const {
+    constexpr int64_t kMinPeriodMs = 10;
+    const int32_t d = cycle_diff(b.cycle, a.cycle);
+    if (d <= 0) return false;
+    const int64_t allowed_ms =
+        std::max<int64_t>(0, (b.local_ns - a.local_ns) / 1'000'000) + config.jump_slack_ms;
+    // Both times are at most kMaxTimeMs (check()): the difference cannot overflow.
+    const int64_t dt_ms = static_cast<int64_t>(b.time_ms) - static_cast<int64_t>(a.time_ms);
+    return int64_t{d} * kMinPeriodMs <= allowed_ms && dt_ms >= -config.jump_slack_ms &&
+           dt_ms <= allowed_ms;
+  }
+
+  void note_delivered(Source& s, const Seen& c, bool complete) {
+    s.delivered[static_cast<size_t>(s.next_delivered)] = c;
+    s.next_delivered = (s.next_delivered + 1) % kRecentDelivered;
+    s.delivered_count = std::min(s.delivered_count + 1, kRecentDelivered);
+    if (!complete) return;  // a partial cycle is no proof of where the stream is
+    if (!s.has_newest || follows(s.newest, c)) {
+      s.has_newest = true;
+      s.newest = c;
+      s.has_candidate = false;
+      return;
+    }
+    const int32_t behind = cycle_diff(s.newest.cycle, c.cycle);
+    if (behind >= 0 && behind < kStaleWindowCycles && c.time_ms <= s.newest.time_ms) {
+      return;  // a late cycle inside the window: the newest stays
+    }
+    ++counters.cycles_out_of_sequence;
+    if (s.has_candidate && follows(s.candidate, c)) {
+      ++counters.newest_reanchored;
+      s.newest = c;
+      s.has_candidate = false;
+      return;
+    }
+    s.has_candidate = true;
+    s.candidate = c;
+  }
+
+  bool is_stale(const Source& s, const fb::Prediction& p) const {
+    for (int i = 0; i < s.delivered_count; ++i) {
+      const Seen& d = s.delivered[static_cast<size_t>(i)];
+      if (d.cycle == p.cycle() && d.time_ms == p.time_ms()) return true;
+    }
+    if (!s.has_newest) return false;
+    // Behind in counter and time, but not so far that it may be a restarted
+    // RSU (or a forged newest): counter and time both older is too late.
+    const int32_t behind = cycle_diff(s.newest.cycle, p.cycle());
+    return behind >= 0 && behind < kStaleWindowCycles && p.time_ms() <= s.newest.time_ms;
   }
 
   Slot* find_slot(uint32_t rsu, uint32_t cycle) {
@@ -243,14 +311,14 @@ struct PredictionReceiver::Impl {
     return nullptr;
   }
 
-  Slot& free_slot() {
+  Slot& free_slot(int64_t now_ns) {
     Slot* oldest = nullptr;
     for (int i = 0; i < n_slots; ++i) {
       Slot& s = slots[static_cast<size_t>(i)];
       if (!s.in_use) return s;
       if (oldest == nullptr || s.first_seen_ns < oldest->first_seen_ns) oldest = &s;
     }
-    deliver(*oldest);  // evicted before it completed
+    deliver(*oldest, now_ns);  // evicted before it completed
     return *oldest;
   }
 
@@ -291,14 +359,8 @@ struct PredictionReceiver::Impl {
 
     Slot* slot = find_slot(p.rsu_id(), p.cycle());
     if (slot == nullptr) {
-      // A cycle not in a slot whose counter and time are both at or before
-      // the newest was delivered or expired: too late to be used. Either one
-      // moving on makes it new, so an RSU that restarts its counter (time
-      // goes on) or steps its clock back (the counter goes on) is still heard.
-      if (src->in_use && cycle_diff(p.cycle(), src->newest_cycle) <= 0 &&
-          p.time_ms() <= src->newest_time_ms) {
-        return FragmentStatus::kStale;
-      }
+      // See "Which cycles are stale" in the header.
+      if (src->in_use && is_stale(*src, p)) return FragmentStatus::kStale;
     } else {
       const ReceivedCycle& c = slot->cycle;
       if (p.fragment_count() != c.fragment_count || p.time_ms() != c.time_ms ||
@@ -326,14 +388,12 @@ struct PredictionReceiver::Impl {
         }
       }
     } else {
-      slot = &free_slot();
+      slot = &free_slot(now_ns);
       start_cycle(p, now_ns, slot);
-      if (!src->in_use || cycle_diff(p.cycle(), src->newest_cycle) > 0 ||
-          p.time_ms() > src->newest_time_ms) {
+      if (!src->in_use) {
+        *src = Source{};
         src->in_use = true;
         src->rsu_id = p.rsu_id();
-        src->newest_cycle = p.cycle();
-        src->newest_time_ms = p.time_ms();
       }
     }
     src->last_heard_ns = now_ns;
@@ -343,7 +403,7 @@ struct PredictionReceiver::Impl {
     }
     slot->cycle.fragments_received |= uint64_t{1} << p.fragment_index();
     if (__builtin_popcountll(slot->cycle.fragments_received) == slot->cycle.fragment_count) {
-      deliver(*slot);
+      deliver(*slot, now_ns);
     }
     return FragmentStatus::kAccepted;
   }
@@ -375,7 +435,7 @@ struct PredictionReceiver::Impl {
   void expire(int64_t now_ns) {
     for (int i = 0; i < n_slots; ++i) {
       Slot& s = slots[static_cast<size_t>(i)];
-      if (s.in_use && now_ns - s.first_seen_ns > config.assembly_timeout_ns) deliver(s);
+      if (s.in_use && now_ns - s.first_seen_ns > config.assembly_timeout_ns) deliver(s, now_ns);
     }
   }
 };

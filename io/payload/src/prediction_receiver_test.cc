@@ -325,6 +325,79 @@ TEST(PredictionReceiver, RsuThatRestartsItsCycleCounterIsStillHeard) {
   EXPECT_EQ(got.cycles[2].cycle, 1u);
 }
 
+// Every fragment of `cycle`, accepted at `now_ns` (100 ms per cycle, as an RSU sends).
+void accept_cycle(PredictionReceiver& receiver, uint32_t cycle, int64_t now_ns) {
+  for (const Bytes& f : encode_cycle(cycle)) {
+    EXPECT_EQ(receiver.accept(f, now_ns), FragmentStatus::kAccepted) << "cycle " << cycle;
+  }
+}
+
+Bytes forged(uint32_t fragment_of_cycle, int agents) {
+  Bytes f = encode_cycle(fragment_of_cycle, agents)[0];
+  fb::Prediction* p = fb::GetMutablePrediction(f.data());
+  EXPECT_TRUE(p->mutate_cycle(0x40000000u));
+  EXPECT_TRUE(p->mutate_time_ms(4'000'000'000'000ull));  // year 2096
+  return f;
+}
+
+// Issue 18: one forged fragment (cycle 0x40000000, far-future time) made
+// every real fragment after it stale for the rest of the capture.
+TEST(PredictionReceiver, OneForgedFragmentDoesNotMakeTheRealStreamStale) {
+  for (const int forged_agents : {12, 1}) {  // part of a cycle; a whole one-fragment cycle
+    SCOPED_TRACE(forged_agents);
+    ASSERT_EQ(encode_cycle(1, forged_agents).size() > 1, forged_agents == 12);
+    Collector got;
+    PredictionReceiver receiver(small_config(), got.handler());
+    constexpr int64_t kCycleNs = 100'000'000;
+    for (uint32_t c = 1; c <= 3; ++c) accept_cycle(receiver, c, c * kCycleNs);
+    EXPECT_EQ(receiver.accept(forged(4, forged_agents), 3 * kCycleNs + 1),
+              FragmentStatus::kAccepted);  // it verifies: only what it may move is limited
+    for (uint32_t c = 4; c <= 30; ++c) accept_cycle(receiver, c, c * kCycleNs);
+    const ReceiverCounters& n = receiver.counters();
+    EXPECT_EQ(n.of(FragmentStatus::kStale), 0u);
+    EXPECT_EQ(n.cycles_complete, 30u + (forged_agents == 1 ? 1u : 0u));
+    EXPECT_EQ(n.cycles_out_of_sequence, forged_agents == 1 ? 1u : 0u);
+    EXPECT_EQ(n.newest_reanchored, 0u);
+    // Late copies of real cycles are still stale.
+    EXPECT_EQ(receiver.accept(encode_cycle(29)[0], 31 * kCycleNs), FragmentStatus::kStale);
+  }
+}
+
+TEST(PredictionReceiver, AForgedFirstFragmentCostsAtMostOneRealCycle) {
+  Collector got;
+  PredictionReceiver receiver(small_config(), got.handler());
+  constexpr int64_t kCycleNs = 100'000'000;
+  EXPECT_EQ(receiver.accept(forged(1, 1), 0), FragmentStatus::kAccepted);
+  for (uint32_t c = 1; c <= 10; ++c) accept_cycle(receiver, c, c * kCycleNs);
+  EXPECT_EQ(receiver.counters().of(FragmentStatus::kStale), 0u);
+  EXPECT_EQ(receiver.counters().newest_reanchored, 1u);  // cycle 2 confirmed cycle 1
+  // From then on the real stream is the newest: an old real cycle is stale again.
+  const Bytes old = encode_cycle(5)[0];
+  EXPECT_EQ(receiver.accept(old, 11 * kCycleNs), FragmentStatus::kStale);
+}
+
+// Issue 18: fragments of cycle N-1 arriving after the first fragment of cycle
+// N were stale though N had not completed.
+TEST(PredictionReceiver, ACycleStillOpenBehindANewerOneIsAssembled) {
+  Collector got;
+  PredictionReceiver receiver(small_config(), got.handler());
+  accept_cycle(receiver, 1, 0);
+  accept_cycle(receiver, 2, 1);
+  const auto three = encode_cycle(3), four = encode_cycle(4);
+  ASSERT_GT(four.size(), 1u);
+  EXPECT_EQ(receiver.accept(four[0], 2), FragmentStatus::kAccepted);
+  for (const Bytes& f : three) EXPECT_EQ(receiver.accept(f, 3), FragmentStatus::kAccepted);
+  for (size_t i = 1; i < four.size(); ++i) {
+    EXPECT_EQ(receiver.accept(four[i], 4), FragmentStatus::kAccepted);
+  }
+  ASSERT_EQ(got.cycles.size(), 4u);
+  EXPECT_EQ(got.cycles[2].cycle, 3u);
+  EXPECT_TRUE(got.cycles[2].complete);
+  EXPECT_EQ(got.cycles[3].cycle, 4u);
+  EXPECT_TRUE(got.cycles[3].complete);
+  EXPECT_EQ(receiver.counters().of(FragmentStatus::kStale), 0u);
+}
+
 TEST(PredictionReceiver, MoreAgentsThanConfiguredAreRejected) {
   const auto fragments = encode_cycle(5, 12);
   PredictionReceiver receiver({.max_agents = 2}, {});

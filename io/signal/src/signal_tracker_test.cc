@@ -81,5 +81,20 @@ TEST(SignalTracker, RejectsBadGroupIdsAndOlderUpdates) {
   EXPECT_NEAR(t.snapshot(100 * kMs).groups[3].likely_end_s, 5.0f, 1e-6f);
 }
 
+// Issue 18: a tracks CSV time of 1e10 s became INT64_MIN ns here, and
+// now - updated overflowed (UBSan: -9223372036854775808 - 1700018060000000000).
+TEST(SignalTracker, TimesAtTheEndsOfInt64DoNotOverflow) {
+  SignalTracker t;
+  ASSERT_TRUE(t.update(red_for(1, 10.0f, int64_t{1'700'018'060} * 1000 * kMs)));
+  const SignalSnapshot past = t.snapshot(INT64_MIN);
+  EXPECT_EQ(past.age_ns, 0);  // "before" the update: not aged
+  const SignalSnapshot far = t.snapshot(INT64_MAX);
+  EXPECT_TRUE(far.controller_stale);
+  EXPECT_EQ(far.groups[0].color, SignalColor::kUnknown);
+  SignalTracker early;
+  ASSERT_TRUE(early.update(red_for(1, 10.0f, INT64_MIN)));
+  EXPECT_EQ(early.snapshot(INT64_MAX).age_ns, INT64_MAX);
+}
+
 }  // namespace
 }  // namespace i2x::io

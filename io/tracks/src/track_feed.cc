@@ -15,7 +15,7 @@ constexpr size_t kArenaBytes = kMaxTracksPerFrame * sizeof(fb::Track) + 1024;
 
 const char* feed_status_name(FeedStatus status) {
   static constexpr std::array<const char*, kFeedStatusCount> kNames{
-      "accepted", "too_short", "oversized", "bad_identifier", "verify_failed", "stale"};
+      "accepted", "too_short", "oversized", "bad_identifier", "verify_failed", "stale", "bad_time"};
   const auto i = static_cast<size_t>(status);
   return i < kNames.size() ? kNames[i] : "unknown";
 }
@@ -61,6 +61,10 @@ FeedStatus TrackFeedDecoder::decode(std::span<const uint8_t> bytes, TrackFrame* 
   flatbuffers::Verifier verifier(bytes.data(), bytes.size());
   if (!fb::VerifyTrackFrameBuffer(verifier)) return finish(FeedStatus::kVerifyFailed);
   const fb::TrackFrame* f = fb::GetTrackFrame(bytes.data());
+  // Before the sequence check: a corrupt time must not move the newest sequence.
+  if (!timestamp_in_range(static_cast<double>(f->time_ms()) / 1000.0)) {
+    return finish(FeedStatus::kBadTime);
+  }
   if (have_sequence_ && static_cast<int32_t>(f->sequence() - last_sequence_) <= 0) {
     return finish(FeedStatus::kStale);
   }
@@ -105,6 +109,37 @@ FeedStatus TrackFeedDecoder::decode(std::span<const uint8_t> bytes, TrackFrame* 
     }
   }
   return finish(FeedStatus::kAccepted);
+}
+
+TrackFeedReceiver::TrackFeedReceiver(io::UdpSocket& socket, io::DrainBudget budget)
+    : socket_(socket),
+      budget_(budget),
+      datagram_(std::make_unique<uint8_t[]>(TrackFeedDecoder::kMaxDatagram)),
+      newest_(std::make_unique<TrackFrame>()),
+      scratch_(std::make_unique<TrackFrame>()) {}
+
+TrackFeedReceiver::~TrackFeedReceiver() = default;
+
+const TrackFrame* TrackFeedReceiver::poll() {
+  const std::span<uint8_t> buffer(datagram_.get(), TrackFeedDecoder::kMaxDatagram);
+  bool got = false;
+  const io::DrainTimer timer(budget_);
+  for (int i = 0;; ++i) {
+    if (timer.expired(i)) {
+      ++polls_over_budget_;
+      break;
+    }
+    size_t n = 0;
+    const io::UdpRead read = socket_.read(buffer, &n);
+    if (read == io::UdpRead::kNone || read == io::UdpRead::kFailed) break;
+    if (read == io::UdpRead::kOversized) continue;  // counted by the socket
+    // An empty datagram decodes as too_short: counted, and the read goes on.
+    if (decoder_.decode(buffer.first(n), scratch_.get()) == FeedStatus::kAccepted) {
+      std::swap(newest_, scratch_);
+      got = true;
+    }
+  }
+  return got ? newest_.get() : nullptr;
 }
 
 }  // namespace i2x::tracks

@@ -2,11 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <limits>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include "i2x/io/udp_socket.h"
+#include "tracks_generated.h"
 
 namespace i2x::tracks {
 namespace {
@@ -120,6 +123,91 @@ TEST(TrackFeed, FullFrameCrossesLoopbackUdp) {
   auto out = std::make_unique<TrackFrame>();
   ASSERT_EQ(decoder.decode({buffer.data(), n}, out.get()), FeedStatus::kAccepted);
   EXPECT_EQ(out->num_tracks, kMaxTracksPerFrame);
+}
+
+TEST(TrackFeed, ATimeOutsideTheRangeIsRejectedAndDoesNotMoveTheSequence) {
+  TrackFeedEncoder encoder(3);
+  TrackFeedDecoder decoder;
+  auto out = std::make_unique<TrackFrame>();
+  // 1e10 s: beyond what the cycle's int64 nanoseconds hold.
+  EXPECT_EQ(decoder.decode(encoder.encode(*example_frame(7, 2), 10'000'000'000'000ull), out.get()),
+            FeedStatus::kBadTime);
+  EXPECT_EQ(decoder.decode(encoder.encode(*example_frame(5, 2), 1'700'000'000'000ull), out.get()),
+            FeedStatus::kAccepted);
+  EXPECT_EQ(decoder.counters().frames[static_cast<size_t>(FeedStatus::kBadTime)], 1u);
+  EXPECT_STREQ(feed_status_name(FeedStatus::kBadTime), "bad_time");
+}
+
+// A sender that is not our encoder may put more tracks in a frame than it holds.
+TEST(TrackFeed, TracksBeyondTheFrameCapacityAreCounted) {
+  flatbuffers::FlatBufferBuilder builder;
+  std::vector<fb::Track> tracks;
+  for (uint32_t id = 1; id <= kMaxTracksPerFrame + 40; ++id) {
+    tracks.emplace_back(id, 1, 1.0f, 2.0f, 0.0f, 4.5f, 1.8f, 1.5f, 0.0f, 3.0f, 0.0f);
+  }
+  builder.Finish(fb::CreateTrackFrame(builder, 1, 1, 1'700'000'000'000ull,
+                                      builder.CreateVectorOfStructs(tracks)),
+                 fb::TrackFrameIdentifier());
+  TrackFeedDecoder decoder;
+  auto out = std::make_unique<TrackFrame>();
+  ASSERT_EQ(decoder.decode({builder.GetBufferPointer(), builder.GetSize()}, out.get()),
+            FeedStatus::kAccepted);
+  EXPECT_EQ(out->num_tracks, kMaxTracksPerFrame);
+  EXPECT_EQ(decoder.counters().tracks_too_many, 40u);
+}
+
+struct FeedLink {
+  io::UdpSocket rx, tx;
+  FeedLink() {
+    std::string error;
+    EXPECT_TRUE(rx.open_receiver("127.0.0.1", 0, &error)) << error;
+    EXPECT_TRUE(tx.open_sender("127.0.0.1", rx.local_port(), &error)) << error;
+  }
+  // Loopback delivers after send() returns: wait until the queue is in.
+  void settle() {
+    EXPECT_TRUE(rx.wait_readable(2000));
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  }
+};
+
+// Issue 18: an empty datagram ended the tick's read, and at most 16 were read
+// per tick, so a few empty or garbage datagrams hid the valid frames.
+TEST(TrackFeedReceiver, EmptyAndGarbageDatagramsDoNotHideTheNewestFrame) {
+  FeedLink link;
+  TrackFeedReceiver receiver(link.rx);
+  TrackFeedEncoder encoder(1);
+  ASSERT_TRUE(link.tx.send(encoder.encode(*example_frame(1, 3), 1'700'000'000'000ull)));
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(link.tx.send(std::vector<uint8_t>{}));
+  for (int i = 0; i < 40; ++i) ASSERT_TRUE(link.tx.send(std::vector<uint8_t>(64, 0xAB)));
+  ASSERT_TRUE(link.tx.send(encoder.encode(*example_frame(2, 5), 1'700'000'000'100ull)));
+  link.settle();
+  const TrackFrame* f = receiver.poll();
+  ASSERT_NE(f, nullptr);
+  EXPECT_EQ(f->sequence, 2u);  // the newest
+  EXPECT_EQ(f->num_tracks, 5);
+  const FeedCounters& c = receiver.decoder().counters();
+  EXPECT_EQ(c.frames[static_cast<size_t>(FeedStatus::kTooShort)], 10u);
+  EXPECT_EQ(c.frames[static_cast<size_t>(FeedStatus::kBadIdentifier)], 40u);
+  EXPECT_EQ(c.frames[static_cast<size_t>(FeedStatus::kAccepted)], 2u);
+  EXPECT_EQ(receiver.poll(), nullptr);  // nothing new: no frame, not the old one again
+  EXPECT_EQ(receiver.polls_over_budget(), 0u);
+}
+
+TEST(TrackFeedReceiver, APollOutOfBudgetIsCountedAndTheRestComesNextTick) {
+  FeedLink link;
+  TrackFeedReceiver receiver(link.rx, {.time_ns = 60'000'000'000, .max_reads = 2});
+  TrackFeedEncoder encoder(1);
+  for (uint32_t s = 1; s <= 3; ++s) {
+    ASSERT_TRUE(link.tx.send(encoder.encode(*example_frame(s, 1), 1'700'000'000'000ull + s)));
+  }
+  link.settle();
+  const TrackFrame* first = receiver.poll();
+  ASSERT_NE(first, nullptr);
+  EXPECT_EQ(first->sequence, 2u);
+  EXPECT_EQ(receiver.polls_over_budget(), 1u);
+  const TrackFrame* second = receiver.poll();
+  ASSERT_NE(second, nullptr);
+  EXPECT_EQ(second->sequence, 3u);
 }
 
 }  // namespace

@@ -11,4 +11,6 @@ bool track_is_finite(const Track& t) {
   return true;
 }
 
+bool timestamp_in_range(double seconds) { return seconds >= 0.0 && seconds <= kMaxTimestampS; }
+
 }  // namespace i2x::tracks

@@ -117,6 +117,10 @@ bool TracksCsvReplay::load(const std::string& path, std::string* error) {
       ++counters_.non_finite;
       continue;
     }
+    if (!timestamp_in_range(v[0])) {  // would overflow the cycle's nanosecond times
+      ++counters_.bad_timestamp;
+      continue;
+    }
     Track t;
     t.id = id;
     t.type = agent_type_from_names(std::string(f[3]), std::string(f[4]));

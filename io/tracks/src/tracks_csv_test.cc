@@ -135,5 +135,47 @@ TEST(TracksCsv, ReplaysRealSindPedestriansWrittenAsV2xSeq) {
   EXPECT_EQ(checked, position.size());
 }
 
+std::string write_csv(const std::string& name, const std::string& rows) {
+  const auto path = std::filesystem::temp_directory_path() / name;
+  std::ofstream(path) << "city,timestamp,id,type,sub_type,tag,x,y,z,length,width,height,theta,"
+                         "v_x,v_y,intersect_id\n"
+                      << rows;
+  return path.string();
+}
+
+std::string row(const std::string& time, int id) {
+  return "SUMO," + time + "," + std::to_string(id) +
+         ",VEHICLE,CAR,OTHERS,1.0,2.0,0.0,4.6,1.85,1.5,0.1,5.0,0.0,x\n";
+}
+
+// Issue 18: timestamp 1e10 overflowed the cycle's int64 nanoseconds (UBSan in
+// signal_tracker.cc; in release that cycle's fragments decoded as out_of_range).
+TEST(TracksCsv, TimestampsOutsideTheRangeAreCountedAndDropped) {
+  const std::string path =
+      write_csv("i2x_tracks_bad_time.csv", row("1700018000.0", 1) + row("1e10", 2) + row("-5", 3) +
+                                               row("4102444801", 4) + row("1700018000.1", 5));
+  TracksCsvReplay replay;
+  std::string error;
+  ASSERT_TRUE(replay.load(path, &error)) << error;
+  EXPECT_EQ(replay.counters().bad_timestamp, 3u);
+  ASSERT_EQ(replay.frame_count(), 2u);  // the two good rows, nothing else
+  EXPECT_NEAR(replay.frame(1).timestamp_s, 1700018000.1, 1e-6);
+  std::filesystem::remove(path);
+}
+
+// Issue 18: 600 agents at one time, 88 beyond the frame's capacity: counted.
+TEST(TracksCsv, RowsBeyondTheFrameCapacityAreCounted) {
+  std::string rows;
+  for (int id = 1; id <= kMaxTracksPerFrame + 88; ++id) rows += row("1700018000.0", id);
+  const std::string path = write_csv("i2x_tracks_too_many.csv", rows);
+  TracksCsvReplay replay;
+  std::string error;
+  ASSERT_TRUE(replay.load(path, &error)) << error;
+  EXPECT_EQ(replay.counters().too_many, 88u);
+  ASSERT_EQ(replay.frame_count(), 1u);
+  EXPECT_EQ(replay.frame(0).num_tracks, kMaxTracksPerFrame);
+  std::filesystem::remove(path);
+}
+
 }  // namespace
 }  // namespace i2x::tracks

@@ -77,12 +77,28 @@ struct ReceiverConfig {
   int64_t assembly_timeout_ns = 300'000'000;  // then a partial cycle is delivered
   int cycles_in_flight = 3;                   // <= kMaxCyclesInFlight
   int64_t source_forget_ns = 5'000'000'000;   // a silent RSU's entry may go to a new one
+  // How far an RSU's next complete cycle may run ahead of its newest, beyond
+  // the time that passed here, and still be "the next one" (see below).
+  int64_t jump_slack_ms = 2'000;
 };
 
+// Which cycles are stale. Each RSU has a newest cycle (counter and time_ms):
+// a fragment of a cycle not being assembled is stale when that cycle was
+// delivered already, or when it is behind the newest (by fewer than
+// kStaleWindowCycles) in both counter and time. Only a complete cycle moves
+// the newest, and only when it follows it plausibly: counter and time ahead by
+// no more than the time that passed here plus jump_slack_ms. A complete cycle
+// that jumps (a forged or corrupt fragment, an RSU restart, a clock step) is
+// delivered but held as a candidate; a second complete cycle that follows the
+// candidate makes it the newest. So one unverified fragment never makes the
+// real stream stale, cycles still assembling stay open, and a real jump costs
+// one cycle's staleness check.
 struct ReceiverCounters {
   std::array<uint64_t, kFragmentStatusCount> fragments{};  // by FragmentStatus
   uint64_t cycles_complete = 0;
   uint64_t cycles_incomplete = 0;
+  uint64_t cycles_out_of_sequence = 0;  // complete, but did not follow the newest
+  uint64_t newest_reanchored = 0;       // a jump confirmed by the cycle after it
   uint64_t of(FragmentStatus s) const { return fragments[static_cast<size_t>(s)]; }
 };
 
@@ -93,6 +109,8 @@ class PredictionReceiver {
  public:
   static constexpr int kMaxCyclesInFlight = 8;
   static constexpr int kMaxSources = 8;
+  static constexpr int kStaleWindowCycles = 600;  // a minute at 10 Hz
+  static constexpr int kRecentDelivered = 16;     // per RSU: late copies are stale
   using CycleHandler = std::function<void(const ReceivedCycle&)>;
 
   // Allocates all cycle storage here; accept() and expire() allocate nothing.

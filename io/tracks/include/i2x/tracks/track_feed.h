@@ -8,6 +8,7 @@
 #include <memory>
 #include <span>
 
+#include "i2x/io/udp_socket.h"
 #include "i2x/tracks/track_frame.h"
 
 namespace i2x::tracks {
@@ -18,9 +19,10 @@ enum class FeedStatus : uint8_t {
   kOversized,
   kBadIdentifier,
   kVerifyFailed,
-  kStale,  // sequence not newer than the last accepted frame
+  kStale,    // sequence not newer than the last accepted frame
+  kBadTime,  // time_ms outside timestamp_in_range
 };
-inline constexpr int kFeedStatusCount = 6;
+inline constexpr int kFeedStatusCount = 7;
 const char* feed_status_name(FeedStatus status);
 
 struct FeedCounters {
@@ -56,6 +58,31 @@ class TrackFeedDecoder {
   bool have_sequence_ = false;
   uint32_t last_sequence_ = 0;
   FeedCounters counters_;
+};
+
+// The feed as the cycle reads it: every datagram waiting is decoded in
+// arrival order until the socket is empty or the budget is spent (an empty,
+// malformed or stale one is counted and skipped, never ends the read), and
+// the newest accepted frame is the tick's.
+class TrackFeedReceiver {
+ public:
+  // `socket` must outlive the receiver. Buffers are allocated here.
+  explicit TrackFeedReceiver(io::UdpSocket& socket, io::DrainBudget budget = {});
+  ~TrackFeedReceiver();
+  // The newest frame accepted in this call, or nullptr; valid until the next call.
+  const TrackFrame* poll();
+
+  const TrackFeedDecoder& decoder() const { return decoder_; }
+  const io::UdpSocket& socket() const { return socket_; }
+  uint64_t polls_over_budget() const { return polls_over_budget_; }
+
+ private:
+  io::UdpSocket& socket_;
+  io::DrainBudget budget_;
+  TrackFeedDecoder decoder_;
+  std::unique_ptr<uint8_t[]> datagram_;
+  std::unique_ptr<TrackFrame> newest_, scratch_;
+  uint64_t polls_over_budget_ = 0;
 };
 
 }  // namespace i2x::tracks

@@ -33,4 +33,10 @@ struct TrackFrame {
 // Every value the runtime reads is finite.
 bool track_is_finite(const Track& t);
 
+// Frame times a source may hand on: 1970-01-01 to 2100-01-01. The runtime
+// works in int64 nanoseconds (which end in 2262) and subtracts times of
+// different sources; a time outside this range is corrupt, not a recording.
+inline constexpr double kMaxTimestampS = 4'102'444'800.0;
+bool timestamp_in_range(double seconds);
+
 }  // namespace i2x::tracks

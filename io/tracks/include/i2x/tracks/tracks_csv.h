@@ -13,12 +13,13 @@
 namespace i2x::tracks {
 
 struct CsvCounters {
-  uint64_t rows = 0;          // data rows read
-  uint64_t bad_rows = 0;      // wrong column count or a field that is not a number
-  uint64_t non_finite = 0;    // NaN or inf in a value: row dropped
-  uint64_t duplicate_id = 0;  // an id twice at one timestamp: the later row dropped
-  uint64_t unknown_type = 0;  // kept as AgentType::kUnknown
-  uint64_t too_many = 0;      // beyond kMaxTracksPerFrame at one timestamp: dropped
+  uint64_t rows = 0;           // data rows read
+  uint64_t bad_rows = 0;       // wrong column count or a field that is not a number
+  uint64_t non_finite = 0;     // NaN or inf in a value: row dropped
+  uint64_t duplicate_id = 0;   // an id twice at one timestamp: the later row dropped
+  uint64_t unknown_type = 0;   // kept as AgentType::kUnknown
+  uint64_t too_many = 0;       // beyond kMaxTracksPerFrame at one timestamp: dropped
+  uint64_t bad_timestamp = 0;  // outside timestamp_in_range (e.g. 1e10): row dropped
 };
 
 // Maps V2X-Seq type and sub_type names (VEHICLE/CAR/VAN, BUS, TRUCK,
