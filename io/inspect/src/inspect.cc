@@ -211,15 +211,14 @@ bool inspect_candump(const std::string& log_path, const std::string& dbc_path, s
 }
 
 // With a site mapping: one line per signal group, as the runtime will see it.
-bool tscbm_groups(const TscbmMessage& message, const std::string& mapping_path, std::ostream& out,
-                  std::ostream& err) {
+bool tscbm_groups(const TscbmMessage& message, const std::string& mapping_path, json errors,
+                  std::ostream& out, std::ostream& err) {
   std::vector<TscbmMapping> mapping;
   std::string error;
   if (!load_tscbm_mapping(mapping_path, &mapping, &error)) {
     err << error << '\n';
     return false;
   }
-  json errors = json::object();
   for (const TscbmMapping& m : mapping) {
     auto decoder = TscbmDecoder::create(std::span(&m, 1), &error);
     std::array<SignalGroupState, 1> state{};
@@ -229,7 +228,10 @@ bool tscbm_groups(const TscbmMessage& message, const std::string& mapping_path, 
     } else {
       j["group"] = m.group_id;
       for (size_t e = 0; e < static_cast<size_t>(TscbmError::kCount); ++e) {
-        if (decoder->count(static_cast<TscbmError>(e)) == 0) continue;
+        // The time of day is the message's, counted once above; not this phase's cause.
+        if (decoder->count(static_cast<TscbmError>(e)) == 0 ||
+            static_cast<TscbmError>(e) == TscbmError::kBadTimeOfDay)
+          continue;
         const char* cause = to_string(static_cast<TscbmError>(e));
         j["error"] = cause;
         errors[cause] = errors.value(cause, 0) + 1;
@@ -268,13 +270,17 @@ bool inspect_tscbm(const std::string& blob_path, const std::string& mapping_path
                  {"timebase_action", message.timebase_action},
                  {"discontinuous_change", message.discontinuous_change},
                  {"time", time}};
+  json errors = json::object();
+  if (!message.time_of_day_valid) {
+    header["time_error"] = to_string(TscbmError::kBadTimeOfDay);
+    errors[to_string(TscbmError::kBadTimeOfDay)] = 1;
+  }
   if (message.has_pedestrian_fields) {
     header["pedestrian_calls"] = message.pedestrian_calls;
     header["pedestrian_detects"] = message.pedestrian_detects;
   }
   line(out, {{"message", header}});
-  json errors = json::object();
-  if (!mapping_path.empty()) return tscbm_groups(message, mapping_path, out, err);
+  if (!mapping_path.empty()) return tscbm_groups(message, mapping_path, errors, out, err);
   // One single-phase decoder per output, so a rejected phase is named with its cause.
   constexpr std::pair<TscbmOutput, const char*> kOutputs[] = {
       {TscbmOutput::kVehiclePhase, "vehicle"},
@@ -292,7 +298,10 @@ bool inspect_tscbm(const std::string& blob_path, const std::string& mapping_path
         continue;
       }
       for (size_t e = 0; e < static_cast<size_t>(TscbmError::kCount); ++e) {
-        if (decoder->count(static_cast<TscbmError>(e)) == 0) continue;
+        // The time of day is the message's, counted once above; not this phase's cause.
+        if (decoder->count(static_cast<TscbmError>(e)) == 0 ||
+            static_cast<TscbmError>(e) == TscbmError::kBadTimeOfDay)
+          continue;
         const char* cause = to_string(static_cast<TscbmError>(e));
         j[name] = {{"error", cause}};
         errors[cause] = errors.value(cause, 0) + 1;

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <vector>
@@ -96,6 +97,28 @@ TEST(Inspect, TscbmBlobBecomesOneJsonLinePerPhase) {
   EXPECT_EQ(lines[2]["vehicle"]["color"], "GREEN");
   EXPECT_EQ(lines[4]["pedestrian"]["color"], "RED");  // don't walk
   EXPECT_EQ(lines[17]["summary"]["errors"].size(), 0u);
+}
+
+// Issue 18: second = 197 was printed as 01:10:197.000 with no flag.
+TEST(Inspect, TscbmTimeOfDayThatCannotBeIsFlagged) {
+  std::ifstream in(std::string(I2X_SHARED_DATA) + "/tscbm/spat_1721238398773.bin",
+                   std::ios::binary);
+  std::string blob{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  blob[238] = static_cast<char>(197);  // second
+  const std::string path = temp_file("bad_time.bin", blob);
+  const std::string site = temp_file("m.json", R"([{"phase": 2, "group": 2}])");
+  for (const std::string& mapping : {std::string(), site}) {
+    std::ostringstream out, err;
+    ASSERT_TRUE(inspect_tscbm(path, mapping, out, err)) << err.str();
+    const auto lines = lines_of(out.str());
+    EXPECT_EQ(lines[0]["message"]["time"], "01:32:197.000");
+    EXPECT_EQ(lines[0]["message"]["time_error"], "bad_time_of_day");
+    EXPECT_EQ(lines.back()["summary"]["errors"]["bad_time_of_day"], 1);
+    EXPECT_EQ(lines.back()["summary"]["errors"].size(), 1u);  // no phase blamed for it
+    // Phase 2 as in the untouched blob.
+    const json& phase2 = mapping.empty() ? lines[2]["vehicle"] : lines[1];
+    EXPECT_EQ(phase2["color"], "GREEN");
+  }
 }
 
 TEST(Inspect, TscbmWithASiteMappingGivesOneLinePerGroup) {

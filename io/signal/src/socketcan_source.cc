@@ -37,6 +37,8 @@ const char* to_string(SocketCanError error) {
       return "bad_length";
     case SocketCanError::kReceive:
       return "receive";
+    case SocketCanError::kKernelDropped:
+      return "kernel_dropped";
     case SocketCanError::kCount:
       break;
   }
@@ -106,7 +108,8 @@ std::optional<SocketCanSource> SocketCanSource::open(const SocketCanConfig& conf
   if (!set_option(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &error_mask, sizeof error_mask,
                   "CAN_RAW_ERR_FILTER", error))
     return std::nullopt;
-  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error))
+  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error) ||
+      !set_option(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on, "SO_RXQ_OVFL", error))
     return std::nullopt;
   sockaddr_can address{};
   address.can_family = AF_CAN;
@@ -121,19 +124,24 @@ std::optional<SocketCanSource> SocketCanSource::open(const SocketCanConfig& conf
 std::optional<SocketCanSource> SocketCanSource::adopt(int fd, std::string* error) {
   SocketCanSource source(fd);
   const int on = 1;
-  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error))
+  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error) ||
+      !set_option(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on, "SO_RXQ_OVFL", error))
     return std::nullopt;
   return source;
 }
 
 SocketCanSource::SocketCanSource(SocketCanSource&& other) noexcept
-    : fd_(std::exchange(other.fd_, -1)), last_errno_(other.last_errno_), errors_(other.errors_) {}
+    : fd_(std::exchange(other.fd_, -1)),
+      last_errno_(other.last_errno_),
+      kernel_dropped_seen_(other.kernel_dropped_seen_),
+      errors_(other.errors_) {}
 
 SocketCanSource& SocketCanSource::operator=(SocketCanSource&& other) noexcept {
   if (this != &other) {
     if (fd_ >= 0) close(fd_);
     fd_ = std::exchange(other.fd_, -1);
     last_errno_ = other.last_errno_;
+    kernel_dropped_seen_ = other.kernel_dropped_seen_;
     errors_ = other.errors_;
   }
   return *this;
@@ -143,10 +151,18 @@ SocketCanSource::~SocketCanSource() {
   if (fd_ >= 0) close(fd_);
 }
 
+void SocketCanSource::note_kernel_drops(uint32_t dropped_since_open) {
+  // A running 32-bit total: the difference survives its wrap.
+  errors_[static_cast<size_t>(SocketCanError::kKernelDropped)] +=
+      static_cast<uint32_t>(dropped_since_open - kernel_dropped_seen_);
+  kernel_dropped_seen_ = dropped_since_open;
+}
+
 ReadStatus SocketCanSource::read(CanFrame* frame) {
   for (int attempt = 0; attempt < kMaxDatagramsPerRead; ++attempt) {
     alignas(canfd_frame) std::array<uint8_t, CANFD_MTU + 1> buffer{};  // +1 reveals oversize
-    alignas(cmsghdr) std::array<char, CMSG_SPACE(sizeof(timeval))> control{};
+    alignas(cmsghdr) std::array<char, CMSG_SPACE(sizeof(timeval)) + CMSG_SPACE(sizeof(uint32_t))>
+        control{};
     iovec iov{buffer.data(), buffer.size()};
     msghdr msg{};
     msg.msg_iov = &iov;
@@ -159,6 +175,13 @@ ReadStatus SocketCanSource::read(CanFrame* frame) {
       last_errno_ = errno;
       ++errors_[static_cast<size_t>(SocketCanError::kReceive)];
       return ReadStatus::kFailed;
+    }
+    for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+      if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+        uint32_t dropped = 0;
+        std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
+        note_kernel_drops(dropped);
+      }
     }
     SocketCanError error = SocketCanError::kCount;
     const size_t size = (msg.msg_flags & MSG_TRUNC) ? buffer.size() : static_cast<size_t>(n);

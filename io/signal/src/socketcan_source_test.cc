@@ -2,12 +2,14 @@
 
 #include <gtest/gtest.h>
 #include <linux/can/error.h>
+#include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <array>
 #include <chrono>
 #include <cstring>
+#include <thread>
 
 namespace i2x::io {
 namespace {
@@ -115,6 +117,49 @@ TEST_F(SocketCanSourceTest, SkipsMalformedDatagramsWithoutLosingTheNextFrame) {
   EXPECT_EQ(f.id, 0x2FFu);
   EXPECT_EQ(source->count(SocketCanError::kBadSize), 2u);
   EXPECT_EQ(source->count(SocketCanError::kBadLength), 2u);
+}
+
+// Issue 18: a flood beyond what the reader takes made the kernel drop frames,
+// and nothing said so. A UDP socket stands in for the CAN socket here: the
+// kernel drops datagrams for a full receive buffer and reports the count the
+// same way (SO_RXQ_OVFL), through the same recvmsg.
+TEST(SocketCanSource, FramesTheKernelDroppedAreCounted) {
+  const int rx = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(rx, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  socklen_t len = sizeof addr;
+  ASSERT_EQ(getsockname(rx, reinterpret_cast<sockaddr*>(&addr), &len), 0);
+  const int small = 4096;
+  ASSERT_EQ(setsockopt(rx, SOL_SOCKET, SO_RCVBUF, &small, sizeof small), 0);
+  std::string error;
+  auto source = SocketCanSource::adopt(rx, &error);
+  ASSERT_TRUE(source) << error;
+  const int tx = socket(AF_INET, SOCK_DGRAM, 0);
+  can_frame frame{};
+  frame.can_id = 0x2FF;
+  frame.len = 8;
+  constexpr int kSent = 400;
+  const auto send_one = [&] {
+    ASSERT_EQ(
+        sendto(tx, &frame, sizeof frame, 0, reinterpret_cast<const sockaddr*>(&addr), sizeof addr),
+        static_cast<ssize_t>(sizeof frame));
+  };
+  for (int i = 0; i < kSent; ++i) send_one();
+  source->wait_readable(100);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  CanFrame f;
+  uint64_t read = 0;
+  while (source->read(&f) == ReadStatus::kFrame) ++read;
+  ASSERT_LT(read, static_cast<uint64_t>(kSent));  // the buffer overflowed
+  send_one();  // the drops ride on the next frame queued after them
+  ASSERT_TRUE(source->wait_readable(2000));
+  ASSERT_EQ(source->read(&f), ReadStatus::kFrame);
+  ++read;
+  close(tx);
+  EXPECT_EQ(read + source->count(SocketCanError::kKernelDropped), kSent + 1u);
+  EXPECT_STREQ(to_string(SocketCanError::kKernelDropped), "kernel_dropped");
 }
 
 TEST(SocketCanSource, FiltersMatchExactStandardIds) {

@@ -46,6 +46,8 @@ const char* to_string(TscbmError error) {
       return "conflicting_color";
     case TscbmError::kMinAboveMax:
       return "min_above_max";
+    case TscbmError::kBadTimeOfDay:
+      return "bad_time_of_day";
     case TscbmError::kCount:
       break;
   }
@@ -101,6 +103,8 @@ bool parse_tscbm(std::span<const uint8_t> bytes, TscbmMessage* out, TscbmError* 
   m.minute = r.u8();
   m.second = r.u8();
   m.millisecond = r.u16();
+  // V2X-Hub's own NTCIP 1202 test message carries second = 197.
+  m.time_of_day_valid = m.hour <= 23 && m.minute <= 59 && m.second <= 60 && m.millisecond <= 999;
   m.has_pedestrian_fields = bytes.size() == kTscbmLongSize;
   if (m.has_pedestrian_fields) {
     m.pedestrian_calls = r.u16();
@@ -220,6 +224,7 @@ int TscbmDecoder::decode(const TscbmMessage& message, int64_t time_ns,
                          std::span<SignalGroupState> out) {
   message_ = message;
   ++accepted_;
+  if (!message.time_of_day_valid) ++errors_[static_cast<size_t>(TscbmError::kBadTimeOfDay)];
   int n = 0;
   for (int i = 0; i < mapping_count_ && static_cast<size_t>(n) < out.size(); ++i) {
     TscbmError error{};

@@ -266,5 +266,47 @@ TEST(TscbmUdp, ReceivesTheBlobOverLoopbackAndDropsOversizedDatagrams) {
   EXPECT_EQ(receiver.receive(buffer), 0u);
 }
 
+// Issue 18: V2X-Hub's NTCIP 1202 test message carries second = 197 and was
+// printed as 01:10:197.000 with no flag. Its phases still decode.
+TEST(Tscbm, ATimeOfDayThatCannotBeIsFlaggedAndCountedThePhasesStillDecode) {
+  std::vector<uint8_t> blob = real_blob();
+  constexpr size_t kHour = 236, kMinute = 237, kSecond = 238, kMillisecond = 239;
+  ASSERT_EQ(blob[kHour], 1);  // the offsets are the README's
+  ASSERT_EQ(blob[kSecond], 33);
+  auto decoder = decoder_for(one_to_one_tscbm_mapping(8));
+  std::array<SignalGroupState, kMaxSignalGroups> out{};
+  ASSERT_EQ(decoder->decode(blob, 1, out), 8);
+  EXPECT_TRUE(decoder->last_message().time_of_day_valid);
+  EXPECT_EQ(decoder->count(TscbmError::kBadTimeOfDay), 0u);
+
+  blob[kMinute] = 10;
+  blob[kSecond] = 197;
+  TscbmMessage m;
+  TscbmError e{};
+  ASSERT_TRUE(parse_tscbm(blob, &m, &e));
+  EXPECT_FALSE(m.time_of_day_valid);
+  ASSERT_EQ(decoder->decode(blob, 2, out), 8);
+  EXPECT_EQ(decoder->count(TscbmError::kBadTimeOfDay), 1u);
+  EXPECT_EQ(out[1].color, SignalColor::kGreen);  // phase 2, as in the untouched blob
+  EXPECT_EQ(out[0].color, SignalColor::kRed);
+  EXPECT_STREQ(to_string(TscbmError::kBadTimeOfDay), "bad_time_of_day");
+
+  for (const auto& [at, value] : {std::pair{kHour, 24}, {kMinute, 60}, {kSecond, 61}}) {
+    std::vector<uint8_t> bad = real_blob();
+    bad[at] = static_cast<uint8_t>(value);
+    ASSERT_TRUE(parse_tscbm(bad, &m, &e));
+    EXPECT_FALSE(m.time_of_day_valid) << at;
+  }
+  std::vector<uint8_t> leap = real_blob();
+  leap[kSecond] = 60;  // a leap second can be
+  leap[kMillisecond] = 0x03;
+  leap[kMillisecond + 1] = 0xE7;  // 999
+  ASSERT_TRUE(parse_tscbm(leap, &m, &e));
+  EXPECT_TRUE(m.time_of_day_valid);
+  leap[kMillisecond + 1] = 0xE8;  // 1000
+  ASSERT_TRUE(parse_tscbm(leap, &m, &e));
+  EXPECT_FALSE(m.time_of_day_valid);
+}
+
 }  // namespace
 }  // namespace i2x::io

@@ -26,6 +26,9 @@ enum class SocketCanError : uint8_t {
   kBadSize,    // a datagram that is neither CAN_MTU nor CANFD_MTU
   kBadLength,  // a length field the frame type cannot carry
   kReceive,    // recvmsg failed (not EAGAIN)
+  // Frames the kernel dropped for a full receive buffer before we read them
+  // (SO_RXQ_OVFL; known when the next frame after the drops is read).
+  kKernelDropped,
   kCount,
 };
 const char* to_string(SocketCanError error);
@@ -42,7 +45,8 @@ class SocketCanSource : public CanFrameSource {
   // (e.g. no AF_CAN in this kernel, no such interface).
   static std::optional<SocketCanSource> open(const SocketCanConfig& config, std::string* error);
   // Takes ownership of an already bound datagram socket and enables
-  // SO_TIMESTAMP on it (tests feed kernel frame structs through a socketpair).
+  // SO_TIMESTAMP and SO_RXQ_OVFL on it (tests feed kernel frame structs
+  // through a socketpair, or a UDP socket to see the kernel drop them).
   static std::optional<SocketCanSource> adopt(int fd, std::string* error);
 
   SocketCanSource(SocketCanSource&& other) noexcept;
@@ -64,8 +68,11 @@ class SocketCanSource : public CanFrameSource {
  private:
   explicit SocketCanSource(int fd) : fd_(fd) {}
 
+  void note_kernel_drops(uint32_t dropped_since_open);
+
   int fd_ = -1;
   int last_errno_ = 0;
+  uint32_t kernel_dropped_seen_ = 0;  // SO_RXQ_OVFL's running total, as last read
   std::array<uint64_t, static_cast<size_t>(SocketCanError::kCount)> errors_{};
 };
 

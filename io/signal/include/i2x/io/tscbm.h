@@ -43,6 +43,10 @@ struct TscbmMessage {
   uint8_t sequence = 0;
   uint8_t hour = 0, minute = 0, second = 0;
   uint16_t millisecond = 0;
+  // False when the time of day cannot be (hour > 23, minute > 59, second > 60,
+  // millisecond > 999). Nothing is decoded from it (group times are relative
+  // to arrival), so the message is still used; the decoder counts it.
+  bool time_of_day_valid = true;
   bool has_pedestrian_fields = false;  // 245-byte form
   uint16_t pedestrian_calls = 0, pedestrian_detects = 0;
 };
@@ -54,6 +58,7 @@ enum class TscbmError : uint8_t {
   kBadPhaseNumber,    // a block's phase number is not its position (1..16)
   kConflictingColor,  // a mapped phase lit in two colours at once (per phase)
   kMinAboveMax,       // min time to change above max (per phase)
+  kBadTimeOfDay,      // a time of day that cannot be (per message; the message is still used)
   kCount,
 };
 const char* to_string(TscbmError error);
