@@ -34,6 +34,10 @@ if(TARGET i2x-rsu)
     i2x_py_test(e2e_${mode} FILE "${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_${mode}.py" LABELS e2e
                 ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>" "I2X_INSPECT=$<TARGET_FILE:i2x-inspect>")
   endforeach()
+  # Live mode under 100,000 malformed datagrams beside the valid inputs (~20 s).
+  i2x_py_test(e2e_flood FILE "${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_flood.py" LABELS e2e
+              ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>"
+                          "I2X_TRACK_FEED=$<TARGET_FILE:i2x-track-feed>")
 endif()
 
 # ONNX's own node tests through the code generator, and the committed model's

@@ -17,6 +17,12 @@ i2x_library(i2x_io_tracks
 add_dependencies(i2x_io_tracks i2x_tracks_schema)
 target_include_directories(i2x_io_tracks PUBLIC $<BUILD_INTERFACE:${generated_dir}>)
 
+# A tracks CSV as the UDP feed, one frame per period (integration tests, trying live mode).
+find_package(CLI11 REQUIRED)
+add_executable(i2x-track-feed src/track_feed_send_main.cc)
+target_link_libraries(i2x-track-feed PRIVATE i2x_io_tracks i2x_io_net CLI11::CLI11)
+i2x_warnings(i2x-track-feed)
+
 i2x_test(tracks_test SOURCES src/tracks_csv_test.cc src/track_feed_test.cc
   DEPS i2x_io_tracks i2x_io_net LABELS unit)
 # Replaces the global allocation functions to count allocations: its own binary.

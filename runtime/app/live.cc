@@ -25,7 +25,7 @@ struct LiveSignals {
   io::UdpSocket tscbm_socket;
   std::optional<io::TscbmDecoder> tscbm_decoder;
   std::unique_ptr<io::TscbmSignalInput> tscbm;
-  uint64_t items = 0, groups = 0, failures = 0;
+  uint64_t items = 0, groups = 0, failures = 0, polls_over_budget = 0;
 
   void poll(int64_t now_ns) {
     io::PollResult r;
@@ -42,6 +42,7 @@ struct LiveSignals {
     items += static_cast<uint64_t>(r.items);
     groups += static_cast<uint64_t>(r.groups);
     failures += r.failed ? 1 : 0;
+    polls_over_budget += r.over_budget ? 1 : 0;
   }
 
   nlohmann::json rejected() const {
@@ -58,7 +59,9 @@ struct LiveSignals {
         const auto cause = static_cast<io::TscbmError>(e);
         j[std::string("tscbm_") + io::to_string(cause)] = tscbm_decoder->count(cause);
       }
+      add_udp_rejected("tscbm_socket_", tscbm_socket.counters(), &j);
     }
+    j["signal_polls_over_budget"] = polls_over_budget;
     return j;
   }
 };
@@ -135,7 +138,7 @@ int run_live(const LiveOptions& o) {
   // Perception: a UDP feed (the newest frame of each tick), or a tracks CSV
   // played one frame per tick (a recorded perception stack).
   io::UdpSocket feed_socket;
-  tracks::TrackFeedDecoder feed;
+  std::unique_ptr<tracks::TrackFeedReceiver> feed;
   tracks::TracksCsvReplay csv;
   if (!o.tracks_udp.empty()) {
     std::string host;
@@ -146,13 +149,11 @@ int run_live(const LiveOptions& o) {
                 "--tracks-udp " + o.tracks_udp + ": " + (error.empty() ? "want HOST:PORT" : error));
       return 1;
     }
+    feed = std::make_unique<tracks::TrackFeedReceiver>(feed_socket);
   } else if (!csv.load(o.tracks_csv, &error)) {
     log_event("error", error);
     return 1;
   }
-  std::vector<uint8_t> datagram(tracks::TrackFeedDecoder::kMaxDatagram);
-  auto frame = std::make_unique<tracks::TrackFrame>();
-  auto decoded = std::make_unique<tracks::TrackFrame>();
   const tracks::TrackFrame empty_frame{};
 
   install_stop_handlers();
@@ -173,18 +174,9 @@ int run_live(const LiveOptions& o) {
     service.note_signal(snapshot);
 
     const tracks::TrackFrame* current = &empty_frame;
-    if (!o.tracks_udp.empty()) {
-      bool got = false;
-      // Bounded: at most a few datagrams per tick; the newest accepted wins.
-      for (int d = 0; d < 16; ++d) {
-        const size_t n = feed_socket.receive(datagram);
-        if (n == 0) break;
-        if (feed.decode({datagram.data(), n}, decoded.get()) == tracks::FeedStatus::kAccepted) {
-          std::swap(frame, decoded);
-          got = true;
-        }
-      }
-      if (got) current = frame.get();
+    if (feed) {
+      // Every datagram waiting (within a time budget); the newest accepted wins.
+      if (const tracks::TrackFrame* newest = feed->poll()) current = newest;
     } else {
       const tracks::TrackFrame* next = csv.next();
       if (!next) break;  // the recording has ended
@@ -204,8 +196,9 @@ int run_live(const LiveOptions& o) {
   }
 
   nlohmann::json rejected = signals.rejected();
-  if (!o.tracks_udp.empty()) {
-    const tracks::FeedCounters& fc = feed.counters();
+  uint64_t feed_accepted = 0;
+  if (feed) {
+    const tracks::FeedCounters& fc = feed->decoder().counters();
     for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
       rejected[std::string("feed_") +
                tracks::feed_status_name(static_cast<tracks::FeedStatus>(s))] =
@@ -213,6 +206,12 @@ int run_live(const LiveOptions& o) {
     }
     rejected["feed_tracks_non_finite"] = fc.tracks_non_finite;
     rejected["feed_tracks_duplicate_id"] = fc.tracks_duplicate_id;
+    rejected["feed_tracks_too_many"] = fc.tracks_too_many;
+    feed_accepted = fc.frames[static_cast<size_t>(tracks::FeedStatus::kAccepted)];
+    rejected["feed_polls_over_budget"] = feed->polls_over_budget();
+    add_udp_rejected("feed_socket_", feed_socket.counters(), &rejected);
+  } else {
+    add_csv_rejected(csv.counters(), &rejected);
   }
   return service.finish(
       {
@@ -220,6 +219,7 @@ int run_live(const LiveOptions& o) {
           {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
           {"perception_frames", frames_in},
           {"ticks_without_frame", ticks_without_frame},
+          {"feed_frames_accepted", feed_accepted},
           {"rejected", rejected},
       },
       {{"items", "controller messages", signals.items},

@@ -126,6 +126,8 @@ int run_live_recording_clock(const LiveOptions& o) {
     const auto cause = static_cast<io::SocketCanError>(e);
     rejected[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
   }
+  add_csv_rejected(csv.counters(), &rejected);
+  add_can_log_rejected(signals.counters(), &rejected);
   return service.finish(
       {
           {"mode", "live"},

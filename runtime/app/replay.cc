@@ -49,9 +49,10 @@ int run_replay(const ReplayOptions& o) {
     return 1;
   }
   const tracks::CsvCounters& csv = replay.counters();
-  if (csv.bad_rows + csv.non_finite + csv.duplicate_id > 0) {
-    log_event("tracks", std::to_string(csv.bad_rows + csv.non_finite + csv.duplicate_id) +
-                            " rows dropped while loading " + tracks_path);
+  if (const uint64_t dropped =
+          csv.bad_rows + csv.non_finite + csv.duplicate_id + csv.too_many + csv.bad_timestamp;
+      dropped > 0) {
+    log_event("tracks", std::to_string(dropped) + " rows dropped while loading " + tracks_path);
   }
   auto can_source =
       io::CandumpReplaySource::open(can_path, io::ReplayPacing::kAsFastAsPossible, &error);
@@ -99,10 +100,8 @@ int run_replay(const ReplayOptions& o) {
     const auto cause = static_cast<io::CandumpError>(e);
     rejected[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
   }
-  rejected["csv_bad_rows"] = csv.bad_rows;
-  rejected["csv_non_finite"] = csv.non_finite;
-  rejected["csv_duplicate_id"] = csv.duplicate_id;
-  rejected["csv_unknown_type"] = csv.unknown_type;
+  add_csv_rejected(csv, &rejected);
+  add_can_log_rejected(signals.counters(), &rejected);
   return service.finish(
       {
           {"mode", "replay"},

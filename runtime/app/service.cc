@@ -101,6 +101,29 @@ nlohmann::json can_codec_json(const io::SignalCanCodec& codec) {
   return j;
 }
 
+void add_csv_rejected(const tracks::CsvCounters& c, nlohmann::json* rejected) {
+  (*rejected)["csv_bad_rows"] = c.bad_rows;
+  (*rejected)["csv_non_finite"] = c.non_finite;
+  (*rejected)["csv_duplicate_id"] = c.duplicate_id;
+  (*rejected)["csv_unknown_type"] = c.unknown_type;
+  (*rejected)["csv_too_many"] = c.too_many;
+  (*rejected)["csv_bad_timestamp"] = c.bad_timestamp;
+}
+
+void add_can_log_rejected(const io::CanFeedCounters& c, nlohmann::json* rejected) {
+  (*rejected)["log_time_backwards"] = c.time_backwards;
+  (*rejected)["log_time_jumps"] = c.time_jumps;
+  (*rejected)["log_polls_over_budget"] = c.polls_over_budget;
+}
+
+void add_udp_rejected(const std::string& prefix, const io::UdpCounters& c,
+                      nlohmann::json* rejected) {
+  (*rejected)[prefix + "oversized"] = c.oversized;
+  (*rejected)[prefix + "empty"] = c.empty;
+  (*rejected)[prefix + "receive_failed"] = c.receive_failed;
+  (*rejected)[prefix + "kernel_dropped"] = c.kernel_dropped;
+}
+
 SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c) {
   return {{"can_frames", "CAN frames", c.frames},
           {"group_updates", "group updates", c.group_updates},

@@ -24,6 +24,7 @@
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/runtime/scene_builder.h"
 #include "i2x/runtime/signal_heads.h"
+#include "i2x/tracks/tracks_csv.h"
 #ifdef I2X_HAVE_I2XTRAJ_RT
 #include "i2xtraj_rt_sizes.h"
 #endif
@@ -82,6 +83,12 @@ int run_live_recording_clock(const LiveOptions& o);  // recording_clock.cc
 std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std::string* error);
 // The codec's rejected frames by cause.
 nlohmann::json can_codec_json(const io::SignalCanCodec& codec);
+// Under inputs.rejected: a tracks CSV's dropped rows by cause (csv_*), a CAN
+// log's frames skipped for their time (log_*), a UDP socket's drops (prefix).
+void add_csv_rejected(const tracks::CsvCounters& c, nlohmann::json* rejected);
+void add_can_log_rejected(const io::CanFeedCounters& c, nlohmann::json* rejected);
+void add_udp_rejected(const std::string& prefix, const io::UdpCounters& c,
+                      nlohmann::json* rejected);
 
 // One count of the signal input: its key under --stats-json's inputs.signal
 // and the words after it on the summary's "signal" line.

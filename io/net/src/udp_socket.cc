@@ -71,6 +71,9 @@ bool UdpSocket::open(const std::string& host, uint16_t port, bool bind_here, std
     // The kernel's count of datagrams dropped for a full receive buffer comes
     // with each datagram read: a flood that outruns us is counted, not silent.
     ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one);
+    // Room for what arrives between two cycles under a flood (the kernel caps
+    // it at net.core.rmem_max, 208 KiB by default: raise that on an RSU).
+    set_receive_buffer(kReceiveBufferBytes);
     if (::bind(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
       if (error) *error = errno_text("bind " + where);
       ::close(std::exchange(fd_, -1));

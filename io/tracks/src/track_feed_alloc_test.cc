@@ -1,7 +1,10 @@
 // The track feed is decoded in the 10 Hz cycle: no heap after start-up.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <memory>
+#include <thread>
+#include <vector>
 
 #include "i2x/testing/allocation_counter.h"
 #include "i2x/tracks/track_feed.h"
@@ -30,6 +33,34 @@ TEST(TrackFeedAllocations, EncodeAndDecodeAllocateNothingAfterConstruction) {
   EXPECT_EQ(during, 0);
   EXPECT_EQ(accepted, 10);
   EXPECT_EQ(out->num_tracks, kMaxTracksPerFrame);
+}
+
+TEST(TrackFeedAllocations, TheReceiversPollAllocatesNothing) {
+  std::string error;
+  io::UdpSocket rx, tx;
+  ASSERT_TRUE(rx.open_receiver("127.0.0.1", 0, &error)) << error;
+  ASSERT_TRUE(tx.open_sender("127.0.0.1", rx.local_port(), &error)) << error;
+  TrackFeedReceiver receiver(rx);
+  auto in = std::make_unique<TrackFrame>();
+  in->num_tracks = 50;
+  TrackFeedEncoder encoder(1);
+  for (uint32_t sequence = 1; sequence <= 5; ++sequence) {
+    in->sequence = sequence;
+    ASSERT_TRUE(tx.send(encoder.encode(*in, sequence)));
+    ASSERT_TRUE(tx.send(std::vector<uint8_t>(40, 1)));  // garbage beside it
+  }
+  ASSERT_TRUE(rx.wait_readable(2000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  long during = -1;
+  const TrackFrame* got = nullptr;
+  {
+    ::i2x::testing::CountAllocations window;
+    got = receiver.poll();
+    during = static_cast<long>(window.count());
+  }
+  EXPECT_EQ(during, 0);
+  ASSERT_NE(got, nullptr);
+  EXPECT_EQ(got->sequence, 5u);
 }
 
 }  // namespace

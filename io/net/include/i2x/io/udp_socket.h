@@ -82,6 +82,7 @@ class UdpSocket {
   const UdpCounters& counters() const { return counters_; }
 
   static constexpr int kMaxSkippedPerReceive = 64;
+  static constexpr int kReceiveBufferBytes = 4 << 20;  // asked for by open_receiver
 
  private:
   bool open(const std::string& host, uint16_t port, bool bind_here, std::string* error);
