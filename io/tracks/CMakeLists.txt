@@ -13,9 +13,15 @@ add_custom_target(i2x_tracks_schema DEPENDS "${generated_dir}/tracks_generated.h
 # Depends on i2x_io_payload for AgentType and the arena allocator.
 i2x_library(i2x_io_tracks
   SOURCES src/track_frame.cc src/tracks_csv.cc src/track_feed.cc
-  PUBLIC_DEPS i2x_io_payload)
+  PUBLIC_DEPS i2x_io_payload i2x_io_net)
 add_dependencies(i2x_io_tracks i2x_tracks_schema)
 target_include_directories(i2x_io_tracks PUBLIC $<BUILD_INTERFACE:${generated_dir}>)
+
+# A tracks CSV as the UDP feed, one frame per period (integration tests, trying live mode).
+find_package(CLI11 REQUIRED)
+add_executable(i2x-track-feed src/track_feed_send_main.cc)
+target_link_libraries(i2x-track-feed PRIVATE i2x_io_tracks i2x_io_net CLI11::CLI11)
+i2x_warnings(i2x-track-feed)
 
 i2x_test(tracks_test SOURCES src/tracks_csv_test.cc src/track_feed_test.cc
   DEPS i2x_io_tracks i2x_io_net LABELS unit)
