@@ -2,7 +2,7 @@ i2x_library(i2x_runtime SOURCES src/cv_predictor.cc src/track_table.cc src/board
                           src/latency_recorder.cc src/deadline_monitor.cc
                           src/constant_velocity_predictor.cc src/rsu_cycle.cc
                           src/scene_builder.cc src/signal_heads.cc
-                          src/model_predictor.cc)
+                          src/model_predictor.cc src/cycle_clock.cc src/slowed_predictor.cc)
 # PREPROCESSING.md: no fused multiply-add, so float32 rounds as numpy does.
 set_source_files_properties(src/scene_builder.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 find_package(nlohmann_json 3 REQUIRED)

@@ -1,5 +1,6 @@
 #include "i2x/runtime/model_predictor.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -45,7 +46,8 @@ int ModelPredictorCore::prepare(const PredictionRequest& request) {
     heads_->update(*request.signals);
     lights = heads_->lights();
   }
-  frame_ = builder_->build_frame(*request.tracks, lights, max_rows_);
+  const int rows = row_hold_ >= 0 ? std::min(row_hold_, max_rows_) : max_rows_;
+  frame_ = builder_->build_frame(*request.tracks, lights, rows);
   counters_.agents_cut += static_cast<uint64_t>(frame_.cut);
   if (frame_.agents == 0) ++counters_.declined_no_agents;
   return frame_.agents;

@@ -1,17 +1,10 @@
 #include "i2x/runtime/rsu_cycle.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 namespace i2x::runtime {
 namespace {
-
-int64_t now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 payload::EncoderConfig encoder_for(payload::EncoderConfig config, const Predictor& predictor) {
   config.num_modes = predictor.num_modes();
@@ -38,15 +31,17 @@ const char* to_string(CycleStage stage) {
   }
 }
 
-RsuCycle::RsuCycle(const RsuCycleConfig& config, Predictor* model, PayloadSink* sink)
+RsuCycle::RsuCycle(const RsuCycleConfig& config, Predictor* model, PayloadSink* sink,
+                   CycleClock* clock)
     : config_(config),
       tracks_(config.tracks),
       model_(model),
       fallback_(config.tracks.history_steps, config.future_steps, config.dt_s),
       sink_(sink),
+      clock_(clock ? clock : steady_clock()),
       model_encoder_(encoder_for(config.encoder, model ? *model : fallback_)),
       fallback_encoder_(encoder_for(config.encoder, fallback_)),
-      deadline_(config.deadline_ns),
+      deadline_(config.deadline_ns, model ? static_cast<int>(model->sizes().size()) : 1),
       latency_(static_cast<size_t>(CycleStage::kCount)),
       slots_(static_cast<size_t>(tracks_.capacity())),
       agents_(static_cast<size_t>(tracks_.capacity())) {}
@@ -54,7 +49,7 @@ RsuCycle::RsuCycle(const RsuCycleConfig& config, Predictor* model, PayloadSink* 
 CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnapshot& signals,
                           uint64_t time_ms) {
   CycleResult result;
-  const int64_t t_start = now_ns();
+  const int64_t t_start = clock_->now_ns();
 
   tracks_.begin_step();
   const int n_tracks = std::clamp(frame.num_tracks, 0, tracks::kMaxTracksPerFrame);
@@ -83,33 +78,17 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
     ++n;
   }
   last_agent_count_ = n;
-  const int64_t t_ingested = now_ns();
+  const int64_t t_ingested = clock_->now_ns();
 
   std::array<float, payload::kMaxModes> scene_probabilities{};
   const std::span<payload::AgentPrediction> out(agents_.data(), n);
   const PredictionRequest request{&tracks_, std::span<const int>(slots_.data(), n), &signals};
-  Predictor* used = &fallback_;
-  if (!model_) {
-    ++counters_.fallback_no_model;
-  } else if (!deadline_.model_fits(t_ingested - t_start)) {
-    ++counters_.fallback_deadline;
-    deadline_.record_fallback();
-  } else {
-    const int64_t t_model = now_ns();
-    const bool ok = model_->predict(request, out, scene_probabilities);
-    deadline_.record_model_run(now_ns() - t_model);
-    if (ok) {
-      used = model_;
-    } else {
-      ++counters_.fallback_failed;
-      scene_probabilities = {};
-    }
-  }
+  Predictor* used = predict(request, out, scene_probabilities, t_ingested - t_start, &result);
   if (used == &fallback_) fallback_.predict(request, out, scene_probabilities);
   result.used_model = used != &fallback_;
   counters_.model_cycles += result.used_model ? 1 : 0;
   last_predictor_ = used->name();
-  const int64_t t_predicted = now_ns();
+  const int64_t t_predicted = clock_->now_ns();
 
   payload::PredictionFrame prediction;
   prediction.rsu_id = config_.encoder.rsu_id;
@@ -121,7 +100,7 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
   payload::PredictionEncoder& encoder = result.used_model ? model_encoder_ : fallback_encoder_;
   payload::EncodeStats stats;
   result.encode_error = encoder.encode(prediction, &stats);
-  const int64_t t_encoded = now_ns();
+  const int64_t t_encoded = clock_->now_ns();
 
   if (result.encode_error != payload::EncodeError::kOk) {
     ++counters_.encode_errors;
@@ -139,7 +118,7 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
     counters_.agents_dropped_budget += static_cast<uint64_t>(stats.agents_dropped);
     counters_.agents_invalid += static_cast<uint64_t>(stats.agents_invalid);
   }
-  const int64_t t_end = now_ns();
+  const int64_t t_end = clock_->now_ns();
 
   latency_[static_cast<size_t>(CycleStage::kIngest)].record(t_ingested - t_start);
   latency_[static_cast<size_t>(CycleStage::kPredict)].record(t_predicted - t_ingested);
@@ -150,6 +129,44 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
   ++counters_.cycles;
   result.agents = static_cast<int>(n);
   return result;
+}
+
+// The model when the deadline monitor lets it run (held to the size it
+// plans), else the fallback, which the caller runs.
+Predictor* RsuCycle::predict(const PredictionRequest& request,
+                             std::span<payload::AgentPrediction> out,
+                             std::span<float> scene_probabilities, int64_t elapsed_ns,
+                             CycleResult* result) {
+  if (!model_) {
+    ++counters_.fallback_no_model;
+    return &fallback_;
+  }
+  const ModelPlan plan = deadline_.plan(elapsed_ns);
+  if (!plan.run) {
+    ++counters_.fallback_deadline;
+    deadline_.record_skip();
+    return &fallback_;
+  }
+  if (plan.size_cap != size_cap_) {
+    model_->hold_to_size(plan.size_cap);
+    size_cap_ = plan.size_cap;
+  }
+  ModelRun run;
+  const std::span<const int> sizes = model_->sizes();
+  run.hold_binds = plan.size_cap >= 0 && static_cast<size_t>(plan.size_cap) < sizes.size() &&
+                   static_cast<size_t>(sizes[static_cast<size_t>(plan.size_cap)]) <
+                       request.slots.size();
+  const int64_t t_model = clock_->now_ns();
+  run.predicted = model_->predict(request, out, scene_probabilities);
+  run.model_ns = clock_->now_ns() - t_model;
+  run.elapsed_ns = elapsed_ns;
+  run.size_ran = model_->last_size();
+  deadline_.record_model_run(plan, run);
+  result->deadline_event = deadline_.last_event();
+  if (run.predicted) return model_;
+  ++counters_.fallback_failed;
+  std::fill(scene_probabilities.begin(), scene_probabilities.end(), 0.0f);
+  return &fallback_;
 }
 
 }  // namespace i2x::runtime

@@ -2,12 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <thread>
 #include <vector>
 
 #include "i2x/payload/prediction_receiver.h"
+#include "i2x/runtime/cycle_clock.h"
+#include "i2x/runtime/slowed_predictor.h"
 #include "i2x/testing/allocation_counter.h"
 
 namespace i2x::runtime {
@@ -160,21 +163,160 @@ TEST(RsuCycle, FallsBackToConstantVelocityWhenTheModelFails) {
   EXPECT_EQ(r.agents[0].num_modes, 1);
 }
 
-TEST(RsuCycle, FallsBackWhenTheModelWouldMissTheDeadline) {
+TEST(RsuCycle, FallsBackWhenTheModelKeepsMissingTheDeadline) {
   TwoModePredictor model;
   model.sleep_ms = 30;
   RsuCycleConfig c = config();
-  c.deadline_ns = 20'000'000;  // 20 ms: the model's first run (30 ms) shows it cannot make it
+  c.deadline_ns = 20'000'000;  // 20 ms: every run (30 ms) overruns
   RecordingSink sink;
   RsuCycle cycle(c, &model, &sink);
   io::SignalSnapshot signals;
+  // One overrun is a stall; the second in a row a slowdown.
   EXPECT_TRUE(cycle.run(crowd(3, 0), signals, 0).used_model);
-  EXPECT_EQ(cycle.deadline().counters().overruns, 1u);
-  for (int step = 1; step < 4; ++step) {
+  EXPECT_EQ(cycle.run(crowd(3, 1), signals, 0).deadline_event, DeadlineEvent::kSlowdown);
+  EXPECT_EQ(cycle.deadline().counters().overruns, 2u);
+  for (int step = 2; step < 5; ++step) {
     EXPECT_FALSE(cycle.run(crowd(3, step), signals, 0).used_model);
   }
   EXPECT_EQ(cycle.counters().fallback_deadline, 3u);
+  EXPECT_EQ(cycle.deadline().counters().overruns, 2u);
+  EXPECT_EQ(cycle.deadline().counters().slowdowns, 1u);
+}
+
+// Runs `cycles` cycles of a 30-agent crowd on a manual clock through a slowed
+// model; returns which cycles ran the model.
+std::vector<bool> run_slowed(RsuCycle& cycle, SlowedPredictor& slowed, int cycles, int agents = 30) {
+  io::SignalSnapshot signals;
+  std::vector<bool> used;
+  for (int i = 0; i < cycles; ++i) {
+    slowed.set_cycle(static_cast<uint64_t>(i));
+    used.push_back(cycle.run(crowd(agents, i), signals, 100u * static_cast<unsigned>(i)).used_model);
+  }
+  return used;
+}
+
+int count_model(const std::vector<bool>& used) {
+  return static_cast<int>(std::count(used.begin(), used.end(), true));
+}
+
+TEST(RsuCycleStalls, OneStallOf150MsCostsAtMostThreeModelCycles) {
+  for (const uint64_t at : {0u, 1u, 7u, 50u, 199u}) {
+    ManualClock clock;
+    TwoModePredictor model;
+    SlowedPredictor slowed(&model, &clock, {stall_at(at, 150)}, 2'000'000);
+    RecordingSink sink;
+    RsuCycle cycle(config(), &slowed, &sink, &clock);
+    const std::vector<bool> used = run_slowed(cycle, slowed, 200);
+    EXPECT_GE(count_model(used), 197) << "stall at cycle " << at;
+    EXPECT_EQ(slowed.runs_slowed(), 1u);
+    EXPECT_EQ(cycle.deadline().counters().slow_runs, 1u);
+    EXPECT_EQ(cycle.deadline().counters().slowdowns, 0u);
+    EXPECT_EQ(cycle.deadline().counters().overruns, 1u);
+  }
+}
+
+TEST(RsuCycleStalls, AStallInPayloadSendingIsCountedAndCostsNoModelCycle) {
+  // A sink that blocks 150 ms on one cycle's first fragment.
+  class StallingSink : public PayloadSink {
+   public:
+    explicit StallingSink(ManualClock* clock) : clock_(clock) {}
+    bool send(std::span<const uint8_t>) override {
+      if (++calls_ == 200) clock_->pass(150'000'000);
+      return true;
+    }
+
+   private:
+    ManualClock* clock_;
+    int calls_ = 0;
+  };
+  ManualClock clock;
+  TwoModePredictor model;
+  SlowedPredictor slowed(&model, &clock, {}, 2'000'000);
+  StallingSink sink(&clock);
+  RsuCycle cycle(config(), &slowed, &sink, &clock);
+  const std::vector<bool> used = run_slowed(cycle, slowed, 200);
+  EXPECT_EQ(count_model(used), 200);
   EXPECT_EQ(cycle.deadline().counters().overruns, 1u);
+  EXPECT_EQ(cycle.latency(CycleStage::kSend).max_ns, 150'000'000);
+}
+
+// First model cycle at or after `from`; -1: none.
+int first(const std::vector<bool>& used, bool value, int from) {
+  for (size_t i = static_cast<size_t>(from); i < used.size(); ++i) {
+    if (used[i] == value) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+TEST(RsuCycleStalls, ASustainedSlowdownFallsBackWithinFiveCyclesAndReturnsWithinFive) {
+  ManualClock clock;
+  TwoModePredictor model;
+  // 40 ms runs of a 100 ms deadline; 3x slower over cycles 50..99.
+  SlowedPredictor slowed(&model, &clock, {{50, 99, 3.0, 0}}, 40'000'000);
+  RecordingSink sink;
+  RsuCycle cycle(config(), &slowed, &sink, &clock);
+  const std::vector<bool> used = run_slowed(cycle, slowed, 160);
+  EXPECT_EQ(first(used, false, 0), 52) << "two overruns in a row, then the fallback";
+  const int back = first(used, true, 100);
+  EXPECT_GE(back, 100);
+  EXPECT_LE(back, 104);
+  EXPECT_EQ(first(used, false, back), -1) << "stays on the model once back";
+  const DeadlineCounters& d = cycle.deadline().counters();
+  EXPECT_EQ(d.slowdowns, 1u);
+  EXPECT_EQ(d.recoveries, 1u);
+  EXPECT_GT(d.probes, 5u);
+  EXPECT_EQ(cycle.counters().fallback_deadline, static_cast<uint64_t>(160 - count_model(used)));
+}
+
+// A model generated at 16 and 64 agents whose time is 1 ms per row.
+class SizedPredictor : public TwoModePredictor {
+ public:
+  explicit SizedPredictor(ManualClock* clock) : clock_(clock) {}
+  std::span<const int> sizes() const override { return kSizes; }
+  void hold_to_size(int index) override { hold_ = index; }
+  int last_size() const override { return last_; }
+  bool predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
+               std::span<float> scene_probabilities) override {
+    const int want = static_cast<int>(request.slots.size());
+    const int rows = std::min(want, hold_ >= 0 ? kSizes[static_cast<size_t>(hold_)] : kSizes[1]);
+    last_ = rows <= kSizes[0] ? 0 : 1;
+    rows_ = rows;
+    clock_->pass(int64_t{rows} * 1'000'000);
+    return TwoModePredictor::predict(request, out, scene_probabilities);
+  }
+  int rows_ = 0;
+
+ private:
+  static constexpr int kSizes[] = {16, 64};
+  ManualClock* clock_;
+  int hold_ = -1, last_ = -1;
+};
+
+TEST(RsuCycleStalls, ASlowdownTooSlowForTheSizeHoldsTheModelSmallerAndLiftsItAfter) {
+  ManualClock clock;
+  SizedPredictor model(&clock);
+  SlowedPredictor slowed(&model, &clock, {{30, 69, 3.0, 0}});
+  RecordingSink sink;
+  RsuCycle cycle(config(), &slowed, &sink, &clock);
+  std::vector<int> rows;
+  io::SignalSnapshot signals;
+  for (int i = 0; i < 100; ++i) {
+    slowed.set_cycle(static_cast<uint64_t>(i));
+    // 40 agents: 40 ms unheld, 120 ms slowed; held to 16, 48 ms slowed.
+    EXPECT_TRUE(cycle.run(crowd(40, i), signals, 0).used_model) << i;
+    rows.push_back(model.rows_);
+  }
+  EXPECT_EQ(rows[29], 40);
+  EXPECT_EQ(rows[32], 16) << "held after two overruns";
+  EXPECT_EQ(rows[35], 40) << "a probe of the unheld size (slow: it stays held)";
+  EXPECT_EQ(rows[36], 16);
+  EXPECT_EQ(rows[70], 16);
+  EXPECT_EQ(rows[71], 40) << "the unheld size is back two cycles after the slowdown";
+  EXPECT_EQ(rows[99], 40);
+  const DeadlineCounters& d = cycle.deadline().counters();
+  EXPECT_EQ(d.slowdowns, 1u);
+  EXPECT_EQ(d.held_smaller, 30u);  // cycles 32..70 but the probes 35, 39, ..., 67
+  EXPECT_EQ(cycle.counters().fallback_deadline, 0u);
 }
 
 TEST(RsuCycle, NoModelMeansConstantVelocityEveryCycle) {

@@ -83,11 +83,14 @@ class ModelPredictorCore {
   std::span<const float> agent_probs() const { return agent_probs_; }
   std::span<const float> scene_probs() const { return scene_probs_; }
   int last_variant() const { return last_variant_; }
+  // Rows at most from now on (the deadline monitor's hold; the builder cuts to it).
+  void hold_rows(int rows) { row_hold_ = rows; }
 
  protected:
   SceneBuilder* builder_;
   SignalHeadStates* heads_;
   int max_rows_, k_, t_f_;
+  int row_hold_ = -1;  // -1: none
   float dt_s_;
   FrameStats frame_;
   ModelPredictorCounters counters_;
@@ -131,6 +134,13 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   int num_modes() const override { return k_; }
   int future_steps() const override { return t_f_; }
   std::span<const int> variant_sizes() const { return kSizes; }
+  std::span<const int> sizes() const override { return kSizes; }
+  void hold_to_size(int index) override {
+    hold_rows(index >= 0 && index < static_cast<int>(std::size(kSizes))
+                  ? kSizes[static_cast<size_t>(index)]
+                  : -1);
+  }
+  int last_size() const override { return last_variant_; }
 
   bool predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
                std::span<float> scene_probabilities) override {

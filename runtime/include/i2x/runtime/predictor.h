@@ -32,6 +32,16 @@ class Predictor {
   // predict this cycle; the cycle then falls back. Must not allocate.
   virtual bool predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
                        std::span<float> scene_probabilities) = 0;
+
+  // A predictor generated at several sizes (agent rows, ascending) can be held
+  // to a smaller one when the board is too slow for the size the agents need
+  // (DeadlineMonitor). Empty: one size.
+  virtual std::span<const int> sizes() const { return {}; }
+  // Later runs use at most sizes()[index] rows (the rest of the agents get a
+  // fallback prediction); -1 lifts the hold.
+  virtual void hold_to_size(int index) { (void)index; }
+  // The index into sizes() of the last run; -1 when unknown.
+  virtual int last_size() const { return -1; }
 };
 
 // One mode per agent: its newest motion continued at constant velocity.

@@ -11,6 +11,7 @@
 
 #include "i2x/io/signal_snapshot.h"
 #include "i2x/payload/prediction_encoder.h"
+#include "i2x/runtime/cycle_clock.h"
 #include "i2x/runtime/deadline_monitor.h"
 #include "i2x/runtime/latency_recorder.h"
 #include "i2x/runtime/predictor.h"
@@ -41,7 +42,7 @@ const char* to_string(CycleStage stage);
 struct CycleCounters {
   uint64_t cycles = 0;
   uint64_t model_cycles = 0;
-  uint64_t fallback_deadline = 0;  // the model would have overrun
+  uint64_t fallback_deadline = 0;  // the model would have overrun, or is too slow now
   uint64_t fallback_failed = 0;    // the model declined this cycle
   uint64_t fallback_no_model = 0;  // no model configured
   uint64_t encode_errors = 0;
@@ -57,6 +58,7 @@ struct CycleCounters {
 // What one cycle did, for progress lines and tests.
 struct CycleResult {
   bool used_model = false;
+  DeadlineEvent deadline_event = DeadlineEvent::kNone;  // what this cycle's model run changed
   int agents = 0;
   int fragments = 0;
   size_t bytes = 0;
@@ -65,8 +67,10 @@ struct CycleResult {
 
 class RsuCycle {
  public:
-  // `model` may be null (fallback only). The predictors must outlive the cycle.
-  RsuCycle(const RsuCycleConfig& config, Predictor* model, PayloadSink* sink);
+  // `model` may be null (fallback only). The predictors must outlive the cycle,
+  // and so must `clock` (null: the steady clock; tests inject a ManualClock).
+  RsuCycle(const RsuCycleConfig& config, Predictor* model, PayloadSink* sink,
+           CycleClock* clock = nullptr);
 
   CycleResult run(const tracks::TrackFrame& frame, const io::SignalSnapshot& signals,
                   uint64_t time_ms);
@@ -84,14 +88,20 @@ class RsuCycle {
   const char* last_predictor() const { return last_predictor_; }
 
  private:
+  Predictor* predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
+                     std::span<float> scene_probabilities, int64_t elapsed_ns,
+                     CycleResult* result);
+
   RsuCycleConfig config_;
   TrackTable tracks_;
   Predictor* model_;
   ConstantVelocityPredictor fallback_;
   PayloadSink* sink_;
+  CycleClock* clock_;
   payload::PredictionEncoder model_encoder_;
   payload::PredictionEncoder fallback_encoder_;
   DeadlineMonitor deadline_;
+  int size_cap_ = -1;  // the hold the model was last given
   std::vector<LatencyRecorder> latency_;
   std::vector<int> slots_;
   std::vector<payload::AgentPrediction> agents_;
