@@ -26,6 +26,7 @@
 // This file is the CLI; service.h/.cc what every mode shares (the board, the
 // sinks, the model, the cycle, the summary); replay.cc, live.cc and
 // recording_clock.cc one mode each.
+#include "config_file.h"
 #include "service.h"
 
 using namespace i2x::rsu_app;
@@ -49,6 +50,9 @@ int main(int argc, char** argv) {
   r->add_option("--dump-cycles", replay.dump_cycles, "Cycles (0-based) to dump, e.g. 50,150,300")
       ->delimiter(',');
   add_common_options(r, &replay.common);
+  r->add_option("--inject-stall", replay.common.inject_stalls,
+                "Test only: the model's run of cycle CYCLE (0-based) takes MS ms longer, "
+                "CYCLE:MS (repeatable)");
 
   LiveOptions live;
   CLI::App* l = app.add_subcommand("live", "Run at the board's period on live inputs");
@@ -65,6 +69,14 @@ int main(int argc, char** argv) {
               "on its timestamps, frames at their receive times (equals replay of what arrived)");
   add_common_options(l, &live.common);
 
+  // Strict before CLI11 reads it: unknown keys and syntax errors stop here.
+  if (const std::string config = config_path_of(argc, argv); !config.empty()) {
+    std::string error;
+    if (!check_config_file(config, app, &error)) {
+      log_event("error", "--config " + error);
+      return 2;
+    }
+  }
   CLI11_PARSE(app, argc, argv);
   if (r->parsed()) return run_replay(replay);
   if (l->parsed()) return run_live(live);

@@ -2,6 +2,7 @@
 // newest perception frame and the signal controller's state at each tick.
 // `--recording-clock` is recording_clock.cc.
 #include <chrono>
+#include <filesystem>
 #include <thread>
 
 #include "i2x/io/signal_inputs.h"
@@ -63,6 +64,25 @@ struct LiveSignals {
   }
 };
 
+// DEV[:BAUD]. A device path may hold colons itself (/dev/serial/by-path/...):
+// a suffix that is no number is part of the path only when that path exists.
+bool split_serial(const std::string& text, io::SerialPortConfig* config, std::string* error) {
+  config->path = text;
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos) return true;
+  const std::string baud = text.substr(colon + 1);
+  const bool digits = !baud.empty() && baud.size() <= 9 &&
+                      baud.find_first_not_of("0123456789") == std::string::npos;
+  if (digits) {
+    config->path = text.substr(0, colon);
+    config->baud = std::stoi(baud);
+    return true;
+  }
+  if (std::filesystem::exists(text)) return true;
+  *error = "--serial " + text + ": BAUD '" + baud + "' is not a number (want DEV[:BAUD])";
+  return false;
+}
+
 bool open_signals(const LiveOptions& o, LiveSignals* s, std::string* error) {
   const int chosen = !o.can.empty() + !o.serial.empty() + !o.tscbm.empty();
   if (chosen != 1) {
@@ -84,12 +104,7 @@ bool open_signals(const LiveOptions& o, LiveSignals* s, std::string* error) {
     return true;
   }
   if (!o.serial.empty()) {
-    s->serial_config.path = o.serial;
-    const auto colon = o.serial.rfind(':');
-    if (colon != std::string::npos) {
-      s->serial_config.path = o.serial.substr(0, colon);
-      s->serial_config.baud = std::stoi(o.serial.substr(colon + 1));
-    }
+    if (!split_serial(o.serial, &s->serial_config, error)) return false;
     s->serial = std::make_unique<io::SerialSignalInput>(*s->codec, s->tracker);
     return s->serial->connect(s->serial_config, error);
   }

@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -114,6 +115,14 @@ bool Service::setup(const CommonOptions& o) {
   const std::string profile_path =
       o.profile.empty() ? std::string(I2X_SOURCE_DIR) + "/boards/profiles/" + o.board + ".toml"
                         : o.profile;
+  std::vector<runtime::Slowdown> stalls;
+  for (const std::string& text : o.inject_stalls) {
+    runtime::Slowdown s;
+    if (!runtime::parse_stall(text.c_str(), &s)) {
+      return fail("--inject-stall " + text + ": want CYCLE:MS (MS at most 60000)");
+    }
+    stalls.push_back(s);
+  }
   if (!runtime::load_board_profile(profile_path, &board, &error)) return fail(error);
   if (board.numeric == runtime::NumericPath::kFixed) {
     return fail(board.name + ": the fixed-point path is not built yet; use a float profile");
@@ -147,11 +156,26 @@ bool Service::setup(const CommonOptions& o) {
   config.encoder.mtu = static_cast<size_t>(board.mtu);
   config.encoder.max_agents = board.n_max;
   config.encoder.dt_s = config.dt_s;
+  {
+    payload::EncoderConfig payload_check = config.encoder;
+    payload_check.num_modes = card.sizes.k;
+    payload_check.future_steps = card.sizes.t_f;
+    if (!runtime::check_payload_config(payload_check, &error)) {
+      return fail(profile_path + ": v2x.mtu: " + error);
+    }
+  }
   if (o.deadline_ms > 0) board.deadline_ms = o.deadline_ms;
   config.deadline_ns = static_cast<int64_t>(board.deadline_ms) * 1'000'000;
   runtime::Predictor* predictor = nullptr;
   if (o.predictor == "model") {
     if (!setup_model(o, &config, &predictor)) return false;
+  }
+  if (!stalls.empty()) {
+    if (!predictor) return fail("--inject-stall needs the model (--predictor model)");
+    log_event("test", "injecting " + std::to_string(stalls.size()) + " model stall(s)");
+    slowed_ = std::make_unique<runtime::SlowedPredictor>(predictor, runtime::steady_clock(),
+                                                         std::move(stalls));
+    predictor = slowed_.get();
   }
   cycle = std::make_unique<runtime::RsuCycle>(config, predictor, &sinks_);
   quiet_ = o.quiet;
@@ -257,6 +281,13 @@ bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
 #endif
 }
 
+uint64_t Service::declined_no_agents() const {
+#ifdef I2X_HAVE_I2XTRAJ_RT
+  if (model.predictor) return model.predictor->counters().declined_no_agents;
+#endif
+  return 0;
+}
+
 nlohmann::json Service::model_json() const {
   nlohmann::json j = nullptr;
 #ifdef I2X_HAVE_I2XTRAJ_RT
@@ -296,13 +327,45 @@ runtime::CycleResult Service::run_recorded(io::CanLogTimeInput& signals,
   signals.poll_until(time_ns);
   signals.snapshot(time_ns, snapshot);
   note_signal(*snapshot);
+  begin_cycle(i);
   const runtime::CycleResult r =
       cycle->run(frame, *snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
   progress(i, total, r);
   return r;
 }
 
+void Service::note_deadline(size_t i, const runtime::CycleResult& r) {
+  const runtime::DeadlineMonitor& d = cycle->deadline();
+  const std::string at = "cycle " + std::to_string(i) + ": ";
+  char slow[32];
+  std::snprintf(slow, sizeof slow, "%.1f", static_cast<double>(d.last_slow_ns()) * 1e-6);
+  const std::string limit = std::to_string(d.deadline_ns() / 1'000'000) + " ms deadline";
+  switch (r.deadline_event) {
+    case runtime::DeadlineEvent::kNone:
+      return;
+    case runtime::DeadlineEvent::kStall:
+      log_event("deadline", at + "a stall: one model run took " + std::string(slow) +
+                                " ms of the " + limit + "; the model goes on");
+      return;
+    case runtime::DeadlineEvent::kSlowdown:
+      log_event("deadline",
+                at + "a slowdown: model runs in a row overran the " + limit + " (last " +
+                    std::string(slow) + " ms): " +
+                    (d.step() == 0 ? std::string("constant velocity")
+                                   : "the model held to its size " + std::to_string(d.step())) +
+                    ", trying the model every " + std::to_string(d.probe_interval()) + " cycles");
+      return;
+    case runtime::DeadlineEvent::kRecovered:
+      log_event("deadline", at + "the model fits again (" +
+                                (d.step() == d.steps() ? std::string("full size")
+                                                       : "size " + std::to_string(d.step())) +
+                                ")");
+      return;
+  }
+}
+
 void Service::progress(size_t i, size_t total, const runtime::CycleResult& r) {
+  note_deadline(i, r);
   if (quiet_ || !(tty_ ? i % 10 == 9 : i % 100 == 99)) return;
   const auto l = cycle->latency(runtime::CycleStage::kTotal);
   std::fprintf(stderr, "%scycle %zu%s%s  agents %d  fragments %d  %zu B  p50 %.2f ms%s",
@@ -331,6 +394,9 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
                                           {"p99_ms", static_cast<double>(l.p99_ns) * 1e-6},
                                           {"max_ms", static_cast<double>(l.max_ns) * 1e-6}};
   }
+  const runtime::DeadlineCounters& d = cycle->deadline().counters();
+  // The model declines a cycle with no agent present: not a failure.
+  const uint64_t no_agents = std::min(declined_no_agents(), c.fallback_failed);
   const double per_cycle = c.cycles ? static_cast<double>(c.payload_bytes) / c.cycles : 0.0;
   nlohmann::json stats = {
       {"board", board.name},
@@ -348,8 +414,17 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
         {"mtu", board.mtu}}},
       {"fallbacks",
        {{"deadline", c.fallback_deadline},
-        {"model_failed", c.fallback_failed},
+        {"no_agents", no_agents},
+        {"model_failed", c.fallback_failed - no_agents},
         {"no_model", c.fallback_no_model}}},
+      {"deadline",
+       {{"slow_runs", d.slow_runs},
+        {"stalls", d.stalls},
+        {"slowdowns", d.slowdowns},
+        {"held_smaller", d.held_smaller},
+        {"probes", d.probes},
+        {"recoveries", d.recoveries},
+        {"estimate_ms", static_cast<double>(cycle->deadline().model_estimate_ns()) * 1e-6}}},
       {"drops",
        {{"agents_over_budget", c.agents_dropped_budget},
         {"agents_invalid", c.agents_invalid},
@@ -391,13 +466,20 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
         m["head_cycles_unknown"].get<unsigned long long>());
   }
   std::printf(
-      "  fallback %llu cycles to constant velocity (deadline %llu, model failed %llu, "
-      "no model %llu)\n",
+      "  fallback %llu cycles to constant velocity (deadline %llu, no agents %llu, model failed "
+      "%llu, no model %llu)\n",
       static_cast<unsigned long long>(c.fallback_deadline + c.fallback_failed +
                                       c.fallback_no_model),
       static_cast<unsigned long long>(c.fallback_deadline),
-      static_cast<unsigned long long>(c.fallback_failed),
+      static_cast<unsigned long long>(no_agents),
+      static_cast<unsigned long long>(c.fallback_failed - no_agents),
       static_cast<unsigned long long>(c.fallback_no_model));
+  std::printf(
+      "  deadline %llu slow model runs: %llu stalls, %llu slowdowns (%llu cycles held smaller), "
+      "%llu probes, %llu recoveries\n",
+      static_cast<unsigned long long>(d.slow_runs), static_cast<unsigned long long>(d.stalls),
+      static_cast<unsigned long long>(d.slowdowns), static_cast<unsigned long long>(d.held_smaller),
+      static_cast<unsigned long long>(d.probes), static_cast<unsigned long long>(d.recoveries));
   std::string drops;
   const auto add_drops = [&drops](const nlohmann::json& counts, const std::string& prefix) {
     for (const auto& [cause, n] : counts.items()) {

@@ -24,6 +24,7 @@
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/runtime/scene_builder.h"
 #include "i2x/runtime/signal_heads.h"
+#include "i2x/runtime/slowed_predictor.h"
 #ifdef I2X_HAVE_I2XTRAJ_RT
 #include "i2xtraj_rt_sizes.h"
 #endif
@@ -53,6 +54,8 @@ struct CommonOptions {
   std::string model_card;
   std::string map;
   std::string signal_heads;
+  // Test only (replay): stall the model's run of these cycles, "CYCLE:MS".
+  std::vector<std::string> inject_stalls;
 };
 
 void add_common_options(CLI::App* app, CommonOptions* o);
@@ -119,7 +122,12 @@ class Service {
   bool dump_inputs(const std::filesystem::path& dir, size_t cycle_index);
   // One log line when the controller goes silent or comes back.
   void note_signal(const io::SignalSnapshot& s);
+  // The progress line, and a log line when the deadline monitor stepped.
   void progress(size_t i, size_t total, const runtime::CycleResult& r);
+  // Before cycle i runs (stall injection keys on it).
+  void begin_cycle(size_t i) {
+    if (slowed_) slowed_->set_cycle(i);
+  }
   // Cycle i of a recording: the controller log read up to the frame's time,
   // the signal snapshot then, the cycle, the progress line.
   runtime::CycleResult run_recorded(io::CanLogTimeInput& signals, const tracks::TrackFrame& frame,
@@ -141,9 +149,12 @@ class Service {
   bool setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
                    runtime::Predictor** predictor);
   nlohmann::json model_json() const;
+  void note_deadline(size_t i, const runtime::CycleResult& r);
+  uint64_t declined_no_agents() const;
   bool fail(const std::string& error);
 
   FragmentSinks sinks_;
+  std::unique_ptr<runtime::SlowedPredictor> slowed_;
   bool quiet_ = false, tty_ = false, was_stale_ = true;
   std::string stats_json_;
 };

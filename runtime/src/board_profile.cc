@@ -1,5 +1,7 @@
 #include "i2x/runtime/board_profile.h"
 
+#include "i2x/payload/prediction_encoder.h"
+
 #define TOML_HEADER_ONLY 1
 #define TOML_EXCEPTIONS 0
 #include <toml++/toml.h>
@@ -61,7 +63,7 @@ bool load_board_profile(const std::string& path, BoardProfile* profile, std::str
       !r.text("model", "numeric", &numeric, true) ||
       !r.integer("model", "threads", 1, 16, &p.threads) ||
       !r.text("signal", "can_interface", &p.can_interface, true) ||
-      !r.integer("v2x", "mtu", 256, 65507, &p.mtu) ||
+      !r.integer("v2x", "mtu", 256, static_cast<int>(payload::kMaxMtu), &p.mtu) ||
       !r.integer("cycle", "period_ms", 1, 10000, &p.period_ms) ||
       !r.integer("cycle", "deadline_ms", 1, 10000, &p.deadline_ms)) {
     return false;

@@ -89,5 +89,17 @@ TEST(BoardProfile, ErrorsNameFileKeyAndValue) {
   EXPECT_NE(error.find("/nonexistent/profile.toml"), std::string::npos);
 }
 
+// issue 18, defect 10: 65507 passed the range check but is beyond what the
+// encoder takes (kMaxMtu), so every cycle was an encode error.
+TEST(BoardProfile, AnMtuBeyondTheEncodersIsRefused) {
+  std::string text = kValid;
+  text.replace(text.find("mtu = 1398"), 10, "mtu = 65507");
+  BoardProfile p;
+  std::string error;
+  EXPECT_FALSE(load_board_profile(write_temp(text), &p, &error));
+  EXPECT_NE(error.find("v2x.mtu"), std::string::npos) << error;
+  EXPECT_NE(error.find("65000"), std::string::npos) << error;
+}
+
 }  // namespace
 }  // namespace i2x::runtime

@@ -12,7 +12,75 @@ payload::EncoderConfig encoder_for(payload::EncoderConfig config, const Predicto
   return config;
 }
 
+// The largest header (every signal group in use, times known) and one agent
+// whose path zigzags, so neither delta coding can shorten it.
+bool one_worst_agent_fits(const payload::EncoderConfig& config) {
+  payload::PredictionEncoder encoder(config);
+  if (!encoder.ok()) return false;
+  io::SignalSnapshot signals;
+  signals.controller_stale = false;
+  signals.age_ns = 0;
+  for (int g = 0; g < io::kMaxSignalGroups; ++g) {
+    io::SignalGroupState& s = signals.groups[static_cast<size_t>(g)];
+    s.group_id = static_cast<uint8_t>(g + 1);
+    s.color = io::SignalColor::kGreen;
+    s.event_state = io::EventState::kProtectedMovementAllowed;
+    s.likely_end_s = s.min_end_s = s.max_end_s = 6000.0f;
+  }
+  payload::AgentPrediction agent;
+  agent.track_id = 0xFFFFFFFFu;
+  agent.type = payload::AgentType::kPedestrian;
+  agent.pose = {{-20000.0f, 20000.0f}, 3.0f, 60.0f};
+  for (int m = 0; m < config.num_modes && m < payload::kMaxModes; ++m) {
+    agent.modes[static_cast<size_t>(m)].probability = 1.0f / static_cast<float>(config.num_modes);
+    for (int t = 0; t < payload::kMaxFutureSteps; ++t) {
+      const float zig = (t / 5 + t) % 2 ? 6.0f : -6.0f;
+      agent.modes[static_cast<size_t>(m)].points[static_cast<size_t>(t)] = {
+          agent.pose.position.x + zig, agent.pose.position.y - zig};
+    }
+  }
+  payload::PredictionFrame frame;
+  frame.cycle = 0xFFFFFFFFu;
+  frame.time_ms = 4'000'000'000'000ull;
+  for (int m = 0; m < config.num_modes && m < payload::kMaxModes; ++m) {
+    frame.scene_probabilities[static_cast<size_t>(m)] = 1.0f / static_cast<float>(config.num_modes);
+  }
+  frame.signal = &signals;
+  frame.agents = std::span<const payload::AgentPrediction>(&agent, 1);
+  payload::EncodeStats stats;
+  return encoder.encode(frame, &stats) == payload::EncodeError::kOk &&
+         encoder.fragment_count() >= 1 && stats.agents_sent == 1;
+}
+
 }  // namespace
+
+bool check_payload_config(const payload::EncoderConfig& config, std::string* error) {
+  if (config.mtu > payload::kMaxMtu) {
+    *error = "MTU " + std::to_string(config.mtu) + " is more than the encoder's " +
+             std::to_string(payload::kMaxMtu) + " bytes (one UDP datagram)";
+    return false;
+  }
+  if (one_worst_agent_fits(config)) return true;
+  // The smallest MTU that fits, for the message (fitting is monotone in the MTU).
+  payload::EncoderConfig c = config;
+  size_t lo = config.mtu, hi = payload::kMaxMtu;
+  c.mtu = hi;
+  c.cycle_byte_budget = std::max(c.cycle_byte_budget, hi);
+  if (!one_worst_agent_fits(c)) {
+    *error = "the payload settings leave no room for an agent at any MTU";
+    return false;
+  }
+  while (hi - lo > 1) {
+    c.mtu = lo + (hi - lo) / 2;
+    (one_worst_agent_fits(c) ? hi : lo) = c.mtu;
+  }
+  *error = "MTU " + std::to_string(config.mtu) + " (budget " +
+           std::to_string(config.cycle_byte_budget) +
+           " B a cycle) cannot carry the header with every signal group and one agent at the "
+           "coarsest detail: it needs at least " +
+           std::to_string(hi) + " bytes";
+  return false;
+}
 
 const char* to_string(CycleStage stage) {
   switch (stage) {
@@ -153,9 +221,9 @@ Predictor* RsuCycle::predict(const PredictionRequest& request,
   }
   ModelRun run;
   const std::span<const int> sizes = model_->sizes();
-  run.hold_binds = plan.size_cap >= 0 && static_cast<size_t>(plan.size_cap) < sizes.size() &&
-                   static_cast<size_t>(sizes[static_cast<size_t>(plan.size_cap)]) <
-                       request.slots.size();
+  run.hold_binds =
+      plan.size_cap >= 0 && static_cast<size_t>(plan.size_cap) < sizes.size() &&
+      static_cast<size_t>(sizes[static_cast<size_t>(plan.size_cap)]) < request.slots.size();
   const int64_t t_model = clock_->now_ns();
   run.predicted = model_->predict(request, out, scene_probabilities);
   run.model_ns = clock_->now_ns() - t_model;

@@ -11,8 +11,10 @@
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
 #include "i2x/io/dbc.h"
+#include "i2x/runtime/cycle_clock.h"
 #include "i2x/runtime/model_predictor.h"
 #include "i2x/runtime/rsu_cycle.h"
+#include "i2x/runtime/slowed_predictor.h"
 #include "i2x/testing/allocation_counter.h"
 #include "i2x/tracks/tracks_csv.h"
 #include "i2xtraj_rt_sizes.h"
@@ -99,6 +101,49 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   EXPECT_LE(sink.largest, 1200u);
   EXPECT_EQ(model->counters().index_errors, 0u);
   EXPECT_GT(model->last_frame().lights_on, 0) << "the CAN log's groups reach the light slots";
+}
+
+// The demo target of issue 18 with the real model and inputs, on a manual
+// clock (1.5 ms a model run, the host's median): one 150 ms stall in cycle 300's
+// model run costs at most 3 of the demo's 601 model cycles.
+TEST(RsuCycleWithModel, OneStallOf150MsOnTheDemoCostsAtMostThreeModelCycles) {
+  std::string error;
+  ModelCard card;
+  ASSERT_TRUE(
+      load_model_card((kSource / "models/i2xtraj-rt/model_card.json").string(), &card, &error))
+      << error;
+  SceneMap map;
+  ASSERT_TRUE(load_map_json((kDemo / "map.json").string(), &map, &error)) << error;
+  SignalHeadTable heads;
+  ASSERT_TRUE(load_signal_heads_csv((kDemo / "traffic_lights.csv").string(), map, &heads, &error))
+      << error;
+  ModelPredictorParts<models::WithI2xTrajRtSizes<GeneratedModelPredictor>> parts;
+  ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &parts, &error)) << error;
+  ManualClock clock;
+  SlowedPredictor slowed(parts.predictor.get(), &clock, {stall_at(300, 150)}, 1'500'000);
+
+  RsuCycleConfig config;
+  config.tracks.capacity = 256;
+  config.tracks.history_steps = card.sizes.t_h;
+  config.tracks.max_missing_steps = card.sizes.t_h - 1;
+  config.tracks.center = {map.center[0], map.center[1]};
+  config.future_steps = card.sizes.t_f;
+  config.deadline_ns = 100'000'000;  // host-x86_64's
+  CountingSink sink;
+  RsuCycle cycle(config, &slowed, &sink, &clock);
+
+  tracks::TracksCsvReplay replay;
+  ASSERT_TRUE(replay.load((kDemo / "tracks_observed.csv").string(), &error)) << error;
+  ASSERT_EQ(replay.frame_count(), 601u);
+  io::SignalSnapshot snapshot;  // the lights do not matter here
+  for (size_t i = 0; i < replay.frame_count(); ++i) {
+    slowed.set_cycle(i);
+    cycle.run(replay.frame(i), snapshot, static_cast<uint64_t>(i) * 100);
+  }
+  EXPECT_EQ(slowed.runs_slowed(), 1u);
+  EXPECT_GE(cycle.counters().model_cycles, 598u);
+  EXPECT_EQ(cycle.deadline().counters().stalls, 1u);
+  EXPECT_EQ(cycle.deadline().counters().slowdowns, 0u);
 }
 
 }  // namespace

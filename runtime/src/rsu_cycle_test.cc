@@ -185,12 +185,14 @@ TEST(RsuCycle, FallsBackWhenTheModelKeepsMissingTheDeadline) {
 
 // Runs `cycles` cycles of a 30-agent crowd on a manual clock through a slowed
 // model; returns which cycles ran the model.
-std::vector<bool> run_slowed(RsuCycle& cycle, SlowedPredictor& slowed, int cycles, int agents = 30) {
+std::vector<bool> run_slowed(RsuCycle& cycle, SlowedPredictor& slowed, int cycles,
+                             int agents = 30) {
   io::SignalSnapshot signals;
   std::vector<bool> used;
   for (int i = 0; i < cycles; ++i) {
     slowed.set_cycle(static_cast<uint64_t>(i));
-    used.push_back(cycle.run(crowd(agents, i), signals, 100u * static_cast<unsigned>(i)).used_model);
+    used.push_back(
+        cycle.run(crowd(agents, i), signals, 100u * static_cast<unsigned>(i)).used_model);
   }
   return used;
 }
@@ -317,6 +319,29 @@ TEST(RsuCycleStalls, ASlowdownTooSlowForTheSizeHoldsTheModelSmallerAndLiftsItAft
   EXPECT_EQ(d.slowdowns, 1u);
   EXPECT_EQ(d.held_smaller, 30u);  // cycles 32..70 but the probes 35, 39, ..., 67
   EXPECT_EQ(cycle.counters().fallback_deadline, 0u);
+}
+
+// issue 18, defect 10: MTUs the profile accepted but the encoder could not
+// fill (no agent, or no fragment at all, in most cycles).
+TEST(RsuCycle, PayloadSettingsAreCheckedAgainstWhatTheEncoderCanFill) {
+  payload::EncoderConfig c;
+  std::string error;
+  EXPECT_TRUE(check_payload_config(c, &error)) << error;
+  c.mtu = 65507;
+  EXPECT_FALSE(check_payload_config(c, &error));
+  EXPECT_NE(error.find("65000"), std::string::npos) << error;
+  for (const size_t mtu : {256u, 300u, 400u}) {
+    c.mtu = mtu;
+    EXPECT_FALSE(check_payload_config(c, &error)) << mtu;
+    const auto at = error.find("needs at least ");
+    ASSERT_NE(at, std::string::npos) << error;
+    const size_t smallest = std::stoul(error.substr(at + 15));
+    EXPECT_GT(smallest, mtu);
+    c.mtu = smallest;
+    EXPECT_TRUE(check_payload_config(c, &error)) << error;
+    c.mtu = smallest - 1;
+    EXPECT_FALSE(check_payload_config(c, &error));
+  }
 }
 
 TEST(RsuCycle, NoModelMeansConstantVelocityEveryCycle) {

@@ -282,24 +282,33 @@ const MapLane* SceneMap::find(const std::string& id) const {
   return it != lanes.end() && it->id == id ? &*it : nullptr;
 }
 
-bool load_map_json(const std::string& path, SceneMap* map, std::string* error) {
-  std::ifstream in(path);
-  if (!in) {
-    *error = path + ": cannot open the map";
+namespace {
+
+// A [x, y] of two finite numbers.
+bool read_point(const json& value, std::array<float, 2>* out) {
+  if (!value.is_array() || value.size() < 2 || !value[0].is_number() || !value[1].is_number()) {
     return false;
   }
-  json doc;
-  try {
-    doc = json::parse(in);
-  } catch (const json::exception& e) {
-    *error = path + ": not JSON: " + e.what();
+  const double x = value[0].get<double>(), y = value[1].get<double>();
+  if (!std::isfinite(x) || !std::isfinite(y)) return false;
+  *out = {static_cast<float>(x), static_cast<float>(y)};
+  return true;
+}
+
+bool parse_map(const json& doc, const std::string& path, SceneMap* map, std::string* error) {
+  if (!doc.is_object()) {
+    *error = path + ": the map is not a JSON object (found " + std::string(doc.type_name()) + ")";
     return false;
   }
   // Two layouts: V2X-Seq's (a LANE object keyed by id, our INTERSECTION
   // object; recordings) and the exporter's golden one (a `lanes` list with
   // `lane_id` and numeric turn_direction, centre and diameter at the top).
   json lanes = json::object();
-  json inter = doc.value("INTERSECTION", json::object());
+  json inter = doc.contains("INTERSECTION") ? doc["INTERSECTION"] : json::object();
+  if (!inter.is_object()) {
+    *error = path + ": INTERSECTION is not an object";
+    return false;
+  }
   if (doc.contains("LANE") && doc["LANE"].is_object()) {
     lanes = doc["LANE"];
   } else if (doc.contains("lanes") && doc["lanes"].is_array()) {
@@ -362,9 +371,11 @@ bool load_map_json(const std::string& path, SceneMap* map, std::string* error) {
   for (const MapLane& l : m.lanes) {
     if (l.is_intersection) inside.insert(inside.end(), l.centerline.begin(), l.centerline.end());
   }
-  if (inter.contains("center") && inter["center"].is_array() && inter["center"].size() >= 2) {
-    m.center = {static_cast<float>(inter["center"][0].get<double>()),
-                static_cast<float>(inter["center"][1].get<double>())};
+  if (inter.contains("center")) {
+    if (!read_point(inter["center"], &m.center)) {
+      *error = path + ": center is not [x, y] of two finite numbers: " + inter["center"].dump();
+      return false;
+    }
   } else {
     const auto& pts = inside;
     double sx = 0, sy = 0;
@@ -380,8 +391,16 @@ bool load_map_json(const std::string& path, SceneMap* map, std::string* error) {
     m.center = {static_cast<float>(sx / static_cast<double>(std::max<size_t>(n, 1))),
                 static_cast<float>(sy / static_cast<double>(std::max<size_t>(n, 1)))};
   }
-  if (inter.contains("diameter") && inter["diameter"].is_number()) {
-    m.diameter = inter["diameter"].get<double>();
+  if (inter.contains("diameter")) {
+    // D sets the model's maneuver intervals: a wrong one moves predictions by metres.
+    const json& d = inter["diameter"];
+    if (!d.is_number() || !std::isfinite(d.get<double>()) || d.get<double>() <= 0.0 ||
+        d.get<double>() > kMaxIntersectionDiameterM) {
+      *error = path + ": diameter " + d.dump() + " is not a number of metres in (0, " +
+               std::to_string(static_cast<int>(kMaxIntersectionDiameterM)) + "]";
+      return false;
+    }
+    m.diameter = d.get<double>();
   } else {
     float best = 0.0f;
     for (const auto& p : inside) {
@@ -397,6 +416,31 @@ bool load_map_json(const std::string& path, SceneMap* map, std::string* error) {
   }
   *map = std::move(m);
   return true;
+}
+
+}  // namespace
+
+bool load_map_json(const std::string& path, SceneMap* map, std::string* error) {
+  std::ifstream in(path);
+  if (!in) {
+    *error = path + ": cannot open the map";
+    return false;
+  }
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::exception& e) {
+    *error = path + ": not JSON: " + e.what();
+    return false;
+  }
+  // The checks above name what is wrong; this catches any shape they missed,
+  // so a malformed map is an error, never an abort.
+  try {
+    return parse_map(doc, path, map, error);
+  } catch (const json::exception& e) {
+    *error = path + ": malformed map: " + e.what();
+    return false;
+  }
 }
 
 SceneBuilder::SceneBuilder(const ModelCard& card) : card_(card), s_(card.sizes) {

@@ -262,5 +262,50 @@ TEST(SceneBuilderInput, MalformedMapAndCardAreClearErrors) {
   EXPECT_NE(error.find("T_h"), std::string::npos) << error;
 }
 
+// issue 18, defects 1 and 7: each of these aborted on an uncaught exception
+// or loaded a map that moved predictions by tens of metres.
+TEST(SceneBuilderInput, MapsOfTheWrongShapeOrWithImpossibleGeometryAreRefused) {
+  const fs::path dir = fs::temp_directory_path() / "i2x_scene_builder_test";
+  fs::create_directories(dir);
+  const std::string lane =
+      R"("LANE": {"a": {"centerline": [[0,0],[1,0]], "is_intersection": true}})";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"[1,2,3]", "not a JSON object"},
+      {"\"text\"", "not a JSON object"},
+      {"{" + lane + R"(, "INTERSECTION": {"center": ["a", "b"]}})", "center"},
+      {"{" + lane + R"(, "INTERSECTION": {"center": [1]}})", "center"},
+      {"{" + lane + R"(, "INTERSECTION": {"center": [0, 0], "diameter": -5}})", "diameter"},
+      {"{" + lane + R"(, "INTERSECTION": {"center": [0, 0], "diameter": 1e300}})", "diameter"},
+      {"{" + lane + R"(, "INTERSECTION": {"center": [0, 0], "diameter": 0}})", "diameter"},
+      {"{" + lane + R"(, "INTERSECTION": {"center": [0, 0], "diameter": "wide"}})", "diameter"},
+      {"{" + lane + R"(, "INTERSECTION": [1, 2]})", "INTERSECTION"},
+      {R"({"lanes": [{"lane_id": "a", "centerline": [[0,0],[1,0]]}], "center": ["x", 0]})",
+       "center"},
+      {R"({"LANE": {"a": {"centerline": [[0,0],[1,0]], "predecessors": 5}}, "x": 1})", ""},
+  };
+  int i = 0;
+  for (const auto& [text, want] : cases) {
+    const fs::path p = dir / ("shape_" + std::to_string(i++) + ".json");
+    std::ofstream(p) << text;
+    SceneMap m;
+    std::string error;
+    if (want.empty()) {
+      EXPECT_TRUE(load_map_json(p.string(), &m, &error)) << text << ": " << error;
+      continue;
+    }
+    EXPECT_FALSE(load_map_json(p.string(), &m, &error)) << text;
+    EXPECT_NE(error.find(want), std::string::npos) << text << ": " << error;
+    EXPECT_NE(error.find(p.string()), std::string::npos) << error;
+  }
+  // A sane diameter loads.
+  const fs::path ok = dir / "shape_ok.json";
+  std::ofstream(ok) << "{" + lane + R"(, "INTERSECTION": {"center": [1, 2], "diameter": 36.5}})";
+  SceneMap m;
+  std::string error;
+  ASSERT_TRUE(load_map_json(ok.string(), &m, &error)) << error;
+  EXPECT_EQ(m.diameter, 36.5);
+  EXPECT_EQ(m.center[1], 2.0f);
+}
+
 }  // namespace
 }  // namespace i2x::runtime

@@ -10,6 +10,9 @@
 namespace i2x::runtime {
 namespace {
 
+// Map coordinates are metres from the intersection: beyond 100 km is garbage.
+constexpr double kMaxCoordinateM = 1e5;
+
 std::vector<std::string> split_csv(const std::string& line) {
   std::vector<std::string> cells;
   std::string cell;
@@ -96,11 +99,21 @@ bool load_signal_heads_csv(const std::string& path, const SceneMap& map, SignalH
   while (std::getline(in, line)) {
     ++line_no;
     if (line.find_first_not_of(" \r\n") == std::string::npos) continue;
+    const std::string where = path + ":" + std::to_string(line_no) + ": ";
     const std::vector<std::string> cells = split_csv(line);
-    if (cells.size() != header.size()) continue;  // the cycle's loader reports it
+    // A site's static configuration: a bad row is refused, never skipped,
+    // since a missing head would shift every later head's light slot.
+    if (cells.size() != header.size()) {
+      *error = where + std::to_string(cells.size()) + " cells, the header has " +
+               std::to_string(header.size());
+      return false;
+    }
     const auto cell = [&](const char* name) { return cells[col[name]]; };
     const int move = signal_move_of(cell("direction"));
-    if (move < 0) continue;
+    if (move < 0) {
+      *error = where + "unknown direction '" + cell("direction") + "'";
+      return false;
+    }
     const auto key = std::make_pair(cell("lane_id"), move);
     const bool first_frame = first_timestamp.empty() || cell("timestamp") == first_timestamp;
     if (first_timestamp.empty()) first_timestamp = cell("timestamp");
@@ -108,13 +121,16 @@ bool load_signal_heads_csv(const std::string& path, const SceneMap& map, SignalH
     if (it == index.end()) {
       SignalHead h;
       // v2xseq.load_lights keeps positions as float32 of the parsed float64.
-      const auto coordinate = [](const std::string& text) {
+      for (const auto& [name, out] : {std::pair{"x", &h.x}, std::pair{"y", &h.y}}) {
+        const std::string text = cell(name);
         char* end = nullptr;
         const double v = std::strtod(text.c_str(), &end);
-        return end == text.c_str() ? std::nanf("") : static_cast<float>(v);
-      };
-      h.x = coordinate(cell("x"));
-      h.y = coordinate(cell("y"));
+        if (text.empty() || *end != '\0' || !std::isfinite(v) || std::fabs(v) > kMaxCoordinateM) {
+          *error = where + name + " '" + text + "' is not a finite map coordinate";
+          return false;
+        }
+        *out = static_cast<float>(v);
+      }
       h.direction = move;
       h.lane_id = key.first;
       for (const MapLane& lane : map.lanes) {
@@ -140,6 +156,10 @@ bool load_signal_heads_csv(const std::string& path, const SceneMap& map, SignalH
         t.nominal_s[it->second][static_cast<size_t>(colour)] = seconds;
       }
     }
+  }
+  if (t.heads.empty()) {
+    *error = path + ": no signal-head rows (only a header): give the site's traffic-light CSV";
+    return false;
   }
   *table = std::move(t);
   return true;

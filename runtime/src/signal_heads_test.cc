@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <tuple>
+#include <vector>
 
 namespace i2x::runtime {
 namespace {
@@ -93,6 +95,60 @@ TEST(SignalHeads, MalformedCsvIsAClearError) {
   EXPECT_FALSE(load_signal_heads_csv(p.string(), map, &t, &error));
   EXPECT_NE(error.find("missing column"), std::string::npos) << error;
   EXPECT_FALSE(load_signal_heads_csv("/nonexistent.csv", map, &t, &error));
+}
+
+// issue 18, defect 7: these loaded silently (0 heads, lights masked; a NaN
+// head moved predictions by up to 48.7 m).
+TEST(SignalHeads, EmptyShortOrNonNumericRowsAreRefusedWithFileAndLine) {
+  SceneMap map;
+  std::string error;
+  ASSERT_TRUE(load_map_json((kDemo / "map.json").string(), &map, &error)) << error;
+  const std::string header =
+      "city,timestamp,x,y,direction,lane_id,color_1,remain_1,color_2,remain_2,color_3,remain_3,"
+      "intersect_id\n";
+  const std::string good = "c,1.0,13.75,6.5,STRAIGHT,a0_in_1,RED,5,GREEN,20,YELLOW,3,1\n";
+  const std::vector<std::tuple<std::string, std::string, std::string>> cases = {
+      {header, "no signal-head rows", ""},
+      {header + good + "c,1.0,13.75\n", "3 cells", ":3:"},
+      {header + "c,1.0,abc,6.5,STRAIGHT,a0_in_1,RED,5,GREEN,20,YELLOW,3,1\n", "x 'abc'", ":2:"},
+      {header + "c,1.0,1,nan,STRAIGHT,a0_in_1,RED,5,GREEN,20,YELLOW,3,1\n", "y 'nan'", ":2:"},
+      {header + "c,1.0,1e300,6.5,STRAIGHT,a0_in_1,RED,5,GREEN,20,YELLOW,3,1\n", "x '1e300'", ":2:"},
+      {header + "c,1.0,12x,6.5,STRAIGHT,a0_in_1,RED,5,GREEN,20,YELLOW,3,1\n", "x '12x'", ":2:"},
+      {header + good + "c,1.0,1,2,SIDEWAYS,a0_in_1,RED,5,GREEN,20,YELLOW,3,1\n", "direction",
+       ":3:"},
+  };
+  int i = 0;
+  for (const auto& [text, want, line] : cases) {
+    const fs::path p =
+        fs::temp_directory_path() / ("i2x_heads_case_" + std::to_string(i++) + ".csv");
+    std::ofstream(p) << text;
+    SignalHeadTable t;
+    EXPECT_FALSE(load_signal_heads_csv(p.string(), map, &t, &error)) << text;
+    EXPECT_NE(error.find(want), std::string::npos) << error;
+    EXPECT_NE(error.find(p.string() + line), std::string::npos) << error;
+  }
+  const fs::path p = fs::temp_directory_path() / "i2x_heads_case_good.csv";
+  std::ofstream(p) << header + good;
+  SignalHeadTable t;
+  ASSERT_TRUE(load_signal_heads_csv(p.string(), map, &t, &error)) << error;
+  ASSERT_EQ(t.heads.size(), 1u);
+  EXPECT_EQ(t.heads[0].signal_group, 1);
+}
+
+TEST(SignalHeads, EveryCommittedRecordingsHeadsLoad) {
+  int loaded = 0;
+  for (const auto& dir : fs::directory_iterator(kDemo.parent_path())) {
+    if (!fs::exists(dir.path() / "traffic_lights.csv")) continue;
+    SceneMap map;
+    std::string error;
+    ASSERT_TRUE(load_map_json((dir.path() / "map.json").string(), &map, &error)) << error;
+    SignalHeadTable t;
+    EXPECT_TRUE(
+        load_signal_heads_csv((dir.path() / "traffic_lights.csv").string(), map, &t, &error))
+        << error;
+    ++loaded;
+  }
+  EXPECT_GE(loaded, 2);
 }
 
 }  // namespace

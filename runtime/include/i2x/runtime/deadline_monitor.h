@@ -63,8 +63,8 @@ struct ModelPlan {
 struct ModelRun {
   int64_t elapsed_ns = 0;  // of the cycle, before the model stage
   int64_t model_ns = 0;
-  bool predicted = true;  // false: it declined (no sample: the model did not run)
-  int size_ran = -1;      // index into the predictor's sizes; -1: unknown
+  bool predicted = true;    // false: it declined (no sample: the model did not run)
+  int size_ran = -1;        // index into the predictor's sizes; -1: unknown
   bool hold_binds = false;  // the plan's size cap left agents out this cycle
 };
 

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "i2x/io/signal_snapshot.h"
@@ -65,6 +66,14 @@ struct CycleResult {
   payload::EncodeError encode_error = payload::EncodeError::kOk;
 };
 
+// Start-up check of the payload settings against what the encoder can fill:
+// every fragment repeats the cycle header with the signal state, so the MTU
+// must hold that header with every signal group in use plus one agent at the
+// coarsest detail, or cycles would go out with no agent or no fragment at all
+// (io/payload/README.md promises that the first fragment always goes out).
+// False with the smallest MTU that would do in `error`. Allocates.
+bool check_payload_config(const payload::EncoderConfig& config, std::string* error);
+
 class RsuCycle {
  public:
   // `model` may be null (fallback only). The predictors must outlive the cycle,
@@ -89,8 +98,7 @@ class RsuCycle {
 
  private:
   Predictor* predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
-                     std::span<float> scene_probabilities, int64_t elapsed_ns,
-                     CycleResult* result);
+                     std::span<float> scene_probabilities, int64_t elapsed_ns, CycleResult* result);
 
   RsuCycleConfig config_;
   TrackTable tracks_;

@@ -74,6 +74,10 @@ struct MapLane {
   int signal_group = 0;  // controlling group of an intersection connector; 0 = none
 };
 
+// A map's intersection diameter above this is refused: no signalised
+// intersection spans 500 m, and D sets the model's maneuver intervals.
+inline constexpr double kMaxIntersectionDiameterM = 500.0;
+
 struct SceneMap {
   bool present = false;        // false: no lanes, centre (0, 0), D = 30 m
   std::vector<MapLane> lanes;  // sorted by id (byte-wise)
