@@ -49,6 +49,11 @@ int main(int argc, char** argv) {
                 "Debug: write the model's input and output tensors of --dump-cycles to DIR");
   r->add_option("--dump-cycles", replay.dump_cycles, "Cycles (0-based) to dump, e.g. 50,150,300")
       ->delimiter(',');
+  r->add_option("--loop", replay.loop,
+                "Soak: replay the recording N times back to back (time, ids and cycles go on)")
+      ->check(CLI::Range(1, 100000));
+  r->add_option("--minute-stats", replay.minute_stats,
+                "Soak: one JSON line per recorded minute (latency quantiles, RSS, counters)");
   add_common_options(r, &replay.common);
   r->add_option("--inject-stall", replay.common.inject_stalls,
                 "Test only: the model's run of cycle CYCLE (0-based) takes MS ms longer, "

@@ -1,9 +1,13 @@
 // i2x-rsu replay: a recorded scene (a V2X-Seq tracks CSV and the controller's
 // candump log) through the same cycle the RSU runs live, in the log's time, at
 // the recording's pace or as fast as possible.
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <memory>
 #include <thread>
 
 #include "i2x/io/can_log_time_input.h"
@@ -14,6 +18,89 @@
 namespace fs = std::filesystem;
 
 namespace i2x::rsu_app {
+
+namespace {
+
+// Resident set size in kB (/proc/self/statm), 0 when unreadable.
+long resident_kb() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  long pages = 0, resident = 0;
+  const int read = std::fscanf(f, "%ld %ld", &pages, &resident);
+  std::fclose(f);
+  return read == 2 ? resident * (sysconf(_SC_PAGESIZE) / 1024) : 0;
+}
+
+// Latency quantiles and counters per minute of recorded time, as JSON lines
+// (--minute-stats). Storage is sized once; a minute's close sorts in place.
+class MinuteStats {
+ public:
+  MinuteStats(const std::string& path, const runtime::RsuCycle& cycle)
+      : out_(path.empty() ? nullptr : std::fopen(path.c_str(), "w")), cycle_(cycle) {
+    samples_.reserve(kMaxSamples);
+  }
+  ~MinuteStats() {
+    if (out_) std::fclose(out_);
+  }
+  MinuteStats(const MinuteStats&) = delete;
+  MinuteStats& operator=(const MinuteStats&) = delete;
+  bool failed_to_open(const std::string& path) const { return !path.empty() && !out_; }
+
+  // One cycle of recorded time `time_s` that took `ns` of wall time.
+  void add(double time_s, int64_t ns) {
+    if (!out_) return;
+    const auto minute = static_cast<int64_t>(std::floor(time_s / 60.0));
+    if (minute != minute_ && !samples_.empty()) close();
+    minute_ = minute;
+    if (samples_.size() < kMaxSamples) samples_.push_back(ns);
+  }
+  void close() {
+    if (!out_ || samples_.empty()) return;
+    std::sort(samples_.begin(), samples_.end());
+    const auto rank = [&](double q) {
+      const auto k = static_cast<size_t>(std::ceil(q * static_cast<double>(samples_.size())));
+      return static_cast<double>(samples_[std::max<size_t>(k, 1) - 1]) * 1e-6;
+    };
+    const runtime::CycleCounters& c = cycle_.counters();
+    std::fprintf(out_,
+                 "{\"minute\": %lld, \"cycles\": %zu, \"p50_ms\": %.4f, \"p99_ms\": %.4f, "
+                 "\"max_ms\": %.4f, \"rss_kb\": %ld, \"total_cycles\": %llu, "
+                 "\"model_cycles\": %llu, \"fragments\": %llu, \"encode_errors\": %llu, "
+                 "\"send_failed\": %llu, \"deadline_fallbacks\": %llu}\n",
+                 static_cast<long long>(minute_), samples_.size(), rank(0.5), rank(0.99),
+                 static_cast<double>(samples_.back()) * 1e-6, resident_kb(),
+                 static_cast<unsigned long long>(c.cycles),
+                 static_cast<unsigned long long>(c.model_cycles),
+                 static_cast<unsigned long long>(c.fragments),
+                 static_cast<unsigned long long>(c.encode_errors),
+                 static_cast<unsigned long long>(c.send_failed),
+                 static_cast<unsigned long long>(c.fallback_deadline));
+    std::fflush(out_);
+    samples_.clear();
+  }
+
+ private:
+  static constexpr size_t kMaxSamples = 4096;  // 60 s at 10 Hz is 600
+  std::FILE* out_;
+  const runtime::RsuCycle& cycle_;
+  std::vector<int64_t> samples_;
+  int64_t minute_ = 0;
+};
+
+// Frame i of pass `pass`: recorded time and track ids moved on by whole
+// passes, so a loop of the recording is one long scene to the cycle.
+void shift_frame(const tracks::TrackFrame& in, int pass, double span_s, uint32_t id_span,
+                 tracks::TrackFrame* out) {
+  out->timestamp_s = in.timestamp_s + span_s * pass;
+  out->sequence = in.sequence;
+  out->num_tracks = std::clamp(in.num_tracks, 0, tracks::kMaxTracksPerFrame);
+  for (int t = 0; t < out->num_tracks; ++t) {
+    out->tracks[static_cast<size_t>(t)] = in.tracks[static_cast<size_t>(t)];
+    out->tracks[static_cast<size_t>(t)].id += id_span * static_cast<uint32_t>(pass);
+  }
+}
+
+}  // namespace
 
 int run_replay(const ReplayOptions& o) {
   std::string tracks_path = o.tracks, can_path = o.can_log;
@@ -53,52 +140,111 @@ int run_replay(const ReplayOptions& o) {
     log_event("tracks", std::to_string(csv.bad_rows + csv.non_finite + csv.duplicate_id) +
                             " rows dropped while loading " + tracks_path);
   }
-  auto can_source =
-      io::CandumpReplaySource::open(can_path, io::ReplayPacing::kAsFastAsPossible, &error);
-  if (!can_source) {
+  std::unique_ptr<io::CandumpReplaySource> can_source;
+  std::unique_ptr<io::CanLogTimeInput> signals;
+  // The signal input's counts summed over the passes.
+  nlohmann::json rejected_total = nlohmann::json::object();
+  io::CanFeedCounters feed_total;
+  const auto collect = [&]() {
+    if (!signals) return;
+    nlohmann::json now = can_codec_json(signals->codec());
+    for (int e = 0; e < static_cast<int>(io::CandumpError::kCount); ++e) {
+      const auto cause = static_cast<io::CandumpError>(e);
+      now[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
+    }
+    for (const auto& [key, n] : now.items()) {
+      rejected_total[key] = rejected_total.value(key, uint64_t{0}) + n.get<uint64_t>();
+    }
+    const io::CanFeedCounters& c = signals->counters();
+    feed_total.frames += c.frames;
+    feed_total.group_updates += c.group_updates;
+    feed_total.heartbeats += c.heartbeats;
+    feed_total.stale_updates += c.stale_updates;
+  };
+  // Each pass reads the controller's log from its start (start-up work, outside the cycle).
+  const auto open_signals = [&]() {
+    // The last pass's log goes first, so a soak's passes reuse its memory.
+    collect();
+    signals.reset();
+    can_source.reset();
+    auto source =
+        io::CandumpReplaySource::open(can_path, io::ReplayPacing::kAsFastAsPossible, &error);
+    if (!source) return false;
+    auto codec = load_codec(o.common.dbc, &error);
+    if (!codec) return false;
+    can_source = std::make_unique<io::CandumpReplaySource>(std::move(*source));
+    signals = std::make_unique<io::CanLogTimeInput>(can_source.get(), std::move(*codec));
+    return true;
+  };
+  if (!open_signals()) {
     log_event("error", error);
     return 1;
   }
-  auto codec = load_codec(o.common.dbc, &error);
-  if (!codec) {
-    log_event("error", error);
-    return 1;
-  }
-  io::CanLogTimeInput signals(&*can_source, std::move(*codec));
 
   const size_t frames = replay.frame_count();
   const size_t cycles =
       o.max_cycles > 0 ? std::min<size_t>(frames, static_cast<size_t>(o.max_cycles)) : frames;
+  const auto passes = static_cast<size_t>(std::max(o.loop, 1));
   const runtime::BoardProfile& board = service.board;
-  std::fprintf(
-      stderr, "i2x-rsu replay: %s, %zu cycles, board %s (N_max %d, MTU %d, deadline %d ms)\n",
-      tracks_path.c_str(), cycles, board.name.c_str(), board.n_max, board.mtu, board.deadline_ms);
+  std::fprintf(stderr,
+               "i2x-rsu replay: %s, %zu cycles, board %s (N_max %d, MTU %d, deadline %d ms)\n",
+               tracks_path.c_str(), cycles * passes, board.name.c_str(), board.n_max, board.mtu,
+               board.deadline_ms);
+  // A pass spans the recording plus one period; ids move past the largest.
+  const double span_s =
+      frames ? replay.frame(frames - 1).timestamp_s - replay.frame(0).timestamp_s + 0.1 : 0.0;
+  uint32_t max_id = 0;
+  for (size_t i = 0; i < frames; ++i) {
+    const tracks::TrackFrame& f = replay.frame(i);
+    for (int t = 0; t < f.num_tracks; ++t)
+      max_id = std::max(max_id, f.tracks[static_cast<size_t>(t)].id);
+  }
+  const uint32_t id_span = max_id + 1;
+  MinuteStats minutes(o.minute_stats, *service.cycle);
+  if (minutes.failed_to_open(o.minute_stats)) {
+    log_event("error", "--minute-stats " + o.minute_stats + ": cannot write");
+    return 1;
+  }
+  auto shifted = std::make_unique<tracks::TrackFrame>();
   install_stop_handlers();
   io::SignalSnapshot snapshot;
   const auto wall_start = std::chrono::steady_clock::now();
-  for (size_t i = 0; i < cycles && !stop_requested(); ++i) {
-    const tracks::TrackFrame& frame = replay.frame(i);
-    const auto time_ns = static_cast<int64_t>(std::llround(frame.timestamp_s * 1e9));
-    if (o.realtime) {
-      std::this_thread::sleep_until(wall_start + std::chrono::milliseconds(board.period_ms) *
-                                                     static_cast<int64_t>(i));
+  for (size_t pass = 0; pass < passes && !stop_requested(); ++pass) {
+    if (pass > 0 && !open_signals()) {
+      log_event("error", error);
+      return 1;
     }
-    const runtime::CycleResult r =
-        service.run_recorded(signals, frame, time_ns, i, cycles, &snapshot);
-    // Debug only, outside the cycle: the model's inputs and outputs of this cycle.
-    if (!o.dump_inputs.empty() &&
-        std::find(o.dump_cycles.begin(), o.dump_cycles.end(), i) != o.dump_cycles.end()) {
-      if (!r.used_model || !service.dump_inputs(o.dump_inputs, i)) {
-        log_event("dump", "cycle " + std::to_string(i) + " did not run the model: not dumped");
+    for (size_t i = 0; i < cycles && !stop_requested(); ++i) {
+      const size_t n = pass * cycles + i;
+      const tracks::TrackFrame& recorded = replay.frame(i);
+      shift_frame(recorded, static_cast<int>(pass), span_s, id_span, shifted.get());
+      const tracks::TrackFrame& frame = pass == 0 ? recorded : *shifted;
+      // The controller's log runs in its own time, every pass.
+      const auto time_ns = static_cast<int64_t>(std::llround(recorded.timestamp_s * 1e9));
+      if (o.realtime) {
+        std::this_thread::sleep_until(wall_start + std::chrono::milliseconds(board.period_ms) *
+                                                       static_cast<int64_t>(n));
+      }
+      const auto t0 = std::chrono::steady_clock::now();
+      const runtime::CycleResult r =
+          service.run_recorded(*signals, frame, time_ns, n, cycles * passes, &snapshot);
+      minutes.add(frame.timestamp_s - replay.frame(0).timestamp_s,
+                  std::chrono::duration_cast<std::chrono::nanoseconds>(
+                      std::chrono::steady_clock::now() - t0)
+                      .count());
+      // Debug only, outside the cycle: the model's inputs and outputs of this cycle.
+      if (!o.dump_inputs.empty() &&
+          std::find(o.dump_cycles.begin(), o.dump_cycles.end(), n) != o.dump_cycles.end()) {
+        if (!r.used_model || !service.dump_inputs(o.dump_inputs, n)) {
+          log_event("dump", "cycle " + std::to_string(n) + " did not run the model: not dumped");
+        }
       }
     }
   }
+  minutes.close();
 
-  nlohmann::json rejected = can_codec_json(signals.codec());
-  for (int e = 0; e < static_cast<int>(io::CandumpError::kCount); ++e) {
-    const auto cause = static_cast<io::CandumpError>(e);
-    rejected[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
-  }
+  collect();
+  nlohmann::json rejected = rejected_total;
   rejected["csv_bad_rows"] = csv.bad_rows;
   rejected["csv_non_finite"] = csv.non_finite;
   rejected["csv_duplicate_id"] = csv.duplicate_id;
@@ -108,9 +254,10 @@ int run_replay(const ReplayOptions& o) {
           {"mode", "replay"},
           {"tracks_file", tracks_path},
           {"can_log", can_path},
+          {"passes", passes},
           {"rejected", rejected},
       },
-      can_feed_signal_counts(signals.counters()));
+      can_feed_signal_counts(feed_total));
 }
 
 }  // namespace i2x::rsu_app

@@ -67,6 +67,10 @@ struct ReplayOptions {
   int max_cycles = 0;
   std::string dump_inputs;
   std::vector<size_t> dump_cycles;
+  // Soak: the recording this many times back to back (recorded time, track ids
+  // and payload cycles go on), and one JSON line per recorded minute.
+  int loop = 1;
+  std::string minute_stats;
 };
 
 struct LiveOptions {
