@@ -1,6 +1,8 @@
 // i2x-rsu: the roadside unit's prediction service.
 //
 //   i2x-rsu replay --recording DIR [common options] [--realtime]
+//                  [--loop N --minute-stats FILE]  (a soak: tests/soak/soak.py)
+//                  [--inject-stall CYCLE:MS]      (test only: a slow model run)
 //   i2x-rsu live   (--tracks-udp HOST:PORT | --tracks CSV)
 //                  (--can IFACE | --serial DEV[:BAUD] | --tscbm HOST:PORT) [common options]
 //   i2x-rsu live   --recording-clock --tracks CSV --can IFACE [common options]

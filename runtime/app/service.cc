@@ -335,7 +335,17 @@ runtime::CycleResult Service::run_recorded(io::CanLogTimeInput& signals,
 }
 
 void Service::note_deadline(size_t i, const runtime::CycleResult& r) {
+  if (r.deadline_event == runtime::DeadlineEvent::kNone) return;  // every cycle but a few
   const runtime::DeadlineMonitor& d = cycle->deadline();
+  // Step s of the monitor holds the model to its s-th size (see deadline_monitor.h).
+  std::string held = "size " + std::to_string(d.step());
+#ifdef I2X_HAVE_I2XTRAJ_RT
+  if (model.predictor && d.step() >= 1 &&
+      static_cast<size_t>(d.step()) <= model.predictor->variant_sizes().size()) {
+    held = "N_max " +
+           std::to_string(model.predictor->variant_sizes()[static_cast<size_t>(d.step() - 1)]);
+  }
+#endif
   const std::string at = "cycle " + std::to_string(i) + ": ";
   char slow[32];
   std::snprintf(slow, sizeof slow, "%.1f", static_cast<double>(d.last_slow_ns()) * 1e-6);
@@ -348,18 +358,16 @@ void Service::note_deadline(size_t i, const runtime::CycleResult& r) {
                                 " ms of the " + limit + "; the model goes on");
       return;
     case runtime::DeadlineEvent::kSlowdown:
-      log_event("deadline",
-                at + "a slowdown: model runs in a row overran the " + limit + " (last " +
-                    std::string(slow) + " ms): " +
-                    (d.step() == 0 ? std::string("constant velocity")
-                                   : "the model held to its size " + std::to_string(d.step())) +
-                    ", trying the model every " + std::to_string(d.probe_interval()) + " cycles");
+      log_event(
+          "deadline",
+          at + "a slowdown: model runs in a row overran the " + limit + " (last " +
+              std::string(slow) + " ms): " +
+              (d.step() == 0 ? std::string("constant velocity") : "the model held to " + held) +
+              ", trying the model every " + std::to_string(d.probe_interval()) + " cycles");
       return;
     case runtime::DeadlineEvent::kRecovered:
       log_event("deadline", at + "the model fits again (" +
-                                (d.step() == d.steps() ? std::string("full size")
-                                                       : "size " + std::to_string(d.step())) +
-                                ")");
+                                (d.step() == d.steps() ? std::string("full size") : held) + ")");
       return;
   }
 }
