@@ -220,15 +220,18 @@ Predictor* RsuCycle::predict(const PredictionRequest& request,
     size_cap_ = plan.size_cap;
   }
   ModelRun run;
-  const std::span<const int> sizes = model_->sizes();
-  run.hold_binds =
-      plan.size_cap >= 0 && static_cast<size_t>(plan.size_cap) < sizes.size() &&
-      static_cast<size_t>(sizes[static_cast<size_t>(plan.size_cap)]) < request.slots.size();
   const int64_t t_model = clock_->now_ns();
   run.predicted = model_->predict(request, out, scene_probabilities);
   run.model_ns = clock_->now_ns() - t_model;
   run.elapsed_ns = elapsed_ns;
   run.size_ran = model_->last_size();
+  // The hold left agents out when the model ran at the cap and more were asked
+  // for than it holds (a run below the cap had room to spare).
+  const std::span<const int> sizes = model_->sizes();
+  run.hold_binds =
+      plan.size_cap >= 0 && static_cast<size_t>(plan.size_cap) < sizes.size() &&
+      run.size_ran >= plan.size_cap &&
+      static_cast<size_t>(sizes[static_cast<size_t>(plan.size_cap)]) < request.slots.size();
   deadline_.record_model_run(plan, run);
   result->deadline_event = deadline_.last_event();
   if (run.predicted) return model_;
