@@ -2,7 +2,7 @@ i2x_library(i2x_runtime SOURCES src/cv_predictor.cc src/track_table.cc src/board
                           src/latency_recorder.cc src/deadline_monitor.cc
                           src/constant_velocity_predictor.cc src/rsu_cycle.cc
                           src/scene_builder.cc src/signal_heads.cc
-                          src/model_predictor.cc)
+                          src/model_predictor.cc src/cycle_clock.cc src/slowed_predictor.cc)
 # PREPROCESSING.md: no fused multiply-add, so float32 rounds as numpy does.
 set_source_files_properties(src/scene_builder.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 find_package(nlohmann_json 3 REQUIRED)
@@ -33,7 +33,8 @@ endif()
 
 find_package(nlohmann_json 3 REQUIRED)
 add_executable(i2x-rsu app/i2x_rsu_main.cc app/service.cc app/replay.cc app/live.cc
-                       app/recording_clock.cc app/systemd_notify.cc)
+                       app/recording_clock.cc app/systemd_notify.cc app/config_file.cc)
+target_include_directories(i2x-rsu SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 find_package(CLI11 CONFIG REQUIRED)
 target_link_libraries(i2x-rsu PRIVATE i2x_runtime nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(i2x-rsu PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -1,6 +1,8 @@
 // i2x-rsu: the roadside unit's prediction service.
 //
 //   i2x-rsu replay --recording DIR [common options] [--realtime]
+//                  [--loop N --minute-stats FILE]  (a soak: tests/soak/soak.py)
+//                  [--inject-stall CYCLE:MS]      (test only: a slow model run)
 //   i2x-rsu live   (--tracks-udp HOST:PORT | --tracks CSV)
 //                  (--can IFACE | --serial DEV[:BAUD] | --tscbm HOST:PORT) [common options]
 //   i2x-rsu live   --recording-clock --tracks CSV --can IFACE [common options]
@@ -26,6 +28,7 @@
 // This file is the CLI; service.h/.cc what every mode shares (the board, the
 // sinks, the model, the cycle, the summary); replay.cc, live.cc and
 // recording_clock.cc one mode each.
+#include "config_file.h"
 #include "service.h"
 
 using namespace i2x::rsu_app;
@@ -48,7 +51,15 @@ int main(int argc, char** argv) {
                 "Debug: write the model's input and output tensors of --dump-cycles to DIR");
   r->add_option("--dump-cycles", replay.dump_cycles, "Cycles (0-based) to dump, e.g. 50,150,300")
       ->delimiter(',');
+  r->add_option("--loop", replay.loop,
+                "Soak: replay the recording N times back to back (time, ids and cycles go on)")
+      ->check(CLI::Range(1, 100000));
+  r->add_option("--minute-stats", replay.minute_stats,
+                "Soak: one JSON line per recorded minute (latency quantiles, RSS, counters)");
   add_common_options(r, &replay.common);
+  r->add_option("--inject-stall", replay.common.inject_stalls,
+                "Test only: the model's run of cycle CYCLE (0-based) takes MS ms longer, "
+                "CYCLE:MS (repeatable)");
 
   LiveOptions live;
   CLI::App* l = app.add_subcommand("live", "Run at the board's period on live inputs");
@@ -65,6 +76,14 @@ int main(int argc, char** argv) {
               "on its timestamps, frames at their receive times (equals replay of what arrived)");
   add_common_options(l, &live.common);
 
+  // Strict before CLI11 reads it: unknown keys and syntax errors stop here.
+  if (const std::string config = config_path_of(argc, argv); !config.empty()) {
+    std::string error;
+    if (!check_config_file(config, app, &error)) {
+      log_event("error", "--config " + error);
+      return 2;
+    }
+  }
   CLI11_PARSE(app, argc, argv);
   if (r->parsed()) return run_replay(replay);
   if (l->parsed()) return run_live(live);
