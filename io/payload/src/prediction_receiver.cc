@@ -227,6 +227,7 @@ struct PredictionReceiver::Impl {
     config.max_modes = std::clamp(config.max_modes, 1, kMaxModes);
     config.max_steps = std::clamp(config.max_steps, 1, kMaxFutureSteps);
     config.max_agents = std::max(config.max_agents, 0);
+    config.jump_slack_ms = std::clamp<int64_t>(config.jump_slack_ms, 0, 86'400'000);
     for (int i = 0; i < n_slots; ++i) {
       slots[static_cast<size_t>(i)].agents.resize(static_cast<size_t>(config.max_agents));
     }
@@ -257,8 +258,11 @@ struct PredictionReceiver::Impl {
     constexpr int64_t kMinPeriodMs = 10;
     const int32_t d = cycle_diff(b.cycle, a.cycle);
     if (d <= 0) return false;
-    const int64_t allowed_ms =
-        std::max<int64_t>(0, (b.local_ns - a.local_ns) / 1'000'000) + config.jump_slack_ms;
+    int64_t elapsed_ns = 0;  // the caller's clock: saturate rather than trust it
+    if (__builtin_sub_overflow(b.local_ns, a.local_ns, &elapsed_ns)) {
+      elapsed_ns = b.local_ns > a.local_ns ? INT64_MAX : 0;
+    }
+    const int64_t allowed_ms = std::max<int64_t>(0, elapsed_ns / 1'000'000) + config.jump_slack_ms;
     // Both times are at most kMaxTimeMs (check()): the difference cannot overflow.
     const int64_t dt_ms = static_cast<int64_t>(b.time_ms) - static_cast<int64_t>(a.time_ms);
     return int64_t{d} * kMinPeriodMs <= allowed_ms && dt_ms >= -config.jump_slack_ms &&
