@@ -9,3 +9,12 @@ foreach(kernel binary copy elementwise f32_gemm gather gatv2 layer_norm reduce s
 endforeach()
 i2x_test(kernel_matmul_test SOURCES src/matmul_test.cc DEPS i2x_kernels i2x_allocation_counter
          LABELS unit)
+
+# The integer kernels of the fixed-point path (README.md): header-only scalar
+# references, each tested bit for bit against an independent reference.
+foreach(kernel q_fixedpoint
+        )
+  i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
+endforeach()
+# Every test of this folder is also labelled by the component: ctest -L kernels.
+set_property(DIRECTORY APPEND PROPERTY LABELS kernels)
