@@ -40,14 +40,15 @@ void q_rescale(int64_t n, const TIn* x, QuantizedMultiplier m, TOut* y) {
 // default rounding mode). One IEEE multiplication and one rounding to an
 // integer give the same bits on every IEEE-754 target (the product has no
 // other operation to be contracted with). NaN gives 0; NaN, +-inf and values
-// beyond the range saturate and are counted in the return value.
+// that would round beyond the range saturate and are counted in the return
+// value.
 template <class T>
 int64_t q_quantize(int64_t n, const float* x, float inv_scale, T* y) {
-  constexpr float kMax = static_cast<float>(kQMax<T>);
+  constexpr float kLimit = static_cast<float>(kQMax<T>) + 0.5f;  // exact in float
   int64_t saturated = 0;
   for (int64_t i = 0; i < n; ++i) {
     const float v = x[i] * inv_scale;
-    if (!(v >= -kMax && v <= kMax)) {  // NaN lands here too
+    if (!(v > -kLimit && v < kLimit)) {  // would round beyond the range; NaN lands here too
       ++saturated;
       y[i] = std::isnan(v) ? T{0} : static_cast<T>(v > 0 ? kQMax<T> : -kQMax<T>);
       continue;
