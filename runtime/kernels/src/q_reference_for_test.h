@@ -50,3 +50,18 @@ inline int32_t mbqm(int32_t x, int32_t multiplier, int shift) {
 inline int64_t sat(int64_t x, int64_t max) { return clamp(x, -max, max); }
 
 }  // namespace i2x::kernels::qref
+
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace i2x::kernels::qref {
+
+// A measured number (not a bound) in the test's output and XML.
+inline void report(const char* name, double value) {
+  ::testing::Test::RecordProperty(name, std::to_string(value));
+  std::printf("[ measured ] %s = %.6g\n", name, value);
+}
+
+}  // namespace i2x::kernels::qref
