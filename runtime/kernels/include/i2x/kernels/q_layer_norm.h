@@ -64,7 +64,7 @@ inline int32_t q_layer_norm_beta(double beta, double scale_y) {
   return b >= kMax ? kQMax<int32_t> : (b <= -kMax ? -kQMax<int32_t> : std::lround(b));
 }
 
-// The normalised row z (Q15.16, |z_i| <= sqrt(n) * 2^16 < 2^21) of x[0, n).
+// The normalised row z (Q15.16, |z_i| <= sqrt(2n) * 2^16 < 2^22) of x[0, n), n in [1, 1024].
 template <class T>
 void q_layer_norm_z(int64_t n, const T* x, int64_t epsilon, int32_t* z) {
   int64_t sum = 0;  // |sum| <= 2^15 n
@@ -99,6 +99,7 @@ void q_layer_norm_z(int64_t n, const T* x, int64_t epsilon, int32_t* z) {
 template <class TIn, class TOut>
 bool q_layer_norm(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p, TOut* y) {
   if (inner > kQLayerNormMaxInner) return false;
+  if (inner <= 0) return true;  // no element: nothing to write (and no division by 0)
   int32_t z[kQLayerNormMaxInner];
   for (int64_t o = 0; o < outer; ++o) {
     q_layer_norm_z(inner, x + o * inner, p.epsilon, z);
