@@ -12,9 +12,13 @@
 #include <vector>
 
 #include "q_reference_for_test.h"
+#include "q_softmax_reference_for_test.h"
 
 namespace i2x::kernels {
 namespace {
+
+using qref::reference_exp;
+using qref::reference_row;
 
 TEST(QSoftmax, EveryExpTableEntryIsCorrectlyRounded) {
   // double's exp is within 1e-16 relative: 2e-7 units at 2^31.
@@ -29,13 +33,6 @@ TEST(QSoftmax, EveryExpTableEntryIsCorrectlyRounded) {
     EXPECT_LE(std::abs(kQExpHigh[i] - high), 0.5 + 1e-6) << i;
     EXPECT_LE(std::abs(kQExpLow[i] - low), 0.5 + 1e-6) << i;
   }
-}
-
-int32_t reference_exp(int64_t t) {
-  if (t >= 65536) return 0;
-  if (t < 0) t = 0;
-  const int64_t product = int64_t{kQExpHigh[t / 256]} * kQExpLow[t % 256];
-  return static_cast<int32_t>(qref::floor_div(product + qref::pow2(30), qref::pow2(31)));
 }
 
 // Over every argument: the reference's bits, and within 2 units of
@@ -56,45 +53,6 @@ TEST(QSoftmax, TableExpOverItsWholeDomain) {
   EXPECT_EQ(q_exp_neg_q4_12(-5), q_exp_neg_q4_12(0));
   EXPECT_EQ(q_exp_neg_q4_12(0), 2147483646);
   qref::report("exp_worst_error_q31_units", worst);
-}
-
-// The softmax of one row written out from the header's definition.
-template <class T>
-std::vector<int16_t> reference_row(const std::vector<T>& x, const std::vector<uint8_t>& keep,
-                                   const QSoftmax& p) {
-  const size_t n = x.size();
-  bool any = false;
-  int64_t max = -qref::pow2(40);
-  for (size_t i = 0; i < n; ++i) {
-    if (keep.empty() || keep[i] != 0) {
-      any = true;
-      max = std::max<int64_t>(max, x[i]);
-    }
-  }
-  std::vector<int64_t> e(n);
-  int64_t sum = 0;
-  for (size_t i = 0; i < n; ++i) {
-    if (!any) {
-      e[i] = reference_exp(0);
-    } else if (!keep.empty() && keep[i] == 0) {
-      e[i] = 0;
-    } else {
-      e[i] = reference_exp(
-          qref::mbqm(static_cast<int32_t>(max - x[i]), p.to_arg.multiplier, p.to_arg.shift));
-    }
-    sum += e[i];
-  }
-  int bits = 0;
-  while (qref::pow2(bits) <= sum) ++bits;
-  const int k = bits > 31 ? bits - 31 : 0;
-  const int64_t s32 = qref::floor_div(sum, qref::pow2(k));
-  const int64_t r = qref::floor_div(32767 * qref::pow2(46), s32);
-  std::vector<int16_t> y(n);
-  for (size_t i = 0; i < n; ++i) {
-    const int32_t high = qref::srdhm(static_cast<int32_t>(e[i]), static_cast<int32_t>(r));
-    y[i] = static_cast<int16_t>(qref::sat(qref::rdbpot(high, 15 + k), 32767));
-  }
-  return y;
 }
 
 // The float softmax of the dequantized row, masked keys excluded; a fully
