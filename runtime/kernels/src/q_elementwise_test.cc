@@ -53,11 +53,13 @@ void check_add(uint32_t seed, bool subtract) {
       for (int64_t c = 0; c < cols; ++c) {
         const int32_t x = a[static_cast<size_t>(r * cols + c)];
         const int32_t z = b[static_cast<size_t>(r * s.strides[1][0] + c * s.strides[1][1])];
-        const int32_t ta = qref::mbqm(qref::shl_saturated(x, p.left_shift), p.a.multiplier, p.a.shift);
-        const int32_t tb = qref::mbqm(qref::shl_saturated(z, p.left_shift), p.b.multiplier, p.b.shift);
-        const int64_t want = qref::sat(qref::mbqm(static_cast<int32_t>(int64_t{ta} + tb),
-                                                  p.out.multiplier, p.out.shift),
-                                       kQMax<TY>);
+        const int32_t ta =
+            qref::mbqm(qref::shl_saturated(x, p.left_shift), p.a.multiplier, p.a.shift);
+        const int32_t tb =
+            qref::mbqm(qref::shl_saturated(z, p.left_shift), p.b.multiplier, p.b.shift);
+        const int64_t want = qref::sat(
+            qref::mbqm(static_cast<int32_t>(int64_t{ta} + tb), p.out.multiplier, p.out.shift),
+            kQMax<TY>);
         const TY got = y[static_cast<size_t>(r * cols + c)];
         ASSERT_EQ(got, want) << trial << " at " << r << "," << c;
         // Each operand's term is exact to 2^-(L-1) units; the output's

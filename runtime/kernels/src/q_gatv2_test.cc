@@ -75,7 +75,8 @@ struct Case {
       widest = std::max(widest, 4.0 * sum * s_w.back());
     }
     s_score = widest / 4 / 32767;  // a quarter of it: saturation is possible, rarely met
-    for (int h = 0; h < kH; ++h) score_requant.push_back(quantize_multiplier(s_z * s_w[h] / s_score));
+    for (int h = 0; h < kH; ++h)
+      score_requant.push_back(quantize_multiplier(s_z * s_w[h] / s_score));
     p.query_to_wide = quantize_multiplier(s_q * 256 / s_z);
     p.key_to_wide[0] = quantize_multiplier(s_k[0] * 256 / s_z);
     p.key_to_wide[1] = quantize_multiplier(s_k[1] * 256 / s_z);
@@ -156,7 +157,8 @@ struct Case {
       for (int64_t j = 0; j < q; ++j) {
         std::vector<std::vector<int16_t>> scores(kH, std::vector<int16_t>(keys));
         std::vector<uint8_t> keep(static_cast<size_t>(keys));
-        std::vector<std::vector<int64_t>> v(static_cast<size_t>(keys), std::vector<int64_t>(2 * kD));
+        std::vector<std::vector<int64_t>> v(static_cast<size_t>(keys),
+                                            std::vector<int64_t>(2 * kD));
         for (int64_t n = 0; n < keys; ++n) {
           const int64_t row = row_of(i, n);
           const bool ok = row >= 0 && row < rows;
@@ -165,9 +167,9 @@ struct Case {
             const int64_t k0 = ok ? key_src[static_cast<size_t>((row * q + j) * kD + d)] : 0;
             const int64_t k1 = second_key ? key_edge[static_cast<size_t>((i * e + n) * kD + d)] : 0;
             const int64_t x = query[static_cast<size_t>((i * q + j) * kD + d)];
-            int64_t w = qref::sat(mbqm(x, p.query_to_wide) + mbqm(k0, p.key_to_wide[0]) +
-                                      mbqm(k1, p.key_to_wide[1]),
-                                  qref::kInt32Max);
+            int64_t w = qref::sat(
+                mbqm(x, p.query_to_wide) + mbqm(k0, p.key_to_wide[0]) + mbqm(k1, p.key_to_wide[1]),
+                qref::kInt32Max);
             if (w < 0) w = mbqm(w, p.alpha);
             z[static_cast<size_t>(d)] = qref::sat(qref::rdbpot(w, 8), 32767);
             v[static_cast<size_t>(n)][static_cast<size_t>(d)] =
@@ -193,12 +195,12 @@ struct Case {
           int64_t u[2] = {0, 0};
           for (int64_t n = 0; n < keys; ++n) {
             for (int t = 0; t < 2; ++t) {
-              u[t] += a[static_cast<size_t>(n)] * v[static_cast<size_t>(n)][static_cast<size_t>(t * kD + d)];
+              u[t] += a[static_cast<size_t>(n)] *
+                      v[static_cast<size_t>(n)][static_cast<size_t>(t * kD + d)];
             }
           }
-          const int64_t w =
-              qref::sat(mbqm(u[0], p.value_to_wide[0]) + mbqm(u[1], p.value_to_wide[1]),
-                        qref::kInt32Max);
+          const int64_t w = qref::sat(
+              mbqm(u[0], p.value_to_wide[0]) + mbqm(u[1], p.value_to_wide[1]), qref::kInt32Max);
           out[static_cast<size_t>((i * q + j) * kD + d)] =
               static_cast<int16_t>(qref::sat(qref::rdbpot(w, 8), 32767));
         }

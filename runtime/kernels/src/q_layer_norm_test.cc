@@ -53,7 +53,9 @@ struct Norm {
   int64_t epsilon;
   std::vector<QuantizedMultiplier> gamma;
   std::vector<int32_t> beta;
-  QLayerNorm params() const { return {epsilon, gamma.data(), beta.empty() ? nullptr : beta.data()}; }
+  QLayerNorm params() const {
+    return {epsilon, gamma.data(), beta.empty() ? nullptr : beta.data()};
+  }
 };
 
 template <class TIn, class TOut>

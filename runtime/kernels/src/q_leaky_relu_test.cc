@@ -18,7 +18,7 @@ struct Case {
 };
 // Same scale, the model's slope 0.2 and ONNX's default 0.01, slope 0 (ReLU),
 // an output scale that grows or shrinks the range (saturating), slope 1.
-const Case kCases[] = {{1.0, 1.0, 0.2},   {1.0, 1.0, 0.01}, {1.0, 1.0, 0.0},  {0.01, 0.02, 0.2},
+const Case kCases[] = {{1.0, 1.0, 0.2},   {1.0, 1.0, 0.01}, {1.0, 1.0, 0.0}, {0.01, 0.02, 0.2},
                        {0.02, 0.01, 0.2}, {1.0, 3.0, 0.5},  {1.0, 1.0, 1.0}, {0.001, 0.256, 0.2}};
 
 template <class TIn, class TOut>

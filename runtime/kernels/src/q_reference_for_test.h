@@ -4,8 +4,12 @@
 // kernel's test compares against the definition rather than against itself.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <cstdint>
+#include <cstdio>
 #include <limits>
+#include <string>
 
 namespace i2x::kernels::qref {
 
@@ -48,15 +52,6 @@ inline int32_t mbqm(int32_t x, int32_t multiplier, int shift) {
 
 // The symmetric saturation to [-max, max].
 inline int64_t sat(int64_t x, int64_t max) { return clamp(x, -max, max); }
-
-}  // namespace i2x::kernels::qref
-
-#include <cstdio>
-#include <string>
-
-#include <gtest/gtest.h>
-
-namespace i2x::kernels::qref {
 
 // A measured number (not a bound) in the test's output and XML.
 inline void report(const char* name, double value) {

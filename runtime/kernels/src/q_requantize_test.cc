@@ -16,7 +16,7 @@ namespace i2x::kernels {
 namespace {
 
 // Scales from a 256x reduction to a 256x growth, normalised edges and a negative.
-const double kReals[] = {1.0 / 256, 0.0078125, 0.1, 0.3333333, 0.5, 0.9999, 1.0,
+const double kReals[] = {1.0 / 256, 0.0078125, 0.1,           0.3333333,     0.5,   0.9999, 1.0,
                          1.7,       3.0,       127.0 / 32767, 32767.0 / 127, 255.9, -0.75};
 
 template <class TIn, class TOut>
@@ -34,7 +34,7 @@ void check_every_input(double real) {
     high |= y[i] == kQMax<TOut>;
   }
   // Growing the range saturates at both ends, never at -kQMax - 1.
-  if (std::abs(real) * kQMax<TIn> > kQMax<TOut> + 1) {
+  if (std::abs(real) * kQMax < TIn >> kQMax<TOut> + 1) {
     EXPECT_TRUE(low && high) << real;
   }
 }
@@ -101,8 +101,8 @@ TEST(QRequantize, PerChannelMultipliersOnRandomAccumulators) {
 }
 
 TEST(QRequantize, QuantizeRoundsTiesToEvenSaturatesAndCounts) {
-  const float x[] = {0.5f, 1.5f, 2.5f, -0.5f, -1.5f, 126.4f, 126.6f, 127.4f, 127.5f, -1e9f,
-                     NAN,  INFINITY, -INFINITY, -127.0f, 0.0f};
+  const float x[] = {0.5f,   1.5f,  2.5f, -0.5f,    -1.5f,     126.4f,  126.6f, 127.4f,
+                     127.5f, -1e9f, NAN,  INFINITY, -INFINITY, -127.0f, 0.0f};
   int8_t y[std::size(x)];
   const int64_t saturated = q_quantize<int8_t>(std::size(x), x, 1.0f, y);
   const int8_t want[] = {0, 2, 2, 0, -2, 126, 127, 127, 127, -127, 0, 127, -127, -127, 0};

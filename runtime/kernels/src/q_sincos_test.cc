@@ -70,8 +70,8 @@ TEST(QSinCos, PhaseMapMatchesTheReferenceAndWrapsNegativeInputs) {
     ASSERT_GE(p.multiplier, 1 << 30);
     for (int j = 0; j < 50; ++j) {
       const int32_t x = any(rng) >> (j % 32);
-      const int64_t want = qref::floor_div(int64_t{x} * p.multiplier + qref::pow2(p.shift - 1),
-                                           qref::pow2(p.shift));
+      const int64_t want =
+          qref::floor_div(int64_t{x} * p.multiplier + qref::pow2(p.shift - 1), qref::pow2(p.shift));
       ASSERT_EQ(q_phase(x, p), static_cast<uint32_t>(((want % 65536) + 65536) % 65536))
           << x << " " << p.multiplier << " " << p.shift;
     }

@@ -53,8 +53,8 @@ struct GemmCase {
           ASSERT_EQ(got, TC{99}) << "wrote outside C at " << i << "," << j;
           continue;
         }
-        ASSERT_EQ(got, reference(i, j)) << "at " << i << "," << j << " of " << p.m << "x" << p.n
-                                        << "x" << p.k;
+        ASSERT_EQ(got, reference(i, j))
+            << "at " << i << "," << j << " of " << p.m << "x" << p.n << "x" << p.k;
       }
     }
   }
@@ -72,8 +72,8 @@ GemmCase<TA, TC> random_case(std::mt19937* rng, const Problem& p, int variant) {
   for (int8_t& x : c.b) x = static_cast<int8_t>(wv(*rng));
   // Per-channel scales as calibration gives them: the sum's scale over the output's.
   std::uniform_real_distribution<double> ratio(0.2, 5.0);
-  const double typical = std::sqrt(static_cast<double>(std::max<int64_t>(p.k, 1))) *
-                         kQMax<TA> * 127.0 / kQMax<TC> / 3.0;
+  const double typical = std::sqrt(static_cast<double>(std::max<int64_t>(p.k, 1))) * kQMax<TA> *
+                         127.0 / kQMax<TC> / 3.0;
   for (int64_t j = 0; j < std::max<int64_t>(p.n, 1); ++j) {
     c.requant.push_back(quantize_multiplier(ratio(*rng) / typical));
   }
@@ -102,9 +102,9 @@ template <class TA, class TC>
 void check_random_shapes(uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int64_t> dim(1, 40);
-  std::vector<Problem> problems = {{0, 5, 3, 3, 5, 5},  {4, 0, 3, 3, 1, 1}, {3, 4, 0, 1, 4, 4},
-                                   {1, 1, 1, 1, 1, 1},  {7, 17, 64, 64, 17, 17},
-                                   {6, 64, 64, 70, 80, 66}, {5, 3, 192, 200, 3, 3}};
+  std::vector<Problem> problems = {
+      {0, 5, 3, 3, 5, 5},      {4, 0, 3, 3, 1, 1},      {3, 4, 0, 1, 4, 4},    {1, 1, 1, 1, 1, 1},
+      {7, 17, 64, 64, 17, 17}, {6, 64, 64, 70, 80, 66}, {5, 3, 192, 200, 3, 3}};
   for (int i = 0; i < 60; ++i) {
     const int64_t m = dim(rng), n = dim(rng), k = dim(rng) * (i % 5 == 0 ? 5 : 1);
     problems.push_back({m, n, k, k + i % 3, n + i % 4, n + i % 2});

@@ -126,10 +126,10 @@ int64_t q_gatv2_attention(const QGatv2Shape& s, const TQ* query, const QGatv2Ope
         k1 = k1 != nullptr ? k1 : kKeyZeros;
         int16_t z[D];
         for (int d = 0; d < D; ++d) {
-          int32_t w = detail::q_sum_saturated(
-              multiply_by_quantized_multiplier(qrow[d], p.query_to_wide),
-              multiply_by_quantized_multiplier(k0[d], p.key_to_wide[0]),
-              multiply_by_quantized_multiplier(k1[d], p.key_to_wide[1]));
+          int32_t w =
+              detail::q_sum_saturated(multiply_by_quantized_multiplier(qrow[d], p.query_to_wide),
+                                      multiply_by_quantized_multiplier(k0[d], p.key_to_wide[0]),
+                                      multiply_by_quantized_multiplier(k1[d], p.key_to_wide[1]));
           if (w < 0) w = multiply_by_quantized_multiplier(w, p.alpha);
           z[d] = saturate_symmetric<int16_t>(rounding_divide_by_pot(w, 8));
         }
@@ -143,8 +143,8 @@ int64_t q_gatv2_attention(const QGatv2Shape& s, const TQ* query, const QGatv2Ope
           }
           weights[h][e] = saturate_symmetric<int16_t>(score);
         }
-        keep[e] = mask == nullptr || mask[b * s.mask_stride[0] + q * s.mask_stride[1] +
-                                          e * s.mask_stride[2]] != 0;
+        keep[e] = mask == nullptr ||
+                  mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
       }
       for (int h = 0; h < H; ++h) {
         q_softmax_row(keys, weights[h], 1, keep, 1, p.softmax, weights[h], 1);
@@ -152,7 +152,8 @@ int64_t q_gatv2_attention(const QGatv2Shape& s, const TQ* query, const QGatv2Ope
       int32_t u[2][D] = {};
       for (int64_t e = 0; e < keys; ++e) {
         for (int v = 0; v < 2; ++v) {
-          const TV* row = v < ops.value_count ? detail::q_gatv2_row(ops.value[v], b, q, e) : nullptr;
+          const TV* row =
+              v < ops.value_count ? detail::q_gatv2_row(ops.value[v], b, q, e) : nullptr;
           row = row != nullptr ? row : kValueZeros;
           for (int d = 0; d < D; ++d) u[v][d] += int32_t{weights[d / kHeadDim][e]} * row[d];
         }

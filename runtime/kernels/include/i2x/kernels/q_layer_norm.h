@@ -82,10 +82,10 @@ void q_layer_norm_z(int64_t n, const T* x, int64_t epsilon, int32_t* z) {
   }
   int bits = 0;  // bit width of v, <= 53
   while (bits < 64 && (v >> bits) != 0) ++bits;
-  const int m = (62 - bits) / 2;                               // v * 4^m in [2^60, 2^62)
-  const int64_t root = q_isqrt(v << (2 * m));                  // [2^30, 2^31)
-  const int64_t inv = (int64_t{1} << 61) / root;               // (2^30, 2^31]
-  const int shift = 45 - m;                                    // [15, 41]
+  const int m = (62 - bits) / 2;                  // v * 4^m in [2^60, 2^62)
+  const int64_t root = q_isqrt(v << (2 * m));     // [2^30, 2^31)
+  const int64_t inv = (int64_t{1} << 61) / root;  // (2^30, 2^31]
+  const int shift = 45 - m;                       // [15, 41]
   for (int64_t i = 0; i < n; ++i) {
     const int64_t d = n * x[i] - sum;
     const int64_t product = d * inv;  // |d| < 2^27, inv <= 2^31: < 2^58

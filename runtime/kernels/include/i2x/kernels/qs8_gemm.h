@@ -22,8 +22,8 @@ namespace i2x::kernels {
 // it at generation time (the reference sums in int64 and saturates, so even
 // beyond it nothing is undefined).
 template <class TA>
-inline constexpr int64_t kQGemmMaxK =
-    int64_t{2147483647} / (int64_t{128} * (int64_t{kQMax<TA>} + 1));
+inline constexpr int64_t kQGemmMaxK = int64_t{2147483647} /
+                                      (int64_t{128} * (int64_t{kQMax<TA>} + 1));
 
 struct QGemmEpilogue {
   const int32_t* bias = nullptr;  // null: no bias
@@ -58,8 +58,8 @@ inline TC q_gemm_epilogue(int64_t sum, int64_t i, int64_t j, const QGemmEpilogue
 // here, and within int32 for k <= kQGemmMaxK<TA>), so any summation order,
 // blocking or SIMD split of K gives the same bits. M, N or K may be 0.
 template <class TA, class TC>
-void q_gemm(int64_t m, int64_t n, int64_t k, const TA* a, int64_t lda, const int8_t* b,
-            int64_t ldb, TC* c, int64_t ldc, const QGemmEpilogue& e) {
+void q_gemm(int64_t m, int64_t n, int64_t k, const TA* a, int64_t lda, const int8_t* b, int64_t ldb,
+            TC* c, int64_t ldc, const QGemmEpilogue& e) {
   for (int64_t i = 0; i < m; ++i) {
     for (int64_t j = 0; j < n; ++j) {
       int64_t sum = 0;
