@@ -22,6 +22,7 @@ template <class T>
 std::vector<int16_t> reference_row(const std::vector<T>& x, const std::vector<uint8_t>& keep,
                                    const QSoftmax& p) {
   const size_t n = x.size();
+  if (n == 0) return {};
   bool any = false;
   int64_t max = -pow2(40);
   for (size_t i = 0; i < n; ++i) {
