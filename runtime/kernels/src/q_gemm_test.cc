@@ -3,7 +3,7 @@
 // and zero-size axes, strides beyond the row length, every epilogue, per
 // channel and per tensor, int8 and int16 activations, and at the extremes
 // where the int32 sum is at its largest.
-#include "i2x/kernels/qs8_gemm.h"
+#include "i2x/kernels/q_gemm.h"
 
 #include <gtest/gtest.h>
 
