@@ -18,3 +18,5 @@ foreach(kernel q_fixedpoint q_requantize q_leaky_relu q_gemm q_softmax q_layer_n
 endforeach()
 # Every test of this folder is also labelled by the component: ctest -L kernels.
 set_property(DIRECTORY APPEND PROPERTY LABELS kernels)
+# The kernels' golden bits, the same on the host and under qemu-aarch64 / qemu-arm.
+i2x_test(kernel_q_golden_test SOURCES src/q_golden_test.cc DEPS i2x_kernels LABELS golden)
