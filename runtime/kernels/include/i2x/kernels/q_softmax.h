@@ -115,8 +115,11 @@ inline QSoftmax q_softmax_params(double scale_x) { return {quantize_multiplier(s
 // (the largest kept key alone gives e = 2^31 - 2, so S >= 2^30);
 // r = floor(32767 * 2^46 / s32), in (2^30, 2^31); y_i =
 // saturate(rounding_divide_by_pot(SRDHM(e_i, r), 15 + k)), double rounding
-// as multiply_by_quantized_multiplier. n <= kQSoftmaxMaxAxis; n = 0 writes
-// nothing. Sum of a row's y is at most 32767 + n (each rounding adds < 1).
+// as multiply_by_quantized_multiplier. n <= kQSoftmaxMaxAxis (the generator
+// checks it; beyond, the shift clamps and the row is not normalised); n = 0
+// writes nothing. y may be x (in place: x_i is read before y_i is written,
+// and no earlier x_j after). Sum of a row's y is at most 32767 + n (each
+// rounding adds < 1).
 template <class T>
 void q_softmax_row(int64_t n, const T* x, int64_t x_stride, const uint8_t* keep,
                    int64_t keep_stride, const QSoftmax& p, int16_t* y, int64_t y_stride) {
