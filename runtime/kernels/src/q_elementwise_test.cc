@@ -110,7 +110,7 @@ TEST(QElementwise, ConcatOperandIsRescaledIntoItsColumns) {
     EXPECT_EQ(y[r][0], 0);
     EXPECT_EQ(y[r][4], 0);
     for (int c = 0; c < 3; ++c) {
-      EXPECT_EQ(y[r][c + 1], qref::sat(qref::mbqm(x[r][c], m.multiplier, m.shift), 127));
+      EXPECT_EQ(y[r][c + 1], qref::sat(qref::mbqm_small(x[r][c], m.multiplier, m.shift), 127));
     }
   }
   EXPECT_EQ(y[0][3], 127);

@@ -117,6 +117,34 @@ TEST(QFixedPoint, DoubleRoundingIsWithinOneUnitOfSingleRounding) {
   EXPECT_GT(differ, 0);
 }
 
+// The small-input form over every int16 for every shape of multiplier and
+// every shift: the reference's bits, and within 0.5 + 2^-(h+1) units of
+// x * m * 2^(shift - 31) (exact: floor division of the int64 product).
+TEST(QFixedPoint, MultiplySmallHasGuardBitsForEveryShift) {
+  for (int32_t m : kMultipliers) {
+    for (int shift = -31; shift <= 30; ++shift) {
+      const QuantizedMultiplier q{m, shift};
+      const int32_t h = small_multiplier_headroom(q);
+      ASSERT_GE(h, 0);
+      ASSERT_LE(h, 15);
+      for (int32_t x = -32768; x <= 32767; x += (shift > -20 && shift < 10) ? 1 : 97) {
+        const int32_t got = multiply_small_by_quantized_multiplier(x, q);
+        ASSERT_EQ(got, qref::mbqm_small(x, m, shift)) << x << " * " << m << " shift " << shift;
+        if (shift > 15) continue;  // the product saturates int32: nothing to compare
+        // |got - x m 2^(shift-31)| * 2^(h+1) * 2^(31-shift) <= 2^(h+31-shift) + 2^(31-shift)
+        const int n = 31 - shift;                // x m / 2^n, n in [16, 62]
+        const int64_t product = int64_t{x} * m;  // < 2^46
+        if (n >= 47) {
+          ASSERT_LE(std::llabs(got), 1) << x << " shift " << shift;  // |x m / 2^n| < 1/2
+          continue;
+        }
+        const int64_t diff = std::llabs(int64_t{got} * qref::pow2(n) - product);  // < 2^47
+        ASSERT_LE(2 * diff, qref::pow2(n) + qref::pow2(n - h)) << x << " * " << m << " " << shift;
+      }
+    }
+  }
+}
+
 TEST(QFixedPoint, QuantizeMultiplierEncodesTheRealToHalfAUnit) {
   std::mt19937 rng(6);
   std::uniform_real_distribution<double> mantissa(0.5, 1.0);

@@ -243,9 +243,9 @@ uint64_t gatv2_hash() {
 
 TEST(QGolden, EveryKernelGivesTheCommittedBits) {
   EXPECT_EQ(fixedpoint_hash(), 0xeae1595720aa4516u);
-  EXPECT_EQ(requantize_hash(), 0xe1030547bcc909b7u);
+  EXPECT_EQ(requantize_hash(), 0xcf044b254e3f2d39u);
   EXPECT_EQ(gemm_hash(), 0x47e07f2fe4f99ba4u);
-  EXPECT_EQ(activation_hash(), 0x245b91d6b92cf668u);
+  EXPECT_EQ(activation_hash(), 0xfbd055d176b149c8u);
   EXPECT_EQ(softmax_layer_norm_hash(), 0xa81d8d1907434633u);
   EXPECT_EQ(elementwise_hash(), 0xee522cac583749acu);
   EXPECT_EQ(gatv2_hash(), 0x8760e56cd1400ed8u);

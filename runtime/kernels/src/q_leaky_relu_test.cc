@@ -1,6 +1,6 @@
 // Integer LeakyReLU over every int8 and int16 input for several slopes and
-// scale ratios, against the int64 reference and within one unit of the exact
-// real result.
+// scale ratios, against the int64 reference and within half a unit (plus the
+// guard bits' 2^-16) of the exact real result.
 #include "i2x/kernels/q_leaky_relu.h"
 
 #include <gtest/gtest.h>
@@ -30,12 +30,14 @@ void check_every_input(const Case& c) {
   q_leaky_relu(static_cast<int64_t>(x.size()), x.data(), p, y.data());
   for (size_t i = 0; i < x.size(); ++i) {
     const QuantizedMultiplier& m = x[i] >= 0 ? p.positive : p.negative;
-    const int64_t want = qref::sat(qref::mbqm(x[i], m.multiplier, m.shift), kQMax<TOut>);
+    const int64_t want = qref::sat(qref::mbqm_small(x[i], m.multiplier, m.shift), kQMax<TOut>);
     ASSERT_EQ(y[i], want) << int{x[i]} << " alpha " << c.alpha;
-    // Within one unit of the real value (double rounding), saturated.
+    // Within 0.5 + 2^-(h+1) units of the real value (the guard bits), plus
+    // the multiplier's own 2^-31 relative error (under 1e-5 units here).
     const double real = (x[i] >= 0 ? x[i] : x[i] * c.alpha) * c.scale_x / c.scale_y;
     const double clamped = std::fmax(-kQMax<TOut>, std::fmin(kQMax<TOut>, real));
-    ASSERT_LE(std::abs(y[i] - clamped), 1.0 + 1e-6) << int{x[i]} << " alpha " << c.alpha;
+    const double bound = 0.5 + std::ldexp(1.0, -small_multiplier_headroom(m) - 1) + 1e-5;
+    ASSERT_LE(std::abs(y[i] - clamped), bound) << int{x[i]} << " alpha " << c.alpha;
   }
 }
 
@@ -54,10 +56,11 @@ TEST(QLeakyRelu, IdentityScalesKeepPositivesExactly) {
   const QLeakyRelu p = q_leaky_relu_params(0.5, 0.5, 0.2);
   for (int32_t x = 0; x <= 32767; ++x) ASSERT_EQ(q_leaky_relu_one<int16_t>(x, p), x);
   EXPECT_EQ(q_leaky_relu_one<int16_t>(-5, p), -1);
-  // Double rounding, as documented: -8 * 0.2 = -1.6 is -6.4 / 4, the first
-  // rounding gives -6, the second -1.5 -> -1 (ties up): one unit from -2.
-  EXPECT_EQ(q_leaky_relu_one<int16_t>(-8, p), -1);
-  EXPECT_EQ(q_leaky_relu_one<int16_t>(-13, p), -2);  // -2.6: -10.4 -> -10 -> -2.5 -> -2
+  // The guard bits at work: -8 * 0.2 = -1.6 would be -6.4 / 4 without them,
+  // rounded twice to -1; with 15 more bits it rounds once, to -2.
+  EXPECT_EQ(q_leaky_relu_one<int16_t>(-8, p), -2);
+  EXPECT_EQ(q_leaky_relu_one<int16_t>(-13, p), -3);                 // -2.6
+  EXPECT_EQ(multiply_by_quantized_multiplier(-8, p.negative), -1);  // the plain form
   q_leaky_relu<int8_t, int8_t>(0, nullptr, p, nullptr);
 }
 

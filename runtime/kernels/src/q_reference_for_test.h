@@ -50,6 +50,16 @@ inline int32_t mbqm(int32_t x, int32_t multiplier, int shift) {
   return rdbpot(srdhm(shl_saturated(x, left), multiplier), right);
 }
 
+// The small-input form: h guard bits (as many as keep |x| 2^(left + h) <=
+// 2^30 for |x| <= 2^15, at most 15, and the final shift within 31).
+inline int32_t mbqm_small(int32_t x, int32_t multiplier, int shift) {
+  const int left = shift > 0 ? shift : 0;
+  const int right = shift > 0 ? 0 : -shift;
+  int h = 15;
+  while (h > 0 && (left + h > 15 || right + h > 31)) --h;
+  return rdbpot(srdhm(shl_saturated(x, left + h), multiplier), right + h);
+}
+
 // The symmetric saturation to [-max, max].
 inline int64_t sat(int64_t x, int64_t max) { return clamp(x, -max, max); }
 

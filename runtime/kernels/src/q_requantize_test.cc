@@ -1,7 +1,7 @@
 // Requantization against the int64 reference: exhaustive over every int16
 // (and int8) input for a set of multipliers and shifts, with saturation at
-// both ends; per-channel int32 requantization on seeded random data; the
-// float boundary's rounding, saturation and counting.
+// both ends and within half a unit (plus the guard bits' 2^-16) of exact; per-channel int32
+// requantization on seeded random data; the float boundary's rounding, saturation and counting.
 #include "i2x/kernels/q_requantize.h"
 
 #include <gtest/gtest.h>
@@ -28,8 +28,13 @@ void check_every_input(double real) {
   q_rescale(static_cast<int64_t>(x.size()), x.data(), m, y.data());
   bool low = false, high = false;
   for (size_t i = 0; i < x.size(); ++i) {
-    const int64_t want = qref::sat(qref::mbqm(x[i], m.multiplier, m.shift), kQMax<TOut>);
+    const int64_t want = qref::sat(qref::mbqm_small(x[i], m.multiplier, m.shift), kQMax<TOut>);
     ASSERT_EQ(y[i], want) << "x " << int{x[i]} << " real " << real;
+    // Within 0.5 + 2^-(h+1) units of x times the encoded multiplier (exact in double).
+    const double exact = x[i] * std::ldexp(static_cast<double>(m.multiplier), m.shift - 31);
+    const double clamped = std::fmax(-kQMax<TOut>, std::fmin(kQMax<TOut>, exact));
+    ASSERT_LE(std::abs(y[i] - clamped), 0.5 + std::ldexp(1.0, -small_multiplier_headroom(m) - 1))
+        << "x " << int{x[i]} << " real " << real;
     low |= y[i] == -kQMax<TOut>;
     high |= y[i] == kQMax<TOut>;
   }

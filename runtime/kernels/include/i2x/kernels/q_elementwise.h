@@ -69,15 +69,16 @@ void q_mul(const BroadcastShape& s, const TA* a, const TB* b, const QMul& p, TY*
 }
 
 // Writes x, viewed as [outer, part], into columns [column, column + part) of
-// y viewed as [outer, row], each element rescaled by m (s_x / s_y) and
-// saturated: a Concat operand whose scale is not the output's.
+// y viewed as [outer, row], each element rescaled by m (s_x / s_y) as
+// q_rescale does and saturated: a Concat operand whose scale is not the
+// output's.
 template <class TIn, class TOut>
 void q_concat_part(int64_t outer, int64_t part, int64_t row, int64_t column, const TIn* x,
                    QuantizedMultiplier m, TOut* y) {
   for (int64_t o = 0; o < outer; ++o) {
     for (int64_t i = 0; i < part; ++i) {
-      y[o * row + column + i] =
-          saturate_symmetric<TOut>(multiply_by_quantized_multiplier(int32_t{x[o * part + i]}, m));
+      y[o * row + column + i] = saturate_symmetric<TOut>(
+          multiply_small_by_quantized_multiplier(int32_t{x[o * part + i]}, m));
     }
   }
 }

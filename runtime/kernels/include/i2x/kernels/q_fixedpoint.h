@@ -76,6 +76,32 @@ inline int32_t multiply_by_quantized_multiplier(int32_t x, QuantizedMultiplier m
       saturating_rounding_doubling_high_mul(saturating_left_shift(x, left), m.multiplier), right);
 }
 
+// The headroom multiply_small_by_quantized_multiplier gives x: as many bits
+// (up to 15) as keep |x| * 2^(left + h) <= 2^30 for |x| <= 2^15 and the
+// final shift within 31.
+inline int32_t small_multiplier_headroom(QuantizedMultiplier m) {
+  const int32_t left = m.shift > 0 ? m.shift : 0;
+  const int32_t right = m.shift > 0 ? 0 : -m.shift;
+  int32_t h = 15 - left < 31 - right ? 15 - left : 31 - right;
+  return h < 0 ? 0 : h;
+}
+
+// x * m for an int8 / int16 x (|x| <= 2^15) with h = small_multiplier_headroom(m)
+// guard bits: rounding_divide_by_pot(SRDHM(saturating_left_shift(x,
+// max(shift, 0) + h), multiplier), max(-shift, 0) + h), the same three
+// instructions as multiply_by_quantized_multiplier. The first rounding is
+// then 2^-h units fine, so the result is within 0.5 + 2^-(h+1) units of
+// x * r (h = 15 for every multiplier of 2^-16 to 1), where the plain
+// double rounding of an int16 errs by up to a whole unit.
+inline int32_t multiply_small_by_quantized_multiplier(int32_t x, QuantizedMultiplier m) {
+  const int32_t h = small_multiplier_headroom(m);
+  const int32_t left = m.shift > 0 ? m.shift : 0;
+  const int32_t right = m.shift > 0 ? 0 : -m.shift;
+  return rounding_divide_by_pot(
+      saturating_rounding_doubling_high_mul(saturating_left_shift(x, left + h), m.multiplier),
+      right + h);
+}
+
 // GENERATION TIME ONLY (uses double). The QuantizedMultiplier nearest to
 // `real`: frexp(real) = q * 2^e with |q| in [0.5, 1), multiplier =
 // q * 2^31 rounded half away from zero (std::llround; q * 2^31 is exact in

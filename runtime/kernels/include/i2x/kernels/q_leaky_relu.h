@@ -1,6 +1,7 @@
 // Integer LeakyReLU (TFLM's form): y = x * (scale_x / scale_y) for x >= 0 and
 // x * (alpha * scale_x / scale_y) for x < 0, each side by its own
-// QuantizedMultiplier (double rounding, ties up, q_fixedpoint.h), saturated
+// QuantizedMultiplier (multiply_small_by_quantized_multiplier: double
+// rounding with 15 guard bits, ties up, within 0.5 + 2^-16 units), saturated
 // to TOut's symmetric range. Input and output may differ in type and scale.
 #pragma once
 
@@ -24,7 +25,7 @@ inline QLeakyRelu q_leaky_relu_params(double scale_x, double scale_y, double alp
 template <class TOut>
 inline TOut q_leaky_relu_one(int32_t x, const QLeakyRelu& p) {
   return saturate_symmetric<TOut>(
-      multiply_by_quantized_multiplier(x, x >= 0 ? p.positive : p.negative));
+      multiply_small_by_quantized_multiplier(x, x >= 0 ? p.positive : p.negative));
 }
 
 template <class TIn, class TOut>

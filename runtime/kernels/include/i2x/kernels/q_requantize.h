@@ -26,12 +26,13 @@ void q_requantize(int64_t outer, int64_t channels, const int32_t* x, const Quant
   }
 }
 
-// y = saturate_symmetric<TOut>(multiply_by_quantized_multiplier(x, m)): the
-// int16 <-> int8 (or same-type) rescale, m = scale_x / scale_y.
+// y = saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(x, m)):
+// the int16 <-> int8 (or same-type) rescale, m = scale_x / scale_y, within
+// 0.5 + 2^-16 units of x * m before the saturation.
 template <class TIn, class TOut>
 void q_rescale(int64_t n, const TIn* x, QuantizedMultiplier m, TOut* y) {
   for (int64_t i = 0; i < n; ++i) {
-    y[i] = saturate_symmetric<TOut>(multiply_by_quantized_multiplier(int32_t{x[i]}, m));
+    y[i] = saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[i]}, m));
   }
 }
 
