@@ -9,3 +9,14 @@ foreach(kernel binary copy elementwise f32_gemm gather gatv2 layer_norm reduce s
 endforeach()
 i2x_test(kernel_matmul_test SOURCES src/matmul_test.cc DEPS i2x_kernels i2x_allocation_counter
          LABELS unit)
+
+# The integer kernels of the fixed-point path (README.md): header-only scalar
+# references, each tested bit for bit against an independent reference.
+foreach(kernel q_fixedpoint q_requantize q_leaky_relu q_gemm q_softmax q_layer_norm q_sincos
+               q_elementwise q_gatv2)
+  i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
+endforeach()
+# Every test of this folder is also labelled by the component: ctest -L kernels.
+set_property(DIRECTORY APPEND PROPERTY LABELS kernels)
+# The kernels' golden bits, the same on the host and under qemu-aarch64 / qemu-arm.
+i2x_test(kernel_q_golden_test SOURCES src/q_golden_test.cc DEPS i2x_kernels LABELS golden)
