@@ -1,7 +1,13 @@
-"""Baselines behind the same evaluation: constant velocity (CV) and CV along the lane.
+"""Baselines behind the same evaluation, one mode each in the map frame:
 
-Both predict one mode in the map frame from the preprocessed frame's "now" pose
-and the tracker's velocity at "now" (as the runtime's CV fallback does).
+- CV (`cv_last_displacement`): the last displacement, now minus the previous
+  step's position, carried on (causal by construction: nothing after now);
+- CV-velocity (`cv`): the velocity the recording or tracker gives at now (the
+  runtime's CV fallback; on real recordings the loaders give causal backward
+  differences, i2xsim.real.causal_velocity);
+- CV-recorded (`cv_recorded`): a real recording's own velocity (SinD's smoothed
+  tracks, which look at future frames), for comparison only;
+- CV-lane: CV-velocity's speed carried along the lane.
 """
 from __future__ import annotations
 
@@ -17,6 +23,25 @@ def cv(frame: Dict[str, np.ndarray], t_f: int, dt: float) -> np.ndarray:
     """[N, 1, T_f, 2]: now + v * dt * (i + 1)."""
     pos = frame["agent_pose"][:, :2]
     vel = frame["meta_history_vel"][:, -1]
+    steps = (np.arange(1, t_f + 1, dtype=np.float32) * dt)[None, :, None]
+    return (pos[:, None, :] + vel[:, None, :] * steps)[:, None]
+
+
+def cv_last_displacement(frame: Dict[str, np.ndarray], t_f: int) -> np.ndarray:
+    """[N, 1, T_f, 2]: now + (now - previous) * (i + 1), from the model's own history
+    input; an agent without a previous step stands still."""
+    pos = frame["agent_pose"][:, :2]
+    prev = frame["meta_history_pos"][:, -2]
+    ok = (frame["agent_mask"][:, -1] > 0) & (frame["agent_mask"][:, -2] > 0)
+    step = np.where(ok[:, None], pos - prev, np.float32(0.0))
+    steps = np.arange(1, t_f + 1, dtype=np.float32)[None, :, None]
+    return (pos[:, None, :] + step[:, None, :] * steps)[:, None]
+
+
+def cv_recorded(frame: Dict[str, np.ndarray], t_f: int, dt: float) -> np.ndarray:
+    """[N, 1, T_f, 2]: now + the recording's own velocity (frame["meta_recorded_vel"]) * dt * (i + 1)."""
+    pos = frame["agent_pose"][:, :2]
+    vel = frame["meta_recorded_vel"]
     steps = (np.arange(1, t_f + 1, dtype=np.float32) * dt)[None, :, None]
     return (pos[:, None, :] + vel[:, None, :] * steps)[:, None]
 

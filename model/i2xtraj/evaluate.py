@@ -1,13 +1,21 @@
 """Evaluation on the held-out test split: JSON + markdown report.
 
     python3 -m i2xtraj evaluate --checkpoint RUN/checkpoint.pt --data DIR --out models/i2xtraj-rt \
-        [--ablation "w/o CSI=RUN_CSI/checkpoint.pt" ...]
+        [--split train|test|all] [--ablation "w/o CSI=RUN_CSI/checkpoint.pt" ...]
 
 Scored agents: present now with all T_f future steps observed. Reports the
-model next to the CV and CV-along-the-lane baselines, per geometry, per signal
-situation (agents whose nearest head changes colour within 3 s of now versus
-the rest), the CSI/MAP/DSA ablation, and the robustness to history loss
-(10/30/50 % of past steps dropped) and latency (100..500 ms stale input).
+model next to the baselines (baselines.py: CV = the last displacement carried
+on; CV-velocity = the recording's or tracker's velocity at now; CV-recorded =
+a real recording's own, possibly smoothed, velocity; CV-lane), per geometry,
+per signal situation (agents whose nearest head changes colour within 3 s of
+now versus the rest), physics and traffic-rule metrics (physics.py) of every
+predictor and of the ground truth, the ablation, and the robustness to history
+loss (10/30/50 % of past steps dropped) and latency (100..500 ms stale input).
+The ratios of the model's minFDE to each CV carry a bootstrap interval over tracks.
+
+The checkpoint says what it was trained on (loader, scale, velocity rule,
+task T_h/T_f, train fraction); data that differs is an error (check_loader),
+as is a split of the training recording that overlaps its training steps.
 """
 from __future__ import annotations
 
@@ -21,27 +29,52 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from . import baselines, data, datasets
+from . import baselines, data, datasets, physics
 from . import preprocess as pp
+from . import scene_types as st
 from .losses import to_map_frame
 from .metrics import Accumulator
 from .train import load_checkpoint
 
-Predictor = Callable[[data.Sample, Dict[str, np.ndarray]], np.ndarray]
+# A predictor returns map-frame paths [N, K, T_f, 2], or (paths, probabilities [N, K]).
+Predictor = Callable[[data.Sample, Dict[str, np.ndarray]], object]
+GROUND_TRUTH = "ground truth"
 
 
 def model_predictor(net) -> Predictor:
-    def predict(sample: data.Sample, frame: Dict[str, np.ndarray]) -> np.ndarray:
+    def predict(sample: data.Sample, frame: Dict[str, np.ndarray]):
         x = {k: torch.from_numpy(v) for k, v in data.graph_inputs(frame, sample.map_t.inputs).items()}
         with torch.no_grad():
-            traj, _ = net(x)
-            return to_map_frame(traj, x["agent_pose"]).numpy()
+            traj, logits = net(x)
+            return to_map_frame(traj, x["agent_pose"]).numpy(), torch.softmax(logits, -1).numpy()
     return predict
 
 
+def _paths(pred):
+    return pred if isinstance(pred, np.ndarray) else pred[0]
+
+
 def cv_predictor(t_f: int, dt: float) -> Predictor:
-    """dt: the default step; a scene's own step wins (VTP-TL at 9 video frames is 0.3 s)."""
+    """The velocity at now (CV-velocity). dt: the default step; a scene's own step wins
+    (VTP-TL at 9 video frames is 0.3 s)."""
     return lambda sample, frame: baselines.cv(frame, t_f, sample.scene.dt or dt)
+
+
+def cv_last_predictor(t_f: int) -> Predictor:
+    """The last displacement carried on (CV)."""
+    return lambda sample, frame: baselines.cv_last_displacement(frame, t_f)
+
+
+def cv_recorded_predictor(t_f: int, dt: float) -> Predictor:
+    return lambda sample, frame: baselines.cv_recorded(frame, t_f, sample.scene.dt or dt)
+
+
+def baseline_predictors(t_f: int, dt: float, recorded: bool) -> Dict[str, Predictor]:
+    out = {"CV": cv_last_predictor(t_f), "CV-velocity": cv_predictor(t_f, dt)}
+    if recorded:
+        out["CV-recorded"] = cv_recorded_predictor(t_f, dt)
+    out["CV-lane"] = lane_predictor(t_f, dt)
+    return out
 
 
 def lane_predictor(t_f: int, dt: float) -> Predictor:
@@ -61,24 +94,86 @@ def scored_mask(frame) -> np.ndarray:
     return (frame["meta_exists"] > 0) & (frame["target_mask"].min(axis=1) > 0)
 
 
+def stop_lines(smp: data.Sample, t_f: int) -> physics.StopLines | None:
+    """The sample's heads with a known stop line (scenes with a map only: without one a
+    head's direction is unknown), red per future step from the recording's own signal states."""
+    if smp.scene.map is None:
+        return None
+    heads = [(l, int(slot)) for l, slot in enumerate(smp.map_t.light_slot_of)
+             if slot >= 0 and smp.map_t.light_known[slot] > 0]
+    steps = np.clip(np.arange(smp.now + 1, smp.now + 1 + t_f), 0, smp.scene.num_steps - 1)
+    red = np.zeros((t_f, len(heads)), bool)
+    for j, (l, _) in enumerate(heads):
+        red[:, j] = smp.scene.light_colors[steps, l, 0] == st.LIGHT_RED
+    slots = [slot for _, slot in heads]
+    return physics.StopLines(smp.map_t.light_position[slots].reshape(-1, 2),
+                             smp.map_t.light_heading[slots].reshape(-1), red)
+
+
 def evaluate_set(samples: List[data.Sample], predictors: Dict[str, Predictor], desc: str,
-                 quiet: bool = False) -> Dict[str, dict]:
-    """Overall, per geometry and per signal situation, for each predictor."""
+                 quiet: bool = False, with_physics: bool = False) -> Dict[str, dict]:
+    """Overall, per geometry and per signal situation, for each predictor; with_physics
+    adds physics.py's metrics per predictor and for the ground truth ("ground truth"),
+    each under its "all" group's "physics" key, and keeps the per-agent final errors
+    (`fde_by_track`) the bootstrap intervals need."""
     acc: Dict[str, Dict[str, Accumulator]] = {name: {} for name in predictors}
+    phys: Dict[str, physics.PhysicsAccumulator] = {name: physics.PhysicsAccumulator()
+                                                   for name in [*predictors, GROUND_TRUTH]}
+    tracks: List[str] = []
     for smp in tqdm(samples, desc=desc, leave=False, disable=quiet):
         f = smp.frame
         scored = scored_mask(f)
         if not scored.any():
             continue
         near = f["meta_near_change"] > 0
+        tracks += [f"{smp.scene.scene_id.split('@')[0]}:{i}" for i in f["meta_agent_ids"][scored]]
+        context = _physics_context(smp, f, scored) if with_physics else None
         for name, predict in predictors.items():
-            pred = predict(smp, f)
+            out = predict(smp, f)
+            pred = _paths(out)
             groups = acc[name]
             for key in ["all", f"geometry:{smp.scene.geometry}"]:
                 groups.setdefault(key, Accumulator()).add_scene(pred, f["target_map"], scored)
             for key, sel in [("signal:near_change", scored & near), ("signal:rest", scored & ~near)]:
                 groups.setdefault(key, Accumulator()).add_agents(pred[sel], f["target_map"][sel])
-    return {name: {k: a.result() for k, a in sorted(groups.items())} for name, groups in acc.items()}
+            if context is not None:
+                probs = None if isinstance(out, np.ndarray) else out[1][scored]
+                phys[name].add(pred[scored], probs, **context)
+        if context is not None:
+            phys[GROUND_TRUTH].add(f["target_map"][scored][:, None], None,
+                                   **{k: v for k, v in context.items() if k != "gt_red"})
+    results = {name: {k: a.result() for k, a in sorted(groups.items())} for name, groups in acc.items()}
+    if with_physics:
+        for name in predictors:
+            if "all" in results[name]:
+                results[name]["all"]["physics"] = phys[name].result()
+                results[name]["all"]["fde_by_track"] = {"tracks": tracks, "minFDE": acc[name]["all"].agent["minFDE"]}
+        results[GROUND_TRUTH] = {"all": {"physics": phys[GROUND_TRUTH].result()}}
+    return results
+
+
+def _physics_context(smp: data.Sample, f, scored) -> dict:
+    t_f = f["target_map"].shape[1]
+    stops = stop_lines(smp, t_f)
+    start = f["agent_pose"][scored, :2]
+    gt_red = None
+    if stops is not None:
+        gt_red = physics.red_crossings(f["target_map"][scored][:, None], start, stops)[:, 0]
+    return {"start": start, "dt": smp.scene.dt, "raster": smp.raster, "stops": stops, "gt_red": gt_red}
+
+
+def bootstrap_ratio(tracks: List[str], model_fde, base_fde, rounds: int = 1000, seed: int = 0) -> dict:
+    """Ratio of mean minFDE (model / baseline) on the same agents, with a 95 % interval from
+    resampling whole tracks (an agent's windows are not independent)."""
+    keys, inverse = np.unique(np.asarray(tracks), return_inverse=True)
+    m = np.bincount(inverse, weights=np.asarray(model_fde, float), minlength=len(keys))
+    b = np.bincount(inverse, weights=np.asarray(base_fde, float), minlength=len(keys))
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(keys), size=(rounds, len(keys)))
+    ratios = m[draws].sum(1) / np.maximum(b[draws].sum(1), 1e-12)
+    lo, hi = np.percentile(ratios, [2.5, 97.5])
+    return {"ratio": float(m.sum() / max(b.sum(), 1e-12)), "lo95": float(lo), "hi95": float(hi),
+            "tracks": int(len(keys)), "agents": int(len(tracks))}
 
 
 def robustness(samples: List[data.Sample], net, sizes, geo, quiet: bool) -> Dict[str, dict]:
@@ -120,7 +215,12 @@ def add_arguments(p) -> None:
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="folder for report.json and report.md")
-    p.add_argument("--split", default="test")
+    p.add_argument("--split", default="test",
+                   help="real recordings: train, test or all; dataset folders: a split of splits.json or all; "
+                        "anything else is an error")
+    p.add_argument("--train-fraction", type=float, default=datasets.TRAIN_FRACTION,
+                   help="real recordings: where train ends and test begins (fraction of the recording's time)")
+    p.add_argument("--map", default="", help="SinD: the Lanelet2 .osm map (default: the recording's parent folder's)")
     p.add_argument("--stride", type=int, default=0, help="as for train")
     p.add_argument("--every", type=int, default=1, help="score every N-th window of the split (windows overlap)")
     p.add_argument("--limit", type=int, default=0, help="at most this many samples (0 = all)")
@@ -129,9 +229,43 @@ def add_arguments(p) -> None:
     p.add_argument("--real", action="append", default=[],
                    help="LABEL=REPORT.json of a real recording's own evaluation (this command on sind:/vtp: data), "
                         "tabled next to CV in this report")
+    p.add_argument("--bootstrap", type=int, default=1000, help="resamples of tracks for the ratio intervals")
     p.add_argument("--no-robustness", action="store_true")
     p.add_argument("--robustness-every", type=int, default=2, help="robustness runs on every N-th scored sample")
     p.add_argument("--quiet", action="store_true")
+
+
+def trained_loader(ckpt: dict) -> dict:
+    """The loader a checkpoint was trained on; a checkpoint from before loaders were
+    stored gets its data spec's kind, and on real data a velocity rule of "unknown"."""
+    if ckpt.get("loader"):
+        return dict(ckpt["loader"])
+    spec = datasets.parse_spec(str(ckpt.get("data", ""))).to_dict()
+    if spec["kind"] in ("sind", "vtp"):
+        spec["velocity"] = "unknown (checkpoint predates causal velocities)"
+    return spec
+
+
+def check_loader(ckpt: dict, spec: datasets.LoaderSpec, split: str, train_fraction: float, sizes) -> None:
+    """Raises ValueError where the data to score is not what the checkpoint was trained for."""
+    from .train import check_task
+    trained = trained_loader(ckpt)
+    if trained["kind"] != spec.kind:
+        raise ValueError(f"checkpoint trained on {trained['kind']} data ({trained['path']}), "
+                         f"evaluated on {spec.kind} ({spec.path})")
+    check_task(spec, sizes)
+    if spec.kind not in ("sind", "vtp"):
+        return
+    for key, what in (("metres_per_px", "scale (metres per pixel)"), ("velocity", "velocity rule"),
+                      ("frame_step", "frame step")):
+        if trained.get(key) != getattr(spec, key):
+            raise ValueError(f"checkpoint trained with {what} {trained.get(key)!r}, data has {getattr(spec, key)!r}")
+    if Path(trained["path"]).resolve() == Path(spec.path).resolve() and split != "train":
+        fraction = float(ckpt.get("train_fraction", datasets.TRAIN_FRACTION))
+        first = 0.0 if split == "all" else train_fraction
+        if first < fraction:
+            raise ValueError(f"split {split} from {first:.2f} of {spec.path} overlaps the checkpoint's training "
+                             f"steps (the first {fraction:.2f}); use --train-fraction {fraction} or another recording")
 
 
 def run(args) -> dict:
@@ -139,50 +273,90 @@ def run(args) -> dict:
     t0 = time.time()
     net, ckpt = load_checkpoint(Path(args.checkpoint))
     sizes, geo = net.sizes, net.geo
-    split = datasets.load_split(args.data, args.split, every=max(args.every, 1))
+    spec = datasets.parse_spec(args.data, args.map)
+    check_loader(ckpt, spec, args.split, args.train_fraction, sizes)
+    split = datasets.load_split(args.data, args.split, every=max(args.every, 1), train_fraction=args.train_fraction,
+                                map_path=args.map)
     scenes = split.scenes
+    if not scenes:
+        raise ValueError(f"data {args.data}, split {args.split}: no window to score")
     samples = data.make_samples(scenes, sizes, geo, stride=args.stride)
     cut = int(sum(int(s.frame["meta_agents_cut"]) for s in samples))
     if args.limit:
         samples = samples[: args.limit]
-    predictors = {"I2XTraj-RT": model_predictor(net), "CV": cv_predictor(sizes.t_f, geo.dt_s),
-                  "CV-lane": lane_predictor(sizes.t_f, geo.dt_s)}
-    results = evaluate_set(samples, predictors, "evaluate", args.quiet)
+    recorded = any("meta_recorded_vel" in s.frame for s in samples)
+    predictors = {"I2XTraj-RT": model_predictor(net), **baseline_predictors(sizes.t_f, geo.dt_s, recorded)}
+    results = evaluate_set(samples, predictors, "evaluate", args.quiet, with_physics=True)
+    per_track = {name: r["all"].pop("fde_by_track") for name, r in results.items() if "fde_by_track" in r.get("all", {})}
+    split_windows = (len(scenes) * max(args.every, 1) if spec.kind in ("sind", "vtp")
+                     else datasets.split_size(args.data, args.split))
     report = {"data": args.data, "split": args.split, "samples": len(samples), "scenes": len(scenes),
-              "split_windows": datasets.split_size(args.data, args.split), "every": args.every,
+              "split_windows": split_windows, "every": args.every,
               "agents_cut_over_n_max": cut, "checkpoint": str(args.checkpoint),
+              "loader": spec.to_dict(), "trained_loader": trained_loader(ckpt),
+              "train_fraction": args.train_fraction if spec.kind in ("sind", "vtp") else None,
+              "load_report": split.load_report,
               "training": {k: ckpt.get(k) for k in ("epoch", "step", "elapsed_s", "train_scenes", "train_samples",
-                                                    "world", "data", "init_from")},
+                                                    "world", "data", "init_from", "budget", "train_fraction")},
               "results": results}
+    report["ratios"] = ratio_intervals(per_track, args.bootstrap)
     ablation = {"full": results["I2XTraj-RT"]["all"]}
-    for spec in args.ablation:
-        name, path = spec.split("=", 1)
+    for spec_text in args.ablation:
+        name, path = spec_text.split("=", 1)
         abl, abl_ckpt = load_checkpoint(Path(path))
-        r = evaluate_set(samples, {name: model_predictor(abl)}, name, args.quiet)
-        ablation[name] = {**r[name]["all"], "switches": abl_ckpt["switches"], "steps": abl_ckpt["step"]}
+        check_loader(abl_ckpt, spec, args.split, args.train_fraction, abl.sizes)
+        r = evaluate_set(samples, {name: model_predictor(abl)}, name, args.quiet, with_physics=True)
+        r[name]["all"].pop("fde_by_track", None)
+        ablation[name] = {**r[name]["all"], "switches": abl_ckpt["switches"], "steps": abl_ckpt["step"],
+                          "options": abl_ckpt.get("options")}
     report["ablation"] = ablation
     report["ablation_note"] = args.ablation_note
     if not args.no_robustness:
         subset = samples[:: max(args.robustness_every, 1)]
         report["robustness"] = robustness(subset, net, sizes, geo, args.quiet)
         report["robustness_samples"] = len(subset)
-    report["real"] = [real_row(spec) for spec in args.real]
-    m, c = results["I2XTraj-RT"]["all"], results["CV"]["all"]
-    report["summary"] = {
-        "test_samples": len(samples), "minADE": m["minADE"], "minFDE": m["minFDE"], "MR": m["MR"],
-        "minJointADE": m["minJointADE"], "minJointFDE": m["minJointFDE"], "minJointMR": m["minJointMR"],
-        "CV_minFDE": c["minFDE"], "CV_MR": c["MR"], "CV_jointFDE": c["minJointFDE"],
-        "joint_minFDE_vs_CV": _ratio(m["minJointFDE"], c["minJointFDE"]),
-        "MR_vs_CV": _ratio(m["MR"], c["MR"]),
-        "target_joint_minFDE_40pct_below_CV": bool(_ratio(m["minJointFDE"], c["minJointFDE"]) <= 0.6),
-        "target_MR_below_half_CV": bool(_ratio(m["MR"], c["MR"]) < 0.5),
-    }
+    report["real"] = [real_row(s) for s in args.real]
+    report["summary"] = summary(results, report["ratios"], len(samples))
     report["evaluation_wall_s"] = round(time.time() - t0, 1)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps(report, indent=1))
     (out / "report.md").write_text(markdown(report))
     return report["summary"]
+
+
+def ratio_intervals(per_track: Dict[str, dict], rounds: int) -> Dict[str, dict]:
+    """The model's minFDE over each baseline's on the same agents, bootstrapped over tracks."""
+    model = per_track.get("I2XTraj-RT")
+    if model is None or not model["tracks"]:
+        return {}
+    return {name: bootstrap_ratio(model["tracks"], model["minFDE"], r["minFDE"], rounds)
+            for name, r in per_track.items() if name != "I2XTraj-RT"}
+
+
+def summary(results: Dict[str, dict], ratios: Dict[str, dict], samples: int) -> dict:
+    m, c = results["I2XTraj-RT"]["all"], results["CV"]["all"]
+    cvs = [n for n in ("CV", "CV-velocity", "CV-recorded") if n in results]
+    stronger = min(cvs, key=lambda n: results[n]["all"]["minFDE"])
+    mp, gp = m.get("physics", {}), results[GROUND_TRUTH]["all"]["physics"]
+    joint_ratio, mr_ratio = _ratio(m["minJointFDE"], c["minJointFDE"]), _ratio(m["MR"], c["MR"])
+    return {
+        "test_samples": samples, "minADE": m["minADE"], "minFDE": m["minFDE"], "MR": m["MR"],
+        "minJointADE": m["minJointADE"], "minJointFDE": m["minJointFDE"], "minJointMR": m["minJointMR"],
+        "minJointMR_any_agent": m["minJointMR_any_agent"],
+        "CV_minFDE": c["minFDE"], "CV_MR": c["MR"], "CV_jointFDE": c["minJointFDE"],
+        "CV_is": "last displacement",
+        "joint_minFDE_vs_CV": joint_ratio, "MR_vs_CV": mr_ratio,
+        "minFDE_vs_CV": ratios.get("CV"), "stronger_CV": stronger, "minFDE_vs_stronger_CV": ratios.get(stronger),
+        "target_joint_minFDE_40pct_below_CV": bool(joint_ratio <= 0.6),
+        "target_MR_below_half_CV": bool(mr_ratio < 0.5),
+        "target_joint_minFDE_at_most_0.40_CV": bool(joint_ratio <= 0.40),
+        "target_MR_at_most_0.39_CV": bool(mr_ratio <= 0.39),
+        "top_mode_accel_median": mp.get("top_mode_accel_median"), "accel_p95": mp.get("accel_p95"),
+        "gt_accel_p95": gp["accel_p95"], "red_crossing_rate_gt_clean": mp.get("red_crossing_rate_gt_clean"),
+        "gt_red_crossing_rate": gp["red_crossing_rate"],
+        "target_accel_p95_at_most_2x_gt": bool(mp.get("accel_p95", math.inf) <= 2 * gp["accel_p95"]),
+    }
 
 
 def real_row(spec: str) -> dict:
@@ -196,7 +370,9 @@ def real_row(spec: str) -> dict:
         scale, unit = 1.0 / float(parts[3]), "px"
     m, c = rep["results"]["I2XTraj-RT"]["all"], rep["results"]["CV"]["all"]
     t = rep["training"]
-    return {"label": label, "report": path, "data": rep["data"], "unit": unit,
+    summ = rep.get("summary", {})
+    return {"label": label, "report": path, "data": rep["data"], "unit": unit, "split": rep.get("split"),
+            "ratio": summ.get("minFDE_vs_stronger_CV"), "stronger_CV": summ.get("stronger_CV"),
             "minADE": m["minADE"] * scale, "minFDE": m["minFDE"] * scale,
             "CV_minADE": c["minADE"] * scale, "CV_minFDE": c["minFDE"] * scale, "agents": m["agents"],
             "train_steps": t.get("step"), "train_minutes": round(float(t.get("elapsed_s") or 0) / 60.0, 1),
@@ -216,11 +392,52 @@ def _ratio(a: float, b: float) -> float:
 
 def _row(name: str, r: dict) -> str:
     return (f"| {name} | {r['minADE']:.3f} | {r['minFDE']:.3f} | {r['MR']:.3f} | {r['minJointADE']:.3f} | "
-            f"{r['minJointFDE']:.3f} | {r['minJointMR']:.3f} | {r['agents']} | {r['scenes']} |")
+            f"{r['minJointFDE']:.3f} | {r['minJointMR']:.3f} | {r.get('minJointMR_any_agent', float('nan')):.3f} | "
+            f"{r['agents']} | {r['scenes']} |")
 
 
-HEADER = ("| | minADE (m) | minFDE (m) | MR (2 m) | minJointADE | minJointFDE | minJointMR | agents | scenes |\n"
-          "|---|---|---|---|---|---|---|---|---|")
+HEADER = ("| | minADE (m) | minFDE (m) | MR (2 m) | minJointADE | minJointFDE | minJointMR | minJointMR any agent | "
+          "agents | scenes |\n|---|---|---|---|---|---|---|---|---|---|")
+
+PHYSICS_HEADER = ("| | accel median (m/s^2) | accel p95 | jerk median (m/s^3) | jerk p95 | top mode accel median | "
+                  "off drivable | red crossings (all) | red crossings (GT clean) | agent-modes checked |\n"
+                  "|---|---|---|---|---|---|---|---|---|---|")
+
+
+def _physics_row(name: str, p: dict) -> str:
+    return (f"| {name} | {p['accel_median']:.2f} | {p['accel_p95']:.2f} | {p['jerk_median']:.2f} | {p['jerk_p95']:.2f} | "
+            f"{p['top_mode_accel_median']:.2f} | {p['off_drivable_rate']:.3f} | {p['red_crossing_rate']:.4f} | "
+            f"{p['red_crossing_rate_gt_clean']:.4f} | {p['red_checked']} |")
+
+
+def physics_markdown(rep: dict) -> List[str]:
+    lines = ["", "## Physics and traffic rules", "",
+             "Implied acceleration and jerk from the present position through the predicted points (second and "
+             "third differences / dt^2, dt^3; every step of every mode; top mode: median over agents of the most "
+             "likely mode's per-path median), share of points off the drivable area (lanes widened by 2 m), and "
+             "the share of agent-modes crossing a stop line while its head is red (all agents; GT clean: agents "
+             "whose ground truth does not cross red). The ground truth row is the recorded future of the same "
+             "agents (`physics.py`).", "", PHYSICS_HEADER]
+    for name, groups in rep["results"].items():
+        if "physics" in groups.get("all", {}):
+            lines.append(_physics_row(name, groups["all"]["physics"]))
+    ablation = [(n, r) for n, r in rep.get("ablation", {}).items() if n != "full" and "physics" in r]
+    for name, r in ablation:
+        lines.append(_physics_row(f"ablation: {name}", r["physics"]))
+    return lines
+
+
+def ratio_markdown(rep: dict) -> List[str]:
+    if not rep.get("ratios"):
+        return []
+    lines = ["", "## minFDE ratios", "",
+             "The model's mean minFDE over each baseline's on the same agents; 95 % interval from resampling whole "
+             f"tracks ({rep['ratios'][next(iter(rep['ratios']))]['tracks']} tracks). CV is the last displacement "
+             "carried on; CV-velocity the recording's or tracker's velocity at now.", "",
+             "| baseline | ratio | 95 % interval |", "|---|---|---|"]
+    for name, r in rep["ratios"].items():
+        lines.append(f"| {name} | {r['ratio']:.3f} | {r['lo95']:.3f} .. {r['hi95']:.3f} |")
+    return lines
 
 
 def markdown(rep: dict) -> str:
@@ -229,7 +446,7 @@ def markdown(rep: dict) -> str:
     lines = [
         "# I2XTraj-RT evaluation report",
         "",
-        f"Data `{rep['data']}`, split `{rep['split']}` (held-out intersections): every {rep.get('every', 1)}. of "
+        f"Data `{rep['data']}`, split `{rep['split']}`: every {rep.get('every', 1)}. of "
         f"{rep.get('split_windows', rep['scenes'])} windows, {rep['scenes']} scored windows, {rep['samples']} samples; "
         f"agents cut over N_max: {rep['agents_cut_over_n_max']}.",
         f"Model trained {t.get('step')} steps, {t.get('epoch')} epochs, {float(t.get('elapsed_s') or 0) / 60:.1f} min "
@@ -243,35 +460,58 @@ def markdown(rep: dict) -> str:
         f"(target <= 0.60): {'met' if s['target_joint_minFDE_40pct_below_CV'] else 'NOT met'}",
         f"- marginal MR {s['MR']:.3f} vs CV {s['CV_MR']:.3f}: ratio {s['MR_vs_CV']:.3f} (target < 0.50): "
         f"{'met' if s['target_MR_below_half_CV'] else 'NOT met'}",
+        f"- issue 16: joint minFDE ratio {s['joint_minFDE_vs_CV']:.3f} (target <= 0.40): "
+        f"{'met' if s['target_joint_minFDE_at_most_0.40_CV'] else 'NOT met'}; MR ratio {s['MR_vs_CV']:.3f} "
+        f"(target <= 0.39): {'met' if s['target_MR_at_most_0.39_CV'] else 'NOT met'}",
+        f"- paper-defined minJointMR (scene minJointFDE > 2 m) {s['minJointMR']:.3f}; any-agent variant "
+        f"{s['minJointMR_any_agent']:.3f}",
+        f"- implied acceleration p95 of modes {s['accel_p95']:.2f} m/s^2 vs ground truth {s['gt_accel_p95']:.2f} "
+        f"(target <= 2x): {'met' if s['target_accel_p95_at_most_2x_gt'] else 'NOT met'}; top mode median "
+        f"{s['top_mode_accel_median']:.2f} m/s^2",
+        f"- red stop-line crossings of modes (GT clean) {s['red_crossing_rate_gt_clean']:.4f} vs ground truth's "
+        f"{s['gt_red_crossing_rate']:.4f}",
         "",
         "## Model vs baselines",
         "",
         HEADER,
     ]
-    for name, groups in rep["results"].items():
+    scored = {n: g for n, g in rep["results"].items() if n != GROUND_TRUTH}
+    for name, groups in scored.items():
         lines.append(_row(name, groups["all"]))
-    keys = sorted({k for g in rep["results"].values() for k in g if k != "all"})
+    keys = sorted({k for g in scored.values() for k in g if k != "all"})
     for key in keys:
         lines += ["", f"### {key}", "", HEADER]
-        for name, groups in rep["results"].items():
+        for name, groups in scored.items():
             if key in groups:
                 lines.append(_row(name, groups[key]))
+    lines += physics_markdown(rep) + ratio_markdown(rep)
+    if rep.get("load_report"):
+        lr = rep["load_report"]
+        lines += ["", f"Loader: {lr['rows_used']} of {lr['rows_read']} input rows used; rejected per cause: "
+                  f"{lr['rejected'] or 'none'}; map: {'yes' if lr['map'] else 'NONE'}; steps {lr['steps']} of "
+                  f"{lr['recording_steps']} (train fraction {lr['train_fraction']})."]
     lines += ["", "Signal groups score agents (marginal metrics); joint columns there are empty (nan).", "",
               "## Ablation (CSI, MAP, DSA)", "", rep.get("ablation_note") or "", "", HEADER]
     for name, r in rep["ablation"].items():
         lines.append(_row(name, r))
     if rep.get("real"):
         lines += ["", "## Real recordings", "",
-                  "Each model trained on the first 70 % of one recording's time and evaluated on the rest (its own "
-                  "report, by this command); minADE/minFDE best of K modes, CV has one mode.", "",
-                  "| recording, task | unit | model minADE | model minFDE | CV minADE | CV minFDE | agents | training |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "Each row is its own report by this command (split and train fraction in the row); minADE/minFDE "
+                  "best of K modes, CV (last displacement) has one mode; the ratio is the model's minFDE over the "
+                  "stronger CV's (last displacement or the recording's velocity) with a 95 % interval over tracks.", "",
+                  "| recording, task | unit | split | model minADE | model minFDE | CV minADE | CV minFDE | "
+                  "ratio vs stronger CV | agents | training |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for r in rep["real"]:
-            lines.append(f"| {r['label']} | {r['unit']} | {r['minADE']:.3f} | {r['minFDE']:.3f} | {r['CV_minADE']:.3f} | "
-                         f"{r['CV_minFDE']:.3f} | {r['agents']} | {r['train_steps']} steps, {r['train_minutes']} min, "
-                         f"{r['train_scenes']} windows |")
+            ratio = r.get("ratio")
+            ratio_text = (f"{ratio['ratio']:.3f} ({ratio['lo95']:.3f} .. {ratio['hi95']:.3f}) vs {r['stronger_CV']}"
+                          if ratio else "n/a")
+            lines.append(f"| {r['label']} | {r['unit']} | {r.get('split')} | {r['minADE']:.3f} | {r['minFDE']:.3f} | "
+                         f"{r['CV_minADE']:.3f} | {r['CV_minFDE']:.3f} | {ratio_text} | {r['agents']} | "
+                         f"{r['train_steps']} steps, {r['train_minutes']} min, {r['train_scenes']} windows |")
     if "robustness" in rep:
-        lines += ["", "## Robustness", "", f"On {rep.get('robustness_samples')} of the samples above.", "",
+        lines += ["", "## Robustness", "", f"On {rep.get('robustness_samples')} of the samples above (CV here: "
+                  "CV-velocity, the runtime's fallback).", "",
                   "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE |",
                   "|---|---|---|---|---|---|"]
         for cond, r in rep["robustness"].items():

@@ -4,8 +4,10 @@ Marginal, per scored agent: the mode with the smallest final error is chosen;
 minFDE is that error, minADE that mode's mean error, a miss is minFDE > 2 m.
 Joint, per scene: the mode k minimising the mean over the scene's scored
 agents of the final error is chosen (one k for all agents); minJointFDE is that
-mean, minJointADE the mean ADE of the same k, and the scene is a miss
-(minJointMR) when any scored agent misses by more than 2 m in that k.
+mean, minJointADE the mean ADE of the same k. minJointMR is the paper's (I2XTraj,
+as in the joint-prediction challenges): the scene is a miss when its minJointFDE
+exceeds 2 m. minJointMR_any_agent is the stricter variant this package reported
+before: a miss when any scored agent misses by more than 2 m in that k.
 """
 from __future__ import annotations
 
@@ -41,13 +43,14 @@ def marginal(ade: np.ndarray, fde: np.ndarray) -> Dict[str, np.ndarray]:
 
 
 def joint(ade: np.ndarray, fde: np.ndarray) -> Dict[str, float]:
-    """One scene's scored agents: minJointADE, minJointFDE, minJointMR."""
+    """One scene's scored agents: minJointADE, minJointFDE, minJointMR (paper), minJointMR_any_agent."""
     mean_fde = fde.mean(axis=0)
     k = int(np.argmin(mean_fde))
     return {
         "minJointADE": float(ade[:, k].mean()),
         "minJointFDE": float(mean_fde[k]),
-        "minJointMR": float(np.any(fde[:, k] > MISS_M)),
+        "minJointMR": float(mean_fde[k] > MISS_M),
+        "minJointMR_any_agent": float(np.any(fde[:, k] > MISS_M)),
     }
 
 
@@ -56,7 +59,8 @@ class Accumulator:
 
     def __init__(self):
         self.agent: Dict[str, List[float]] = {"minADE": [], "minFDE": [], "MR": []}
-        self.scene: Dict[str, List[float]] = {"minJointADE": [], "minJointFDE": [], "minJointMR": []}
+        self.scene: Dict[str, List[float]] = {"minJointADE": [], "minJointFDE": [], "minJointMR": [],
+                                              "minJointMR_any_agent": []}
 
     def add_scene(self, pred, gt, scored: np.ndarray, step_mask=None) -> None:
         scored = scored.astype(bool)
@@ -90,9 +94,10 @@ def merge(results: Iterable[Dict[str, float]]) -> Dict[str, float]:
     results = list(results)
     out: Dict[str, float] = {}
     for key, weight in [("minADE", "agents"), ("minFDE", "agents"), ("MR", "agents"),
-                        ("minJointADE", "scenes"), ("minJointFDE", "scenes"), ("minJointMR", "scenes")]:
+                        ("minJointADE", "scenes"), ("minJointFDE", "scenes"), ("minJointMR", "scenes"),
+                        ("minJointMR_any_agent", "scenes")]:
         w = np.array([r[weight] for r in results], float)
-        v = np.array([r[key] for r in results], float)
+        v = np.array([r.get(key, float("nan")) for r in results], float)
         ok = w > 0
         out[key] = float((v[ok] * w[ok]).sum() / w[ok].sum()) if ok.any() else float("nan")
     out["agents"] = int(sum(r["agents"] for r in results))

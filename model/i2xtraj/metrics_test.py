@@ -31,7 +31,21 @@ def test_joint_uses_one_mode_for_all_agents():
     # Mean FDE: mode 0 (0 + 3) / 2 = 1.5 beats mode 1 (3 + 1) / 2 = 2.
     assert j["minJointFDE"] == pytest.approx(1.5)
     assert j["minJointADE"] == pytest.approx(0.75)
-    assert j["minJointMR"] == 1.0  # agent 1 misses by 3 m in mode 0
+    assert j["minJointMR_any_agent"] == 1.0  # agent 1 misses by 3 m in mode 0
+    assert j["minJointMR"] == 0.0  # the paper's: the scene's minJointFDE 1.5 m is within 2 m
+
+
+def test_paper_joint_miss_is_the_scene_mean_over_2_m():
+    # One mode; final errors 1.5 and 2.7 m: mean 2.1 m > 2 m, a miss in both variants.
+    gt = np.zeros((2, 1, 2))
+    pred = np.array([[[[1.5, 0]]], [[[0, 2.7]]]])
+    j = metrics.joint(*metrics.displacement(pred, gt))
+    assert j["minJointFDE"] == pytest.approx(2.1)
+    assert j["minJointMR"] == 1.0 and j["minJointMR_any_agent"] == 1.0
+    # Errors 0.5 and 2.7 m: mean 1.6 m, the paper's scene is hit, the any-agent variant misses.
+    pred[0, 0, 0] = [0.5, 0]
+    j = metrics.joint(*metrics.displacement(pred, gt))
+    assert j["minJointMR"] == 0.0 and j["minJointMR_any_agent"] == 1.0
 
 
 def test_accumulator_scores_only_marked_agents_and_masks_steps():

@@ -426,6 +426,9 @@ def build_frame(
     frame["meta_exists"] = pad(np.ones((n,), F32))
     frame["meta_near_change"] = pad(_near_light_change(scene, agents, now, now_pos).astype(F32))
     frame["meta_history_vel"] = pad(np.stack([vx, vy], axis=-1).astype(F32))
+    frame["meta_history_pos"] = pad(np.where(val[..., None], pos, F32(0.0)).astype(F32))
+    if scene.recorded_velocity is not None:
+        frame["meta_recorded_vel"] = pad(scene.recorded_velocity[agents, now].astype(F32))
     frame["meta_agents_cut"] = np.asarray(cut, np.int64)
     return frame
 

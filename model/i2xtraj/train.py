@@ -34,9 +34,13 @@ def add_arguments(p) -> None:
     p.add_argument("--data", required=True, help="scene folder, or synthetic:N for hand-made scenes")
     p.add_argument("--out", required=True, help="run folder (checkpoint, log)")
     p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--train-fraction", type=float, default=datasets.TRAIN_FRACTION,
+                   help="real recordings: the first this fraction of the time trains (1 = the whole recording)")
+    p.add_argument("--map", default="", help="SinD: the Lanelet2 .osm map (default: the one in the recording's parent folder)")
     p.add_argument("--data-every", type=int, default=1, help="train on every N-th window of the split (short runs)")
-    p.add_argument("--max-minutes", type=float, default=0.0, help="wall-time budget; 0 = none")
-    p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none")
+    p.add_argument("--max-minutes", type=float, default=0.0,
+                   help="wall-time budget; 0 = none (not reproducible across machines: prefer --max-steps)")
+    p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none (reproducible)")
     p.add_argument("--batch-scenes", type=int, default=4)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
@@ -93,11 +97,24 @@ def load_checkpoint(path: Path):
 def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, split, world, batch: int = 0,
            init_from=None) -> dict:
     """batch: batches of the unfinished `epoch` already trained (a stop inside an epoch);
-    init_from: the run this one started from (--init), whose steps and time are counted in."""
+    init_from: the run this one started from (--init), whose steps and time are counted in.
+    loader/task/train_fraction: what evaluation checks its data against (evaluate.check_loader)."""
     return {"init_from": init_from, "model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
             "batch": batch, "step": step,
             "elapsed_s": elapsed_s, "sizes": asdict(sizes), "geometry": asdict(geo), "switches": asdict(sw),
-            "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world}
+            "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world,
+            "loader": datasets.parse_spec(str(args.data), args.map).to_dict(),
+            "task": {"t_h": sizes.t_h, "t_f": sizes.t_f, "dt_s": geo.dt_s},
+            "train_fraction": args.train_fraction, "load_report": split.load_report,
+            "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
+                       "seed": args.seed}}
+
+
+def check_task(spec: datasets.LoaderSpec, sizes: Sizes) -> None:
+    """A real recording's windows must be the model's task (T_h history + T_f future steps)."""
+    if spec.kind in ("sind", "vtp") and (spec.history, spec.future) != (sizes.t_h, sizes.t_f):
+        raise ValueError(f"data {spec.kind}:{spec.path}: windows {spec.history}+{spec.future} but the model's "
+                         f"task is T_h {sizes.t_h}, T_f {sizes.t_f} (--t-h, --t-f)")
 
 
 def _distributed() -> tuple[int, int]:
@@ -142,7 +159,9 @@ def run(args) -> Dict[str, float]:
         opt.load_state_dict(ckpt["optimizer"])
     model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
 
-    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1))
+    check_task(datasets.parse_spec(str(args.data), args.map), sizes)
+    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1),
+                                train_fraction=args.train_fraction, map_path=args.map)
     samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
     mine = samples[rank::world]
     if not mine:
@@ -155,7 +174,7 @@ def run(args) -> Dict[str, float]:
                 "parameters": parameter_count(net), "resumed_from_epoch": start_epoch if ckpt and not args.init else None,
                 "init_from": init_from,
                 "switches": asdict(sw), "lr": args.lr, "lr_schedule": args.lr_schedule,
-                "batch_scenes": args.batch_scenes, "threads": args.threads}
+                "batch_scenes": args.batch_scenes, "threads": args.threads, "load_report": split.load_report}
         log.write(json.dumps(meta) + "\n")
         log.flush()
     t0 = time.time()

@@ -43,6 +43,7 @@ EARTH_RADIUS_M = 6378137.0
 # so 0 is green, 2 yellow, 1 red.
 VTP_LIGHT = {0: LIGHT_GREEN, 1: LIGHT_RED, 2: LIGHT_YELLOW}
 VTP_COLUMNS = 9
+STANDING_PX_PER_S = 5.0  # below one pixel of jitter per frame
 
 
 # ----------------------------------------------------------------------------- shared
@@ -89,6 +90,30 @@ class _TrackTable:
                 self.report.add(self.name, line, "track lost", f"every row of track {tid} was rejected")
 
 
+def causal_velocity(frames: np.ndarray, xy: np.ndarray, dt: float, lag: int = 1) -> np.ndarray:
+    """Backward differences, the only velocity a predictor may see at "now": at
+    frame f, (p(f) - p(g)) / ((f - g) dt) with g the newest observed frame at
+    least `lag` frames back (or, when none is that old, the newest earlier one).
+    A track's first row has no earlier position: its velocity is 0."""
+    vel = np.zeros_like(xy, dtype=np.float64)
+    for i in range(1, len(frames)):
+        j = int(np.searchsorted(frames, frames[i] - lag, side="right")) - 1
+        j = min(max(j, 0), i - 1)
+        vel[i] = (xy[i] - xy[j]) / ((frames[i] - frames[j]) * dt)
+    return vel
+
+
+def causal_headings(vel: np.ndarray, still: float) -> np.ndarray:
+    """Direction of motion; a step slower than `still` keeps the last heading (0 at first)."""
+    out = np.zeros(len(vel))
+    last = 0.0
+    for i, v in enumerate(vel):
+        if math.hypot(v[0], v[1]) > still:
+            last = math.atan2(v[1], v[0])
+        out[i] = last
+    return out
+
+
 def _light_sequences(events: List[Tuple[int, int]], frames: np.ndarray, dt: float):
     """Per frame (current colour, remaining s, next colour, its duration s, third
     colour, -1) from change events (frame, colour) sorted by frame. Times the
@@ -114,8 +139,10 @@ def _light_sequences(events: List[Tuple[int, int]], frames: np.ndarray, dt: floa
 
 def _scene(scene_id, intersection, geometry, dt, frames, timestamps, table: _TrackTable,
            light_names, light_dirs, light_positions, colors, remain, map_data=None,
-           units="m") -> Scene:
-    """frames: the recording's own frame numbers kept, one per scene step."""
+           units="m", recorded: Optional[Dict[int, Dict[int, Tuple[float, float]]]] = None) -> Scene:
+    """frames: the recording's own frame numbers kept, one per scene step;
+    recorded: the recording's own velocity per track and frame, when the states
+    carry causal differences instead (kept for the recorded-velocity CV)."""
     index = {int(f): i for i, f in enumerate(frames)}
     ids = sorted(table.rows)
     states = np.zeros((len(ids), len(frames), STATE_DIM), dtype=np.float32)
@@ -133,6 +160,13 @@ def _scene(scene_id, intersection, geometry, dt, frames, timestamps, table: _Tra
                   light_positions=np.asarray(light_positions, dtype=np.float32).reshape(-1, 2),
                   light_directions=np.array(light_dirs, dtype=np.int8), light_lane_ids=light_names,
                   light_colors=colors, light_remaining=remain, map=map_data, units=units)
+    if recorded is not None:
+        rec = np.zeros((len(ids), len(frames), 2), dtype=np.float32)
+        for a, tid in enumerate(ids):
+            for f, v in recorded.get(tid, {}).items():
+                if f in index:
+                    rec[a, index[f]] = v
+        scene.recorded_velocity = rec
     scene.validate()
     return scene
 
@@ -302,11 +336,22 @@ def _turn_of(centre: np.ndarray) -> int:
     return MOVE_LEFT if turn > 0 else MOVE_RIGHT
 
 
+SIND_VELOCITIES = ("causal", "recorded")
+
+
 def load_sind(recording_dir: Path, report: Optional[LoadReport] = None,
-              osm_path: Optional[Path] = None) -> Scene:
+              osm_path: Optional[Path] = None, velocity: str = "causal") -> Scene:
     """One SinD recording folder: Ped_smoothed_tracks.csv (and
     Veh_smoothed_tracks.csv if present), the TrafficLight*.csv / Traffic_Lights.csv
-    change rows, and the city's .osm map from the parent folder unless given."""
+    change rows, and the city's .osm map from the parent folder unless given
+    (a folder without one loads with no map and counts "missing map" in the report).
+
+    velocity "causal" (default): the states carry backward differences of the
+    positions (causal_velocity) and pedestrian headings follow them; the tracks'
+    own vx, vy (smoothed over past and future frames) stay in
+    Scene.recorded_velocity. "recorded": the states carry the tracks' own."""
+    if velocity not in SIND_VELOCITIES:
+        raise LoadError(f"velocity {velocity!r}: expected one of {', '.join(SIND_VELOCITIES)}")
     folder = Path(recording_dir)
     report = report if report is not None else LoadReport()
     track_files = [(folder / "Ped_smoothed_tracks.csv", False), (folder / "Veh_smoothed_tracks.csv", True)]
@@ -321,6 +366,9 @@ def load_sind(recording_dir: Path, report: Optional[LoadReport] = None,
         table.first_line.clear()
     if not table.rows:
         raise LoadError(f"{folder}: no usable track row")
+    recorded = {tid: {f: (st[3], st[4]) for f, st in rows.items()} for tid, rows in table.rows.items()}
+    if velocity == "causal":
+        _make_causal(table, SIND_DT, lag=1, still=0.05, keep_heading_of=lambda tid: tid >= 1_000_000)
     first = min(min(r) for r in table.rows.values())
     last = max(max(r) for r in table.rows.values())
     frames = np.arange(first, last + 1)
@@ -337,9 +385,28 @@ def load_sind(recording_dir: Path, report: Optional[LoadReport] = None,
     if osm_path is None:
         maps = sorted(folder.parent.glob("*.osm"))
         osm_path = maps[0] if maps else None
-    map_data = load_sind_map(osm_path) if osm_path is not None else None
+        if osm_path is None:
+            report.add(str(folder), 0, "missing map", f"no .osm in {folder.parent}; give the map path (--map)")
+    elif not Path(osm_path).exists():
+        raise LoadError(f"{osm_path}: no such map file")
+    map_data = load_sind_map(Path(osm_path)) if osm_path is not None else None
     return _scene(f"sind_{folder.name}", f"sind_{folder.parent.name}", "sind", SIND_DT, frames,
-                  frames * SIND_DT, table, names, dirs, np.full((len(names), 2), np.nan), colors, remain, map_data)
+                  frames * SIND_DT, table, names, dirs, np.full((len(names), 2), np.nan), colors, remain, map_data,
+                  recorded=recorded if velocity == "causal" else None)
+
+
+def _make_causal(table: _TrackTable, dt: float, lag: int, still: float, keep_heading_of=lambda tid: False) -> None:
+    """Replaces every row's velocity (and, unless keep_heading_of(track), heading)
+    by causal_velocity / causal_headings over the track's own frames."""
+    for tid, rows in table.rows.items():
+        frames = np.array(sorted(rows))
+        xy = np.array([rows[int(f)][:2] for f in frames], dtype=np.float64)
+        vel = causal_velocity(frames, xy, dt, lag)
+        heads = causal_headings(vel, still)
+        for f, v, h in zip(frames, vel, heads):
+            st = rows[int(f)]
+            heading = st[2] if keep_heading_of(tid) else h
+            rows[int(f)] = [st[0], st[1], heading, float(v[0]), float(v[1]), st[5], st[6]]
 
 
 # ----------------------------------------------------------------------------- VTP-TL
@@ -350,7 +417,9 @@ def load_vtp_tl(path: Path, report: Optional[LoadReport] = None, metres_per_px: 
     two unused, light state, seconds in state). Positions are pixels times
     metres_per_px (default 1: the scene is in pixels, Scene.units = "px");
     frame_step keeps every n-th video frame (D2-TPred's protocol uses 9).
-    Headings and velocities come from central differences of the positions."""
+    Velocities are backward differences over one scene step (frame_step video
+    frames, causal_velocity: never the frame after "now"); headings follow them
+    and hold while the vehicle stands (below STANDING_PX_PER_S)."""
     path = Path(path)
     report = report if report is not None else LoadReport()
     name = str(path)
@@ -394,15 +463,10 @@ def load_vtp_tl(path: Path, report: Optional[LoadReport] = None, metres_per_px: 
     if not table.rows:
         raise LoadError(f"{path}: no usable track row")
     dt = 1.0 / fps
-    for tid, rows in table.rows.items():
-        frames = np.array(sorted(rows))
-        xy = np.array([rows[f] for f in frames], dtype=np.float64)
-        vel = np.zeros_like(xy)
-        if len(frames) > 1:
-            vel = np.gradient(xy, frames * dt, axis=0)
-        for f, p, v in zip(frames, xy, vel):
-            heading = math.atan2(v[1], v[0]) if math.hypot(*v) > 0 else 0.0
-            rows[int(f)] = [p[0], p[1], heading, v[0], v[1], 0.0, 0.0]
+    for rows in table.rows.values():
+        for f, st in rows.items():
+            rows[f] = [st[0], st[1], 0.0, 0.0, 0.0, 0.0, 0.0]
+    _make_causal(table, dt, lag=frame_step, still=STANDING_PX_PER_S * metres_per_px)
     first = min(min(r) for r in table.rows.values())
     last = max(max(r) for r in table.rows.values())
     frames = np.arange(first - first % frame_step, last + 1, frame_step)
@@ -434,9 +498,6 @@ def load_vtp_tl(path: Path, report: Optional[LoadReport] = None, metres_per_px: 
                   frames * dt, table, [f"light_{i}" for i in light_ids],
                   [MOVE_UNKNOWN] * len(light_ids), positions, colors, remain,
                   units="m" if metres_per_px != 1.0 else "px")
-
-
-STANDING_PX_PER_S = 5.0  # below one pixel of jitter per frame
 
 
 def _stop_position(table: _TrackTable, light_states, governed, metres_per_px) -> Tuple[float, float]:

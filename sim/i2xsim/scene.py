@@ -86,6 +86,10 @@ class Scene:
     # Length unit of positions, sizes and speeds: "m", or "px" for image-space data
     # (VTP-TL) whose metric scale is unknown.
     units: str = "m"
+    # [N, T, 2] the recording's own velocity where the states carry causal
+    # differences instead (real recordings whose velocities are smoothed over
+    # future frames); None: the states' velocity is the recording's.
+    recorded_velocity: Optional[np.ndarray] = None
 
     @property
     def num_agents(self) -> int:
@@ -106,6 +110,7 @@ class Scene:
             (self.light_remaining.shape == self.light_colors.shape, "light_remaining"),
             (self.light_positions.shape == (self.light_colors.shape[1], 2), "light_positions"),
             (len(np.unique(self.agent_ids)) == n, "agent_ids (duplicates)"),
+            (self.recorded_velocity is None or self.recorded_velocity.shape == (n, t, 2), "recorded_velocity"),
         ]
         for ok, name in checks:
             if not ok:

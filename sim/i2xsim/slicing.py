@@ -28,6 +28,8 @@ def window(scene: Scene, start: int, history: int, future: int, suffix: str = ""
         valid=scene.valid[keep, start:stop].copy(),
         light_colors=scene.light_colors[start:stop].copy(),
         light_remaining=scene.light_remaining[start:stop].copy(),
+        recorded_velocity=None if scene.recorded_velocity is None
+        else scene.recorded_velocity[keep, start:stop].copy(),
         history_steps=history, future_steps=future)
 
 
