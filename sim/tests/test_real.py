@@ -69,8 +69,9 @@ def test_sind_bad_rows_are_reported_and_skipped(tmp_path):
     report = v2xseq.LoadReport()
     scene = real.load_sind(folder, report)
     assert report.counts == {"non-finite value": 1, "duplicate id in frame": 1, "unknown type": 1,
-                             "malformed row": 1, "track lost": 1, "unknown name": 1}
-    assert {e.line for e in report.errors} == {3, 5, 6, 7}
+                             "malformed row": 1, "track lost": 1, "unknown name": 1, "missing map": 1}
+    assert scene.map is None
+    assert {e.line for e in report.errors if e.cause != "missing map"} == {3, 5, 6, 7}
     assert [e.message for e in report.errors if e.cause == "track lost"] == [
         "every row of track 2 was rejected"]
     assert scene.agent_ids.tolist() == [1, 4]
@@ -155,3 +156,64 @@ def test_sind_vehicle_tracks_load_with_their_class_and_size(tmp_path):
     assert scene.agent_types.tolist() == [AGENT_CAR, AGENT_BUS]
     assert scene.num_steps == 2 and scene.timestamps[0] == pytest.approx(5 * real.SIND_DT)
     assert scene.states[1, 0, 2] == pytest.approx(1.5) and scene.states[1, 0, 5] == pytest.approx(11.8)
+
+
+def test_causal_velocity_is_a_backward_difference_that_never_reads_later_frames():
+    frames = np.array([0, 1, 2, 4, 5, 6])
+    xy = np.array([[0, 0], [1, 0], [3, 0], [7, 0], [8, 2], [9, 2]], float)
+    vel = real.causal_velocity(frames, xy, dt=0.5)
+    # First row: no earlier position. Frame 4 reaches back over the gap to frame 2.
+    np.testing.assert_allclose(vel, [[0, 0], [2, 0], [4, 0], [4, 0], [2, 4], [2, 0]])
+    later = xy.copy()
+    later[4:] += 100.0
+    np.testing.assert_allclose(real.causal_velocity(frames, later, 0.5)[:4], vel[:4])
+    # lag 3: frame 6 reaches back to frame 2 (the newest at least 3 frames back).
+    np.testing.assert_allclose(real.causal_velocity(frames, xy, 0.5, lag=3)[5], [(9 - 3) / 2, 2 / 2])
+
+
+def test_causal_headings_hold_while_standing():
+    heads = real.causal_headings(np.array([[0, 0], [0, 1.0], [0.01, 0], [-1, 0]]), still=0.05)
+    np.testing.assert_allclose(heads, [0, np.pi / 2, np.pi / 2, np.pi])
+
+
+def test_vtp_tl_velocity_at_now_uses_only_the_past(tmp_path):
+    # x grows by 1 px per frame up to frame 20, then by 10: at 30 fps, 30 then 300 px/s.
+    rows = []
+    x = 0.0
+    for f in range(40):
+        x += 1.0 if f <= 20 else 10.0
+        rows.append(f"{f}\t1\t{x}\t50\t0\t0\t0\t0\t{f / 30:.3f}")
+    path = tmp_path / "t.txt"
+    path.write_text("\n".join(rows) + "\n")
+    scene = real.load_vtp_tl(path, frame_step=9)
+    # Scene steps are frames 0, 9, 18, 27, 36; at frame 18 the velocity spans frames 9..18 only.
+    assert scene.states[0, 2, 3] == pytest.approx(30.0)
+    assert scene.states[0, 1, 3] == pytest.approx(30.0)
+    assert scene.states[0, 0, 3] == 0.0  # the first row has no past
+    assert scene.states[0, 3, 3] == pytest.approx((7 * 10 + 2 * 1) * 30 / 9)  # frames 19, 20 step 1 px, 21..27 step 10
+
+
+def test_sind_states_carry_causal_velocity_and_keep_the_recorded_one(tmp_path):
+    folder = tmp_path / "city" / "rec"
+    folder.mkdir(parents=True)
+    head = "track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy,ax,ay"
+    rows = [f"P1,{f},{f * 100.1},pedestrian,{0.1 * f * f},0,9.0,0,0,0" for f in range(5)]
+    (folder / "Ped_smoothed_tracks.csv").write_text("\n".join([head] + rows) + "\n")
+    report = v2xseq.LoadReport()
+    scene = real.load_sind(folder, report, osm_path=SIND / "Chongqing" / "NR_ll2.osm")
+    assert "missing map" not in report.counts and scene.map is not None
+    expected = [0.0] + [(0.1 * f * f - 0.1 * (f - 1) ** 2) / real.SIND_DT for f in range(1, 5)]
+    np.testing.assert_allclose(scene.states[0, :, 3], expected, rtol=1e-5)
+    np.testing.assert_allclose(scene.recorded_velocity[0, :, 0], 9.0)
+    recorded = real.load_sind(folder, osm_path=SIND / "Chongqing" / "NR_ll2.osm", velocity="recorded")
+    np.testing.assert_allclose(recorded.states[0, :, 3], 9.0)
+    assert recorded.recorded_velocity is None
+    # Windows keep the recorded velocity of their own agents and steps.
+    w = slicing.window(scene, 1, 2, 2)
+    assert w.recorded_velocity.shape == (1, 4, 2)
+    with pytest.raises(v2xseq.LoadError, match="velocity"):
+        real.load_sind(folder, velocity="central")
+    with pytest.raises(v2xseq.LoadError, match="no such map"):
+        real.load_sind(folder, osm_path=tmp_path / "nowhere.osm")
+    report = v2xseq.LoadReport()
+    assert real.load_sind(folder, report).map is None and report.counts == {"missing map": 1}
