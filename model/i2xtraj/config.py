@@ -24,6 +24,12 @@ class Sizes:
     hidden: int = 64
     heads: int = 4
     iterations: int = 2  # spatial-temporal-mode attention rounds
+    # Smooth decoder: each mode a Bernstein curve of this degree from the present state
+    # (model.bernstein_basis); 0 = the T_f points directly (checkpoints before issue 16).
+    basis_degree: int = 0
+    # Lane graph: the first this many of the k_lane_lane slots are the segment's
+    # predecessor, successor, left and right neighbour (4), the rest the nearest; 0 = nearest only.
+    topology_slots: int = 0
 
     def replace(self, **changes) -> "Sizes":
         return dataclasses.replace(self, **changes)
@@ -57,6 +63,10 @@ class Switches:
     csi: bool = True
     map: bool = True
     dsa: bool = True
+    # Per-agent ordering of the strategy modes by the agent's own score before the
+    # mode and spatial attention (I2XTraj Eq. 8-10): joint scene k pairs every
+    # agent's k-th most likely strategy. False: slot k is maneuver interval k for all.
+    sort_modes: bool = False
 
 
 NUM_AGENT_TYPES = 6

@@ -17,6 +17,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import List, Optional, Sequence
 
+import numpy as np
+
 from . import scene_types as st
 from . import synthetic
 
@@ -111,6 +113,40 @@ def load_recording(spec: LoaderSpec):
     return scene, summary
 
 
+def scene_cycle_s(scene: st.Scene) -> float:
+    """The longest signal cycle a scene shows (s): the time between two onsets of the same
+    colour at one head, or the three known durations ahead (remaining + next two); 0 if none."""
+    best = 0.0
+    colors, remain = scene.light_colors, scene.light_remaining
+    for l in range(colors.shape[1]):
+        c = colors[:, l, 0]
+        onsets = np.flatnonzero(c[1:] != c[:-1]) + 1
+        for colour in np.unique(c[onsets]) if onsets.size else []:
+            if colour == st.LIGHT_UNKNOWN:
+                continue
+            at = onsets[c[onsets] == colour]
+            if at.size > 1:
+                best = max(best, float(np.max(np.diff(at))) * scene.dt)
+        r = remain[:, l]
+        known = np.all(r >= 0, axis=1) & np.all(colors[:, l] != st.LIGHT_UNKNOWN, axis=1)
+        if known.any():
+            best = max(best, float(np.max(r[known].sum(axis=1))))
+    return best
+
+
+def longest_cycle_s(spec: str, split: Split) -> float:
+    """The longest signal cycle of the data (s), for T_Omega: a dataset folder's recordings
+    (dataset.json cycle_s), a real recording's whole length, or the scenes themselves."""
+    if split.load_report is not None:
+        return float(split.load_report.get("longest_cycle_s", 0.0))
+    meta = Path(spec) / "dataset.json"
+    if not spec.startswith("synthetic:") and meta.exists():
+        cycles = [float(r.get("cycle_s") or 0) for r in json.loads(meta.read_text()).get("recordings", [])]
+        if any(cycles):
+            return max(cycles)
+    return max([scene_cycle_s(sc) for sc in split.scenes] or [0.0])
+
+
 def real_steps(num_steps: int, split: str, train_fraction: float) -> tuple:
     """The recording's steps [first, last) a split covers."""
     boundary = int(num_steps * train_fraction)
@@ -131,10 +167,10 @@ def _real(spec: LoaderSpec, split: str, train_fraction: float) -> Split:
     starts = slicing.window_starts(scene.num_steps, spec.history, spec.future, stride, first, last)
     windows = [slicing.window(scene, s, spec.history, spec.future) for s in starts]
     summary = {**summary, "steps": [first, last], "recording_steps": scene.num_steps,
-               "train_fraction": train_fraction}
+               "train_fraction": train_fraction, "longest_cycle_s": scene_cycle_s(scene)}
     if summary["rejected"]:
-        print(f"i2xtraj: {spec.kind}:{spec.path}: {summary['rows_read'] - summary['rows_used']} input row(s) "
-              f"rejected: {summary['rejected']}", file=sys.stderr)
+        print(f"i2xtraj: {spec.kind}:{spec.path}: {summary['rows_read'] - summary['rows_used']} input row(s) not used; "
+              f"reported per cause: {summary['rejected']}", file=sys.stderr)
     return Split(split, [w for w in windows if w.num_agents > 0], summary)
 
 

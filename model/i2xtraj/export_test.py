@@ -55,3 +55,27 @@ def test_onnx_runtime_matches_torch_on_a_sample_scene(exported):
         g = got[name][:n] if name in export.ROW_TENSORS else got[name]
         r = ref[:n] if name in export.ROW_TENSORS else ref
         assert export.parity_excess(g, r) <= 0, name
+
+
+def test_issue16_model_exports_within_the_generators_ops_and_matches_torch(tmp_path, sample_train):
+    """Smooth decoder (a constant basis and a MatMul), per-agent mode order (TopK, GatherElements),
+    lane topology slots: the same input and output contract, only supported ops."""
+    from i2xtraj.config import Switches
+    torch.manual_seed(7)
+    sizes, geo = Sizes(n_max=32, basis_degree=6, topology_slots=4), Geometry()
+    net = I2XTrajRT(sizes, geo, Switches(sort_modes=True)).eval()
+    smp = sample_train[0]
+    map_t = pp.build_map(smp.scene, sizes, geo)
+    frame = pp.build_frame(smp.scene, map_t, sizes, geo, now=smp.now)
+    example = data.graph_inputs(frame, map_t.inputs)
+    path = tmp_path / "m16.onnx"
+    ops = export.export_onnx(net, sizes, example, path)
+    assert set(ops) <= SUPPORTED_OPS and "MatMul" in ops and "TopK" in ops
+    if not ort.available():
+        export.ensure_ort()
+    got, want = ort.run(path, example), export.torch_outputs(net, example)
+    n = int(example["agent_mask"][:, -1].sum())
+    for name, ref in want.items():
+        g = got[name][:n] if name in export.ROW_TENSORS else got[name]
+        r = ref[:n] if name in export.ROW_TENSORS else ref
+        assert export.parity_excess(g, r) <= 0, name

@@ -91,8 +91,9 @@ def to_map_frame(traj_local: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
 
 
 def total_loss(traj, logits, batch: Dict[str, torch.Tensor], rasters: List[DrivableRaster], dsa: bool,
-               offmap_weight: float = 1.0) -> Dict[str, torch.Tensor]:
-    """The training objective on a disjoint-union batch (see data.collate)."""
+               offmap_weight: float = 1.0, order=None) -> Dict[str, torch.Tensor]:
+    """The training objective on a disjoint-union batch (see data.collate); order [N, K]:
+    the maneuver interval of each mode slot (model forward with_order), None = slot k is interval k."""
     scored = batch["target_mask"][:, -1] > 0  # full future known
     if not bool(scored.any()):
         zero = traj.sum() * 0.0
@@ -112,6 +113,8 @@ def total_loss(traj, logits, batch: Dict[str, torch.Tensor], rasters: List[Driva
     if dsa:
         disp = tgt[:, -1].norm(dim=-1)
         own = interval_of(disp.detach(), batch["scene_diameter"][scene], traj.shape[1])
+        if order is not None:  # the slot holding the agent's own interval
+            own = (order[scored] == own[:, None]).float().argmax(dim=1)
     else:
         fde = (tr[:, :, -1] - tgt[:, None, -1]).norm(dim=-1)
         own = fde.argmin(dim=1).detach()

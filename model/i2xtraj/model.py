@@ -10,6 +10,7 @@ scenes (indices offset), the exported graph is one scene at N_max.
 """
 from __future__ import annotations
 
+import math
 from typing import Dict
 
 import torch
@@ -18,6 +19,14 @@ from torch import nn
 from .config import EDGE_FEATURES, LANE_FEATURES, AGENT_FEATURES, NUM_MOVES, Geometry, Sizes, Switches
 
 MASKED_SCORE = 1e9
+
+
+def bernstein_basis(degree: int, steps: int) -> torch.Tensor:
+    """[steps, degree + 1]: the Bernstein polynomials b_i(t) at t = (j + 1) / steps,
+    the future steps 1..T_f of a curve that starts (t = 0) at the present state."""
+    t = torch.arange(1, steps + 1, dtype=torch.float64) / steps
+    cols = [math.comb(degree, i) * t**i * (1 - t) ** (degree - i) for i in range(degree + 1)]
+    return torch.stack(cols, dim=1).to(torch.float32)
 
 
 def mlp(d_in: int, d: int) -> nn.Sequential:
@@ -103,7 +112,23 @@ class I2XTrajRT(nn.Module):
         self.spatial = nn.ModuleList(GATv2(d, h) for _ in range(sizes.iterations))
         self.temporal = nn.ModuleList(GATv2(d, h) for _ in range(sizes.iterations))
         self.modal = nn.ModuleList(GATv2(d, h) for _ in range(sizes.iterations))
-        self.decoder = nn.Sequential(nn.Linear(d, 2 * d), nn.ReLU(), nn.Linear(2 * d, sizes.t_f * 2))
+        if sizes.basis_degree > 0:
+            # Control points c_0 = 0 (the present position) and c_1 = c_0 + v0 H / n (the present
+            # velocity, H the horizon) are fixed; c_i = i c_1 + delta_i for i >= 2, so delta = 0 is
+            # constant velocity (Bernstein curves reproduce lines) and the decoder predicts delta.
+            # Position and velocity are continuous from now, the curve is smooth after it.
+            n = sizes.basis_degree
+            if n < 2:
+                raise ValueError("basis_degree must be 0 (points) or at least 2")
+            out = (n - 1) * 2
+            self.register_buffer("basis_free", bernstein_basis(n, sizes.t_f)[:, 2:].contiguous())  # [T_f, n-1]
+            self.register_buffer("step_time", (torch.arange(1, sizes.t_f + 1, dtype=torch.float32) * geo.dt_s)[:, None])
+        else:
+            out = sizes.t_f * 2
+        self.decoder = nn.Sequential(nn.Linear(d, 2 * d), nn.ReLU(), nn.Linear(2 * d, out))
+        self.register_buffer("mode_slots", torch.arange(sizes.k), persistent=False)
+        if switches.map and sizes.topology_slots > 0:  # which relation each lane-graph slot is
+            self.lane_slot_embedding = nn.Parameter(torch.zeros(sizes.k_lane_lane, d))
         # PE divisors T_Omega * (1/3)^d for d = red, green, yellow.
         self.register_buffer(
             "pe_divisor", torch.tensor([geo.t_omega_s * (1.0 / 3.0) ** i for i in range(3)], dtype=torch.float32)
@@ -113,11 +138,26 @@ class I2XTrajRT(nn.Module):
         lanes = self.lane_enc(x["lane_attr"])  # [M, D]
         index = x["lane_nbr_index"]  # [M, k]
         edges = self.lane_lane_edge_enc(x["lane_nbr_edge"])
+        if self.sizes.topology_slots > 0:
+            edges = edges + self.lane_slot_embedding
         return self.lane_graph_attn(lanes.unsqueeze(-2), lanes, edges.unsqueeze(-3), x["lane_nbr_mask"].unsqueeze(-2),
                                     select=lambda t: t[index].unsqueeze(-3)).squeeze(-2)
 
-    def forward(self, x: Dict[str, torch.Tensor]):
-        """Returns (traj_local [N, K, T_f, 2] in each agent's frame, logits [N, K])."""
+    def decode(self, modes: torch.Tensor, agent_feat: torch.Tensor) -> torch.Tensor:
+        """[N, K, D] -> traj_local [N, K, T_f, 2]."""
+        sz = self.sizes
+        n_agents = modes.shape[0]
+        if sz.basis_degree == 0:
+            return self.decoder(modes).reshape(n_agents, sz.k, sz.t_f, 2) * self.geo.output_scale_m
+        delta = self.decoder(modes).reshape(n_agents, sz.k, sz.basis_degree - 1, 2) * self.geo.output_scale_m
+        now = agent_feat[:, -1, :]  # speed / scale, velocity direction in the agent's frame
+        v0 = now[:, 0:1] * self.geo.speed_scale_mps * now[:, 1:3]  # [N, 2] local velocity
+        line = self.step_time * v0.unsqueeze(1)  # [N, T_f, 2]: constant velocity from now
+        return torch.matmul(self.basis_free, delta) + line.unsqueeze(1)
+
+    def forward(self, x: Dict[str, torch.Tensor], with_order: bool = False):
+        """Returns (traj_local [N, K, T_f, 2] in each agent's frame, logits [N, K]); with_order also
+        the maneuver interval of each mode slot [N, K] (slot k is interval k unless sort_modes)."""
         sz, sw = self.sizes, self.switches
         n_agents = x["agent_feat"].shape[0]
         steps = self.agent_enc(x["agent_feat"])  # [N, T, D]
@@ -156,6 +196,14 @@ class I2XTrajRT(nn.Module):
                                              select=lambda t: t[index].unsqueeze(-3))
         modes = self.prop_norm(modes + update)
         logits = self.classifier(modes).squeeze(-1)  # [N, K]
+        if sw.sort_modes:  # Eq. 8-10: each agent's strategies by its own score, most likely first
+            logits, order = torch.topk(logits, sz.k, dim=-1)
+            # The permutation as a 0/1 matrix (Equal, Cast, MatMul): a gather along the mode axis
+            # would export an Expand over a computed shape, outside the generator's ops.
+            perm = (order.unsqueeze(-1) == self.mode_slots).to(modes.dtype)  # [N, K, K]
+            modes = torch.matmul(perm, modes)
+        else:
+            order = torch.arange(sz.k).unsqueeze(0).expand(n_agents, -1)
 
         # Spatial-temporal-mode attention.
         nbr_edges = self.nbr_edge_enc(x["agent_nbr_edge"]).unsqueeze(-3)  # [N, 1, k_a, D]
@@ -167,8 +215,8 @@ class I2XTrajRT(nn.Module):
                                     select=lambda t: t[nbr_index].transpose(1, 2))  # keys [N, K, k_a, D]
             modes = self.temporal[i](modes, steps.unsqueeze(-3), hist_edges.unsqueeze(-3), hist_mask.unsqueeze(-2))
             modes = self.modal[i](modes, modes.unsqueeze(-3), None, mode_mask)
-        traj = self.decoder(modes).reshape(n_agents, sz.k, sz.t_f, 2) * self.geo.output_scale_m
-        return traj, logits
+        traj = self.decode(modes, x["agent_feat"])
+        return (traj, logits, order) if with_order else (traj, logits)
 
 
 class ExportWrapper(nn.Module):

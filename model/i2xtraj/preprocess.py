@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -123,6 +123,46 @@ def _heading_near(points: np.ndarray, where: np.ndarray) -> float:
     return math.atan2(d[1], d[0])
 
 
+TOPOLOGY_SLOTS = ("predecessor", "successor", "left", "right")
+
+
+def lane_topology(m: st.MapData, kept: list, dist: np.ndarray, rows: int, n_pieces: Dict[str, int]):
+    """[rows, 4] index and mask of each kept segment's predecessor, successor, left and right
+    neighbour among the kept segments. kept[i] = (lane id, piece) of segment i. Within a lane
+    the previous and next pieces; across lanes the last piece of the first (by id) predecessor
+    lane kept, the first piece of the first successor lane kept; a neighbour lane's kept piece
+    nearest by centre distance (ties: lower index). Absent: index 0, mask 0."""
+    where = {key: i for i, key in enumerate(kept)}
+    pieces: Dict[str, List[int]] = {}
+    for i, (lane_id, piece) in enumerate(kept):
+        pieces.setdefault(lane_id, []).append(i)
+    index = np.zeros((rows, len(TOPOLOGY_SLOTS)), np.int64)
+    mask = np.zeros((rows, len(TOPOLOGY_SLOTS)), F32)
+
+    def first_kept(lane_ids, last: bool):
+        for other in sorted(lane_ids):
+            if other in pieces:
+                return pieces[other][-1] if last else pieces[other][0]
+        return None
+
+    for i, (lane_id, piece) in enumerate(kept):
+        lane = m.lanes[lane_id]
+        pred = where.get((lane_id, piece - 1))
+        if pred is None and piece == 0:
+            pred = first_kept(lane.predecessors, last=True)
+        succ = where.get((lane_id, piece + 1))
+        if succ is None and piece == n_pieces[lane_id] - 1:
+            succ = first_kept(lane.successors, last=False)
+        sides = []
+        for nb in (lane.l_neighbor_id, lane.r_neighbor_id):
+            cands = pieces.get(nb, []) if nb is not None else []
+            sides.append(min(cands, key=lambda j: (dist[i, j], j)) if cands else None)
+        for slot, j in enumerate([pred, succ, *sides]):
+            if j is not None and j != i:
+                index[i, slot], mask[i, slot] = j, 1.0
+    return index, mask
+
+
 def build_map(scene: st.Scene, sizes: Sizes, geo: Geometry) -> MapTensors:
     """Static inputs from the scene's map and signal heads (once per intersection)."""
     # A recording without a map (VTP-TL) gets no lanes, the origin as centre and D = 30 m.
@@ -130,9 +170,11 @@ def build_map(scene: st.Scene, sizes: Sizes, geo: Geometry) -> MapTensors:
     center = np.asarray(m.center, np.float64)
     controlled = set(scene.light_lane_ids)
     starts, ends, lengths, attrs = [], [], [], []
+    seg_lane: list = []  # (lane id, piece index) of every segment, for the lane topology
     for lane_id in sorted(m.lanes):
         lane = m.lanes[lane_id]
-        for start, end, length in _cut_polyline(lane.centerline, geo.segment_length_m):
+        for piece, (start, end, length) in enumerate(_cut_polyline(lane.centerline, geo.segment_length_m)):
+            seg_lane.append((lane_id, piece))
             turn = np.zeros(NUM_MOVES)
             turn[lane.turn_direction if 0 <= lane.turn_direction < NUM_MOVES else 0] = 1.0
             attrs.append(
@@ -171,7 +213,15 @@ def build_map(scene: st.Scene, sizes: Sizes, geo: Geometry) -> MapTensors:
     dist = np.sqrt(diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1])
     cand = (lane_mask[:, None] > 0) & (lane_mask[None, :] > 0) & (dist <= F32(geo.lane_radius_m))
     np.fill_diagonal(cand, False)
-    ll_index, ll_mask = nearest_k(dist, cand, sizes.k_lane_lane)
+    topo = sizes.topology_slots
+    ll_index, ll_mask = nearest_k(dist, cand, sizes.k_lane_lane - topo)
+    if topo:
+        n_pieces: Dict[str, int] = {}
+        for lane_id, _ in seg_lane:
+            n_pieces[lane_id] = n_pieces.get(lane_id, 0) + 1
+        t_index, t_mask = lane_topology(m, [seg_lane[i] for i in keep], dist, M, n_pieces)
+        ll_index = np.concatenate([t_index, ll_index], axis=1)
+        ll_mask = np.concatenate([t_mask, ll_mask], axis=1)
     ll_edge = polar_edges(
         seg_center[:, None, :], seg_heading[:, None], seg_center[ll_index], seg_heading[ll_index], 0.0, geo
     )

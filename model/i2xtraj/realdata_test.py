@@ -58,7 +58,7 @@ def test_rejected_rows_and_a_missing_map_are_counted(tmp_path, capsys):
     assert split.load_report["rejected"] == {"missing map": 1, "non-finite value": 7, "track lost": 1}
     assert split.load_report["rows_read"] - split.load_report["rows_used"] == 7
     assert split.load_report["map"] is False
-    assert "rejected" in capsys.readouterr().err
+    assert "7 input row(s) not used" in capsys.readouterr().err
     given = datasets.load_split(spec, "all", map_path=str(OSM))
     assert given.load_report["map"] is True and "missing map" not in given.load_report["rejected"]
 

@@ -63,6 +63,16 @@ def add_arguments(p) -> None:
     p.add_argument("--no-csi", action="store_true", help="ablation: drop the traffic-light input")
     p.add_argument("--no-map", action="store_true", help="ablation: drop the map")
     p.add_argument("--no-dsa", action="store_true", help="ablation: drop driving-strategy awareness")
+    p.add_argument("--sort-modes", action="store_true",
+                   help="order each agent's strategy modes by its own score before the mode and spatial attention "
+                        "(paper Eq. 8-10)")
+    p.add_argument("--basis-degree", type=int, default=0,
+                   help="smooth decoder: each mode a Bernstein curve of this degree from the present state (0 = points)")
+    p.add_argument("--lane-topology", action="store_true",
+                   help="lane graph: predecessor, successor, left and right neighbour in the first 4 slots")
+    p.add_argument("--t-omega", default="data",
+                   help="the light PE period T_Omega in s, or 'data': the longest signal cycle of the training data "
+                        f"(at least {Geometry.t_omega_s} s)")
     p.add_argument("--hidden", type=int, default=Sizes.hidden)
     p.add_argument("--t-h", type=int, default=Sizes.t_h, help="history steps (12 for SinD's 12 -> 12)")
     p.add_argument("--t-f", type=int, default=Sizes.t_f, help="future steps")
@@ -80,7 +90,19 @@ def lr_factor(schedule: str, step: int, progress: float, warmup_steps: int, floo
 
 
 def switches_from(args) -> Switches:
-    return Switches(csi=not args.no_csi, map=not args.no_map, dsa=not args.no_dsa)
+    return Switches(csi=not args.no_csi, map=not args.no_map, dsa=not args.no_dsa, sort_modes=args.sort_modes)
+
+
+def geometry_for(args, split) -> Geometry:
+    """The step of the data (real recordings: their own, e.g. VTP-TL at 9 frames is 0.3 s) and
+    T_Omega: the longest signal cycle of the training data unless --t-omega gives it."""
+    dt = split.scenes[0].dt if split.load_report is not None and split.scenes else Geometry.dt_s
+    if args.t_omega == "data":
+        cycle = datasets.longest_cycle_s(str(args.data), split)
+        t_omega = max(Geometry.t_omega_s, math.ceil(cycle)) if cycle else Geometry.t_omega_s
+    else:
+        t_omega = float(args.t_omega)
+    return Geometry(dt_s=float(dt), t_omega_s=float(t_omega))
 
 
 def load_checkpoint(path: Path):
@@ -130,9 +152,13 @@ def run(args) -> Dict[str, float]:
     rank, world = _distributed()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    sizes = Sizes(hidden=args.hidden, t_h=args.t_h, t_f=args.t_f)
-    geo = Geometry()
+    sizes = Sizes(hidden=args.hidden, t_h=args.t_h, t_f=args.t_f, basis_degree=args.basis_degree,
+                  topology_slots=4 if args.lane_topology else 0)
     sw = switches_from(args)
+    check_task(datasets.parse_spec(str(args.data), args.map), sizes)
+    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1),
+                                train_fraction=args.train_fraction, map_path=args.map)
+    geo = geometry_for(args, split)
 
     start_epoch, start_batch, step, elapsed_before = 0, 0, 0, 0.0
     ckpt_path = out / CHECKPOINT
@@ -159,9 +185,6 @@ def run(args) -> Dict[str, float]:
         opt.load_state_dict(ckpt["optimizer"])
     model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
 
-    check_task(datasets.parse_spec(str(args.data), args.map), sizes)
-    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1),
-                                train_fraction=args.train_fraction, map_path=args.map)
     samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
     mine = samples[rank::world]
     if not mine:
@@ -209,8 +232,8 @@ def run(args) -> Dict[str, float]:
                                                       args.lr_floor)
             chosen: List[data.Sample] = [mine[i] for i in order[b * args.batch_scenes:(b + 1) * args.batch_scenes]]
             batch = data.collate(chosen)
-            traj, logits = model(batch)
-            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa)
+            traj, logits, slots = model(batch, with_order=True)
+            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa, order=slots)
             opt.zero_grad()
             parts["loss"].backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0)
