@@ -289,7 +289,15 @@ def build_card(net, sizes: Sizes, geo: Geometry, ckpt: dict, ops: Dict[str, int]
                   "k_lanes": sizes.k_lanes, "L_max": sizes.l_max, "lanes_count": sizes.m_max,
                   "k_lane_lane": sizes.k_lane_lane, "hidden": sizes.hidden, "heads": sizes.heads,
                   "iterations": sizes.iterations, "agent_features": len(AGENT_FEATURES),
-                  "edge_features": len(EDGE_FEATURES), "lane_features": len(LANE_FEATURES)},
+                  "edge_features": len(EDGE_FEATURES), "lane_features": len(LANE_FEATURES),
+                  "basis_degree": sizes.basis_degree, "lane_topology_slots": sizes.topology_slots},
+        "decoder": (f"each mode a degree-{sizes.basis_degree} Bernstein curve from the present position and velocity "
+                    "(agent_feat at now), evaluated at the T_f steps by a constant basis matrix (MatMul); outputs are "
+                    "the same T_f points" if sizes.basis_degree else "T_f points per mode directly"),
+        "mode_slots": ("per agent by its own score (slot k = the agent's k-th most likely strategy, paper Eq. 8-10); "
+                       "mode_order gives the slots' order by scene probability" if ckpt["switches"].get("sort_modes")
+                       else "slot k = maneuver interval k for every agent"),
+        "t_omega_s": {"value": geo.t_omega_s, "longest_cycle_of_training_data_s": ckpt.get("longest_cycle_s")},
         "radius_m": geo.radius_m, "lane_radius_m": geo.lane_radius_m, "dt_s": geo.dt_s,
         "constants": asdict(geo),
         "maneuver_intervals": "K intervals on 5 s endpoint displacement: [0,1), [1,D/(K-2)), ..., [D, inf) m, D the "

@@ -104,3 +104,14 @@ def test_vtp_checkpoint_evaluated_without_its_scale_is_an_error(tmp_path, capsys
     assert main([*ev, "--data", f"vtp:{vtp}:4+6", "--out", str(tmp_path / "e1")]) == 1
     assert "scale" in capsys.readouterr().err
     assert main([*ev, "--data", f"vtp:{vtp}:4+6:0.1", "--out", str(tmp_path / "e2")]) == 0
+
+
+def test_bootstrap_ratio_resamples_whole_tracks():
+    from i2xtraj.evaluate import bootstrap_ratio
+    # Track a: model 1 vs CV 2 (two windows), track b: model 3 vs CV 3.
+    r = bootstrap_ratio(["a", "a", "b"], [0.5, 0.5, 3.0], [1.0, 1.0, 3.0], rounds=2000)
+    assert r["ratio"] == pytest.approx(4.0 / 5.0) and r["tracks"] == 2 and r["agents"] == 3
+    # Resamples are {a, a}: 0.5, {b, b}: 1.0, or one of each: 0.8.
+    assert r["lo95"] == pytest.approx(0.5) and r["hi95"] == pytest.approx(1.0)
+    same = bootstrap_ratio(["a", "b"], [1.0, 2.0], [1.0, 2.0])
+    assert same["lo95"] == same["ratio"] == same["hi95"] == 1.0

@@ -128,6 +128,7 @@ def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, spli
             "loader": datasets.parse_spec(str(args.data), args.map).to_dict(),
             "task": {"t_h": sizes.t_h, "t_f": sizes.t_f, "dt_s": geo.dt_s},
             "train_fraction": args.train_fraction, "load_report": split.load_report,
+            "longest_cycle_s": datasets.longest_cycle_s(str(args.data), split),
             "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
                        "seed": args.seed}}
 

@@ -1,0 +1,75 @@
+#!/bin/sh
+# Issue 16's short runs, on step budgets so they reproduce on any machine:
+#   ablations of the smooth decoder, per-agent mode order, lane topology and T_Omega
+#   on the small dataset build, the real-recording rows (SinD across cities, VTP-TL),
+#   and a retrained candidate (never models/i2xtraj-rt/, which stays as committed).
+# Usage (from model/): sh issue16_runs.sh ablation|real|candidate|evaluate   [OUT=../build/issue16]
+# Needs ../sim/out/dataset-small:
+#   (cd ../sim && /usr/bin/python3 -m i2xsim.build_dataset --seed 1 --out out/dataset-small --variants 2 --duration 120)
+set -eu
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
+PY=/usr/bin/python3
+OUT=${OUT:-../build/issue16}
+S=../sim/out/dataset-small
+STEPS=${STEPS:-300}
+COMMON="--epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine --warmup-steps 50 --quiet --data-every 4"
+NEW="--basis-degree 6 --sort-modes --lane-topology"
+SIND=../../shared/data/real/sind
+CC=sind:$SIND/Changchun/changchun_pudong_507_009:12+18
+CQ=sind:$SIND/Chongqing/6_22_NR_1:12+18
+V=vtp:../../shared/data/real/vtp-tl/DJI_0590_0.txt:8+12:0.1
+
+train() {  # name, flags...
+  name=$1; shift
+  $PY -m i2xtraj train --out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1
+}
+
+case "${1:-}" in
+ablation)
+  mkdir -p "$OUT"
+  train abl_before  --data $S $COMMON --max-steps $STEPS --t-omega 90 &
+  train abl_full    --data $S $COMMON --max-steps $STEPS $NEW &
+  wait
+  train abl_points  --data $S $COMMON --max-steps $STEPS --sort-modes --lane-topology &
+  train abl_nosort  --data $S $COMMON --max-steps $STEPS --basis-degree 6 --lane-topology &
+  wait
+  train abl_notopo  --data $S $COMMON --max-steps $STEPS --basis-degree 6 --sort-modes &
+  train abl_omega90 --data $S $COMMON --max-steps $STEPS $NEW --t-omega 90 &
+  wait ;;
+real)
+  mkdir -p "$OUT"
+  R="--epochs 200 --batch-scenes 4 --quiet --max-steps ${REAL_STEPS:-600}"
+  # SinD pedestrians: heads have no position, so no CSI; train all of Changchun for the cross-city row.
+  train sind_cc_all $R --data $CC --t-h 12 --t-f 18 --no-csi --train-fraction 1.0 $NEW &
+  train sind_cc_70  $R --data $CC --t-h 12 --t-f 18 --no-csi $NEW &
+  wait
+  train sind_cc_all_before $R --data $CC --t-h 12 --t-f 18 --no-csi --train-fraction 1.0 &
+  train vtp_70 $R --data $V --t-h 8 --t-f 12 --no-map $NEW &
+  wait ;;
+candidate)
+  mkdir -p "$OUT"
+  train candidate --data $S --epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine --warmup-steps 50 \
+    --quiet --max-steps ${CAND_STEPS:-1500} --threads 2 $NEW
+  $PY -m i2xtraj export --checkpoint "$OUT/candidate/checkpoint.pt" --data $S --out "$OUT/candidate_export" ;;
+evaluate)
+  E="--no-robustness --quiet"
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all/checkpoint.pt" --data $CQ --split all \
+    --out "$OUT/eval_sind_cc_to_cq" $E
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all_before/checkpoint.pt" --data $CQ --split all \
+    --out "$OUT/eval_sind_cc_to_cq_before" $E
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_70/checkpoint.pt" --data $CC --out "$OUT/eval_sind_cc_test" $E
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/vtp_70/checkpoint.pt" --data $V --out "$OUT/eval_vtp_test" $E
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/abl_full/checkpoint.pt" --data $S --every 20 --out "$OUT/eval_ablation" $E \
+    --ablation "before issue 16 (points, interval slots, nearest lanes, T_Omega 90)=$OUT/abl_before/checkpoint.pt" \
+    --ablation "w/o smooth decoder=$OUT/abl_points/checkpoint.pt" \
+    --ablation "w/o per-agent mode order=$OUT/abl_nosort/checkpoint.pt" \
+    --ablation "w/o lane topology=$OUT/abl_notopo/checkpoint.pt" \
+    --ablation "T_Omega 90 s=$OUT/abl_omega90/checkpoint.pt" \
+    --ablation-note "All $STEPS steps, batch 2, cosine from 1.2e-3, every 4th training window of $S, seed 0." \
+    --real "SinD Changchun -> all of Chongqing, 12 -> 18=$OUT/eval_sind_cc_to_cq/report.json" \
+    --real "SinD Changchun -> all of Chongqing, 12 -> 18, before issue 16=$OUT/eval_sind_cc_to_cq_before/report.json" \
+    --real "SinD Changchun last 30 %, 12 -> 18=$OUT/eval_sind_cc_test/report.json" \
+    --real "VTP-TL DJI_0590_0 last 30 %, 8 -> 12 (0.1 m/px assumed)=$OUT/eval_vtp_test/report.json" ;;
+*)
+  echo "usage: sh issue16_runs.sh ablation|real|candidate|evaluate" >&2; exit 2 ;;
+esac
