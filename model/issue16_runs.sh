@@ -48,8 +48,8 @@ real)
   wait ;;
 candidate)
   mkdir -p "$OUT"
-  train candidate --data $S --epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine --warmup-steps 50 \
-    --quiet --max-steps ${CAND_STEPS:-1500} --threads 2 $NEW
+  train candidate --data $S --data-every 2 --epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine \
+    --warmup-steps 50 --quiet --max-steps ${CAND_STEPS:-700} $NEW
   $PY -m i2xtraj export --checkpoint "$OUT/candidate/checkpoint.pt" --data $S --out "$OUT/candidate_export" ;;
 evaluate)
   E="--no-robustness --quiet"
@@ -59,6 +59,8 @@ evaluate)
     --out "$OUT/eval_sind_cc_to_cq_before" $E
   $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_70/checkpoint.pt" --data $CC --out "$OUT/eval_sind_cc_test" $E
   $PY -m i2xtraj evaluate --checkpoint "$OUT/vtp_70/checkpoint.pt" --data $V --out "$OUT/eval_vtp_test" $E
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/candidate/checkpoint.pt" --data $S --every 20 --out "$OUT/eval_candidate" $E
+  $PY -m i2xtraj.demo_physics --checkpoint "$OUT/candidate/checkpoint.pt" --observed > "$OUT/demo_physics_candidate.json"
   $PY -m i2xtraj evaluate --checkpoint "$OUT/abl_full/checkpoint.pt" --data $S --every 20 --out "$OUT/eval_ablation" $E \
     --ablation "before issue 16 (points, interval slots, nearest lanes, T_Omega 90)=$OUT/abl_before/checkpoint.pt" \
     --ablation "w/o smooth decoder=$OUT/abl_points/checkpoint.pt" \

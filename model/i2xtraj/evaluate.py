@@ -117,8 +117,7 @@ def evaluate_set(samples: List[data.Sample], predictors: Dict[str, Predictor], d
     each under its "all" group's "physics" key, and keeps the per-agent final errors
     (`fde_by_track`) the bootstrap intervals need."""
     acc: Dict[str, Dict[str, Accumulator]] = {name: {} for name in predictors}
-    phys: Dict[str, physics.PhysicsAccumulator] = {name: physics.PhysicsAccumulator()
-                                                   for name in [*predictors, GROUND_TRUTH]}
+    phys: Dict[str, Dict[str, physics.PhysicsAccumulator]] = {name: {} for name in [*predictors, GROUND_TRUTH]}
     tracks: List[str] = []
     for smp in tqdm(samples, desc=desc, leave=False, disable=quiet):
         f = smp.frame
@@ -138,17 +137,21 @@ def evaluate_set(samples: List[data.Sample], predictors: Dict[str, Predictor], d
                 groups.setdefault(key, Accumulator()).add_agents(pred[sel], f["target_map"][sel])
             if context is not None:
                 probs = None if isinstance(out, np.ndarray) else out[1][scored]
-                phys[name].add(pred[scored], probs, **context)
+                for key in ["all", f"geometry:{smp.scene.geometry}"]:
+                    phys[name].setdefault(key, physics.PhysicsAccumulator()).add(pred[scored], probs, **context)
         if context is not None:
-            phys[GROUND_TRUTH].add(f["target_map"][scored][:, None], None,
-                                   **{k: v for k, v in context.items() if k != "gt_red"})
+            truth = {k: v for k, v in context.items() if k != "gt_red"}
+            for key in ["all", f"geometry:{smp.scene.geometry}"]:
+                phys[GROUND_TRUTH].setdefault(key, physics.PhysicsAccumulator()).add(
+                    f["target_map"][scored][:, None], None, **truth)
     results = {name: {k: a.result() for k, a in sorted(groups.items())} for name, groups in acc.items()}
     if with_physics:
         for name in predictors:
+            for key, a in phys[name].items():
+                results[name][key]["physics"] = a.result()
             if "all" in results[name]:
-                results[name]["all"]["physics"] = phys[name].result()
                 results[name]["all"]["fde_by_track"] = {"tracks": tracks, "minFDE": acc[name]["all"].agent["minFDE"]}
-        results[GROUND_TRUTH] = {"all": {"physics": phys[GROUND_TRUTH].result()}}
+        results[GROUND_TRUTH] = {key: {"physics": a.result()} for key, a in sorted(phys[GROUND_TRUTH].items())}
     return results
 
 
@@ -424,6 +427,12 @@ def physics_markdown(rep: dict) -> List[str]:
     ablation = [(n, r) for n, r in rep.get("ablation", {}).items() if n != "full" and "physics" in r]
     for name, r in ablation:
         lines.append(_physics_row(f"ablation: {name}", r["physics"]))
+    keys = sorted({k for g in rep["results"].values() for k in g if k.startswith("geometry:")})
+    for key in keys if len(keys) > 1 else []:
+        lines += ["", f"### {key}", "", PHYSICS_HEADER]
+        for name, groups in rep["results"].items():
+            if "physics" in groups.get(key, {}):
+                lines.append(_physics_row(name, groups[key]["physics"]))
     return lines
 
 
