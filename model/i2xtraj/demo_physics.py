@@ -28,13 +28,16 @@ from .train import load_checkpoint
 DEMO = Path(__file__).resolve().parents[2] / "sim" / "sample" / "recordings" / "demo_medium_0_sparse_r0"
 
 
-def run(checkpoint: Path, recording: Path, every: int, observed: bool) -> dict:
+def load(recording: Path, observed: bool):
+    """(the scene the model sees, the recording's own tracks)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "sim"))
     from i2xsim import recording as rec
-    torch.set_num_threads(1)
-    net, _ = load_checkpoint(checkpoint)
-    sizes, geo = net.sizes, net.geo
     scene = rec.load(recording, observed=observed)
+    return scene, (rec.load(recording) if observed else scene)
+
+
+def measure(net, scene, truth, every: int) -> dict:
+    sizes, geo = net.sizes, net.geo
     map_t = pp.build_map(scene, sizes, geo)
     predict = model_predictor(net)
     top, every_mode = [], []
@@ -48,15 +51,21 @@ def run(checkpoint: Path, recording: Path, every: int, observed: bool) -> dict:
         best = np.argmax(probs, axis=1)
         top.append(np.median(acc[np.arange(len(best)), best], axis=-1))
         every_mode.append(np.median(acc, axis=-1).ravel())
-    truth = rec.load(recording) if observed else scene  # the recording's own tracks (tracks.csv)
     xy = truth.states[..., :2].astype(np.float64)
     ok = truth.valid[:, 2:] & truth.valid[:, 1:-1] & truth.valid[:, :-2]
-    gt = np.linalg.norm(xy[:, 2:] - 2 * xy[:, 1:-1] + xy[:, :-2], axis=-1)[ok] / scene.dt**2
-    return {"checkpoint": str(checkpoint), "recording": str(recording), "cycles": len(top),
-            "agents": int(sum(len(t) for t in top)),
+    gt = np.linalg.norm(xy[:, 2:] - 2 * xy[:, 1:-1] + xy[:, :-2], axis=-1)[ok] / truth.dt**2
+    return {"cycles": len(top), "agents": int(sum(len(t) for t in top)),
             "top_mode_accel_median": float(np.median(np.concatenate(top))),
             "all_modes_accel_median": float(np.median(np.concatenate(every_mode))),
             "ground_truth_accel_median": float(np.median(gt)), "ground_truth_accel_p95": float(np.percentile(gt, 95))}
+
+
+def run(checkpoint: Path, recording: Path, every: int, observed: bool) -> dict:
+    torch.set_num_threads(1)
+    net, _ = load_checkpoint(checkpoint)
+    scene, truth = load(recording, observed)
+    return {"checkpoint": str(checkpoint), "recording": str(recording), "observed": observed,
+            **measure(net, scene, truth, every)}
 
 
 def main(argv=None) -> int:
