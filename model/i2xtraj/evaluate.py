@@ -500,7 +500,7 @@ def markdown(rep: dict) -> str:
                   f"{lr['rejected'] or 'none'}; map: {'yes' if lr['map'] else 'NONE'}; steps {lr['steps']} of "
                   f"{lr['recording_steps']} (train fraction {lr['train_fraction']})."]
     lines += ["", "Signal groups score agents (marginal metrics); joint columns there are empty (nan).", "",
-              "## Ablation (CSI, MAP, DSA)", "", rep.get("ablation_note") or "", "", HEADER]
+              "## Ablation", "", rep.get("ablation_note") or "", "", HEADER]
     for name, r in rep["ablation"].items():
         lines.append(_row(name, r))
     if rep.get("real"):
