@@ -155,6 +155,15 @@ def evaluate_set(samples: List[data.Sample], predictors: Dict[str, Predictor], d
     return results
 
 
+def _red_context(smp: data.Sample, f, scored) -> dict:
+    """stops and the ground truth's own red crossings, for PhysicsAccumulator.add."""
+    stops = stop_lines(smp, f["target_map"].shape[1])
+    gt_red = None
+    if stops is not None:
+        gt_red = physics.red_crossings(f["target_map"][scored][:, None], f["agent_pose"][scored, :2], stops)[:, 0]
+    return {"stops": stops, "gt_red": gt_red}
+
+
 def _physics_context(smp: data.Sample, f, scored) -> dict:
     t_f = f["target_map"].shape[1]
     stops = stop_lines(smp, t_f)
@@ -187,17 +196,23 @@ def robustness(samples: List[data.Sample], net, sizes, geo, quiet: bool) -> Dict
     cv = cv_predictor(sizes.t_f, geo.dt_s)
     for rate in (0.1, 0.3, 0.5):
         acc_m, acc_c = Accumulator(), Accumulator()
+        phys_m = physics.PhysicsAccumulator()
         for smp in tqdm(samples, desc=f"history loss {int(rate * 100)}%", leave=False, disable=quiet):
             keep = rng.random(smp.scene.valid.shape) >= rate
             f = pp.build_frame(smp.scene, smp.map_t, sizes, geo, now=smp.now, n_max=smp.frame["agent_feat"].shape[0],
                                history_valid=keep)
             scored = scored_mask(f)
             if scored.any():
-                acc_m.add_scene(model(smp, f), f["target_map"], scored)
+                paths, probs = model(smp, f)
+                acc_m.add_scene(paths, f["target_map"], scored)
                 acc_c.add_scene(cv(smp, f), f["target_map"], scored)
-        out[f"history_loss_{int(rate * 100)}"] = {"model": acc_m.result(), "CV": acc_c.result()}
+                phys_m.add(paths[scored], probs[scored], f["agent_pose"][scored, :2], smp.scene.dt, smp.raster,
+                           **_red_context(smp, f, scored))
+        out[f"history_loss_{int(rate * 100)}"] = {"model": {**acc_m.result(), "physics": phys_m.result()},
+                                                  "CV": acc_c.result()}
     for delay in (1, 2, 3, 4, 5):
         acc_m, acc_c = Accumulator(), Accumulator()
+        phys_m = physics.PhysicsAccumulator()
         for smp in tqdm(samples, desc=f"latency {delay * 100} ms", leave=False, disable=quiet):
             then = smp.now - delay
             if then < sizes.t_h - 1 or not smp.scene.valid[:, then].any():
@@ -208,9 +223,12 @@ def robustness(samples: List[data.Sample], net, sizes, geo, quiet: bool) -> Dict
             if scored.any():
                 # The prediction made from stale input, scored on the steps after the true now.
                 tgt = f["target_map"][:, delay:]
-                acc_m.add_scene(model(smp, f)[:, :, delay:], tgt, scored)
+                paths, probs = model(smp, f)
+                acc_m.add_scene(paths[:, :, delay:], tgt, scored)
                 acc_c.add_scene(cv(smp, f)[:, :, delay:], tgt, scored)
-        out[f"latency_{delay * 100}ms"] = {"model": acc_m.result(), "CV": acc_c.result()}
+                phys_m.add(paths[scored], probs[scored], f["agent_pose"][scored, :2], smp.scene.dt)
+        out[f"latency_{delay * 100}ms"] = {"model": {**acc_m.result(), "physics": phys_m.result()},
+                                           "CV": acc_c.result()}
     return out
 
 
@@ -521,12 +539,16 @@ def markdown(rep: dict) -> str:
     if "robustness" in rep:
         lines += ["", "## Robustness", "", f"On {rep.get('robustness_samples')} of the samples above (CV here: "
                   "CV-velocity, the runtime's fallback).", "",
-                  "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE |",
-                  "|---|---|---|---|---|---|"]
+                  "| condition | model minADE | model minFDE | model MR | CV minADE | CV minFDE | model accel p95 | "
+                  "model top mode accel median | model red crossings (GT clean) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        nan = float("nan")
         for cond, r in rep["robustness"].items():
             m, c = r["model"], r["CV"]
+            ph = m.get("physics", {})
             lines.append(f"| {cond} | {m['minADE']:.3f} | {m['minFDE']:.3f} | {m['MR']:.3f} | {c['minADE']:.3f} | "
-                         f"{c['minFDE']:.3f} |")
+                         f"{c['minFDE']:.3f} | {ph.get('accel_p95', nan):.2f} | "
+                         f"{ph.get('top_mode_accel_median', nan):.2f} | {ph.get('red_crossing_rate_gt_clean', nan):.4f} |")
         lines.append("")
         lines.append("Latency d ms: the input ends d ms before now; errors are scored on the predicted steps after now.")
     return "\n".join(lines) + "\n"

@@ -94,3 +94,16 @@ def test_evaluate_reports_physics_for_every_predictor_and_the_ground_truth():
     # The hand-made scene drives at constant velocity: CV and the truth have no acceleration.
     assert gt["accel_p95"] < 1e-2 and cv["accel_p95"] < 1e-2
     assert 0.0 <= cv["off_drivable_rate"] <= 1.0 and cv["red_checked"] > 0
+
+
+def test_robustness_rows_carry_the_models_physics():
+    import torch
+    from i2xtraj.model import I2XTrajRT
+    sizes, geo = Sizes(basis_degree=6), Geometry()
+    torch.manual_seed(0)
+    net = I2XTrajRT(sizes, geo).eval()
+    samples = data.make_samples([synthetic.cross_scene(5)], sizes, geo)
+    out = evaluate.robustness(samples, net, sizes, geo, quiet=True)
+    ph = out["history_loss_30"]["model"]["physics"]
+    assert ph["accel_p95"] >= ph["accel_median"] >= 0 and ph["red_checked"] > 0
+    assert "physics" in out["latency_100ms"]["model"] and "physics" not in out["latency_100ms"]["CV"]
