@@ -34,9 +34,13 @@ def add_arguments(p) -> None:
     p.add_argument("--data", required=True, help="scene folder, or synthetic:N for hand-made scenes")
     p.add_argument("--out", required=True, help="run folder (checkpoint, log)")
     p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--train-fraction", type=float, default=datasets.TRAIN_FRACTION,
+                   help="real recordings: the first this fraction of the time trains (1 = the whole recording)")
+    p.add_argument("--map", default="", help="SinD: the Lanelet2 .osm map (default: the one in the recording's parent folder)")
     p.add_argument("--data-every", type=int, default=1, help="train on every N-th window of the split (short runs)")
-    p.add_argument("--max-minutes", type=float, default=0.0, help="wall-time budget; 0 = none")
-    p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none")
+    p.add_argument("--max-minutes", type=float, default=0.0,
+                   help="wall-time budget; 0 = none (not reproducible across machines: prefer --max-steps)")
+    p.add_argument("--max-steps", type=int, default=0, help="optimiser steps budget; 0 = none (reproducible)")
     p.add_argument("--batch-scenes", type=int, default=4)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
@@ -59,6 +63,16 @@ def add_arguments(p) -> None:
     p.add_argument("--no-csi", action="store_true", help="ablation: drop the traffic-light input")
     p.add_argument("--no-map", action="store_true", help="ablation: drop the map")
     p.add_argument("--no-dsa", action="store_true", help="ablation: drop driving-strategy awareness")
+    p.add_argument("--sort-modes", action="store_true",
+                   help="order each agent's strategy modes by its own score before the mode and spatial attention "
+                        "(paper Eq. 8-10)")
+    p.add_argument("--basis-degree", type=int, default=0,
+                   help="smooth decoder: each mode a Bernstein curve of this degree from the present state (0 = points)")
+    p.add_argument("--lane-topology", action="store_true",
+                   help="lane graph: predecessor, successor, left and right neighbour in the first 4 slots")
+    p.add_argument("--t-omega", default="data",
+                   help="the light PE period T_Omega in s, or 'data': the longest signal cycle of the training data "
+                        f"(at least {Geometry.t_omega_s} s)")
     p.add_argument("--hidden", type=int, default=Sizes.hidden)
     p.add_argument("--t-h", type=int, default=Sizes.t_h, help="history steps (12 for SinD's 12 -> 12)")
     p.add_argument("--t-f", type=int, default=Sizes.t_f, help="future steps")
@@ -76,7 +90,19 @@ def lr_factor(schedule: str, step: int, progress: float, warmup_steps: int, floo
 
 
 def switches_from(args) -> Switches:
-    return Switches(csi=not args.no_csi, map=not args.no_map, dsa=not args.no_dsa)
+    return Switches(csi=not args.no_csi, map=not args.no_map, dsa=not args.no_dsa, sort_modes=args.sort_modes)
+
+
+def geometry_for(args, split) -> Geometry:
+    """The step of the data (real recordings: their own, e.g. VTP-TL at 9 frames is 0.3 s) and
+    T_Omega: the longest signal cycle of the training data unless --t-omega gives it."""
+    dt = split.scenes[0].dt if split.load_report is not None and split.scenes else Geometry.dt_s
+    if args.t_omega == "data":
+        cycle = datasets.longest_cycle_s(str(args.data), split)
+        t_omega = max(Geometry.t_omega_s, math.ceil(cycle)) if cycle else Geometry.t_omega_s
+    else:
+        t_omega = float(args.t_omega)
+    return Geometry(dt_s=float(dt), t_omega_s=float(t_omega))
 
 
 def load_checkpoint(path: Path):
@@ -93,11 +119,25 @@ def load_checkpoint(path: Path):
 def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, split, world, batch: int = 0,
            init_from=None) -> dict:
     """batch: batches of the unfinished `epoch` already trained (a stop inside an epoch);
-    init_from: the run this one started from (--init), whose steps and time are counted in."""
+    init_from: the run this one started from (--init), whose steps and time are counted in.
+    loader/task/train_fraction: what evaluation checks its data against (evaluate.check_loader)."""
     return {"init_from": init_from, "model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
             "batch": batch, "step": step,
             "elapsed_s": elapsed_s, "sizes": asdict(sizes), "geometry": asdict(geo), "switches": asdict(sw),
-            "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world}
+            "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world,
+            "loader": datasets.parse_spec(str(args.data), args.map).to_dict(),
+            "task": {"t_h": sizes.t_h, "t_f": sizes.t_f, "dt_s": geo.dt_s},
+            "train_fraction": args.train_fraction, "load_report": split.load_report,
+            "longest_cycle_s": datasets.longest_cycle_s(str(args.data), split),
+            "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
+                       "seed": args.seed}}
+
+
+def check_task(spec: datasets.LoaderSpec, sizes: Sizes) -> None:
+    """A real recording's windows must be the model's task (T_h history + T_f future steps)."""
+    if spec.kind in ("sind", "vtp") and (spec.history, spec.future) != (sizes.t_h, sizes.t_f):
+        raise ValueError(f"data {spec.kind}:{spec.path}: windows {spec.history}+{spec.future} but the model's "
+                         f"task is T_h {sizes.t_h}, T_f {sizes.t_f} (--t-h, --t-f)")
 
 
 def _distributed() -> tuple[int, int]:
@@ -113,9 +153,13 @@ def run(args) -> Dict[str, float]:
     rank, world = _distributed()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    sizes = Sizes(hidden=args.hidden, t_h=args.t_h, t_f=args.t_f)
-    geo = Geometry()
+    sizes = Sizes(hidden=args.hidden, t_h=args.t_h, t_f=args.t_f, basis_degree=args.basis_degree,
+                  topology_slots=4 if args.lane_topology else 0)
     sw = switches_from(args)
+    check_task(datasets.parse_spec(str(args.data), args.map), sizes)
+    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1),
+                                train_fraction=args.train_fraction, map_path=args.map)
+    geo = geometry_for(args, split)
 
     start_epoch, start_batch, step, elapsed_before = 0, 0, 0, 0.0
     ckpt_path = out / CHECKPOINT
@@ -142,7 +186,6 @@ def run(args) -> Dict[str, float]:
         opt.load_state_dict(ckpt["optimizer"])
     model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
 
-    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1))
     samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
     mine = samples[rank::world]
     if not mine:
@@ -155,7 +198,7 @@ def run(args) -> Dict[str, float]:
                 "parameters": parameter_count(net), "resumed_from_epoch": start_epoch if ckpt and not args.init else None,
                 "init_from": init_from,
                 "switches": asdict(sw), "lr": args.lr, "lr_schedule": args.lr_schedule,
-                "batch_scenes": args.batch_scenes, "threads": args.threads}
+                "batch_scenes": args.batch_scenes, "threads": args.threads, "load_report": split.load_report}
         log.write(json.dumps(meta) + "\n")
         log.flush()
     t0 = time.time()
@@ -190,8 +233,8 @@ def run(args) -> Dict[str, float]:
                                                       args.lr_floor)
             chosen: List[data.Sample] = [mine[i] for i in order[b * args.batch_scenes:(b + 1) * args.batch_scenes]]
             batch = data.collate(chosen)
-            traj, logits = model(batch)
-            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa)
+            traj, logits, slots = model(batch, with_order=True)
+            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa, order=slots)
             opt.zero_grad()
             parts["loss"].backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0)
