@@ -33,11 +33,35 @@ endif()
 
 find_package(nlohmann_json 3 REQUIRED)
 add_executable(i2x-rsu app/i2x_rsu_main.cc app/service.cc app/replay.cc app/live.cc
-                       app/recording_clock.cc app/systemd_notify.cc)
+                       app/recording_clock.cc app/systemd_notify.cc app/input_counts.cc
+                       app/http_view.cc app/service_http.cc)
 find_package(CLI11 CONFIG REQUIRED)
 target_link_libraries(i2x-rsu PRIVATE i2x_runtime nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(i2x-rsu PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 i2x_warnings(i2x-rsu)
+
+# --http: Debian's cpp-httplib (libcpp-httplib-dev: a header and a shared
+# library) serves the metrics and the live view, built into the executable.
+# A cross build without the target's package gets an i2x-rsu whose --http
+# says so.
+set(page_in "${CMAKE_CURRENT_SOURCE_DIR}/app/web/index.html")
+set(page_cc "${CMAKE_CURRENT_BINARY_DIR}/live_view_page.cc")
+add_custom_command(OUTPUT "${page_cc}"
+  COMMAND ${CMAKE_COMMAND} -DIN=${page_in} -DOUT=${page_cc}
+          -P "${CMAKE_CURRENT_SOURCE_DIR}/app/web/embed_page.cmake"
+  DEPENDS "${page_in}" "${CMAKE_CURRENT_SOURCE_DIR}/app/web/embed_page.cmake"
+  COMMENT "Embedding the live view page")
+target_sources(i2x-rsu PRIVATE "${page_cc}")
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND AND NOT CMAKE_CROSSCOMPILING)
+  pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+endif()
+if(HTTPLIB_FOUND)
+  target_sources(i2x-rsu PRIVATE app/http_endpoint.cc)
+  target_link_libraries(i2x-rsu PRIVATE PkgConfig::HTTPLIB)
+else()
+  target_sources(i2x-rsu PRIVATE app/http_endpoint_none.cc)
+endif()
 
 # The committed model (models/CMakeLists.txt) behind the Predictor interface.
 if(TARGET i2xtraj_rt)

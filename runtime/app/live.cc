@@ -8,6 +8,8 @@
 #include "i2x/io/socketcan_source.h"
 #include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
+#include "http_view.h"
+#include "input_counts.h"
 #include "service.h"
 #include "systemd_notify.h"
 
@@ -45,22 +47,24 @@ struct LiveSignals {
     failures += r.failed ? 1 : 0;
   }
 
-  nlohmann::json rejected() const {
-    nlohmann::json j;
-    if (codec) j = can_codec_json(*codec);
+  // Rejected per cause and accepted, as the summary and /metrics show them.
+  void count(InputTally* t) const {
+    if (codec) count_codec(*codec, &t->rejected);
     if (socketcan) {
       for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
         const auto cause = static_cast<io::SocketCanError>(e);
-        j[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
+        t->rejected.add("socketcan_", io::to_string(cause), socketcan->count(cause));
       }
     }
     if (tscbm_decoder) {
       for (int e = 0; e < static_cast<int>(io::TscbmError::kCount); ++e) {
         const auto cause = static_cast<io::TscbmError>(e);
-        j[std::string("tscbm_") + io::to_string(cause)] = tscbm_decoder->count(cause);
+        t->rejected.add("tscbm_", io::to_string(cause), tscbm_decoder->count(cause));
       }
     }
-    return j;
+    t->signal.add("", "items", items);
+    t->signal.add("", "group_updates", groups);
+    t->signal.add("", "failures", failures);
   }
 };
 
@@ -164,6 +168,22 @@ int run_live(const LiveOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   io::SignalSnapshot snapshot;
   uint64_t frames_in = 0, ticks_without_frame = 0;
+  const auto count_inputs = [&](InputTally* t) {
+    t->clear();
+    signals.count(t);
+    if (!o.tracks_udp.empty()) {
+      const tracks::FeedCounters& fc = feed.counters();
+      for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
+        t->rejected.add("feed_", tracks::feed_status_name(static_cast<tracks::FeedStatus>(s)),
+                        fc.frames[static_cast<size_t>(s)]);
+      }
+      t->rejected.add("feed_", "tracks_non_finite", fc.tracks_non_finite);
+      t->rejected.add("feed_", "tracks_duplicate_id", fc.tracks_duplicate_id);
+    }
+    t->feed.add("", "perception_frames", frames_in);
+    t->feed.add("", "ticks_without_frame", ticks_without_frame);
+  };
+  if (service.http) service.http->count_inputs = count_inputs;
   SystemdNotifier systemd;  // Type=notify: ready now, a watchdog ping per completed cycle
   systemd.ready();
   for (size_t i = 0; !stop_requested(); ++i) {
@@ -203,33 +223,25 @@ int run_live(const LiveOptions& o) {
                                   std::chrono::system_clock::now().time_since_epoch())
                                   .count());
     const runtime::CycleResult r = service.cycle->run(*current, snapshot, wall_ms);
+    service.publish(r, snapshot);
     service.progress(i, 0, r);
     systemd.watchdog();
   }
   systemd.stopping();
 
-  nlohmann::json rejected = signals.rejected();
-  if (!o.tracks_udp.empty()) {
-    const tracks::FeedCounters& fc = feed.counters();
-    for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
-      rejected[std::string("feed_") +
-               tracks::feed_status_name(static_cast<tracks::FeedStatus>(s))] =
-          fc.frames[static_cast<size_t>(s)];
-    }
-    rejected["feed_tracks_non_finite"] = fc.tracks_non_finite;
-    rejected["feed_tracks_duplicate_id"] = fc.tracks_duplicate_id;
-  }
-  return service.finish(
+  InputTally counted;
+  count_inputs(&counted);
+  return service.hold_http(service.finish(
       {
           {"mode", "live"},
           {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
           {"perception_frames", frames_in},
           {"ticks_without_frame", ticks_without_frame},
-          {"rejected", rejected},
+          {"rejected", counted.rejected.json()},
       },
       {{"items", "controller messages", signals.items},
        {"group_updates", "group updates", signals.groups},
-       {"failures", "input failures", signals.failures}});
+       {"failures", "input failures", signals.failures}}));
 }
 
 }  // namespace i2x::rsu_app

@@ -126,7 +126,7 @@ int run_live_recording_clock(const LiveOptions& o) {
     const auto cause = static_cast<io::SocketCanError>(e);
     rejected[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
   }
-  return service.finish(
+  return service.hold_http(service.finish(
       {
           {"mode", "live"},
           {"clock", "recording"},
@@ -139,7 +139,7 @@ int run_live_recording_clock(const LiveOptions& o) {
           {"ticks_late_over_period", late_over_period},
           {"rejected", rejected},
       },
-      can_feed_signal_counts(signals.counters()));
+      can_feed_signal_counts(signals.counters())));
 }
 
 }  // namespace i2x::rsu_app

@@ -9,6 +9,8 @@
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
 #include "i2x/tracks/tracks_csv.h"
+#include "http_view.h"
+#include "input_counts.h"
 #include "service.h"
 
 namespace fs = std::filesystem;
@@ -73,6 +75,11 @@ int run_replay(const ReplayOptions& o) {
   std::fprintf(
       stderr, "i2x-rsu replay: %s, %zu cycles, board %s (N_max %d, MTU %d, deadline %d ms)\n",
       tracks_path.c_str(), cycles, board.name.c_str(), board.n_max, board.mtu, board.deadline_ms);
+  if (service.http) {
+    service.http->count_inputs = [&](InputTally* t) {
+      count_replay_inputs(signals, *can_source, csv, t);
+    };
+  }
   install_stop_handlers();
   io::SignalSnapshot snapshot;
   const auto wall_start = std::chrono::steady_clock::now();
@@ -94,23 +101,16 @@ int run_replay(const ReplayOptions& o) {
     }
   }
 
-  nlohmann::json rejected = can_codec_json(signals.codec());
-  for (int e = 0; e < static_cast<int>(io::CandumpError::kCount); ++e) {
-    const auto cause = static_cast<io::CandumpError>(e);
-    rejected[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
-  }
-  rejected["csv_bad_rows"] = csv.bad_rows;
-  rejected["csv_non_finite"] = csv.non_finite;
-  rejected["csv_duplicate_id"] = csv.duplicate_id;
-  rejected["csv_unknown_type"] = csv.unknown_type;
-  return service.finish(
+  InputTally counted;
+  count_replay_inputs(signals, *can_source, csv, &counted);
+  return service.hold_http(service.finish(
       {
           {"mode", "replay"},
           {"tracks_file", tracks_path},
           {"can_log", can_path},
-          {"rejected", rejected},
+          {"rejected", counted.rejected.json()},
       },
-      can_feed_signal_counts(signals.counters()));
+      can_feed_signal_counts(signals.counters())));
 }
 
 }  // namespace i2x::rsu_app

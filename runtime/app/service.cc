@@ -76,6 +76,7 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
   app->add_option("--signal-heads", o->signal_heads,
                   "Traffic-light CSV naming each signal head's stop line and lane "
                   "(replay: the recording's traffic_lights.csv)");
+  add_http_options(app, o);
 }
 
 bool FragmentSinks::send(std::span<const uint8_t> fragment) {
@@ -187,7 +188,7 @@ bool Service::setup(const CommonOptions& o) {
   quiet_ = o.quiet;
   stats_json_ = o.stats_json;
   tty_ = isatty(STDERR_FILENO);
-  return true;
+  return start_http(o);
 }
 
 bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
@@ -328,6 +329,7 @@ runtime::CycleResult Service::run_recorded(io::CanLogTimeInput& signals,
   note_signal(*snapshot);
   const runtime::CycleResult r =
       cycle->run(frame, *snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
+  publish(r, *snapshot);
   progress(i, total, r);
   return r;
 }

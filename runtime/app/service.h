@@ -55,9 +55,12 @@ struct CommonOptions {
   std::string model_card;
   std::string map;
   std::string signal_heads;
+  std::string http;  // HOST:PORT of the HTTP endpoint (service_http.cc)
+  bool http_hold = false;
 };
 
 void add_common_options(CLI::App* app, CommonOptions* o);
+void add_http_options(CLI::App* app, CommonOptions* o);  // service_http.cc
 
 struct ReplayOptions {
   CommonOptions common;
@@ -130,9 +133,14 @@ class FragmentSinks : public runtime::PayloadSink {
 // The board profile's [radio] section as the immediate-forward configuration.
 io::ImmediateForwardConfig radio_config(const runtime::RadioProfile& profile);
 
+class HttpView;
+struct ViewFrame;
+
 // What every mode shares: the board, the sinks, the cycle, the summary.
 class Service {
  public:
+  Service();
+  ~Service();
   // False (the error logged) when an option or a file is wrong.
   bool setup(const CommonOptions& o);
   // The model's last frame and outputs, for --dump-inputs.
@@ -149,6 +157,13 @@ class Service {
   // inputs, `signal` counts the signal input. Returns the exit code.
   int finish(nlohmann::json inputs, const SignalCounts& signal);
 
+  // --http (service_http.cc): publish() gives the endpoint this cycle's
+  // numbers (no heap, no lock); after finish(), hold_http() tells it the run
+  // has ended and, with --http-hold, serves on until SIGINT/SIGTERM.
+  void publish(const runtime::CycleResult& r, const io::SignalSnapshot& s);
+  int hold_http(int exit_code);
+  std::unique_ptr<HttpView> http;  // null without --http
+
   runtime::BoardProfile board;
   runtime::ModelCard card;
   runtime::SignalHeadTable head_table;
@@ -163,10 +178,16 @@ class Service {
   nlohmann::json model_json() const;
   bool setup_radio(const std::string& where);
   bool fail(const std::string& error);
+  bool start_http(const CommonOptions& o);
+  void publish_agents(ViewFrame* f);
+  void publish_heads(const io::SignalSnapshot& s, ViewFrame* f);
+  void publish_counters(ViewFrame* f);
 
   FragmentSinks sinks_;
   bool quiet_ = false, tty_ = false, was_stale_ = true;
   std::string stats_json_;
+  bool http_hold_ = false;
+  std::vector<runtime::TrackStep> history_scratch_;
 };
 
 }  // namespace i2x::rsu_app

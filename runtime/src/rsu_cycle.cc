@@ -109,12 +109,17 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
   result.used_model = used != &fallback_;
   counters_.model_cycles += result.used_model ? 1 : 0;
   last_predictor_ = used->name();
+  last_scene_probabilities_ = scene_probabilities;
+  result.modes = used->num_modes();
+  result.future_steps = used->future_steps();
   const int64_t t_predicted = now_ns();
 
   payload::PredictionFrame prediction;
   prediction.rsu_id = config_.encoder.rsu_id;
   prediction.cycle = cycle_++;
   prediction.time_ms = time_ms;
+  result.cycle = prediction.cycle;
+  result.time_ms = time_ms;
   prediction.scene_probabilities = scene_probabilities;
   prediction.signal = &signals;
   prediction.agents = out;
@@ -141,11 +146,9 @@ CycleResult RsuCycle::run(const tracks::TrackFrame& frame, const io::SignalSnaps
   }
   const int64_t t_end = now_ns();
 
-  latency_[static_cast<size_t>(CycleStage::kIngest)].record(t_ingested - t_start);
-  latency_[static_cast<size_t>(CycleStage::kPredict)].record(t_predicted - t_ingested);
-  latency_[static_cast<size_t>(CycleStage::kEncode)].record(t_encoded - t_predicted);
-  latency_[static_cast<size_t>(CycleStage::kSend)].record(t_end - t_encoded);
-  latency_[static_cast<size_t>(CycleStage::kTotal)].record(t_end - t_start);
+  result.stage_ns = {t_ingested - t_start, t_predicted - t_ingested, t_encoded - t_predicted,
+                     t_end - t_encoded, t_end - t_start};
+  for (size_t s = 0; s < result.stage_ns.size(); ++s) latency_[s].record(result.stage_ns[s]);
   deadline_.record_cycle(t_end - t_start);
   ++counters_.cycles;
   result.agents = static_cast<int>(n);

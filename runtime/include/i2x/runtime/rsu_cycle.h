@@ -5,6 +5,7 @@
 // construction; run() allocates nothing and never blocks.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -61,6 +62,11 @@ struct CycleResult {
   int fragments = 0;
   size_t bytes = 0;
   payload::EncodeError encode_error = payload::EncodeError::kOk;
+  uint32_t cycle = 0;    // the payload's cycle number
+  uint64_t time_ms = 0;  // and its time
+  int modes = 0;         // K of the predictor that ran
+  int future_steps = 0;  // its T_f
+  std::array<int64_t, static_cast<size_t>(CycleStage::kCount)> stage_ns{};  // this cycle's
 };
 
 class RsuCycle {
@@ -82,6 +88,10 @@ class RsuCycle {
     return {agents_.data(), last_agent_count_};
   }
   const char* last_predictor() const { return last_predictor_; }
+  // The joint scenes' probabilities of the last cycle (K of them; zeros after a fallback).
+  const std::array<float, payload::kMaxModes>& last_scene_probabilities() const {
+    return last_scene_probabilities_;
+  }
 
  private:
   RsuCycleConfig config_;
@@ -97,6 +107,7 @@ class RsuCycle {
   std::vector<payload::AgentPrediction> agents_;
   size_t last_agent_count_ = 0;
   const char* last_predictor_ = "";
+  std::array<float, payload::kMaxModes> last_scene_probabilities_{};
   uint32_t cycle_ = 0;
   CycleCounters counters_;
 };

@@ -1,0 +1,42 @@
+// i2x-rsu --http: the HTTP server (Debian's cpp-httplib) on its own threads,
+// rendering what the cycle published (http_view.h). Internal to i2x-rsu.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <thread>
+
+namespace httplib {
+class Server;
+}
+
+namespace i2x::rsu_app {
+
+class HttpView;
+
+// The live view (runtime/app/web/index.html), built into the executable.
+std::string_view live_view_page();
+
+class HttpEndpoint {
+ public:
+  explicit HttpEndpoint(HttpView* view);
+  ~HttpEndpoint();  // stops serving and joins the server thread
+  HttpEndpoint(const HttpEndpoint&) = delete;
+  HttpEndpoint& operator=(const HttpEndpoint&) = delete;
+
+  // Binds HOST:PORT (0: any free port) and serves from a thread of its own.
+  bool start(const std::string& host, uint16_t port, std::string* error);
+  uint16_t port() const { return port_; }
+
+ private:
+  void route();
+
+  HttpView* view_;
+  std::unique_ptr<httplib::Server> server_;
+  std::thread thread_;
+  uint16_t port_ = 0;
+};
+
+}  // namespace i2x::rsu_app
