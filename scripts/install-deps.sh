@@ -20,9 +20,12 @@ host_packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libonnx-dev libprotobuf-dev protobuf-compiler libssl-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev libfmt-dev libboost-dev
+  libcpp-httplib-dev
   # Python: model, data, plots (always run as /usr/bin/python3)
   python3 python3-numpy python3-torch python3-onnx python3-matplotlib
   python3-tqdm python3-can python3-scipy python3-pytest libopenblas0-pthread
+  # the live view's browser test (headless, driven over DevTools)
+  chromium python3-websocket
   # scene generation
   sumo sumo-tools
   # signal controller tooling
