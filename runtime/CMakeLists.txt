@@ -72,3 +72,8 @@ if(TARGET i2xtraj_rt)
   target_link_libraries(i2x-rsu PRIVATE i2xtraj_rt_sizes)
   target_compile_definitions(i2x-rsu PRIVATE I2X_HAVE_I2XTRAJ_RT=1)
 endif()
+
+# The endpoint's frame hand-off and renderings, without a server.
+i2x_test(http_view_test SOURCES app/http_view_test.cc app/http_view.cc app/input_counts.cc
+         app/http_endpoint_none.cc
+         DEPS i2x_runtime nlohmann_json::nlohmann_json i2x_allocation_counter LABELS unit)

@@ -29,9 +29,14 @@ HttpEndpoint::~HttpEndpoint() {
 
 void HttpEndpoint::route() {
   HttpView* view = view_;
-  // Two workers: a scraper and the page at once; more would only take CPU
-  // from the cycle on a small board.
-  server_->new_task_queue = [] { return new httplib::ThreadPool(2); };
+  // A few workers: a scraper, the page and a curl at once (a kept-alive
+  // connection holds its worker); more would only take CPU from the cycle on
+  // a small board. Requests are untrusted: short, bounded, soon timed out.
+  server_->new_task_queue = [] { return new httplib::ThreadPool(4); };
+  server_->set_keep_alive_timeout(2);
+  server_->set_read_timeout(2, 0);
+  server_->set_write_timeout(2, 0);
+  server_->set_payload_max_length(4096);
   server_->Get("/metrics", [view](const httplib::Request&, httplib::Response& res) {
     res.set_content(
         view->with_frame([view](const ViewFrame& f) { return render_metrics(f, view->site()); }),
@@ -61,8 +66,8 @@ void HttpEndpoint::route() {
 
 bool HttpEndpoint::start(const std::string& host, uint16_t port, std::string* error) {
   route();
-  const int bound = port == 0 ? server_->bind_to_any_port(host)
-                              : (server_->bind_to_port(host, port) ? port : -1);
+  const int bound =
+      port == 0 ? server_->bind_to_any_port(host) : (server_->bind_to_port(host, port) ? port : -1);
   if (bound <= 0) {
     *error = "cannot listen on " + host + ":" + std::to_string(port);
     return false;

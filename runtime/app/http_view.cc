@@ -82,7 +82,8 @@ void latency_families(Exposition* e, const ViewFrame& f) {
   e->family(hist, "histogram", "Time each stage of the cycle took");
   for (size_t s = 0; s < kStages; ++s) {
     const StageHistogram& h = f.counters.latency[s];
-    const std::string stage = label("stage", runtime::to_string(static_cast<runtime::CycleStage>(s)));
+    const std::string stage =
+        label("stage", runtime::to_string(static_cast<runtime::CycleStage>(s)));
     for (size_t b = 0; b < StageHistogram::kBoundsNs.size(); ++b) {
       char le[32];
       std::snprintf(le, sizeof le, "%g", static_cast<double>(StageHistogram::kBoundsNs[b]) * 1e-9);
@@ -181,7 +182,8 @@ std::string render_metrics(const ViewFrame& f, const ViewStatic& site) {
   e.sample("i2x_radio_messages_total", c.radio_send_failed, label("outcome", "send_failed"));
   e.counter("i2x_deadline_overruns_total", "Cycles that exceeded their deadline",
             c.deadline.overruns);
-  e.family("i2x_dropped_total", "counter", "Agents, fragments and track messages dropped, by cause");
+  e.family("i2x_dropped_total", "counter",
+           "Agents, fragments and track messages dropped, by cause");
   const std::pair<const char*, uint64_t> drops[] = {
       {"agents_over_budget", c.cycle.agents_dropped_budget},
       {"agents_invalid", c.cycle.agents_invalid},
@@ -197,14 +199,19 @@ std::string render_metrics(const ViewFrame& f, const ViewStatic& site) {
   input_family(&e, "i2x_signal_input_total",
                "What the signal controller input accepted (frames, group updates, ...)", "count",
                c.inputs.signal);
-  input_family(&e, "i2x_perception_input_total", "Perception frames and ticks without one",
-               "count", c.inputs.feed);
+  input_family(&e, "i2x_perception_input_total", "Perception frames and ticks without one", "count",
+               c.inputs.feed);
   e.gauge("i2x_controller_stale", "1 when no valid controller update arrived within the timeout",
           f.controller_stale ? 1.0 : 0.0);
   e.gauge("i2x_controller_age_seconds", "Time since the newest controller update (-1: never)",
           f.controller_age_ns < 0 ? -1.0 : static_cast<double>(f.controller_age_ns) * 1e-9);
   e.gauge("i2x_cycle_agents", "Agents in the last cycle", f.agents);
   e.gauge("i2x_deadline_seconds", "The cycle's deadline", site.deadline_ms * 1e-3);
+  e.gauge("i2x_http_publish_last_seconds",
+          "Time the cycle thread spent handing the previous cycle to this endpoint",
+          static_cast<double>(c.publish_last_ns) * 1e-9);
+  e.gauge("i2x_http_publish_max_seconds", "The longest such hand-over so far",
+          static_cast<double>(c.publish_max_ns) * 1e-9);
   latency_families(&e, f);
   model_families(&e, f, site);
   return e.take();
@@ -247,7 +254,8 @@ std::string render_snapshot(const ViewFrame& f, const ViewStatic& site) {
       for (int t = 0; t < f.future_steps; ++t) {
         pts.push_back({mm(f.mode_row(a, k)[t].x), mm(f.mode_row(a, k)[t].y)});
       }
-      modes.push_back({{"probability", mm(v.probability[static_cast<size_t>(k)])}, {"points", pts}});
+      modes.push_back(
+          {{"probability", mm(v.probability[static_cast<size_t>(k)])}, {"points", pts}});
     }
     agents.push_back({{"id", v.id},
                       {"type", v.type},

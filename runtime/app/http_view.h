@@ -11,6 +11,7 @@
 // Internal to i2x-rsu.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -41,7 +42,7 @@ inline constexpr int kViewHistorySteps = 10;  // the "short history" of each tra
 struct StageHistogram {
   // Upper bounds, nanoseconds; +Inf is implicit (the count).
   static constexpr std::array<int64_t, 12> kBoundsNs = {
-      50'000,    100'000,    250'000,    500'000,    1'000'000,  2'500'000,
+      50'000,    100'000,    250'000,    500'000,    1'000'000,   2'500'000,
       5'000'000, 10'000'000, 25'000'000, 50'000'000, 100'000'000, 250'000'000};
   std::array<uint64_t, kBoundsNs.size()> buckets{};  // cumulative: samples <= bound
   uint64_t count = 0;
@@ -61,6 +62,9 @@ struct ViewCounters {
   runtime::SignalHeadCounters heads;
   std::array<StageHistogram, kStages> latency{};
   InputTally inputs;
+  // What publishing costs the cycle thread (outside the cycle's own stages),
+  // as of the previous cycle's publish.
+  int64_t publish_last_ns = 0, publish_max_ns = 0;
 };
 
 struct AgentView {
@@ -87,9 +91,9 @@ struct ViewLimits {
 struct ViewFrame {
   explicit ViewFrame(const ViewLimits& limits);
 
-  bool any = false;        // a cycle has been published
-  uint64_t cycle = 0;      // the payload's cycle number
-  uint64_t time_ms = 0;    // the payload's time
+  bool any = false;          // a cycle has been published
+  uint64_t cycle = 0;        // the payload's cycle number
+  uint64_t time_ms = 0;      // the payload's time
   int64_t published_ns = 0;  // steady clock, when the cycle thread published it
   bool used_model = false;
   const char* predictor = "";
@@ -99,13 +103,15 @@ struct ViewFrame {
   bool controller_stale = true;
   int64_t controller_age_ns = -1;
   ViewLimits limits;
-  std::vector<AgentView> agent;            // [limits.agents]
-  std::vector<payload::Point> history;     // [limits.agents][kViewHistorySteps]
-  std::vector<payload::Point> points;      // [limits.agents][limits.modes][limits.future_steps]
-  std::vector<HeadView> heads;             // [limits.heads], in the head table's order
+  std::vector<AgentView> agent;         // [limits.agents]
+  std::vector<payload::Point> history;  // [limits.agents][kViewHistorySteps]
+  std::vector<payload::Point> points;   // [limits.agents][limits.modes][limits.future_steps]
+  std::vector<HeadView> heads;          // [limits.heads], in the head table's order
   ViewCounters counters;
 
-  payload::Point* history_row(int a) { return &history[static_cast<size_t>(a) * kViewHistorySteps]; }
+  payload::Point* history_row(int a) {
+    return &history[static_cast<size_t>(a) * kViewHistorySteps];
+  }
   payload::Point* mode_row(int a, int k) {
     return &points[(static_cast<size_t>(a) * static_cast<size_t>(limits.modes) +
                     static_cast<size_t>(k)) *
@@ -177,6 +183,12 @@ class HttpView {
   ViewFrame& back() { return buffer_.back(); }
   void publish() { buffer_.publish(); }
   void record_latency(const runtime::CycleResult& r);
+  void record_publish(int64_t ns) {
+    publish_last_ns_ = ns;
+    publish_max_ns_ = std::max(publish_max_ns_, ns);
+  }
+  int64_t publish_last_ns() const { return publish_last_ns_; }
+  int64_t publish_max_ns() const { return publish_max_ns_; }
   const std::array<StageHistogram, kStages>& latency() const { return latency_; }
   // The run has ended and its summary is written: /healthz says so.
   void mark_finished() { finished_.store(true, std::memory_order_release); }
@@ -194,6 +206,7 @@ class HttpView {
   TripleBuffer buffer_;
   ViewStatic site_;
   std::array<StageHistogram, kStages> latency_{};
+  int64_t publish_last_ns_ = 0, publish_max_ns_ = 0;
   std::mutex read_mutex_;  // readers only: the cycle never takes it
   std::atomic<bool> finished_{false};
   std::unique_ptr<HttpEndpoint> endpoint_;

@@ -4,11 +4,11 @@
 #include <chrono>
 #include <thread>
 
+#include "http_view.h"
 #include "i2x/io/signal_inputs.h"
 #include "i2x/io/socketcan_source.h"
 #include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
-#include "http_view.h"
 #include "input_counts.h"
 #include "service.h"
 #include "systemd_notify.h"

@@ -10,9 +10,11 @@
 #include <limits>
 #include <thread>
 
+#include "http_view.h"
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/socketcan_source.h"
 #include "i2x/tracks/tracks_csv.h"
+#include "input_counts.h"
 #include "service.h"
 
 namespace i2x::rsu_app {
@@ -103,6 +105,20 @@ int run_live_recording_clock(const LiveOptions& o) {
   std::vector<int64_t> late(cycles, 0);
   size_t ran = 0;
   uint64_t late_over_period = 0;
+  const auto count_inputs = [&](InputTally* t) {
+    t->clear();
+    count_codec(signals.codec(), &t->rejected);
+    for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
+      const auto cause = static_cast<io::SocketCanError>(e);
+      t->rejected.add("socketcan_", io::to_string(cause), socketcan->count(cause));
+    }
+    const io::CanFeedCounters& c = signals.counters();
+    t->signal.add("", "can_frames", c.frames);
+    t->signal.add("", "group_updates", c.group_updates);
+    t->signal.add("", "heartbeats", c.heartbeats);
+    t->feed.add("", "perception_frames", ran);
+  };
+  if (service.http) service.http->count_inputs = count_inputs;
   for (size_t i = 0; i < cycles && !stop_requested(); ++i) {
     const tracks::TrackFrame& frame = csv.frame(i);
     const auto time_ns = static_cast<int64_t>(std::llround(frame.timestamp_s * 1e9));
@@ -121,11 +137,8 @@ int run_live_recording_clock(const LiveOptions& o) {
   const double last_late_ms = ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0;
   std::sort(late.begin(), late.begin() + static_cast<std::ptrdiff_t>(ran));
 
-  nlohmann::json rejected = can_codec_json(signals.codec());
-  for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
-    const auto cause = static_cast<io::SocketCanError>(e);
-    rejected[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
-  }
+  InputTally counted;
+  count_inputs(&counted);
   return service.hold_http(service.finish(
       {
           {"mode", "live"},
@@ -137,7 +150,7 @@ int run_live_recording_clock(const LiveOptions& o) {
             {"max", ran ? static_cast<double>(late[ran - 1]) * 1e-6 : 0.0},
             {"last", last_late_ms}}},
           {"ticks_late_over_period", late_over_period},
-          {"rejected", rejected},
+          {"rejected", counted.rejected.json()},
       },
       can_feed_signal_counts(signals.counters())));
 }

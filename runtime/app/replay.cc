@@ -6,10 +6,10 @@
 #include <cmath>
 #include <thread>
 
+#include "http_view.h"
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
 #include "i2x/tracks/tracks_csv.h"
-#include "http_view.h"
 #include "input_counts.h"
 #include "service.h"
 

@@ -122,15 +122,6 @@ std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std:
   return io::SignalCanCodec::create(*dbc.dbc, error);
 }
 
-nlohmann::json can_codec_json(const io::SignalCanCodec& codec) {
-  nlohmann::json j;
-  for (int e = 0; e < static_cast<int>(io::CanError::kCount); ++e) {
-    const auto cause = static_cast<io::CanError>(e);
-    j[io::to_string(cause)] = codec.count(cause);
-  }
-  return j;
-}
-
 SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c) {
   return {{"can_frames", "CAN frames", c.frames},
           {"group_updates", "group updates", c.group_updates},

@@ -85,8 +85,6 @@ int run_live_recording_clock(const LiveOptions& o);  // recording_clock.cc
 
 // The controller's DBC (--dbc, default io/signal_controller.dbc) as a codec.
 std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std::string* error);
-// The codec's rejected frames by cause.
-nlohmann::json can_codec_json(const io::SignalCanCodec& codec);
 
 // One count of the signal input: its key under --stats-json's inputs.signal
 // and the words after it on the summary's "signal" line.

@@ -70,12 +70,13 @@ bool Service::start_http(const CommonOptions& o) {
 
 void Service::publish(const runtime::CycleResult& r, const io::SignalSnapshot& s) {
   if (!http) return;
+  const int64_t start_ns = steady_ns();
   http->record_latency(r);
   ViewFrame& f = http->back();
   f.any = true;
   f.cycle = r.cycle;
   f.time_ms = r.time_ms;
-  f.published_ns = steady_ns();
+  f.published_ns = start_ns;
   f.used_model = r.used_model;
   f.predictor = cycle->last_predictor();
   f.modes = std::min(r.modes, f.limits.modes);
@@ -88,6 +89,7 @@ void Service::publish(const runtime::CycleResult& r, const io::SignalSnapshot& s
   publish_heads(s, &f);
   publish_counters(&f);
   http->publish();
+  http->record_publish(steady_ns() - start_ns);
 }
 
 void Service::publish_agents(ViewFrame* f) {
@@ -146,6 +148,8 @@ void Service::publish_counters(ViewFrame* f) {
   c.radio_refused = sinks_.radio_counters.refused;
   c.radio_send_failed = sinks_.radio_counters.send_failed;
   c.latency = http->latency();
+  c.publish_last_ns = http->publish_last_ns();
+  c.publish_max_ns = http->publish_max_ns();
 #ifdef I2X_HAVE_I2XTRAJ_RT
   c.has_model = model.predictor != nullptr;
   if (c.has_model) {

@@ -6,67 +6,24 @@ predictions the RSU broadcast in that cycle: the payload capture, decoded by
 i2x-inspect, holds the same agents with the same mode probabilities and
 end points (within the payload's quantisation). A screenshot of the page
 (PNG) is saved; with I2X_LIVE_VIEW_PNG=path it is also written there (the
-README's picture, docs/live_view.png).
+README's picture, runtime/app/web/live_view.png).
 """
 import base64
 import json
 import os
-import shutil
-import signal
 import subprocess
 import time
-import urllib.request
 
 import pytest
-import websocket  # python3-websocket
 
+from chromium_cdp import CHROMIUM, Browser
 from test_http import DEMO, Rsu
 
 INSPECT = os.environ["I2X_INSPECT"]
-CHROMIUM = shutil.which("chromium")
 
 # The payload's points are 0.1 m steps; probabilities a byte.
 POINT_TOLERANCE_M = 0.051 + 0.001
 PROBABILITY_TOLERANCE = 1.0 / 255 + 0.001
-
-
-class Browser:
-    """Headless Chromium driven over its DevTools websocket."""
-
-    def __init__(self, profile_dir):
-        self.proc = subprocess.Popen(
-            [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-             "--disable-extensions", f"--user-data-dir={profile_dir}",
-             "--remote-debugging-port=0", "--window-size=1400,900", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        port_file = profile_dir / "DevToolsActivePort"
-        deadline = time.monotonic() + 60
-        while not (port_file.exists() and len(port_file.read_text().split()) >= 2):
-            assert time.monotonic() < deadline and self.proc.poll() is None, "no devtools port"
-            time.sleep(0.1)
-        port = port_file.read_text().split()[0]
-        pages = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list"))
-        url = next(p["webSocketDebuggerUrl"] for p in pages if p["type"] == "page")
-        self.ws = websocket.create_connection(url, timeout=30, suppress_origin=True)
-        self.next_id = 0
-
-    def call(self, method, **params):
-        self.next_id += 1
-        self.ws.send(json.dumps({"id": self.next_id, "method": method, "params": params}))
-        while True:
-            reply = json.loads(self.ws.recv())
-            if reply.get("id") == self.next_id:
-                assert "error" not in reply, reply
-                return reply["result"]
-
-    def evaluate(self, expression):
-        r = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
-        return r["result"].get("value")
-
-    def close(self):
-        self.ws.close()
-        self.proc.terminate()
-        self.proc.wait(timeout=30)
 
 
 # What the page says it drew, read in one go (the page cannot redraw meanwhile).
