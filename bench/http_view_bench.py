@@ -15,6 +15,7 @@ Prints each run's p50/p99/max of the cycle's total and predict stages (from
 """
 import argparse
 import json
+import os
 import re
 import signal
 import statistics
@@ -33,8 +34,10 @@ from chromium_cdp import CHROMIUM, Browser  # noqa: E402
 DEMO = SOURCE / "sim/sample/recordings/demo_medium_0_sparse_r0"
 
 
-def scrape(base, stop, counts):
+def scrape(base, stop, counts, nice):
     """/metrics and /snapshot, 10 times a second, as a Prometheus server and a second client would."""
+    if nice:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
     while not stop.is_set():
         started = time.monotonic()
         for path in ("/metrics", "/snapshot"):
@@ -47,7 +50,7 @@ def scrape(base, stop, counts):
         stop.wait(max(0.0, 0.1 - (time.monotonic() - started)))
 
 
-def run(rsu, cycles, stats_path, browser=None, http=False):
+def run(rsu, cycles, stats_path, browser=None, http=False, nice=0):
     args = [rsu, "replay", "--recording", str(DEMO), "--realtime", "--max-cycles", str(cycles),
             "--deadline-ms", "2000", "--quiet", "--stats-json", str(stats_path)]
     if http:
@@ -61,7 +64,7 @@ def run(rsu, cycles, stats_path, browser=None, http=False):
                 break
         base = m.group(1)
         browser.call("Page.navigate", url=base + "/")
-        scraper = threading.Thread(target=scrape, args=(base, stop, counts))
+        scraper = threading.Thread(target=scrape, args=(base, stop, counts, nice))
         scraper.start()
     publish_max_ms = None
     if http:
@@ -88,13 +91,14 @@ def main():
     parser.add_argument("--rsu", default=str(SOURCE / "build/host-release/runtime/i2x-rsu"))
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--cycles", type=int, default=300)
-    parser.add_argument("--browser-nice", type=int, default=0,
-                        help="run Chromium at this niceness (an operator's browser is not on "
-                             "the RSU; here it shares the cores)")
+    parser.add_argument("--clients-nice", type=int, default=0,
+                        help="run Chromium and the scraper at this niceness (an operator's "
+                             "browser and Prometheus are not on the RSU; here they share its "
+                             "cores)")
     a = parser.parse_args()
     assert CHROMIUM, "needs Debian's chromium (scripts/install-deps.sh)"
     tmp = Path(tempfile.mkdtemp(prefix="http_view_bench."))
-    browser = Browser(tmp / "chromium", nice=a.browser_nice)
+    browser = Browser(tmp / "chromium", nice=a.clients_nice)
     browser.call("Page.enable")
     p99 = {False: [], True: []}
     try:
@@ -102,7 +106,7 @@ def main():
             for http in (False, True):
                 stats, counts, shown, publish_ms = run(a.rsu, a.cycles,
                                                        tmp / f"stats_{r}_{http}.json", browser,
-                                                       http)
+                                                       http, a.clients_nice)
                 t, p = stats["latency"]["total"], stats["latency"]["predict"]
                 p99[http].append(t["p99_ms"])
                 extra = (f"  scrapes /metrics {counts.get('/metrics', 0)} /snapshot "

@@ -2,6 +2,8 @@
 #include "http_endpoint.h"
 
 #include <httplib.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <chrono>
 
@@ -10,6 +12,8 @@
 namespace i2x::rsu_app {
 
 namespace {
+
+constexpr int kServerNice = 10;
 
 int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -73,7 +77,14 @@ bool HttpEndpoint::start(const std::string& host, uint16_t port, std::string* er
     return false;
   }
   port_ = static_cast<uint16_t>(bound);
-  thread_ = std::thread([this] { server_->listen_after_bind(); });
+  thread_ = std::thread([this] {
+    // The server gives way to the cycle: a lower priority for this thread
+    // and the workers it starts (Linux keeps nice per thread and hands it to
+    // the threads a thread creates). Best effort: a failure only means the
+    // server competes at the cycle's own priority.
+    setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kServerNice);
+    server_->listen_after_bind();
+  });
   return true;
 }
 
