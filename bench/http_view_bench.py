@@ -50,8 +50,8 @@ def scrape(base, stop, counts, nice):
         stop.wait(max(0.0, 0.1 - (time.monotonic() - started)))
 
 
-def run(rsu, cycles, stats_path, browser=None, http=False, nice=0):
-    args = [rsu, "replay", "--recording", str(DEMO), "--realtime", "--max-cycles", str(cycles),
+def run(rsu, cycles, stats_path, browser=None, http=False, nice=0, fifo=0):
+    args = (["chrt", "--fifo", str(fifo)] if fifo else []) + [rsu, "replay", "--recording", str(DEMO), "--realtime", "--max-cycles", str(cycles),
             "--deadline-ms", "2000", "--quiet", "--stats-json", str(stats_path)]
     if http:
         args += ["--http", "127.0.0.1:0", "--http-hold"]
@@ -91,6 +91,9 @@ def main():
     parser.add_argument("--rsu", default=str(SOURCE / "build/host-release/runtime/i2x-rsu"))
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--cycles", type=int, default=300)
+    parser.add_argument("--fifo", type=int, default=50,
+                        help="run i2x-rsu under SCHED_FIFO at this priority, as "
+                             "boards/systemd/i2x-rsu.service does (0: the default policy)")
     parser.add_argument("--clients-nice", type=int, default=0,
                         help="run Chromium and the scraper at this niceness (an operator's "
                              "browser and Prometheus are not on the RSU; here they share its "
@@ -106,7 +109,7 @@ def main():
             for http in (False, True):
                 stats, counts, shown, publish_ms = run(a.rsu, a.cycles,
                                                        tmp / f"stats_{r}_{http}.json", browser,
-                                                       http, a.clients_nice)
+                                                       http, a.clients_nice, a.fifo)
                 t, p = stats["latency"]["total"], stats["latency"]["predict"]
                 p99[http].append(t["p99_ms"])
                 extra = (f"  scrapes /metrics {counts.get('/metrics', 0)} /snapshot "

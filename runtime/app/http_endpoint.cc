@@ -2,6 +2,8 @@
 #include "http_endpoint.h"
 
 #include <httplib.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -14,6 +16,18 @@ namespace i2x::rsu_app {
 namespace {
 
 constexpr int kServerNice = 10;
+
+// The server gives way to the cycle: this thread and the workers it starts
+// (Linux keeps the policy and nice per thread and hands them to the threads a
+// thread creates) leave a real-time policy the service may run under
+// (boards/systemd/i2x-rsu.service: SCHED_FIFO) for SCHED_OTHER at nice 10.
+// Lowering one's own priority needs no privilege; should it fail anyway, the
+// server only competes at the cycle's priority, so it is not an error.
+void give_way_to_the_cycle() {
+  const sched_param normal{};
+  pthread_setschedparam(pthread_self(), SCHED_OTHER, &normal);
+  setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kServerNice);
+}
 
 int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -78,11 +92,7 @@ bool HttpEndpoint::start(const std::string& host, uint16_t port, std::string* er
   }
   port_ = static_cast<uint16_t>(bound);
   thread_ = std::thread([this] {
-    // The server gives way to the cycle: a lower priority for this thread
-    // and the workers it starts (Linux keeps nice per thread and hands it to
-    // the threads a thread creates). Best effort: a failure only means the
-    // server competes at the cycle's own priority.
-    setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kServerNice);
+    give_way_to_the_cycle();
     server_->listen_after_bind();
   });
   return true;
