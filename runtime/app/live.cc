@@ -5,10 +5,12 @@
 #include <filesystem>
 #include <thread>
 
+#include "http_view.h"
 #include "i2x/io/signal_inputs.h"
 #include "i2x/io/socketcan_source.h"
 #include "i2x/tracks/track_feed.h"
 #include "i2x/tracks/tracks_csv.h"
+#include "input_counts.h"
 #include "service.h"
 #include "systemd_notify.h"
 
@@ -47,24 +49,26 @@ struct LiveSignals {
     polls_over_budget += r.over_budget ? 1 : 0;
   }
 
-  nlohmann::json rejected() const {
-    nlohmann::json j;
-    if (codec) j = can_codec_json(*codec);
+  // Rejected per cause and accepted, as the summary and /metrics show them.
+  void count(InputTally* t) const {
+    if (codec) count_codec(*codec, &t->rejected);
     if (socketcan) {
       for (int e = 0; e < static_cast<int>(io::SocketCanError::kCount); ++e) {
         const auto cause = static_cast<io::SocketCanError>(e);
-        j[std::string("socketcan_") + io::to_string(cause)] = socketcan->count(cause);
+        t->rejected.add("socketcan_", io::to_string(cause), socketcan->count(cause));
       }
     }
     if (tscbm_decoder) {
       for (int e = 0; e < static_cast<int>(io::TscbmError::kCount); ++e) {
         const auto cause = static_cast<io::TscbmError>(e);
-        j[std::string("tscbm_") + io::to_string(cause)] = tscbm_decoder->count(cause);
+        t->rejected.add("tscbm_", io::to_string(cause), tscbm_decoder->count(cause));
       }
-      add_udp_rejected("tscbm_socket_", tscbm_socket.counters(), &j);
+      count_udp("tscbm_socket_", tscbm_socket.counters(), &t->rejected);
     }
-    j["signal_polls_over_budget"] = polls_over_budget;
-    return j;
+    t->rejected.add("signal_", "polls_over_budget", polls_over_budget);
+    t->signal.add("", "items", items);
+    t->signal.add("", "group_updates", groups);
+    t->signal.add("", "failures", failures);
   }
 };
 
@@ -180,6 +184,30 @@ int run_live(const LiveOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   io::SignalSnapshot snapshot;
   uint64_t frames_in = 0, ticks_without_frame = 0;
+  const auto count_inputs = [&](InputTally* t) {
+    t->clear();
+    signals.count(t);
+    uint64_t feed_accepted = 0;
+    if (feed) {
+      const tracks::FeedCounters& fc = feed->decoder().counters();
+      for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
+        t->rejected.add("feed_", tracks::feed_status_name(static_cast<tracks::FeedStatus>(s)),
+                        fc.frames[static_cast<size_t>(s)]);
+      }
+      t->rejected.add("feed_", "tracks_non_finite", fc.tracks_non_finite);
+      t->rejected.add("feed_", "tracks_duplicate_id", fc.tracks_duplicate_id);
+      t->rejected.add("feed_", "tracks_too_many", fc.tracks_too_many);
+      t->rejected.add("feed_", "polls_over_budget", feed->polls_over_budget());
+      count_udp("feed_socket_", feed_socket.counters(), &t->rejected);
+      feed_accepted = fc.frames[static_cast<size_t>(tracks::FeedStatus::kAccepted)];
+    } else {
+      count_csv(csv.counters(), &t->rejected);
+    }
+    t->feed.add("", "perception_frames", frames_in);
+    t->feed.add("", "ticks_without_frame", ticks_without_frame);
+    t->feed.add("", "feed_frames_accepted", feed_accepted);
+  };
+  if (service.http) service.http->count_inputs = count_inputs;
   SystemdNotifier systemd;  // Type=notify: ready now, a watchdog ping per completed cycle
   systemd.ready();
   for (size_t i = 0; !stop_requested(); ++i) {
@@ -210,41 +238,26 @@ int run_live(const LiveOptions& o) {
                                   std::chrono::system_clock::now().time_since_epoch())
                                   .count());
     const runtime::CycleResult r = service.cycle->run(*current, snapshot, wall_ms);
+    service.publish(r, snapshot);
     service.progress(i, 0, r);
     systemd.watchdog();
   }
   systemd.stopping();
 
-  nlohmann::json rejected = signals.rejected();
-  uint64_t feed_accepted = 0;
-  if (feed) {
-    const tracks::FeedCounters& fc = feed->decoder().counters();
-    for (int s = 1; s < tracks::kFeedStatusCount; ++s) {
-      rejected[std::string("feed_") +
-               tracks::feed_status_name(static_cast<tracks::FeedStatus>(s))] =
-          fc.frames[static_cast<size_t>(s)];
-    }
-    rejected["feed_tracks_non_finite"] = fc.tracks_non_finite;
-    rejected["feed_tracks_duplicate_id"] = fc.tracks_duplicate_id;
-    rejected["feed_tracks_too_many"] = fc.tracks_too_many;
-    feed_accepted = fc.frames[static_cast<size_t>(tracks::FeedStatus::kAccepted)];
-    rejected["feed_polls_over_budget"] = feed->polls_over_budget();
-    add_udp_rejected("feed_socket_", feed_socket.counters(), &rejected);
-  } else {
-    add_csv_rejected(csv.counters(), &rejected);
-  }
-  return service.finish(
+  InputTally counted;
+  count_inputs(&counted);
+  return service.hold_http(service.finish(
       {
           {"mode", "live"},
           {"tracks", o.tracks_udp.empty() ? o.tracks_csv : "udp " + o.tracks_udp},
           {"perception_frames", frames_in},
           {"ticks_without_frame", ticks_without_frame},
-          {"feed_frames_accepted", feed_accepted},
-          {"rejected", rejected},
+          {"feed_frames_accepted", counted.feed.items()[2].n},
+          {"rejected", counted.rejected.json()},
       },
       {{"items", "controller messages", signals.items},
        {"group_updates", "group updates", signals.groups},
-       {"failures", "input failures", signals.failures}});
+       {"failures", "input failures", signals.failures}}));
 }
 
 }  // namespace i2x::rsu_app

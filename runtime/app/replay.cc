@@ -10,9 +10,11 @@
 #include <memory>
 #include <thread>
 
+#include "http_view.h"
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
 #include "i2x/tracks/tracks_csv.h"
+#include "input_counts.h"
 #include "service.h"
 
 namespace fs = std::filesystem;
@@ -143,27 +145,28 @@ int run_replay(const ReplayOptions& o) {
   }
   std::unique_ptr<io::CandumpReplaySource> can_source;
   std::unique_ptr<io::CanLogTimeInput> signals;
-  // The signal input's counts summed over the passes.
-  nlohmann::json rejected_total = nlohmann::json::object();
+  // The controller log's counts of the passes before the current one; the
+  // summary and /metrics add the current pass's to them (input_counts.h).
+  InputTally finished_passes;
   io::CanFeedCounters feed_total;
   const auto collect = [&]() {
     if (!signals) return;
-    nlohmann::json now = can_codec_json(signals->codec());
-    for (int e = 0; e < static_cast<int>(io::CandumpError::kCount); ++e) {
-      const auto cause = static_cast<io::CandumpError>(e);
-      now[std::string("log_") + io::to_string(cause)] = can_source->count(cause);
-    }
-    for (const auto& [key, n] : now.items()) {
-      rejected_total[key] = rejected_total.value(key, uint64_t{0}) + n.get<uint64_t>();
-    }
+    InputTally pass;
+    count_can_log(*signals, *can_source, &pass);
+    finished_passes.rejected.add_from(pass.rejected);
+    finished_passes.signal.add_from(pass.signal);
     const io::CanFeedCounters& c = signals->counters();
     feed_total.frames += c.frames;
     feed_total.group_updates += c.group_updates;
     feed_total.heartbeats += c.heartbeats;
-    feed_total.stale_updates += c.stale_updates;
-    feed_total.time_backwards += c.time_backwards;
-    feed_total.time_jumps += c.time_jumps;
-    feed_total.polls_over_budget += c.polls_over_budget;
+  };
+  // Everything counted so far: finished passes, the current one, the CSV.
+  const auto count_inputs = [&](InputTally* t) {
+    t->clear();
+    if (signals) count_can_log(*signals, *can_source, t);
+    t->rejected.add_from(finished_passes.rejected);
+    t->signal.add_from(finished_passes.signal);
+    count_csv(csv, &t->rejected);
   };
   // Each pass reads the controller's log from its start (start-up work, outside the cycle).
   const auto open_signals = [&]() {
@@ -210,6 +213,7 @@ int run_replay(const ReplayOptions& o) {
     return 1;
   }
   auto shifted = std::make_unique<tracks::TrackFrame>();
+  if (service.http) service.http->count_inputs = count_inputs;
   install_stop_handlers();
   io::SignalSnapshot snapshot;
   const auto wall_start = std::chrono::steady_clock::now();
@@ -248,18 +252,18 @@ int run_replay(const ReplayOptions& o) {
   minutes.close();
 
   collect();
-  nlohmann::json rejected = rejected_total;
-  add_csv_rejected(csv, &rejected);
-  add_can_log_rejected(feed_total, &rejected);
-  return service.finish(
+  signals.reset();  // its counts are in finished_passes now
+  InputTally counted;
+  count_inputs(&counted);
+  return service.hold_http(service.finish(
       {
           {"mode", "replay"},
           {"tracks_file", tracks_path},
           {"can_log", can_path},
           {"passes", passes},
-          {"rejected", rejected},
+          {"rejected", counted.rejected.json()},
       },
-      can_feed_signal_counts(feed_total));
+      can_feed_signal_counts(feed_total)));
 }
 
 }  // namespace i2x::rsu_app

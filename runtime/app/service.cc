@@ -77,6 +77,7 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
   app->add_option("--signal-heads", o->signal_heads,
                   "Traffic-light CSV naming each signal head's stop line and lane "
                   "(replay: the recording's traffic_lights.csv)");
+  add_http_options(app, o);
 }
 
 bool FragmentSinks::send(std::span<const uint8_t> fragment) {
@@ -120,38 +121,6 @@ std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std:
     return std::nullopt;
   }
   return io::SignalCanCodec::create(*dbc.dbc, error);
-}
-
-nlohmann::json can_codec_json(const io::SignalCanCodec& codec) {
-  nlohmann::json j;
-  for (int e = 0; e < static_cast<int>(io::CanError::kCount); ++e) {
-    const auto cause = static_cast<io::CanError>(e);
-    j[io::to_string(cause)] = codec.count(cause);
-  }
-  return j;
-}
-
-void add_csv_rejected(const tracks::CsvCounters& c, nlohmann::json* rejected) {
-  (*rejected)["csv_bad_rows"] = c.bad_rows;
-  (*rejected)["csv_non_finite"] = c.non_finite;
-  (*rejected)["csv_duplicate_id"] = c.duplicate_id;
-  (*rejected)["csv_unknown_type"] = c.unknown_type;
-  (*rejected)["csv_too_many"] = c.too_many;
-  (*rejected)["csv_bad_timestamp"] = c.bad_timestamp;
-}
-
-void add_can_log_rejected(const io::CanFeedCounters& c, nlohmann::json* rejected) {
-  (*rejected)["log_time_backwards"] = c.time_backwards;
-  (*rejected)["log_time_jumps"] = c.time_jumps;
-  (*rejected)["log_polls_over_budget"] = c.polls_over_budget;
-}
-
-void add_udp_rejected(const std::string& prefix, const io::UdpCounters& c,
-                      nlohmann::json* rejected) {
-  (*rejected)[prefix + "oversized"] = c.oversized;
-  (*rejected)[prefix + "empty"] = c.empty;
-  (*rejected)[prefix + "receive_failed"] = c.receive_failed;
-  (*rejected)[prefix + "kernel_dropped"] = c.kernel_dropped;
 }
 
 SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c) {
@@ -234,7 +203,7 @@ bool Service::setup(const CommonOptions& o) {
   quiet_ = o.quiet;
   stats_json_ = o.stats_json;
   tty_ = isatty(STDERR_FILENO);
-  return true;
+  return start_http(o);
 }
 
 bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
@@ -383,6 +352,7 @@ runtime::CycleResult Service::run_recorded(io::CanLogTimeInput& signals,
   begin_cycle(i);
   const runtime::CycleResult r =
       cycle->run(frame, *snapshot, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3)));
+  publish(r, *snapshot);
   progress(i, total, r);
   return r;
 }

@@ -25,8 +25,8 @@
 #include "i2x/runtime/rsu_cycle.h"
 #include "i2x/runtime/scene_builder.h"
 #include "i2x/runtime/signal_heads.h"
-#include "i2x/tracks/tracks_csv.h"
 #include "i2x/runtime/slowed_predictor.h"
+#include "i2x/tracks/tracks_csv.h"
 #ifdef I2X_HAVE_I2XTRAJ_RT
 #include "i2xtraj_rt_sizes.h"
 #endif
@@ -59,9 +59,12 @@ struct CommonOptions {
   std::string signal_heads;
   // Test only (replay): stall the model's run of these cycles, "CYCLE:MS".
   std::vector<std::string> inject_stalls;
+  std::string http;  // HOST:PORT of the HTTP endpoint (service_http.cc)
+  bool http_hold = false;
 };
 
 void add_common_options(CLI::App* app, CommonOptions* o);
+void add_http_options(CLI::App* app, CommonOptions* o);  // service_http.cc
 
 struct ReplayOptions {
   CommonOptions common;
@@ -90,14 +93,6 @@ int run_live_recording_clock(const LiveOptions& o);  // recording_clock.cc
 
 // The controller's DBC (--dbc, default io/signal_controller.dbc) as a codec.
 std::optional<io::SignalCanCodec> load_codec(const std::string& dbc_option, std::string* error);
-// The codec's rejected frames by cause.
-nlohmann::json can_codec_json(const io::SignalCanCodec& codec);
-// Under inputs.rejected: a tracks CSV's dropped rows by cause (csv_*), a CAN
-// log's frames skipped for their time (log_*), a UDP socket's drops (prefix).
-void add_csv_rejected(const tracks::CsvCounters& c, nlohmann::json* rejected);
-void add_can_log_rejected(const io::CanFeedCounters& c, nlohmann::json* rejected);
-void add_udp_rejected(const std::string& prefix, const io::UdpCounters& c,
-                      nlohmann::json* rejected);
 
 // One count of the signal input: its key under --stats-json's inputs.signal
 // and the words after it on the summary's "signal" line.
@@ -144,9 +139,14 @@ class FragmentSinks : public runtime::PayloadSink {
 // The board profile's [radio] section as the immediate-forward configuration.
 io::ImmediateForwardConfig radio_config(const runtime::RadioProfile& profile);
 
+class HttpView;
+struct ViewFrame;
+
 // What every mode shares: the board, the sinks, the cycle, the summary.
 class Service {
  public:
+  Service();
+  ~Service();
   // False (the error logged) when an option or a file is wrong.
   bool setup(const CommonOptions& o);
   // The model's last frame and outputs, for --dump-inputs.
@@ -168,6 +168,13 @@ class Service {
   // inputs, `signal` counts the signal input. Returns the exit code.
   int finish(nlohmann::json inputs, const SignalCounts& signal);
 
+  // --http (service_http.cc): publish() gives the endpoint this cycle's
+  // numbers (no heap, no lock); after finish(), hold_http() tells it the run
+  // has ended and, with --http-hold, serves on until SIGINT/SIGTERM.
+  void publish(const runtime::CycleResult& r, const io::SignalSnapshot& s);
+  int hold_http(int exit_code);
+  std::unique_ptr<HttpView> http;  // null without --http
+
   runtime::BoardProfile board;
   runtime::ModelCard card;
   runtime::SignalHeadTable head_table;
@@ -184,11 +191,17 @@ class Service {
   void note_deadline(size_t i, const runtime::CycleResult& r);
   uint64_t declined_no_agents() const;
   bool fail(const std::string& error);
+  bool start_http(const CommonOptions& o);
+  void publish_agents(ViewFrame* f);
+  void publish_heads(const io::SignalSnapshot& s, ViewFrame* f);
+  void publish_counters(ViewFrame* f);
 
   FragmentSinks sinks_;
   std::unique_ptr<runtime::SlowedPredictor> slowed_;
   bool quiet_ = false, tty_ = false, was_stale_ = true;
   std::string stats_json_;
+  bool http_hold_ = false;
+  std::vector<runtime::TrackStep> history_scratch_;
 };
 
 }  // namespace i2x::rsu_app

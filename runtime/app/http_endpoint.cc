@@ -1,0 +1,101 @@
+// i2x-rsu --http: the routes (http_endpoint.h).
+#include "http_endpoint.h"
+
+#include <httplib.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <chrono>
+
+#include "http_view.h"
+
+namespace i2x::rsu_app {
+
+namespace {
+
+constexpr int kServerNice = 10;
+
+// The server gives way to the cycle: this thread and the workers it starts
+// (Linux keeps the policy and nice per thread and hands them to the threads a
+// thread creates) leave a real-time policy the service may run under
+// (boards/systemd/i2x-rsu.service: SCHED_FIFO) for SCHED_OTHER at nice 10.
+// Lowering one's own priority needs no privilege; should it fail anyway, the
+// server only competes at the cycle's priority, so it is not an error.
+void give_way_to_the_cycle() {
+  const sched_param normal{};
+  pthread_setschedparam(pthread_self(), SCHED_OTHER, &normal);
+  setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kServerNice);
+}
+
+int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+HttpEndpoint::HttpEndpoint(HttpView* view)
+    : view_(view), server_(std::make_unique<httplib::Server>()) {}
+
+HttpEndpoint::~HttpEndpoint() {
+  server_->stop();
+  if (thread_.joinable()) thread_.join();
+}
+
+void HttpEndpoint::route() {
+  HttpView* view = view_;
+  // A few workers: a scraper, the page and a curl at once (a kept-alive
+  // connection holds its worker); more would only take CPU from the cycle on
+  // a small board. Requests are untrusted: short, bounded, soon timed out.
+  server_->new_task_queue = [] { return new httplib::ThreadPool(4); };
+  server_->set_keep_alive_timeout(2);
+  server_->set_read_timeout(2, 0);
+  server_->set_write_timeout(2, 0);
+  server_->set_payload_max_length(4096);
+  server_->Get("/metrics", [view](const httplib::Request&, httplib::Response& res) {
+    res.set_content(
+        view->with_frame([view](const ViewFrame& f) { return render_metrics(f, view->site()); }),
+        "text/plain; version=0.0.4; charset=utf-8");
+  });
+  server_->Get("/healthz", [view](const httplib::Request&, httplib::Response& res) {
+    const Health h = view->with_frame([view](const ViewFrame& f) {
+      return check_health(f, view->site(), steady_ns(), view->finished());
+    });
+    res.status = h.status;
+    res.set_content(h.body, "text/plain; charset=utf-8");
+  });
+  server_->Get("/snapshot", [view](const httplib::Request&, httplib::Response& res) {
+    res.set_content(
+        view->with_frame([view](const ViewFrame& f) { return render_snapshot(f, view->site()); }),
+        "application/json");
+    res.set_header("Cache-Control", "no-store");
+  });
+  server_->Get("/map", [view](const httplib::Request&, httplib::Response& res) {
+    res.set_content(view->site().map_json, "application/json");
+  });
+  server_->Get("/", [](const httplib::Request&, httplib::Response& res) {
+    const std::string_view page = live_view_page();
+    res.set_content(page.data(), page.size(), "text/html; charset=utf-8");
+  });
+}
+
+bool HttpEndpoint::start(const std::string& host, uint16_t port, std::string* error) {
+  route();
+  const int bound =
+      port == 0 ? server_->bind_to_any_port(host) : (server_->bind_to_port(host, port) ? port : -1);
+  if (bound <= 0) {
+    *error = "cannot listen on " + host + ":" + std::to_string(port);
+    return false;
+  }
+  port_ = static_cast<uint16_t>(bound);
+  thread_ = std::thread([this] {
+    give_way_to_the_cycle();
+    server_->listen_after_bind();
+  });
+  return true;
+}
+
+}  // namespace i2x::rsu_app
