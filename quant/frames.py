@@ -71,16 +71,19 @@ LANE_EDGE_TOL = 0.02
 BEARING_MIN_DIST_M = 3.0  # float16 pose noise <= 3 cm: bearing noise <= 0.01 beyond
 
 
-def calibration_frames(path: Path, n_max: int, resolver: maps.Resolver,
-                       tol: float = LANE_EDGE_TOL) -> tuple[List[Frame], Dict[str, dict]]:
+def calibration_frames(path: Path, n_max: int, resolver: maps.Resolver, tol: float = LANE_EDGE_TOL,
+                       pick: Optional[List[int]] = None) -> tuple[List[Frame], Dict[str, dict]]:
     """The exporter's calibration set, float16/int16 cast back to the card's float32/int64, with
     each intersection's static inputs rebuilt (maps.Resolver) and checked against the frames' own
-    lane edges. Returns the frames and, per intersection, the sim revision and the worst error."""
+    lane edges. Returns the frames and, per intersection, the sim revision and the worst error.
+    pick: only these frame indices."""
     z = np.load(path)
     rows = z["rows"]
     starts = np.concatenate([[0], np.cumsum(rows)])
     per_frame = []
     for f, ref in enumerate(z["refs"]):
+        if pick is not None and f not in pick:
+            continue
         per = {}
         for name in pp.GRAPH_INPUTS_FRAME:
             a = z[name]

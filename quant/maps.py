@@ -91,6 +91,19 @@ class Resolver:
                             str(self.seed), str(out)], check=True, capture_output=True, text=True, env=env)
         return out
 
+    def _last_resolved(self) -> Dict[str, str]:
+        path = self.cache_dir / "resolved.json"
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def _remember(self, intersection_id: str, rev: str) -> None:
+        seen = self._last_resolved()
+        seen[intersection_id] = rev
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        (self.cache_dir / "resolved.json").write_text(json.dumps(seen, indent=1, sort_keys=True))
+
     def map_tensors(self, rev: str, intersection_id: str) -> pp.MapTensors:
         return pp.build_map(map_only_scene(self.map_files(rev, intersection_id), intersection_id),
                             Sizes(), Geometry())
@@ -99,10 +112,16 @@ class Resolver:
                 revisions: Optional[List[str]] = None) -> tuple[str, pp.MapTensors, float]:
         """The first revision whose map gives error_of(map) <= tol."""
         tried = []
-        for rev in revisions or sim_revisions():
+        revisions = list(revisions or sim_revisions())
+        last = self._last_resolved().get(intersection_id)
+        if last in revisions:  # the revision that matched last time first (still checked)
+            revisions.remove(last)
+            revisions.insert(0, last)
+        for rev in revisions:
             mt = self.map_tensors(rev, intersection_id)
             err = error_of(mt)
             if err <= tol:
+                self._remember(intersection_id, rev)
                 return rev, mt, err
             tried.append(f"{rev}: {err:.3g}")
         raise ValueError(f"intersection {intersection_id}: no sim revision rebuilds the map the calibration "

@@ -38,6 +38,7 @@ class Graph:
     inputs: List[str]
     outputs: List[str]
     n_max: int
+    float_inputs: List[str] = field(default_factory=list)  # graph inputs of dtype float32
     producer: Dict[str, Node] = field(default_factory=dict)
     consumers: Dict[str, List[Node]] = field(default_factory=dict)
 
@@ -48,6 +49,17 @@ class Graph:
             for i in node.inputs:
                 if i:
                     self.consumers.setdefault(i, []).append(node)
+
+    def downstream(self, name: str) -> set:
+        """Every tensor computed from `name`, itself included."""
+        out, todo = {name}, [name]
+        while todo:
+            for node in self.consumers.get(todo.pop(), []):
+                for o in node.outputs:
+                    if o not in out:
+                        out.add(o)
+                        todo.append(o)
+        return out
 
     def resized_constant(self, name: str, rows: int) -> np.ndarray:
         """A constant at `rows` rows where it is one value repeated along a leading N_max axis."""
@@ -109,7 +121,8 @@ def load(path: Path, n_max: int) -> Graph:
             nodes.remove(node)
     init_names = {i.name for i in g.initializer}
     inputs = [v.name for v in g.input if v.name not in init_names]
-    return Graph(nodes, constants, inputs, [v.name for v in g.output], n_max)
+    floats = [v.name for v in g.input if v.name in inputs and v.type.tensor_type.elem_type == onnx.TensorProto.FLOAT]
+    return Graph(nodes, constants, inputs, [v.name for v in g.output], n_max, floats)
 
 
 # ----------------------------------------------------------------------------- operators
