@@ -9,7 +9,7 @@
 3. range method per tensor and dtype: max, p99.99 or p99.9 of |x|, the one with the least
    quantization error on the tensor's own values (measured on the calibration samples);
 4. sensitivity: the output error with only that tensor in int8 (weights and the rest float), on a
-   spread subset of the frames;
+   spread subset of the frames, as a fraction of the budget (the worst of positions and probabilities);
 5. precision: start all int8, promote to int16 the most sensitive tensors, the fewest that bring
    the output error of the whole fake-quantized model (weights included) within the budget on
    the selection subset (bisection on the count, then checked on all frames);
@@ -102,6 +102,11 @@ class Scorer:
         errs = [simulate.output_error(r, simulate.run_quantized(g, plan, f, only), f.agents)
                 for r, f in zip(self.refs, self.frames)]
         return simulate.mean_error(errs, [f.agents for f in self.frames])
+
+
+def cost(err: Dict[str, float], budget: Dict[str, float]) -> float:
+    """An error as a fraction of its budget, the worst of its parts (positions and probabilities)."""
+    return max(err[k] / v for k, v in budget.items())
 
 
 def within(err: Dict[str, float], budget: Dict[str, float]) -> bool:
@@ -262,8 +267,8 @@ def calibrate(args) -> dict:
     # tensors; the selection frames (every size) decide how many become int16.
     small = [f for f in frames if f.size == min(f.size for f in frames)]
     sens = sensitivities(Scorer(graph, tensors, spread(small, args.sensitivity_frames, 1)), acts, choices)
-    order = sorted(acts, key=lambda n: (-sens[n]["pos_mean_m"], -sens[n]["prob_max"], n))
     budget = {"pos_mean_m": args.budget_pos_m, "final_mean_m": args.budget_final_m, "prob_max": args.budget_prob}
+    order = sorted(acts, key=lambda n: (-cost(sens[n], budget), n))
     selection = Scorer(graph, tensors, spread(frames, args.selection_frames, 2))
     count, trace = promote(selection, acts, choices, order, budget)
     dtypes = {n: "int8" for n in acts}

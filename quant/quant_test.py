@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -137,13 +138,12 @@ def test_a_bad_scale_is_rejected_naming_the_tensor(tmp_path, committed, bad):
     doc = json.loads(json.dumps(committed))
     name = next(n for n, e in doc["tensors"].items() if e["kind"] == "activation")
     doc["tensors"][name]["scale"] = bad
-    text = json.dumps(doc).replace("NaN", "NaN").replace("Infinity", "Infinity")
     with pytest.raises(params.ParamsError, match="scale must be a positive"):
-        params.load(_write(tmp_path, text), ONNX)
+        params.load(_write(tmp_path, json.dumps(doc)), ONNX)
     doc = json.loads(json.dumps(committed))
     w = next(n for n, e in doc["tensors"].items() if e["kind"] == "weight")
     doc["tensors"][w]["scales"][3] = bad
-    with pytest.raises(params.ParamsError, match=w.replace("[", r"\[")):
+    with pytest.raises(params.ParamsError, match=re.escape(w)):
         params.load(_write(tmp_path, json.dumps(doc)), ONNX)
 
 

@@ -7,6 +7,14 @@ from pathlib import Path
 REPORT_JSON = "quant_report.json"
 REPORT_MD = "quant_report.md"
 
+def target_met(m: dict) -> bool:
+    rel = all(abs(m[k]["relative"]) <= 0.02 for k in ("minADE", "minFDE", "minJointADE", "minJointFDE"))
+    return rel and abs(m["MR"]["delta"]) <= 0.01
+
+
+ROLES = ["softmax input", "LayerNorm input", "residual sum", "position", "light-time encoding"]
+
+
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
@@ -71,7 +79,8 @@ def markdown(rep: dict) -> str:
             if isinstance(v, dict):
                 lines.append(f"| {k} | {v['float']:.4f} | {v['fake_quant']:.4f} | {v['delta']:+.4f} | "
                              f"{100 * v['relative']:+.2f} % |")
-        lines.append("")
+        lines += ["", f"Issue 19's target (minADE, minFDE, minJointADE, minJointFDE within 2 %, MR within 1 point): "
+                  f"{'met' if target_met(m) else 'NOT met'} by the fake-quantized model here.", ""]
     s = rep["range_stability"]
     lines += ["## Range stability", "",
               f"max |x| of the even vs the odd frames: median difference {100 * s['median_rel_diff']:.2f} %, worst "
@@ -80,7 +89,22 @@ def markdown(rep: dict) -> str:
               "| int16 | mean | last step | probability |", "|---|---|---|---|"]
     for t in rep["promotion_trace"]:
         lines.append(f"| {t['promoted']} | {_fmt(t['pos_mean_m'])} | {_fmt(t['final_mean_m'])} | {_fmt(t['prob_max'])} |")
-    lines += ["", "## Tensors, most sensitive first", "",
+    lines += ["", "## The usual 16-bit roles", "",
+              "What each tensor's int8 alone costs at the output (only it int8, all else float; mean position "
+              "error over every agent, mode and step, and the worst probability error), and the precision chosen.",
+              ""]
+    for role in ROLES:
+        group = [r for r in rep["tensors"] if role in r["roles"]]
+        if not group:
+            continue
+        n16 = sum(1 for r in group if r["dtype"] == "int16")
+        lines += [f"**{role}**: {n16} of {len(group)} int16.", "",
+                  "| tensor | dtype | int8 alone (m) | int8 alone (prob.) | range |", "|---|---|---|---|---|"]
+        for r in group:
+            lines.append(f"| `{r['tensor']}` | {r['dtype']} | {_fmt(r['int8_alone_pos_mean_m'])} | "
+                         f"{_fmt(r['int8_alone_prob_max'])} | {_fmt(r['range'])} ({r['range_method']}) |")
+        lines.append("")
+    lines += ["## Tensors, most sensitive first", "",
               "int8 alone: output error with only this tensor int8 (all else float). Error: the tensor in the "
               "whole fake-quantized model vs float, over every calibration frame.", "",
               "| tensor | op | dtype | range | method | int8 alone (m) | rel. RMS error | halves | role |",
