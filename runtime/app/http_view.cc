@@ -1,6 +1,8 @@
 // i2x-rsu --http: the frame, its triple buffer and its renderings (http_view.h).
 #include "http_view.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -168,7 +170,12 @@ std::string render_metrics(const ViewFrame& f, const ViewStatic& site) {
   e.family("i2x_fallback_cycles_total", "counter",
            "Cycles sent as the constant-velocity fallback, by cause");
   e.sample("i2x_fallback_cycles_total", c.cycle.fallback_deadline, label("cause", "deadline"));
-  e.sample("i2x_fallback_cycles_total", c.cycle.fallback_failed, label("cause", "model_failed"));
+  // As the summary splits them: a cycle with no agents is not a model failure.
+  const uint64_t no_agents =
+      std::min(c.has_model ? c.model.declined_no_agents : uint64_t{0}, c.cycle.fallback_failed);
+  e.sample("i2x_fallback_cycles_total", no_agents, label("cause", "no_agents"));
+  e.sample("i2x_fallback_cycles_total", c.cycle.fallback_failed - no_agents,
+           label("cause", "model_failed"));
   e.sample("i2x_fallback_cycles_total", c.cycle.fallback_no_model, label("cause", "no_model"));
   e.counter("i2x_agent_predictions_total", "Agent predictions sent", c.cycle.agents_predicted);
   e.counter("i2x_payload_fragments_total", "Payload fragments sent", c.cycle.fragments);

@@ -49,6 +49,20 @@ struct LiveSignals {
     polls_over_budget += r.over_budget ? 1 : 0;
   }
 
+  // Between ticks: the socket inputs read while the cycle waits, so a burst
+  // beyond the kernel's receive buffer within one period is read, not dropped.
+  // The serial line is left to the tick (its reconnect is not for every
+  // millisecond); a failed read is counted by the tick's poll.
+  void drain(int64_t now_ns) {
+    if (can) add(can->poll(now_ns));
+    if (tscbm) add(tscbm->poll(now_ns));
+  }
+  void add(const io::PollResult& r) {
+    items += static_cast<uint64_t>(r.items);
+    groups += static_cast<uint64_t>(r.groups);
+    polls_over_budget += r.over_budget ? 1 : 0;
+  }
+
   // Rejected per cause and accepted, as the summary and /metrics show them.
   void count(InputTally* t) const {
     if (codec) count_codec(*codec, &t->rejected);
@@ -208,12 +222,26 @@ int run_live(const LiveOptions& o) {
     t->feed.add("", "feed_frames_accepted", feed_accepted);
   };
   if (service.http) service.http->count_inputs = count_inputs;
+  // The newest perception frame of this period: read while waiting for the tick
+  // (TrackFeedReceiver keeps it valid until a newer one is accepted).
+  const tracks::TrackFrame* newest = nullptr;
+  const auto wait_for_tick = [&](std::chrono::steady_clock::time_point tick) {
+    constexpr auto kDrainEvery = std::chrono::milliseconds(1);
+    while (std::chrono::steady_clock::now() + kDrainEvery < tick && !stop_requested()) {
+      signals.drain(monotonic_ns());
+      if (feed) {
+        if (const tracks::TrackFrame* f = feed->poll()) newest = f;
+      }
+      std::this_thread::sleep_for(kDrainEvery);
+    }
+    std::this_thread::sleep_until(tick);
+  };
   SystemdNotifier systemd;  // Type=notify: ready now, a watchdog ping per completed cycle
   systemd.ready();
   for (size_t i = 0; !stop_requested(); ++i) {
     const auto tick = start + period * static_cast<int64_t>(i);
     if (o.duration_s > 0 && tick - start > std::chrono::duration<double>(o.duration_s)) break;
-    std::this_thread::sleep_until(tick);
+    wait_for_tick(tick);
     const int64_t now_ns = monotonic_ns();
     signals.poll(now_ns);
     signals.tracker.snapshot(now_ns, &snapshot);
@@ -222,7 +250,9 @@ int run_live(const LiveOptions& o) {
     const tracks::TrackFrame* current = &empty_frame;
     if (feed) {
       // Every datagram waiting (within a time budget); the newest accepted wins.
-      if (const tracks::TrackFrame* newest = feed->poll()) current = newest;
+      if (const tracks::TrackFrame* f = feed->poll()) newest = f;
+      if (newest) current = newest;
+      newest = nullptr;
     } else {
       const tracks::TrackFrame* next = csv.next();
       if (!next) break;  // the recording has ended

@@ -122,7 +122,7 @@ def expected_counters(stats):
         put("i2x_input_rejected_total", n, cause=cause)
     for count, n in stats["inputs"]["signal"].items():
         put("i2x_signal_input_total", n, count=count)
-    for count in ("perception_frames", "ticks_without_frame"):
+    for count in ("perception_frames", "ticks_without_frame", "feed_frames_accepted"):
         if count in stats["inputs"]:
             put("i2x_perception_input_total", stats["inputs"][count], count=count)
     model = stats["model"]

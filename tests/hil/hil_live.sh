@@ -54,6 +54,17 @@ if [[ "$args" == *model-card* ]]; then
     "$recording/traffic_lights.csv" "$payload/"
 fi
 cp "$rsu" "$payload/i2x-rsu"
+# The VM holds glibc, libstdc++ and libgcc only: any other shared library the
+# binary links (a native build's --http links cpp-httplib and, through it,
+# OpenSSL and zlib) travels in the payload's lib/. A cross binary has none
+# (ldd cannot read it: nothing to copy).
+mkdir -p "$payload/lib"
+ldd "$rsu" 2>/dev/null | awk '$2 == "=>" && $3 ~ /^\// {print $3}' | while read -r lib; do
+  case "$(basename "$lib")" in
+    libc.so*|libm.so*|libpthread.so*|libdl.so*|librt.so*|ld-linux*|libstdc++.so*|libgcc_s.so*) ;;
+    *) cp -L "$lib" "$payload/lib/" ;;
+  esac
+done
 cp "$here/../../boards/profiles/$profile.toml" "$payload/board.toml"
 bash "$here/build-vm.sh" "$arch" "$work/vm" "$payload"
 bash "$here/run-vm.sh" "$arch" "$work/vm" "$work/result" 600

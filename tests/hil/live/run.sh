@@ -10,7 +10,7 @@ echo 16777216 > /proc/sys/net/core/rmem_default
 args=$(cat rsu_args 2>/dev/null || true)
 candump -L vcan0,0:0,#FFFFFFFF > /tmp/out/received.log 2>/tmp/out/candump.err &
 dump=$!
-./i2x-rsu live --recording-clock --can vcan0 --tracks tracks.csv --profile board.toml \
+LD_LIBRARY_PATH=$PWD/lib ./i2x-rsu live --recording-clock --can vcan0 --tracks tracks.csv --profile board.toml \
   --dbc signal_controller.dbc --capture /tmp/out/live.cap --stats-json /tmp/out/live_stats.json \
   --duration 600 --quiet $args > /tmp/out/live.log 2>&1 &
 rsu=$!
