@@ -9,11 +9,11 @@ add_executable(matmul_ceiling_bench matmul_ceiling_bench.cc)
 target_link_libraries(matmul_ceiling_bench PRIVATE benchmark::benchmark Eigen3::Eigen i2x_kernels)
 i2x_warnings(matmul_ceiling_bench)
 
-# The committed model at N = 16, 64, 128 (models/) and at its card's 256.
-if(TARGET i2xtraj_rt AND TARGET i2xtraj_rt_n16)
+# The committed model at every size the board profile builds (models/).
+if(TARGET i2xtraj_rt_sizes)
   add_executable(i2xtraj_rt_bench i2xtraj_rt_bench.cc)
   target_link_libraries(i2xtraj_rt_bench PRIVATE benchmark::benchmark i2x_golden_tensors
-                        i2xtraj_rt_n16 i2xtraj_rt_n64 i2xtraj_rt_n128 i2xtraj_rt)
+                        i2xtraj_rt_sizes)
   target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(i2xtraj_rt_bench)
 

@@ -72,6 +72,9 @@ template <class Model>
 struct Runner {
   Scene<Model> scene;
   std::unique_ptr<Model> model = std::make_unique<Model>();
+  // The model's scratch workspace (the runtime shares one among all sizes).
+  std::unique_ptr<typename Model::Workspace> scratch =
+      std::make_unique<typename Model::Workspace>();
   std::vector<float> traj_map, traj_local, agent_probs, scene_probs;
   std::vector<int64_t> mode_order;
   typename Model::Inputs in;
@@ -86,21 +89,37 @@ struct Runner {
         mode_order(Model::k_mode_order_elements) {
     init();
     const Scene<Model>& s = scene;
-    in = {s.agent_feat.data(),      s.agent_mask.data(),     s.hist_edge.data(),
-          s.agent_nbr_index.data(), s.agent_nbr_edge.data(), s.agent_nbr_mask.data(),
-          s.lane_index.data(),      s.lane_edge.data(),      s.lane_edge_mask.data(),
-          s.light_edge.data(),      s.light_time.data(),     s.light_mask.data(),
-          s.agent_pose.data()};
-    out = {traj_map.data(), traj_local.data(), agent_probs.data(), scene_probs.data(),
-           mode_order.data()};
+    in = {.agent_feat = s.agent_feat.data(),
+          .agent_mask = s.agent_mask.data(),
+          .hist_edge = s.hist_edge.data(),
+          .agent_nbr_index = s.agent_nbr_index.data(),
+          .agent_nbr_edge = s.agent_nbr_edge.data(),
+          .agent_nbr_mask = s.agent_nbr_mask.data(),
+          .lane_index = s.lane_index.data(),
+          .lane_edge = s.lane_edge.data(),
+          .lane_edge_mask = s.lane_edge_mask.data(),
+          .light_edge = s.light_edge.data(),
+          .light_time = s.light_time.data(),
+          .light_mask = s.light_mask.data(),
+          .agent_pose = s.agent_pose.data()};
+    out = {.traj_map = traj_map.data(),
+           .traj_local = traj_local.data(),
+           .agent_probs = agent_probs.data(),
+           .scene_probs = scene_probs.data(),
+           .mode_order = mode_order.data()};
   }
   // The map's part of the graph (static inputs), which the runtime runs once per intersection.
   void init() {
     const Scene<Model>& s = scene;
-    model->init({s.lane_attr.data(), s.lane_nbr_index.data(), s.lane_nbr_edge.data(),
-                 s.lane_nbr_mask.data(), s.light_dir.data(), s.mode_bounds.data()});
+    model->init({.lane_attr = s.lane_attr.data(),
+                 .lane_nbr_index = s.lane_nbr_index.data(),
+                 .lane_nbr_edge = s.lane_nbr_edge.data(),
+                 .lane_nbr_mask = s.lane_nbr_mask.data(),
+                 .light_dir = s.light_dir.data(),
+                 .mode_bounds = s.mode_bounds.data()},
+                scratch->bytes);
   }
-  void run() { model->run(in, out); }
+  void run() { model->run(in, out, scratch->bytes); }
 };
 
 // The deepest stack one call of fn() uses: fn runs on a thread whose stack

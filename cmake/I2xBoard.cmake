@@ -1,6 +1,8 @@
 # Board profile: -DI2X_BOARD=<name> picks boards/profiles/<name>.toml, the one
 # place a board's CPU tuning is written. Its cpu_flags go on every target; the
 # runtime reads the rest of the profile (N_max, numeric path, MTU, deadline).
+# Its [model] n_max and sizes also decide which sizes of the committed model
+# are generated (I2X_MODEL_SIZES, models/CMakeLists.txt).
 set(I2X_BOARD "" CACHE STRING "Board profile name (boards/profiles/<name>.toml)")
 # A native x86-64 build is for this host: its profile tunes for this CPU.
 if(NOT I2X_BOARD AND NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR STREQUAL "x86_64")
@@ -26,4 +28,43 @@ if(I2X_BOARD)
   separate_arguments(board_flags UNIX_COMMAND "${board_flags}")
   add_compile_options(${board_flags})
   message(STATUS "i2x board ${I2X_BOARD}: ${board_arch} ${board_flags}")
+endif()
+
+# The model sizes (N_max values) to generate and link, ascending: the
+# profile's `sizes = [...]` under [model], else powers of two from 16 below
+# n_max and n_max itself. Without a profile: 16, 64, 128, 256.
+set(I2X_MODEL_SIZES 16 64 128 256)
+if(I2X_BOARD)
+  file(STRINGS "${I2X_BOARD_PROFILE}" n_max_line REGEX "^n_max *=")
+  file(STRINGS "${I2X_BOARD_PROFILE}" sizes_line REGEX "^sizes *=")
+  string(REGEX REPLACE "^n_max *= *([0-9]+).*" "\\1" board_n_max "${n_max_line}")
+  if(NOT board_n_max MATCHES "^[0-9]+$")
+    message(FATAL_ERROR "${I2X_BOARD_PROFILE}: [model] n_max must be an integer")
+  endif()
+  if(sizes_line)
+    string(REGEX REPLACE "^sizes *= *\\[([0-9, ]*)\\].*" "\\1" sizes "${sizes_line}")
+    string(REGEX REPLACE "[ ,]+" ";" sizes "${sizes}")
+    list(REMOVE_ITEM sizes "")
+  else()
+    set(sizes "")
+    set(n 16)
+    while(n LESS board_n_max)
+      list(APPEND sizes ${n})
+      math(EXPR n "${n} * 2")
+    endwhile()
+    list(APPEND sizes ${board_n_max})
+  endif()
+  set(previous 0)
+  foreach(n ${sizes})
+    if(NOT n MATCHES "^[0-9]+$" OR n LESS_EQUAL previous OR n GREATER board_n_max)
+      message(FATAL_ERROR "${I2X_BOARD_PROFILE}: [model] sizes must ascend, each in [1, n_max = "
+                          "${board_n_max}]: ${sizes}")
+    endif()
+    set(previous ${n})
+  endforeach()
+  if(NOT previous EQUAL board_n_max)
+    message(FATAL_ERROR "${I2X_BOARD_PROFILE}: [model] sizes must end at n_max (${board_n_max})")
+  endif()
+  set(I2X_MODEL_SIZES ${sizes})
+  message(STATUS "i2x board ${I2X_BOARD}: model sizes ${I2X_MODEL_SIZES}")
 endif()

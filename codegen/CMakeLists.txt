@@ -16,8 +16,12 @@ else()
   find_package(nlohmann_json REQUIRED)
   find_package(OpenSSL REQUIRED)  # SHA-256 of the ONNX file against the model card
   i2x_library(i2x_codegen
-    SOURCES src/ir.cc src/onnx_import.cc src/ops.cc src/passes.cc src/fuse_attention.cc src/planner.cc src/emit.cc
+    SOURCES src/ir.cc src/onnx_import.cc src/passes.cc src/fuse_attention.cc src/planner.cc src/emit.cc
             src/generate.cc
+            # one file per operator family, one registration record per operator
+            src/ops/registry.cc src/ops/common.cc src/ops/elementwise.cc src/ops/matmul.cc
+            src/ops/normalization.cc src/ops/reduce.cc src/ops/indexing.cc src/ops/movement.cc
+            src/ops/views.cc src/ops/shape.cc src/ops/attention.cc
     PUBLIC_DEPS i2x_kernels fmt::fmt
     DEPS onnx_proto nlohmann_json::nlohmann_json OpenSSL::Crypto)
   add_executable(i2x-codegen src/main.cc)
@@ -25,6 +29,7 @@ else()
   i2x_warnings(i2x-codegen)
   set(I2X_CODEGEN_COMMAND "$<TARGET_FILE:i2x-codegen>" CACHE INTERNAL "")
   i2x_test(codegen_planner_test SOURCES src/planner_test.cc DEPS i2x_codegen LABELS unit)
+  i2x_test(codegen_ops_test SOURCES src/ops/registry_test.cc DEPS i2x_codegen LABELS unit)
 endif()
 
 include(${CMAKE_CURRENT_SOURCE_DIR}/GenerateModel.cmake)

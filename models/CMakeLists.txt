@@ -8,35 +8,44 @@ i2x_generate_model(i2xtraj_rt
   CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
   NAMESPACE i2x::models CLASS I2xTrajRt)
 
-# The same model at fewer agents, from the same ONNX file and one shared weights
-# blob: the runtime runs the smallest that holds the agents present each cycle
-# (runtime/model_predictor.h), the benchmarks time each size. The re-sized ONNX
-# files go beside them so the peers (bench/peers.py) run the very same graphs.
-set(I2X_MODEL_SMALLER_SIZES 16 64 128 CACHE INTERNAL "")
-foreach(n ${I2X_MODEL_SMALLER_SIZES})
+# The sizes the board profile asks for (I2X_MODEL_SIZES, cmake/I2xBoard.cmake),
+# from the same ONNX file and one shared weights blob: the runtime runs the
+# smallest that holds the agents present each cycle (runtime/model_predictor.h),
+# the benchmarks time each size. The card's own size is i2xtraj_rt above; every
+# other is i2xtraj_rt_n<N> (--dim N_max=N), its re-sized ONNX file beside it so
+# the peers (bench/peers.py) run the very same graphs.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json card_text)
+string(JSON I2X_MODEL_CARD_N_MAX GET "${card_text}" sizes N_max)
+set(I2X_MODEL_CARD_N_MAX ${I2X_MODEL_CARD_N_MAX} CACHE INTERNAL "")
+set(targets "")
+set(classes "")
+foreach(n ${I2X_MODEL_SIZES})
+  if(n EQUAL I2X_MODEL_CARD_N_MAX)
+    list(APPEND targets i2xtraj_rt)
+    list(APPEND classes I2xTrajRt)
+    continue()
+  endif()
   i2x_generate_model(i2xtraj_rt_n${n}
     ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
     CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
     NAMESPACE i2x::models CLASS I2xTrajRtN${n}
     DIMS N_max=${n}
     WRITE_ONNX ${CMAKE_CURRENT_BINARY_DIR}/i2xtraj_rt_n${n}.onnx)
+  list(APPEND targets i2xtraj_rt_n${n})
+  list(APPEND classes I2xTrajRtN${n})
 endforeach()
+set(I2X_MODEL_SIZE_TARGETS ${targets} CACHE INTERNAL "")
 
-# i2xtraj_rt_sizes.h: every size, ascending, for GeneratedModelPredictor<...>.
+# i2xtraj_rt_sizes.h: the board's sizes, ascending, for GeneratedModelPredictor<...>.
 if(TARGET i2xtraj_rt)
-  set(I2X_MODEL_INCLUDES "#include \"i2xtraj_rt.h\"\n")
-  set(classes "")
-  foreach(n ${I2X_MODEL_SMALLER_SIZES})
-    string(APPEND I2X_MODEL_INCLUDES "#include \"i2xtraj_rt_n${n}.h\"\n")
-    list(APPEND classes "I2xTrajRtN${n}")
+  set(I2X_MODEL_INCLUDES "")
+  foreach(t ${targets})
+    string(APPEND I2X_MODEL_INCLUDES "#include \"${t}.h\"\n")
   endforeach()
-  list(APPEND classes I2xTrajRt)
   list(JOIN classes ", " I2X_MODEL_CLASSES)
+  list(JOIN I2X_MODEL_SIZES ", " I2X_MODEL_SIZE_LIST)
   configure_file(i2xtraj_rt_sizes.h.in "${CMAKE_CURRENT_BINARY_DIR}/include/i2xtraj_rt_sizes.h")
   add_library(i2xtraj_rt_sizes INTERFACE)
   target_include_directories(i2xtraj_rt_sizes INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
-  target_link_libraries(i2xtraj_rt_sizes INTERFACE i2xtraj_rt)
-  foreach(n ${I2X_MODEL_SMALLER_SIZES})
-    target_link_libraries(i2xtraj_rt_sizes INTERFACE i2xtraj_rt_n${n})
-  endforeach()
+  target_link_libraries(i2xtraj_rt_sizes INTERFACE ${targets})
 endif()

@@ -6,6 +6,8 @@
 #include <cstring>
 #include <set>
 
+#include "i2x/codegen/ops.h"
+
 namespace i2x::codegen {
 namespace {
 
@@ -56,9 +58,11 @@ std::string element_literal(DType t, const uint8_t* p) {
   });
 }
 
-struct Names {
-  std::vector<std::string> field;  // per tensor, for inputs and outputs
-};
+const OpRecord& op_record(const Node& n) {
+  const OpRecord* r = find_op(n.op);
+  if (r == nullptr) throw GenerationError("node '" + n.name + "': no record for op " + n.op);
+  return *r;
+}
 
 }  // namespace
 
@@ -112,19 +116,14 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     into.offset[owner] = static_cast<int64_t>(bytes.size() / size);
     bytes.insert(bytes.end(), t.data.begin(), t.data.end());
   };
-  // Only what a kernel call reads at run time: a shape operand (a Reshape's
-  // target, a Slice's bounds) went into the call's parameters at generation
-  // time, and the call text does not mention it.
+  // Only what a kernel call reads at run time (its op record says which
+  // inputs): a shape operand (a Reshape's target, a Slice's bounds) went into
+  // the call's parameters at generation time.
   for (const Node& n : g.nodes) {
     if (n.call.alias) continue;  // a view: no code
-    std::vector<std::string> in;
-    std::vector<std::string> out(n.outputs.size(), "out");
+    const RuntimeInputs& reads = op_record(n).runtime_inputs;
     for (size_t k = 0; k < n.inputs.size(); ++k) {
-      in.push_back(n.inputs[k] < 0 ? "" : fmt::format("\x01input{}\x02", k));
-    }
-    const std::string probe = n.call.emit(in, out);
-    for (size_t k = 0; k < n.inputs.size(); ++k) {
-      if (n.inputs[k] >= 0 && probe.find(in[k]) != std::string::npos) add_constant(n.inputs[k]);
+      if (n.inputs[k] >= 0 && reads.reads(k)) add_constant(n.inputs[k]);
     }
   }
   for (int id : g.outputs) add_constant(id);
@@ -153,10 +152,10 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
         return fmt::format("reinterpret_cast<const {}*>(in.{})", type,
                            field[static_cast<size_t>(owner)]);
       case Storage::kArena: {
-        const int64_t offset =
-            plan.buffers[static_cast<size_t>(plan.buffer_of[static_cast<size_t>(owner)])].offset;
-        return fmt::format("reinterpret_cast<{}{}*>(arena_ + {})", writable ? "" : "const ", type,
-                           offset);
+        const Buffer& b =
+            plan.buffers[static_cast<size_t>(plan.buffer_of[static_cast<size_t>(owner)])];
+        return fmt::format("reinterpret_cast<{}{}*>({} + {})", writable ? "" : "const ", type,
+                           b.persistent ? "persistent_" : "scratch", b.offset);
       }
       case Storage::kNone:
         break;
@@ -176,8 +175,10 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
       "// {} kernel calls ({} in init()), {} nodes folded, {} fused, {} merged, {} dead removed.\n",
       g.nodes.size(), stats.hoisted, stats.folded, stats.fused, stats.merged, stats.removed);
   h += fmt::format(
-      "// Arena: {} bytes planned, {} bytes peak live (lower bound), {} buffers, {} in place.\n",
-      plan.arena_bytes, plan.peak_live_bytes, plan.buffers.size(), plan.in_place);
+      "// Arena: {} bytes planned ({} persistent + {} scratch), {} bytes peak live (lower bound), "
+      "{} buffers, {} in place.\n",
+      plan.arena_bytes, plan.persistent_bytes, plan.scratch_bytes, plan.peak_live_bytes,
+      plan.buffers.size(), plan.in_place);
   h += "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n";
   h += fmt::format("namespace {} {{\n\n", o.name_space);
   h += fmt::format("class {} {{\n public:\n", o.class_name);
@@ -213,31 +214,47 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
                      output_field[i]);
   }
   h += "  };\n\n";
-  h += fmt::format("  static constexpr std::size_t kArenaBytes = {};\n",
-                   std::max<int64_t>(plan.arena_bytes, 1));
+  h += "  // Memory: the object holds the persistent part (what init() computes for run());\n"
+       "  // init() and run() work in the caller's scratch workspace, which keeps nothing\n"
+       "  // from one call to the next: one workspace of the largest kScratchBytes may serve\n"
+       "  // every model that never runs at the same time (the sizes of one model).\n";
+  h +=
+      fmt::format("  static constexpr std::size_t kPersistentBytes = {};\n", plan.persistent_bytes);
+  h += fmt::format("  static constexpr std::size_t kScratchBytes = {};\n", plan.scratch_bytes);
+  h += "  static constexpr std::size_t kScratchAlignment = 64;\n";
+  h += "  static constexpr std::size_t kArenaBytes = kPersistentBytes + kScratchBytes;\n";
   h += fmt::format("  static constexpr std::size_t kPeakLiveBytes = {};\n", plan.peak_live_bytes);
   h += fmt::format("  static constexpr std::size_t kWeightBytes = {};\n", weight_bytes);
   h += fmt::format("  static constexpr std::size_t kKernelCalls = {};\n\n", g.nodes.size());
-  h += "  // Runs the static part of the graph; call before the first run().\n";
-  h += "  void init(const StaticInputs& in);\n";
+  h += "  // A scratch workspace of this model alone (a static or member one); callers that\n"
+       "  // share one among models allocate max(kScratchBytes) at kScratchAlignment.\n";
+  h += "  struct Workspace {\n"
+       "    alignas(kScratchAlignment) unsigned char bytes[kScratchBytes > 0 ? kScratchBytes : "
+       "1];\n  };\n\n";
+  h += "  // Runs the static part of the graph; call before the first run(). `scratch`:\n"
+       "  // kScratchBytes at kScratchAlignment, its contents need not survive the call.\n";
+  h += "  void init(const StaticInputs& in, unsigned char* scratch);\n";
   h += "  // One cycle. No heap, no exceptions, no locks; every pointer must hold its "
-       "k_*_elements.\n";
-  h += "  void run(const Inputs& in, const Outputs& out);\n";
+       "k_*_elements,\n  // `scratch` as for init().\n";
+  h += "  void run(const Inputs& in, const Outputs& out, unsigned char* scratch);\n";
   h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as "
        "zeros.\n";
   h += "  std::int64_t index_errors() const { return index_errors_; }\n\n private:\n";
-  h +=
-      "  alignas(64) unsigned char arena_[kArenaBytes];\n  std::int64_t index_errors_ = 0;\n};\n\n";
+  h += "  alignas(64) unsigned char persistent_[kPersistentBytes > 0 ? kPersistentBytes : 1];\n"
+       "  std::int64_t index_errors_ = 0;\n};\n\n";
   h += fmt::format("}}  // namespace {}\n", o.name_space);
 
   std::string s;
   s += fmt::format("// Generated by i2x-codegen from graph '{}'; do not edit.\n", g.name);
   s += fmt::format("#include \"{}\"\n\n", o.header_include);
   s += "#include <cstring>\n#include <limits>\n\n";
-  for (const char* k : {"binary", "copy", "elementwise", "gather", "gatv2", "layer_norm", "matmul",
-                        "reduce", "softmax", "topk"}) {
-    s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
+  // The kernel headers of the ops that emit code, from their records.
+  std::set<std::string> headers;
+  for (const Node& n : g.nodes) {
+    if (n.call.alias) continue;
+    for (const std::string& k : op_record(n).headers) headers.insert(k);
   }
+  for (const std::string& k : headers) s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
   s += "\n// A per-op timing hook: define both to time each kernel call.\n";
   s += "#ifndef I2X_OP_BEGIN\n#define I2X_OP_BEGIN(index, name, op)\n#endif\n";
   s += "#ifndef I2X_OP_END\n#define I2X_OP_END(index, name, op)\n#endif\n\n";
@@ -329,8 +346,9 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     return code;
   };
 
-  s += fmt::format("void {}::init(const StaticInputs& in) {{\n", o.class_name);
-  s += "  static_cast<void>(in);\n";
+  s += fmt::format("void {}::init(const StaticInputs& in, unsigned char* scratch) {{\n",
+                   o.class_name);
+  s += "  static_cast<void>(in);\n  static_cast<void>(scratch);\n";
   for (int id : g.inputs) {
     if (g.at(id).kind != TensorKind::kStaticInput) continue;
     s += fmt::format("  std::memcpy({}, in.{}, {});\n", pointer(id, true),
@@ -340,8 +358,10 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     if (g.nodes[i].in_init) s += emit_node(i, g.nodes[i]);
   }
   s += "}\n\n";
-  s += fmt::format("void {}::run(const Inputs& in, const Outputs& out) {{\n", o.class_name);
-  s += "  static_cast<void>(in);\n  static_cast<void>(out);\n";
+  s +=
+      fmt::format("void {}::run(const Inputs& in, const Outputs& out, unsigned char* scratch) {{\n",
+                  o.class_name);
+  s += "  static_cast<void>(in);\n  static_cast<void>(out);\n  static_cast<void>(scratch);\n";
   for (size_t i = 0; i < g.nodes.size(); ++i) {
     if (!g.nodes[i].in_init) s += emit_node(i, g.nodes[i]);
   }

@@ -39,6 +39,8 @@ std::string report_json(const Generated& m) {
   r["merged"] = m.stats.merged;
   r["dead_removed"] = m.stats.removed;
   r["arena_bytes"] = m.plan.arena_bytes;
+  r["persistent_bytes"] = m.plan.persistent_bytes;
+  r["scratch_bytes"] = m.plan.scratch_bytes;
   r["peak_live_bytes"] = m.plan.peak_live_bytes;
   r["buffers"] = m.plan.buffers.size();
   r["in_place"] = m.plan.in_place;

@@ -47,8 +47,8 @@ std::string erased_runner(const Generated& m, const std::string& ns) {
   const Graph& g = m.graph;
   std::string s = fmt::format(
       "namespace {} {{\nvoid run_erased(const void* const* in, void* const* out) {{\n", ns);
-  s += "  static_cast<void>(in);\n  static Model model;\n  Model::StaticInputs s;\n  Model::Inputs "
-       "i;\n  Model::Outputs o;\n";
+  s += "  static_cast<void>(in);\n  static Model model;\n  static Model::Workspace scratch;\n"
+       "  Model::StaticInputs s;\n  Model::Inputs i;\n  Model::Outputs o;\n";
   std::set<std::string> taken;
   for (size_t k = 0; k < g.inputs.size(); ++k) {
     const Tensor& t = g.at(g.inputs[k]);
@@ -67,7 +67,7 @@ std::string erased_runner(const Generated& m, const std::string& ns) {
     taken.insert(f);
     s += fmt::format("  o.{} = static_cast<{}*>(out[{}]);\n", f, dtype_cpp_type(t.dtype), k);
   }
-  s += "  model.init(s);\n  model.run(i, o);\n}\n";
+  s += "  model.init(s, scratch.bytes);\n  model.run(i, o, scratch.bytes);\n}\n";
   s += fmt::format("}}  // namespace {}\n", ns);
   return s;
 }
@@ -249,10 +249,10 @@ int main(int argc, char** argv) {
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::cout << fmt::format(
-        "i2x-codegen: {} -> {}/{}.{{h,cc}}: {} kernel calls, arena {} B (peak live {} B), {:.2f} "
-        "s\n",
-        onnx, out_dir, name, m.graph.nodes.size(), m.plan.arena_bytes, m.plan.peak_live_bytes,
-        seconds);
+        "i2x-codegen: {} -> {}/{}.{{h,cc}}: {} kernel calls, arena {} B = {} persistent + {} "
+        "scratch (peak live {} B), {:.2f} s\n",
+        onnx, out_dir, name, m.graph.nodes.size(), m.plan.arena_bytes, m.plan.persistent_bytes,
+        m.plan.scratch_bytes, m.plan.peak_live_bytes, seconds);
     int fused = 0;
     for (const std::string& line : m.stats.attention) {
       fused += line.find(": fused") != std::string::npos ? 1 : 0;

@@ -312,23 +312,23 @@ std::set<std::string> resize_dim(onnx::ModelProto& model, std::map<std::string, 
     if (!in_shape && !in_values) return;
     std::vector<uint8_t> data;
     if (in_shape) {
-      const size_t size = dtype_size(t.dtype);
-      bool uniform = t.shape[0] == old && t.data.size() >= size;
-      for (size_t i = size; uniform && i < t.data.size(); i += size) {
-        uniform = std::memcmp(t.data.data(), t.data.data() + i, size) == 0;
+      const size_t element = dtype_size(t.dtype);
+      bool uniform = t.shape[0] == old && t.data.size() >= element;
+      for (size_t i = element; uniform && i < t.data.size(); i += element) {
+        uniform = std::memcmp(t.data.data(), t.data.data() + i, element) == 0;
       }
       if (!uniform) {
         throw GenerationError(fmt::format(
-            "{}: constant '{}' of shape {} is sized by {} and is not one value repeated along "
-            "its leading dimension: export the model at that size instead",
-            why, name, shape_string(t.shape), size));
+            "{}: constant '{}' of shape {} is sized by {} (= {}) and is not one value repeated "
+            "along its leading dimension: export the model at that size instead",
+            why, name, shape_string(t.shape), size, old));
       }
       std::vector<int64_t> shape = t.shape;
       resize_shape(shape, "constant '" + name + "'", true);
       int64_t count = 1;
       for (int64_t d : shape) count *= d;
       for (int64_t i = 0; i < count; ++i)
-        data.insert(data.end(), t.data.begin(), t.data.begin() + size);
+        data.insert(data.end(), t.data.begin(), t.data.begin() + element);
       p.clear_dims();
       for (int64_t d : shape) p.add_dims(d);
     } else {

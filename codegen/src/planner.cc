@@ -162,7 +162,20 @@ MemoryPlan plan_memory(const Graph& g) {
     plan.buffer_of[i] = static_cast<int>(plan.buffers.size());
     plan.buffers.push_back(b);
   }
-  plan.arena_bytes = place_greedy_by_size(plan.buffers);
+  // A buffer live across the end of init() holds what run() reads of it.
+  for (Buffer& b : plan.buffers) b.persistent = b.first < init_end && b.last >= init_end;
+  for (const bool persistent : {true, false}) {
+    std::vector<Buffer> part;
+    for (const Buffer& b : plan.buffers) {
+      if (b.persistent == persistent) part.push_back(b);
+    }
+    (persistent ? plan.persistent_bytes : plan.scratch_bytes) = place_greedy_by_size(part);
+    size_t next = 0;
+    for (Buffer& b : plan.buffers) {
+      if (b.persistent == persistent) b.offset = part[next++].offset;
+    }
+  }
+  plan.arena_bytes = plan.persistent_bytes + plan.scratch_bytes;
   plan.peak_live_bytes = peak_live(plan.buffers);
   return plan;
 }

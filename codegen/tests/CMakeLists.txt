@@ -2,7 +2,8 @@
 # links them: accuracy against numpy, zero heap in run(), init() hoisting,
 # out-of-range indices counted; and generation-time errors.
 set(models "${CMAKE_CURRENT_BINARY_DIR}/models")
-set(model_files attention.onnx attention.json unsupported.onnx unknown_attribute.onnx dynamic.onnx)
+set(model_files attention.onnx attention.json unsupported.onnx unknown_attribute.onnx dynamic.onnx
+                sized_constant.onnx sized_constant.json)
 list(TRANSFORM model_files PREPEND "${models}/" OUTPUT_VARIABLE model_outputs)
 add_custom_command(
   OUTPUT ${model_outputs}
@@ -41,4 +42,13 @@ endforeach()
 if(TARGET i2xtraj_rt_resized_n16)
   i2x_test(codegen_resized_model_test SOURCES resized_model_test.cc
            DEPS i2xtraj_rt_resized_n16 i2xtraj_rt_resized_n256 i2x_golden_tensors LABELS golden)
+endif()
+
+# The exporter checks a graph against model/i2xtraj/onnx_ops.py's op list: it
+# must be the generator's own (--list-ops, from the op records).
+if(TARGET i2x-codegen)
+  add_test(NAME codegen_op_list_matches_exporter
+           COMMAND "${I2X_PYTHON}" "${CMAKE_CURRENT_SOURCE_DIR}/check_op_list.py"
+                   "$<TARGET_FILE:i2x-codegen>" "${CMAKE_SOURCE_DIR}/model")
+  set_tests_properties(codegen_op_list_matches_exporter PROPERTIES LABELS unit TIMEOUT 60)
 endif()

@@ -122,6 +122,29 @@ TEST(Generate, DynamicShapeWithoutACardFails) {
   }
 }
 
+TEST(Generate, ResizeErrorNamesTheDimensionNotTheElementSize) {
+  ImportOptions import;
+  import.dims["N_max"] = 4;
+  const std::string error =
+      error_of(kModels + "/sized_constant.onnx", kModels + "/sized_constant.json", import);
+  EXPECT_NE(error.find("constant 'offsets' of shape [8, 4] is sized by N_max (= 8)"),
+            std::string::npos)
+      << error;
+  EXPECT_EQ(error.find("sized by 4"), std::string::npos) << error;
+}
+
+TEST(Generate, IncludesTheKernelHeadersOfItsOpsOnly) {
+  const std::string& src = attention().code.source;
+  for (const char* h : {"matmul", "softmax", "layer_norm", "gather", "reduce", "binary", "copy"}) {
+    EXPECT_NE(src.find(std::string("#include \"i2x/kernels/") + h + ".h\""), std::string::npos)
+        << h;
+  }
+  for (const char* h : {"topk", "gatv2"}) {
+    EXPECT_EQ(src.find(std::string("#include \"i2x/kernels/") + h + ".h\""), std::string::npos)
+        << h;
+  }
+}
+
 TEST(Generate, MissingFileFails) {
   EXPECT_THROW(generate(kModels + "/nope.onnx", "", PassOptions{}, EmitOptions{}), GenerationError);
 }

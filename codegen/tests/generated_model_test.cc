@@ -38,8 +38,14 @@ struct Scene {
   std::vector<float> head = std::vector<float>(Attention::k_head_elements);
   std::vector<float> pooled = std::vector<float>(Attention::k_pooled_elements);
 
-  Attention::Inputs inputs() const { return {agents.data(), neighbours.data()}; }
-  Attention::Outputs outputs() { return {head.data(), pooled.data()}; }
+  Attention::Inputs inputs() const {
+    return {.agents = agents.data(), .neighbours = neighbours.data()};
+  }
+  Attention::Outputs outputs() { return {.head = head.data(), .pooled = pooled.data()}; }
+  Attention::StaticInputs map() const { return {.lanes = lanes.data()}; }
+  // The caller's scratch workspace.
+  std::unique_ptr<Attention::Workspace> workspace = std::make_unique<Attention::Workspace>();
+  unsigned char* scratch() { return workspace->bytes; }
 };
 
 float max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
@@ -58,8 +64,8 @@ TEST(GeneratedModel, CardSizesAreCompileTimeConstants) {
 TEST(GeneratedModel, MatchesNumpyReference) {
   Scene s;
   auto model = std::make_unique<Attention>();
-  model->init({s.lanes.data()});
-  model->run(s.inputs(), s.outputs());
+  model->init(s.map(), s.scratch());
+  model->run(s.inputs(), s.outputs(), s.scratch());
   EXPECT_LT(max_abs_diff(s.head, s.head_expected), 1e-4f);
   EXPECT_LT(max_abs_diff(s.pooled, s.pooled_expected), 1e-4f);
   EXPECT_EQ(model->index_errors(), 0);
@@ -68,11 +74,11 @@ TEST(GeneratedModel, MatchesNumpyReference) {
 TEST(GeneratedModel, RunMakesNoHeapAllocation) {
   Scene s;
   auto model = std::make_unique<Attention>();
-  model->init({s.lanes.data()});
+  model->init(s.map(), s.scratch());
   const auto in = s.inputs();
   const auto out = s.outputs();
   i2x::testing::CountAllocations counter;
-  for (int cycle = 0; cycle < 10; ++cycle) model->run(in, out);
+  for (int cycle = 0; cycle < 10; ++cycle) model->run(in, out, s.scratch());
   EXPECT_EQ(counter.count(), 0u);
 }
 
@@ -107,24 +113,24 @@ TEST(GeneratedModel, EigenGemmAtModelSizesMakesNoHeapAllocation) {
 TEST(GeneratedModel, StaticPartRunsOnceInInit) {
   Scene s;
   auto model = std::make_unique<Attention>();
-  model->init({s.lanes.data()});
+  model->init(s.map(), s.scratch());
   // The caller's map buffer may change or go away after init(): run() must
   // not read it.
   std::fill(s.lanes.begin(), s.lanes.end(), 1e6f);
-  model->run(s.inputs(), s.outputs());
+  model->run(s.inputs(), s.outputs(), s.scratch());
   EXPECT_LT(max_abs_diff(s.head, s.head_expected), 1e-4f);
   // A new map takes effect through init() again.
-  model->init({s.lanes.data()});
-  model->run(s.inputs(), s.outputs());
+  model->init(s.map(), s.scratch());
+  model->run(s.inputs(), s.outputs(), s.scratch());
   EXPECT_GT(max_abs_diff(s.head, s.head_expected), 1e-2f);
 }
 
 TEST(GeneratedModel, OutOfRangeNeighbourIsCountedAndTheRestIsKept) {
   Scene s;
   auto model = std::make_unique<Attention>();
-  model->init({s.lanes.data()});
+  model->init(s.map(), s.scratch());
   s.neighbours[0] = 1000;  // agent 0's first neighbour is garbage
-  model->run(s.inputs(), s.outputs());
+  model->run(s.inputs(), s.outputs(), s.scratch());
   EXPECT_EQ(model->index_errors(), 1);
   // head does not depend on the indices; agents 1.. pool only good rows.
   EXPECT_LT(max_abs_diff(s.head, s.head_expected), 1e-4f);

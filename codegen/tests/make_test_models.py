@@ -152,6 +152,25 @@ def dynamic(out_dir):
               os.path.join(out_dir, "dynamic.onnx"))
 
 
+def sized_constant(out_dir, rng):
+    """A per-agent constant that is not one value repeated: --dim N_max cannot re-size it."""
+    agents = 8  # the card's N_max, unlike the float element size (4) an old message named
+    graph = helper.make_graph(
+        [helper.make_node("Add", ["x", "offsets"], ["y"], name="add_offsets")], "sized_constant",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [agents, 4])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [agents, 4])],
+        [const("offsets", rng.normal(0, 1, (agents, 4)).astype(np.float32))])
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]),
+              os.path.join(out_dir, "sized_constant.onnx"))
+    card = {
+        "sizes": {"N_max": agents},
+        "inputs": [{"name": "x", "shape": [agents, 4], "dtype": "float32", "static": False}],
+        "outputs": [{"name": "y", "shape": [agents, 4], "dtype": "float32"}],
+    }
+    with open(os.path.join(out_dir, "sized_constant.json"), "w") as f:
+        json.dump(card, f, indent=1)
+
+
 def main():
     out_dir = sys.argv[1]
     os.makedirs(out_dir, exist_ok=True)
@@ -160,6 +179,7 @@ def main():
     unsupported(out_dir)
     unknown_attribute(out_dir)
     dynamic(out_dir)
+    sized_constant(out_dir, rng)
 
 
 if __name__ == "__main__":

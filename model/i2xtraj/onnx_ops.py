@@ -6,11 +6,15 @@ from typing import Dict
 
 import onnx
 
+# The same list as `i2x-codegen --list-ops` (codegen/src/ops/*.cc, one record
+# per op); codegen_op_list_matches_exporter fails when they differ. Shape,
+# ConstantOfShape and Range are evaluated at generation time only (their
+# inputs must be known then).
 SUPPORTED_OPS = frozenset(
     """MatMul Gemm Add Sub Mul Div Neg Abs Sqrt Exp Log Sin Cos Tanh Sigmoid Relu LeakyRelu Softmax
     LayerNormalization ReduceSum ReduceMean ReduceMax Gather GatherElements Concat Reshape Transpose
     Unsqueeze Squeeze Slice Expand Where Cast Equal Greater Less Not And Min Max Clip Pow TopK ArgMax
-    Constant Identity Flatten Tile Atan""".split()
+    Constant Identity Flatten Tile Atan Shape ConstantOfShape Range""".split()
 )
 
 

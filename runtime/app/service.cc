@@ -211,7 +211,7 @@ bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
   // The exporter's golden layout: inputs.json / outputs.json manifests of raw files.
   nlohmann::json inputs = nlohmann::json::array(), outputs = nlohmann::json::array();
   const int rows = builder.rows();
-  const int n_max = card.sizes.n_max;
+  const int n_max = builder.card().sizes.n_max;  // the largest generated size
   const auto write = [&](nlohmann::json* manifest, const std::string& name, const std::string& file,
                          const void* data, size_t bytes, const char* dtype,
                          std::vector<int> shape) {

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cmath>
+#include <new>
 
 #include "i2x/runtime/cv_predictor.h"
 
@@ -13,6 +14,15 @@ int choose_bucket(std::span<const int> sizes, int agents) {
     if (sizes[i] >= agents) return static_cast<int>(i);
   }
   return static_cast<int>(sizes.size()) - 1;
+}
+
+ScratchWorkspace::ScratchWorkspace(size_t bytes, size_t alignment)
+    : bytes_(static_cast<unsigned char*>(::operator new[](bytes, std::align_val_t{alignment})),
+             Release{alignment}),
+      size_(bytes) {}
+
+void ScratchWorkspace::Release::operator()(unsigned char* p) const {
+  ::operator delete[](p, std::align_val_t{alignment});
 }
 
 ModelPredictorCore::ModelPredictorCore(SceneBuilder* builder, SignalHeadStates* heads,

@@ -47,8 +47,10 @@ double max_abs_diff(const float* a, const float* b, size_t n) {
 TEST(I2xTrajRtGolden, GeneratedModelMatchesTorchOnEveryGoldenScene) {
   const auto dirs = scenes();
   ASSERT_GE(dirs.size(), 8u);
-  // The arena is a member of tens of MB: the model lives on the heap, made at start-up.
+  // The persistent part is a member of MB: the model lives on the heap, made at
+  // start-up, as does its scratch workspace.
   auto model = std::make_unique<Model>();
+  auto scratch = std::make_unique<Model::Workspace>();
   std::vector<float> traj_map(Model::k_traj_map_elements), traj_local(Model::k_traj_local_elements),
       agent_probs(Model::k_agent_probs_elements), scene_probs(Model::k_scene_probs_elements);
   std::vector<int64_t> mode_order(Model::k_mode_order_elements);
@@ -67,8 +69,13 @@ TEST(I2xTrajRtGolden, GeneratedModelMatchesTorchOnEveryGoldenScene) {
         load<float>(dir, "inputs.json", "light_dir", Model::k_light_dir_elements);
     const auto mode_bounds =
         load<float>(dir, "inputs.json", "mode_bounds", Model::k_mode_bounds_elements);
-    model->init({lane_attr.data(), lane_nbr_index.data(), lane_nbr_edge.data(),
-                 lane_nbr_mask.data(), light_dir.data(), mode_bounds.data()});
+    model->init({.lane_attr = lane_attr.data(),
+                 .lane_nbr_index = lane_nbr_index.data(),
+                 .lane_nbr_edge = lane_nbr_edge.data(),
+                 .lane_nbr_mask = lane_nbr_mask.data(),
+                 .light_dir = light_dir.data(),
+                 .mode_bounds = mode_bounds.data()},
+                scratch->bytes);
 
     const auto agent_feat =
         load<float>(dir, "inputs.json", "agent_feat", Model::k_agent_feat_elements);
@@ -96,17 +103,28 @@ TEST(I2xTrajRtGolden, GeneratedModelMatchesTorchOnEveryGoldenScene) {
         load<float>(dir, "inputs.json", "light_mask", Model::k_light_mask_elements);
     const auto agent_pose =
         load<float>(dir, "inputs.json", "agent_pose", Model::k_agent_pose_elements);
-    const Model::Inputs in{agent_feat.data(),      agent_mask.data(),     hist_edge.data(),
-                           agent_nbr_index.data(), agent_nbr_edge.data(), agent_nbr_mask.data(),
-                           lane_index.data(),      lane_edge.data(),      lane_edge_mask.data(),
-                           light_edge.data(),      light_time.data(),     light_mask.data(),
-                           agent_pose.data()};
-    const Model::Outputs out{traj_map.data(), traj_local.data(), agent_probs.data(),
-                             scene_probs.data(), mode_order.data()};
+    const Model::Inputs in{.agent_feat = agent_feat.data(),
+                           .agent_mask = agent_mask.data(),
+                           .hist_edge = hist_edge.data(),
+                           .agent_nbr_index = agent_nbr_index.data(),
+                           .agent_nbr_edge = agent_nbr_edge.data(),
+                           .agent_nbr_mask = agent_nbr_mask.data(),
+                           .lane_index = lane_index.data(),
+                           .lane_edge = lane_edge.data(),
+                           .lane_edge_mask = lane_edge_mask.data(),
+                           .light_edge = light_edge.data(),
+                           .light_time = light_time.data(),
+                           .light_mask = light_mask.data(),
+                           .agent_pose = agent_pose.data()};
+    const Model::Outputs out{.traj_map = traj_map.data(),
+                             .traj_local = traj_local.data(),
+                             .agent_probs = agent_probs.data(),
+                             .scene_probs = scene_probs.data(),
+                             .mode_order = mode_order.data()};
     uint64_t allocations = 0;
     {
       i2x::testing::CountAllocations scope;
-      model->run(in, out);
+      model->run(in, out, scratch->bytes);
       allocations = scope.count();
     }
     EXPECT_EQ(allocations, 0u);

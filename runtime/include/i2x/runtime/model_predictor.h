@@ -12,6 +12,11 @@
 // N rows of each are exactly variant N's input, and variant N's outputs are
 // the first N rows of the largest one's.
 //
+// Memory: each generated object holds only its persistent part (what its
+// init() computed from the map); init() and run() work in one scratch
+// workspace of the largest variant's kScratchBytes, allocated once at
+// start-up and handed to every variant (they never run at once).
+//
 // Decoding: rows are the agents present now (sorted by track id). Modes are
 // put in descending scene_probs order (the graph already sorts them; the
 // order is re-checked, not assumed), so mode k of every agent is joint scene
@@ -51,6 +56,24 @@ struct ModelPredictorCounters {
   uint64_t agents_coasting = 0;  // asked for but not present now
   uint64_t index_errors = 0;     // the generated code's own bounds checks
   std::array<uint64_t, kMaxModelVariants> runs_per_variant{};
+};
+
+// Bytes for the generated models' scratch (their kScratchBytes), aligned;
+// allocated once at start-up and not cleared: a generated call writes every
+// scratch byte before it reads it.
+class ScratchWorkspace {
+ public:
+  ScratchWorkspace(size_t bytes, size_t alignment);
+  unsigned char* data() const { return bytes_.get(); }
+  size_t size() const { return size_; }
+
+ private:
+  struct Release {
+    size_t alignment;
+    void operator()(unsigned char* p) const;
+  };
+  std::unique_ptr<unsigned char[], Release> bytes_;
+  size_t size_;
 };
 
 // What every variant shares: the builder, the head states, output buffers
@@ -111,12 +134,20 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
                 "variants ascending in N_max");
 
  public:
+  // The largest variant's agents: the scene builder's rows (make_model_predictor).
+  static constexpr int kLargestN = static_cast<int>(Largest::kN_max);
+  // One scratch workspace serves every variant.
+  static constexpr size_t kScratchBytes = std::max({size_t{1}, Models::kScratchBytes...});
+  static constexpr size_t kScratchAlignment = std::max({Models::kScratchAlignment...});
+  static constexpr size_t kPersistentBytes = (Models::kPersistentBytes + ...);
+
   GeneratedModelPredictor(SceneBuilder* builder, SignalHeadStates* heads, int table_capacity,
                           float dt_s)
       : ModelPredictorCore(
             builder, heads, table_capacity,
             std::min<int>(static_cast<int>(Largest::kN_max), builder->card().sizes.n_max),
             static_cast<int>(Largest::kK), static_cast<int>(Largest::kT_f), dt_s),
+        scratch_(kScratchBytes, kScratchAlignment),
         models_(std::make_unique<Models>()...) {}
 
   // The card the builder read must be the one the classes were generated
@@ -131,6 +162,7 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   int num_modes() const override { return k_; }
   int future_steps() const override { return t_f_; }
   std::span<const int> variant_sizes() const { return kSizes; }
+  const ScratchWorkspace& scratch() const { return scratch_; }
 
   bool predict(const PredictionRequest& request, std::span<payload::AgentPrediction> out,
                std::span<float> scene_probabilities) override {
@@ -158,8 +190,13 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
       return false;
     }
     const SceneBuilder& b = *builder_;
-    m.init({b.lane_attr(), b.lane_nbr_index(), b.lane_nbr_edge(), b.lane_nbr_mask(), b.light_dir(),
-            b.mode_bounds()});
+    m.init({.lane_attr = b.lane_attr(),
+            .lane_nbr_index = b.lane_nbr_index(),
+            .lane_nbr_edge = b.lane_nbr_edge(),
+            .lane_nbr_mask = b.lane_nbr_mask(),
+            .light_dir = b.light_dir(),
+            .mode_bounds = b.mode_bounds()},
+           scratch_.data());
     return true;
   }
 
@@ -171,17 +208,30 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   template <class M>
   void run_one(M& m) {
     const SceneBuilder& b = *builder_;
-    const typename M::Inputs in{
-        b.agent_feat(),     b.agent_mask(), b.hist_edge(), b.agent_nbr_index(), b.agent_nbr_edge(),
-        b.agent_nbr_mask(), b.lane_index(), b.lane_edge(), b.lane_edge_mask(),  b.light_edge(),
-        b.light_time(),     b.light_mask(), b.agent_pose()};
-    const typename M::Outputs o{traj_map_.data(), traj_local_.data(), agent_probs_.data(),
-                                scene_probs_.data(), mode_order_.data()};
+    const typename M::Inputs in{.agent_feat = b.agent_feat(),
+                                .agent_mask = b.agent_mask(),
+                                .hist_edge = b.hist_edge(),
+                                .agent_nbr_index = b.agent_nbr_index(),
+                                .agent_nbr_edge = b.agent_nbr_edge(),
+                                .agent_nbr_mask = b.agent_nbr_mask(),
+                                .lane_index = b.lane_index(),
+                                .lane_edge = b.lane_edge(),
+                                .lane_edge_mask = b.lane_edge_mask(),
+                                .light_edge = b.light_edge(),
+                                .light_time = b.light_time(),
+                                .light_mask = b.light_mask(),
+                                .agent_pose = b.agent_pose()};
+    const typename M::Outputs o{.traj_map = traj_map_.data(),
+                                .traj_local = traj_local_.data(),
+                                .agent_probs = agent_probs_.data(),
+                                .scene_probs = scene_probs_.data(),
+                                .mode_order = mode_order_.data()};
     const int64_t errors_before = m.index_errors();
-    m.run(in, o);
+    m.run(in, o, scratch_.data());
     counters_.index_errors += static_cast<uint64_t>(m.index_errors() - errors_before);
   }
 
+  ScratchWorkspace scratch_;
   std::tuple<std::unique_ptr<Models>...> models_;
 };
 
@@ -205,7 +255,11 @@ template <class P>
 bool make_model_predictor(const ModelCard& card, const SceneMap& map, const SignalHeadTable& heads,
                           int table_capacity, ModelPredictorParts<P>* out, std::string* error) {
   ModelPredictorParts<P> parts;
-  parts.builder = std::make_unique<SceneBuilder>(card);
+  // The builder holds the largest generated size's rows, which a board
+  // profile may set above or below the card's own N_max (--dim N_max=...).
+  ModelCard sized = card;
+  sized.sizes.n_max = P::kLargestN;
+  parts.builder = std::make_unique<SceneBuilder>(sized);
   if (!parts.builder->build_map(map, heads.heads, error)) return false;
   parts.heads =
       std::make_unique<SignalHeadStates>(heads, static_cast<float>(card.constants.light_horizon_s));
