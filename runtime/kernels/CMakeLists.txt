@@ -3,6 +3,14 @@
 find_package(Eigen3 REQUIRED NO_MODULE)
 
 i2x_library(i2x_kernels SOURCES src/matmul.cc PUBLIC_DEPS Eigen3::Eigen)
+# The kernels are templates compiled into whoever calls them (the generated
+# models, the generator's constant folding, the kernel tests), all of which
+# get -fno-trapping-math: GCC may then if-convert and vectorise a select one
+# side of which is a multiply (LeakyReLU's unary(): 5.5 -> 0.09 ms per 1M
+# floats on this host, bit-identical); it changes no value, only whether
+# floating-point exception flags may be raised speculatively, and nothing in
+# the project reads them.
+target_compile_options(i2x_kernels PUBLIC -fno-trapping-math)
 
 foreach(kernel binary copy elementwise f32_gemm gather gatv2 layer_norm reduce simd softmax topk)
   i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
