@@ -21,6 +21,21 @@ function(i2x_library name)
   i2x_warnings(${name})
 endfunction()
 
+# The paths tests read (I2X_SOURCE_DIR, I2X_SHARED_DATA) come from one object
+# (tests/support/i2x_test_paths.h says why); its header is forced into every
+# test object through the library's usage requirements.
+function(i2x_test_paths_library)
+  if(TARGET i2x_test_paths)
+    return()
+  endif()
+  set(support "${CMAKE_SOURCE_DIR}/tests/support")
+  add_library(i2x_test_paths STATIC "${support}/test_paths.cc")
+  target_compile_definitions(i2x_test_paths PRIVATE
+    I2X_TEST_SOURCE_DIR="${CMAKE_SOURCE_DIR}" I2X_TEST_SHARED_DATA="${I2X_SHARED_DATA}")
+  target_compile_options(i2x_test_paths INTERFACE
+    "SHELL:-include ${support}/include/i2x_test_paths.h")
+endfunction()
+
 # i2x_test(name SOURCES ... [DEPS ...] LABELS unit|golden|e2e|hil|slow [TIMEOUT s])
 # One gtest binary; each TEST becomes its own ctest entry, labelled by kind and
 # by the part folder it lives in. Tests find shared data through I2X_SHARED_DATA
@@ -38,10 +53,10 @@ function(i2x_test name)
   endif()
   file(RELATIVE_PATH rel "${CMAKE_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}")
   string(REGEX REPLACE "/.*" "" part "${rel}")
+  i2x_test_paths_library()
   add_executable(${name} ${A_SOURCES})
-  target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
-  target_compile_definitions(${name} PRIVATE
-    I2X_SHARED_DATA="${I2X_SHARED_DATA}" I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  target_link_libraries(${name} PRIVATE ${A_DEPS} i2x_test_paths GTest::gtest GTest::gtest_main
+                                        GTest::gmock)
   i2x_warnings(${name})
   # One kind per binary through the test property; the part through the
   # directory property, which ctest adds to every test defined below it.

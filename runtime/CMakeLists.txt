@@ -38,7 +38,10 @@ add_executable(i2x-rsu app/i2x_rsu_main.cc app/service.cc app/replay.cc app/live
 target_include_directories(i2x-rsu SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 find_package(CLI11 CONFIG REQUIRED)
 target_link_libraries(i2x-rsu PRIVATE i2x_runtime nlohmann_json::nlohmann_json CLI11::CLI11)
-target_compile_definitions(i2x-rsu PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# The default profile, card and DBC paths: only service.cc names the checkout
+# (every other object's compile line is the same in any clone, for ccache).
+set_source_files_properties(app/service.cc PROPERTIES
+  COMPILE_DEFINITIONS "I2X_SOURCE_DIR=\"${CMAKE_SOURCE_DIR}\"")
 i2x_warnings(i2x-rsu)
 
 # --http: Debian's cpp-httplib (libcpp-httplib-dev: a header and a shared

@@ -22,7 +22,11 @@ presets=("$@")
 failed=()
 for preset in "${presets[@]}"; do
   echo "=== ${preset}: configure and build"
-  cmake --preset "$preset" >/dev/null
+  # Build only what the preset's tests need: armv7 runs no benchmark (the
+  # board bundle's smoke is the aarch64 one), so its bench targets are off.
+  extra=()
+  [ "$preset" = armv7 ] && extra=(-DI2X_BUILD_BENCH=OFF)
+  cmake --preset "$preset" "${extra[@]}" >/dev/null
   cmake --build --preset "$preset" -j "$jobs"
   echo "=== ${preset}: test"
   if ! ctest --preset "$preset" -j "$jobs"; then failed+=("$preset"); fi
