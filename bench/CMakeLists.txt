@@ -36,3 +36,13 @@ if(TARGET i2xtraj_rt_sizes)
   target_compile_definitions(cycle_stages_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(cycle_stages_bench)
 endif()
+
+# run() of the foreign-export family (codegen/tests/foreign); bench/foreign_peers.py
+# times it beside ONNX Runtime.
+if(TARGET i2x_foreign_family)
+  add_executable(foreign_family_bench foreign_family_bench.cc)
+  target_link_libraries(foreign_family_bench PRIVATE benchmark::benchmark i2x_foreign_family)
+  target_compile_definitions(foreign_family_bench PRIVATE
+                             I2X_FOREIGN_FAMILY="${CMAKE_BINARY_DIR}/codegen/tests/foreign/family")
+  i2x_warnings(foreign_family_bench)
+endif()
