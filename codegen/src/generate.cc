@@ -46,6 +46,7 @@ std::string report_json(const Generated& m) {
   r["in_place"] = m.plan.in_place;
   r["constant_bytes_before_dce"] = weights;
   r["attention"] = m.stats.attention;
+  r["attention_canonicalised"] = m.stats.canonicalised;
   r["weights_blob_bytes"] = m.code.blob.size();
   r["weights_blob_fnv1a"] = m.code.blob_hash;
   r["sizes"] = m.graph.sizes;

@@ -264,6 +264,7 @@ int main(int argc, char** argv) {
     for (const std::string& line : m.stats.attention) {
       if (line.find(": fused") == std::string::npos) std::cout << "    " << line << "\n";
     }
+    for (const std::string& line : m.stats.canonicalised) std::cout << "    " << line << "\n";
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "i2x-codegen: error: " << e.what() << "\n";

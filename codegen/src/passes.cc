@@ -410,6 +410,7 @@ PassStats run_passes(Graph& g, const PassOptions& options) {
     eliminate_common_subexpressions(g, &stats);
   }
   if (options.fuse && options.fuse_attention) {
+    canonicalize_gatv2_attention(g, &stats);
     fuse_gatv2_attention(g, &stats);
     eliminate_dead_nodes(g, &stats);
   }

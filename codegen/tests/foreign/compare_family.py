@@ -21,12 +21,14 @@ from i2xtraj import ort  # noqa: E402
 
 TOLERANCE = 1e-5
 # Members whose every attention the generator must fuse.
-FUSED = {"gat_exporter"}
+FUSED = {"gat_exporter", "gat_heads_keys", "gat_heads_where", "gat_keepdim"}
 
 
 def report(build, name):
+    """The report's attention lines (fused or why not) and its canonicalisation lines."""
     path = Path(build) / f"foreign_{name}_generated" / f"foreign_{name}_report.json"
-    return json.loads(path.read_text())["attention"]
+    r = json.loads(path.read_text())
+    return r["attention"], r.get("attention_canonicalised", [])
 
 
 def main():
@@ -47,10 +49,10 @@ def main():
             subprocess.run([a.runner, name, str(family / name), tmp], check=True)
             got = np.fromfile(Path(tmp) / "y.bin", dtype="<f4").reshape(expected.shape)
         err = float(np.abs(got.astype(np.float64) - expected).max())
-        attention = report(a.build, name)
+        attention, canonicalised = report(a.build, name)
         fused = sum(": fused" in line for line in attention)
         print(f"{name:>16}: max |run() - ORT| {err:.2e}; attention {fused} of {len(attention)} fused")
-        for line in attention:
+        for line in attention + canonicalised:
             print(f"{'':>18}{line}")
         if not np.isfinite(err) or err > TOLERANCE:
             failures.append(f"{name}: max abs error {err:.3e} > {TOLERANCE}")

@@ -21,6 +21,8 @@ struct PassStats {
   int hoisted = 0;  // nodes moved into init()
   // One line per attention candidate (each Softmax): fused, or why not.
   std::vector<std::string> attention;
+  // One line per GATv2 block canonicalisation rewrote (its forms), or could not.
+  std::vector<std::string> canonicalised;
 };
 
 // Shape inference + lowering of every node in order, evaluating at
@@ -40,6 +42,10 @@ void eliminate_common_subexpressions(Graph& g, PassStats* stats);
 // softmax over the keys, weighted sum) becomes one I2xGatv2 kernel call where
 // the exporter's pattern matches exactly; elsewhere the unfused ops stay.
 void fuse_gatv2_attention(Graph& g, PassStats* stats);
+// GATv2 written other ways (heads split before the score, keys-major, the
+// mask by Where or on a kept axis) rewritten into the form the fusion above
+// matches (canonicalize_attention.cc); canonical or unknown forms stay.
+void canonicalize_gatv2_attention(Graph& g, PassStats* stats);
 // Drops nodes no graph output depends on.
 void eliminate_dead_nodes(Graph& g, PassStats* stats);
 // Marks every node that depends only on static inputs and constants.
