@@ -83,7 +83,8 @@ std::optional<double> scalar_constant(const Graph& g, int id) {
 }
 
 struct Found {
-  std::string why;  // empty: rewrite
+  std::string why;          // empty: rewrite
+  bool gatv2_like = false;  // a LeakyRelu score was found: worth a report line
   size_t reduce_node = 0;
   int q = -1, k = -1;  // the operands of the sum (either order)
   bool keys_major = false;
@@ -191,6 +192,13 @@ Found find(const Graph& g, const Graphs& m, size_t softmax_index) {
   } else {
     return no("scores are not a MatMul or a heads-split ReduceSum");
   }
+  f.gatv2_like = true;
+  auto no = [](const std::string& why) {
+    Found r;
+    r.why = why;
+    r.gatv2_like = true;
+    return r;
+  };
   const Node* add = m.producer(sum);
   if (add == nullptr || add->op != "Add") return no("LeakyRelu input is not q + keys");
   const Shape& zs = g.at(sum).shape;
@@ -416,7 +424,7 @@ void canonicalize_gatv2_attention(Graph& g, PassStats* stats) {
       Found f = find(g, m, i);
       if (f.why.empty()) {
         found.emplace_back(i, std::move(f));
-      } else if (f.why != "already canonical") {
+      } else if (f.gatv2_like && f.why != "already canonical") {
         stats->canonicalised.push_back(
             fmt::format("{}: not rewritten: {}", g.nodes[i].name, f.why));
       }

@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
       fused += line.find(": fused") != std::string::npos ? 1 : 0;
     }
     if (!m.stats.attention.empty()) {
-      std::cout << fmt::format("  GATv2 attention: {} fused, {} left to the unfused ops\n", fused,
+      std::cout << fmt::format("  attention: {} fused, {} left to the unfused ops\n", fused,
                                m.stats.attention.size() - static_cast<size_t>(fused));
     }
     for (const std::string& line : m.stats.attention) {

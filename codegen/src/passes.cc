@@ -411,6 +411,8 @@ PassStats run_passes(Graph& g, const PassOptions& options) {
   }
   if (options.fuse && options.fuse_attention) {
     canonicalize_gatv2_attention(g, &stats);
+    fuse_dot_product_attention(g, &stats);
+    eliminate_dead_nodes(g, &stats);  // the fused Softmaxes, before the GATv2 matcher sees them
     fuse_gatv2_attention(g, &stats);
     eliminate_dead_nodes(g, &stats);
   }

@@ -15,6 +15,7 @@ target_compile_options(i2x_kernels PUBLIC -fno-trapping-math)
 foreach(kernel binary copy elementwise f32_gemm gather gatv2 layer_norm reduce simd softmax topk)
   i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
 endforeach()
+i2x_test(kernel_sdpa_test SOURCES src/sdpa_test.cc DEPS i2x_kernels LABELS unit)
 i2x_test(kernel_matmul_test SOURCES src/matmul_test.cc DEPS i2x_kernels i2x_allocation_counter
          LABELS unit)
 

@@ -21,7 +21,7 @@ from i2xtraj import ort  # noqa: E402
 
 TOLERANCE = 1e-5
 # Members whose every attention the generator must fuse.
-FUSED = {"gat_exporter", "gat_heads_keys", "gat_heads_where", "gat_keepdim"}
+FUSED = {"gat_exporter", "gat_heads_keys", "gat_heads_where", "gat_keepdim", "transformer"}
 
 
 def report(build, name):

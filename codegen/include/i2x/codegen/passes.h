@@ -46,6 +46,10 @@ void fuse_gatv2_attention(Graph& g, PassStats* stats);
 // mask by Where or on a kept axis) rewritten into the form the fusion above
 // matches (canonicalize_attention.cc); canonical or unknown forms stay.
 void canonicalize_gatv2_attention(Graph& g, PassStats* stats);
+// Scaled dot-product attention (MatMul, scale, mask, Softmax over the keys,
+// MatMul), as torch.nn.MultiheadAttention exports it, becomes one I2xSdpa
+// call that scores one block of queries at a time.
+void fuse_dot_product_attention(Graph& g, PassStats* stats);
 // Drops nodes no graph output depends on.
 void eliminate_dead_nodes(Graph& g, PassStats* stats);
 // Marks every node that depends only on static inputs and constants.
