@@ -172,10 +172,10 @@ void fuse_dot_product_attention(Graph& g, PassStats* stats) {
     f.inputs = {r.q, r.kt, r.v, r.bias};
     f.call.emit = [r](const std::vector<std::string>& in, const std::vector<std::string>& out) {
       return fmt::format(
-          "i2x::kernels::sdpa_attention_f32(\n    i2x::kernels::SdpaShape{{{}, {}, {}, {}, {}, "
-          "{:a}f, {{{}, {}, "
-          "{}}}}},\n    {}, {}, {}, {}, {});",
-          r.b, r.queries, r.keys, r.key_dim, r.value_dim, static_cast<double>(r.scale),
+          "i2x::kernels::sdpa_attention_f32<{}, {}>(\n    i2x::kernels::SdpaShape{{{}, {}, {}, "
+          "{:a}f, {{{}, "
+          "{}, {}}}}},\n    {}, {}, {}, {}, {});",
+          r.key_dim, r.value_dim, r.b, r.queries, r.keys, static_cast<double>(r.scale),
           r.bias_stride[0], r.bias_stride[1], r.bias_stride[2], in[0], in[1], in[2],
           in[3].empty() ? "nullptr" : in[3], out[0]);
     };

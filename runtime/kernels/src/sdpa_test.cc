@@ -21,7 +21,11 @@ std::vector<float> random_floats(size_t n, std::mt19937* rng, float scale = 1.0f
   return v;
 }
 
-std::vector<float> unfused(const SdpaShape& s, const std::vector<float>& q,
+struct Dims {
+  int64_t key_dim, value_dim;
+};
+
+std::vector<float> unfused(const SdpaShape& s, Dims dims, const std::vector<float>& q,
                            const std::vector<float>& kt, const std::vector<float>& v,
                            const float* bias) {
   std::vector<float> scores(static_cast<size_t>(s.batch * s.queries * s.keys));
@@ -29,9 +33,9 @@ std::vector<float> unfused(const SdpaShape& s, const std::vector<float>& q,
     for (int64_t i = 0; i < s.queries; ++i) {
       for (int64_t e = 0; e < s.keys; ++e) {
         float acc = 0.0f;
-        for (int64_t d = 0; d < s.key_dim; ++d) {
-          acc += q[static_cast<size_t>((b * s.queries + i) * s.key_dim + d)] *
-                 kt[static_cast<size_t>((b * s.key_dim + d) * s.keys + e)];
+        for (int64_t d = 0; d < dims.key_dim; ++d) {
+          acc += q[static_cast<size_t>((b * s.queries + i) * dims.key_dim + d)] *
+                 kt[static_cast<size_t>((b * dims.key_dim + d) * s.keys + e)];
         }
         acc *= s.scale;
         if (bias != nullptr)
@@ -42,16 +46,16 @@ std::vector<float> unfused(const SdpaShape& s, const std::vector<float>& q,
   }
   std::vector<float> weights(scores.size());
   softmax<float>(s.batch * s.queries, s.keys, 1, scores.data(), weights.data());
-  std::vector<float> out(static_cast<size_t>(s.batch * s.queries * s.value_dim), 0.0f);
+  std::vector<float> out(static_cast<size_t>(s.batch * s.queries * dims.value_dim), 0.0f);
   for (int64_t b = 0; b < s.batch; ++b) {
     for (int64_t i = 0; i < s.queries; ++i) {
-      for (int64_t j = 0; j < s.value_dim; ++j) {
+      for (int64_t j = 0; j < dims.value_dim; ++j) {
         float acc = 0.0f;
         for (int64_t e = 0; e < s.keys; ++e) {
           acc += weights[static_cast<size_t>((b * s.queries + i) * s.keys + e)] *
-                 v[static_cast<size_t>((b * s.keys + e) * s.value_dim + j)];
+                 v[static_cast<size_t>((b * s.keys + e) * dims.value_dim + j)];
         }
-        out[static_cast<size_t>((b * s.queries + i) * s.value_dim + j)] = acc;
+        out[static_cast<size_t>((b * s.queries + i) * dims.value_dim + j)] = acc;
       }
     }
   }
@@ -64,11 +68,13 @@ float max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
   return worst;
 }
 
+template <int Dk, int Dv>
 void check(const SdpaShape& s, bool masked) {
+  const Dims dims{Dk, Dv};
   std::mt19937 rng(14);
-  const auto q = random_floats(static_cast<size_t>(s.batch * s.queries * s.key_dim), &rng, 2.0f);
-  const auto kt = random_floats(static_cast<size_t>(s.batch * s.key_dim * s.keys), &rng, 2.0f);
-  const auto v = random_floats(static_cast<size_t>(s.batch * s.keys * s.value_dim), &rng);
+  const auto q = random_floats(static_cast<size_t>(s.batch * s.queries * dims.key_dim), &rng, 2.0f);
+  const auto kt = random_floats(static_cast<size_t>(s.batch * dims.key_dim * s.keys), &rng, 2.0f);
+  const auto v = random_floats(static_cast<size_t>(s.batch * s.keys * dims.value_dim), &rng);
   // A key padding mask per (b, e): the last keys of each batch masked out.
   std::vector<float> bias(static_cast<size_t>(s.batch * s.keys), 0.0f);
   for (int64_t b = 0; b < s.batch; ++b) {
@@ -76,29 +82,26 @@ void check(const SdpaShape& s, bool masked) {
       bias[static_cast<size_t>(b * s.keys + e)] = -INFINITY;
   }
   const float* bp = masked ? bias.data() : nullptr;
-  std::vector<float> got(static_cast<size_t>(s.batch * s.queries * s.value_dim), NAN);
-  sdpa_attention_f32(s, q.data(), kt.data(), v.data(), bp, got.data());
-  EXPECT_LE(max_abs_diff(got, unfused(s, q, kt, v, bp)), 1e-5f);
+  std::vector<float> got(static_cast<size_t>(s.batch * s.queries * dims.value_dim), NAN);
+  sdpa_attention_f32<Dk, Dv>(s, q.data(), kt.data(), v.data(), bp, got.data());
+  EXPECT_LE(max_abs_diff(got, unfused(s, dims, q, kt, v, bp)), 1e-5f);
 }
 
 TEST(SdpaAttention, MatchesTheUnfusedOpsOnRaggedBlocksAndKeys) {
   // 7 queries: a partial block; 37 keys: a partial vector.
-  SdpaShape s{.batch = 3, .queries = 7, .keys = 37, .key_dim = 16, .value_dim = 8, .scale = 0.25f};
+  SdpaShape s{.batch = 3, .queries = 7, .keys = 37, .scale = 0.25f};
   s.bias_stride[0] = 37;
   s.bias_stride[2] = 1;
-  check(s, true);
+  check<16, 8>(s, true);
+  check<5, 3>(s, true);  // head dims of no whole vector
 }
 
 TEST(SdpaAttention, MatchesTheUnfusedOpsWithoutMask) {
-  check(
-      SdpaShape{
-          .batch = 4, .queries = 64, .keys = 64, .key_dim = 16, .value_dim = 16, .scale = 1.0f},
-      false);
+  check<16, 16>(SdpaShape{.batch = 4, .queries = 64, .keys = 64, .scale = 1.0f}, false);
 }
 
 TEST(SdpaAttention, OneKey) {
-  check(SdpaShape{.batch = 1, .queries = 5, .keys = 1, .key_dim = 3, .value_dim = 5, .scale = 0.5f},
-        false);
+  check<3, 5>(SdpaShape{.batch = 1, .queries = 5, .keys = 1, .scale = 0.5f}, false);
 }
 
 }  // namespace
