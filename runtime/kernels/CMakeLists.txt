@@ -9,8 +9,10 @@ i2x_library(i2x_kernels SOURCES src/matmul.cc PUBLIC_DEPS Eigen3::Eigen)
 # side of which is a multiply (LeakyReLU's unary(): 5.5 -> 0.09 ms per 1M
 # floats on this host, bit-identical); it changes no value, only whether
 # floating-point exception flags may be raised speculatively, and nothing in
-# the project reads them.
-target_compile_options(i2x_kernels PUBLIC -fno-trapping-math)
+# the project reads them. -fno-math-errno likewise: std::sqrt then compiles
+# to the (correctly rounded) vector square root instead of a call that may set
+# errno, which nothing reads (Sqrt's unary() vectorises; same bits).
+target_compile_options(i2x_kernels PUBLIC -fno-trapping-math -fno-math-errno)
 
 foreach(kernel binary copy elementwise f32_gemm gather gatv2 layer_norm reduce simd softmax topk)
   i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)

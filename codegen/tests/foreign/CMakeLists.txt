@@ -17,7 +17,9 @@ add_custom_command(
 set(member_targets "")
 foreach(m ${members})
   i2x_generate_model(foreign_${m} ONNX "${family}/${m}.onnx" CARD "${family}/${m}.json"
-                     NAMESPACE i2x::foreign::${m} CLASS Model)
+                     NAMESPACE i2x::foreign::${m} CLASS Model
+                     # the weights through the .incbin blob (its byproduct then exists), as a real model's
+                     EXTRA_ARGS --blob-threshold 0)
   list(APPEND member_targets foreign_${m})
 endforeach()
 if(NOT TARGET foreign_gat_exporter)

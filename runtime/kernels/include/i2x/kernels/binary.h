@@ -83,6 +83,9 @@ void power(const BroadcastShape& s, const A* a, const B* b, A* y) {
 }
 
 // y = condition ? x : other, operands in stride slots 0, 1, 2.
+// The rows with the common inner strides (each 0 or 1) get a loop of their
+// own with the strides as constants, which vectorises; the result is the
+// same selection.
 template <class T>
 void where(const BroadcastShape& s, const bool* condition, const T* x, const T* other, T* y) {
   const int64_t n = inner_dim(s);
@@ -90,12 +93,28 @@ void where(const BroadcastShape& s, const bool* condition, const T* x, const T* 
   const int64_t sx = inner_stride(s, 1);
   const int64_t so = inner_stride(s, 2);
   T* out = y;
-  for_each_row<3>(s, [&](const int64_t* off) {
-    for (int64_t i = 0; i < n; ++i) {
-      out[i] = condition[off[0] + i * sc] ? x[off[1] + i * sx] : other[off[2] + i * so];
-    }
-    out += n;
-  });
+  auto rows = [&](auto csc, auto csx, auto cso) {
+    for_each_row<3>(s, [&](const int64_t* off) {
+      const bool* c = condition + off[0];
+      const T* a = x + off[1];
+      const T* b = other + off[2];
+      for (int64_t i = 0; i < n; ++i) {
+        // A bool is 0 or 1: read as a byte, the select is a vector blend.
+        const unsigned char ci = reinterpret_cast<const unsigned char*>(c)[i * csc];
+        const T ai = a[i * csx];  // both read: a select, not a branch
+        const T bi = b[i * cso];
+        out[i] = ci != 0 ? ai : bi;
+      }
+      out += n;
+    });
+  };
+  using Zero = std::integral_constant<int64_t, 0>;
+  using One = std::integral_constant<int64_t, 1>;
+  if (sc == 1 && sx == 1 && so == 1) return rows(One{}, One{}, One{});
+  if (sc == 1 && sx == 0 && so == 1) return rows(One{}, Zero{}, One{});
+  if (sc == 1 && sx == 1 && so == 0) return rows(One{}, One{}, Zero{});
+  if (sc == 0 && sx == 1 && so == 1) return rows(Zero{}, One{}, One{});
+  rows(sc, sx, so);
 }
 
 }  // namespace i2x::kernels
