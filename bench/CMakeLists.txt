@@ -37,3 +37,13 @@ if(TARGET i2xtraj_rt_sizes)
   target_link_libraries(cycle_stages_bench PRIVATE i2x_test_paths)
   i2x_warnings(cycle_stages_bench)
 endif()
+
+# run() of the foreign-export family (codegen/tests/foreign); bench/foreign_peers.py
+# times it beside ONNX Runtime.
+if(TARGET i2x_foreign_family)
+  add_executable(foreign_family_bench foreign_family_bench.cc)
+  target_link_libraries(foreign_family_bench PRIVATE benchmark::benchmark i2x_foreign_family)
+  target_compile_definitions(foreign_family_bench PRIVATE
+                             I2X_FOREIGN_FAMILY="${CMAKE_BINARY_DIR}/codegen/tests/foreign/family")
+  i2x_warnings(foreign_family_bench)
+endif()
