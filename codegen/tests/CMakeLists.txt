@@ -52,4 +52,8 @@ if(TARGET i2x-codegen)
                    "$<TARGET_FILE:i2x-codegen>" "${CMAKE_SOURCE_DIR}/model")
   set_tests_properties(codegen_op_list_matches_exporter PROPERTIES LABELS unit TIMEOUT 60)
 endif()
-add_subdirectory(foreign)
+# The family is compared with ONNX Runtime on the build host only: a cross
+# build would generate and compile it for nothing.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_subdirectory(foreign)
+endif()
