@@ -14,7 +14,7 @@ add_custom_target(i2x_payload_schema DEPENDS "${generated_dir}/prediction_genera
 
 find_package(nlohmann_json REQUIRED)
 i2x_library(i2x_io_payload
-  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/capture.cc
+  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/capture.cc src/curve_coding.cc
   DEPS nlohmann_json::nlohmann_json
   PUBLIC_DEPS i2x_signal_types)
 add_dependencies(i2x_io_payload i2x_payload_schema)

@@ -107,7 +107,7 @@ std::string fragment_to_json(std::span<const uint8_t> bytes, uint64_t record_ind
     // ReceivedAgent is large; one on the heap is fine outside the cycle.
     auto agent = std::make_unique<ReceivedAgent>();
     for (const fb::Agent* a : *p->agents()) {
-      detail::read_agent(*a, p->resolution_mm(), p->fragment_index(), agent.get());
+      detail::read_agent(*a, *p, agent.get());
       agents.push_back(agent_json(*agent));
     }
   }

@@ -32,6 +32,7 @@ TEST_F(CaptureFile, DecodesEveryRecordIntoOneJsonLine) {
   const auto agents = testing::example_agents(8, 6, 50, 0.1f);
   const io::SignalSnapshot signal = testing::example_signal();
   EncoderConfig config;
+  config.coding = PathCoding::kModes;  // the fragments these tests break or pin
   config.rsu_id = 77;
   config.cycle_byte_budget = 64 * 1200;
   PredictionEncoder encoder(config);

@@ -13,6 +13,6 @@ namespace i2x::payload::detail {
 FragmentStatus check(std::span<const uint8_t> bytes, const ReceiverConfig& config,
                      const fb::Prediction** out);
 void read_signal(const fb::Prediction& p, io::SignalSnapshot* out);
-void read_agent(const fb::Agent& a, int resolution_mm, int fragment_index, ReceivedAgent* out);
+void read_agent(const fb::Agent& a, const fb::Prediction& p, ReceivedAgent* out);
 
 }  // namespace i2x::payload::detail

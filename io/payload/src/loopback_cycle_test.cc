@@ -26,6 +26,7 @@ TEST(LoopbackCycle, CarriesACycleFromEncoderToReceiver) {
   const auto agents = testing::example_agents(10, 6, 50, 0.1f);
   const io::SignalSnapshot signal = testing::example_signal();
   EncoderConfig config;
+  config.coding = PathCoding::kModes;  // the fragments these tests break or pin
   config.cycle_byte_budget = 64 * 1200;
   PredictionEncoder encoder(config);
   ASSERT_EQ(encoder.encode(testing::example_frame(agents, &signal, 11, 6), nullptr),

@@ -6,6 +6,7 @@
 #include <limits>
 #include <vector>
 
+#include "curve_coding.h"
 #include "fixed_arena_allocator.h"
 #include "prediction_generated.h"
 #include "wire_units.h"
@@ -32,7 +33,25 @@ bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 // Positions travel as int32 centimetres; anything farther is not a track.
 bool plausible(Point p) { return finite(p) && std::fabs(p.x) < 1e6f && std::fabs(p.y) < 1e6f; }
 
+// Size of a detail level the coding cannot carry: never fits a fragment.
+constexpr size_t kUnsendable = std::numeric_limits<size_t>::max() / 4;
+
 }  // namespace
+
+bool parse_path_coding(std::string_view name, PathCoding* out) {
+  if (name == "modes") {
+    *out = PathCoding::kModes;
+  } else if (name == "curve") {
+    *out = PathCoding::kCurve;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* path_coding_name(PathCoding coding) {
+  return coding == PathCoding::kCurve ? "curve" : "modes";
+}
 
 struct PredictionEncoder::Impl {
   EncoderConfig config;
@@ -55,6 +74,8 @@ struct PredictionEncoder::Impl {
       size_at_level;                  // per agent, bytes at each DetailLevel
   std::vector<int8_t> level;          // per agent; -1 = not sent
   std::vector<size_t> reserve_after;  // per position in `order`
+  // One agent's Curve bit stream while its table is built.
+  mutable std::array<uint8_t, curve::kMaxBytes> curve_bytes{};
 
   explicit Impl(const EncoderConfig& c)
       : config(c),
@@ -66,7 +87,8 @@ struct PredictionEncoder::Impl {
          c.future_steps <= kMaxFutureSteps && c.future_steps <= 255 && c.dt_s > 0.0f &&
          c.dt_s * 1000.0f <= 65535.0f && c.resolution_m >= 0.001f && c.resolution_m <= 65.0f &&
          c.mtu >= 256 && c.mtu <= kMaxMtu && c.max_agents >= 1 && c.num_conflict_zones >= 0 &&
-         c.num_conflict_zones <= static_cast<int>(c.conflict_zones.size());
+         c.num_conflict_zones <= static_cast<int>(c.conflict_zones.size()) &&
+         (c.coding == PathCoding::kModes || c.coding == PathCoding::kCurve);
     if (!ok) return;
     // Every field on the wire, defaults included: fragments all have one
     // layout, and tools can patch any field in place.
@@ -131,23 +153,25 @@ struct PredictionEncoder::Impl {
 
   flatbuffers::Offset<fb::Agent> build_agent(flatbuffers::FlatBufferBuilder& fbb,
                                              const AgentPrediction& a, DetailLevel detail) const {
-    // Modes most probable first; ties keep the model's order. Insertion sort:
-    // K is tiny, and std::stable_sort may allocate a buffer.
-    std::array<int, kMaxModes> by_probability{};
-    for (int k = 0; k < config.num_modes; ++k) {
-      int i = k;
-      for (; i > 0 &&
-             a.modes[static_cast<size_t>(by_probability[static_cast<size_t>(i - 1)])].probability <
-                 a.modes[static_cast<size_t>(k)].probability;
-           --i) {
-        by_probability[static_cast<size_t>(i)] = by_probability[static_cast<size_t>(i - 1)];
-      }
-      by_probability[static_cast<size_t>(i)] = k;
-    }
+    const std::array<int, kMaxModes> by_probability = modes_by_probability(a);
     const int n_modes = std::min(detail.max_modes, config.num_modes);
     const int n_points = config.future_steps / detail.stride;
     const int32_t x_cm = wire::to_cm(a.pose.position.x);
     const int32_t y_cm = wire::to_cm(a.pose.position.y);
+    if (config.coding == PathCoding::kCurve) {
+      const size_t n_bytes = encode_curve(a, detail, by_probability, x_cm, y_cm);
+      const auto paths = fbb.CreateVector(curve_bytes.data(), n_bytes);
+      fb::AgentBuilder b(fbb);
+      b.add_paths(paths);
+      b.add_y_cm(y_cm);
+      b.add_x_cm(x_cm);
+      b.add_track_id(a.track_id);
+      b.add_speed_cm_s(wire::to_cm_s(a.pose.speed_m_s));
+      b.add_heading_bam(wire::to_bam(a.pose.heading_rad));
+      b.add_path_coding(fb::PathCoding::Curve);
+      b.add_type(static_cast<fb::AgentType>(a.type));
+      return b.Finish();
+    }
 
     std::array<flatbuffers::Offset<fb::Mode>, kMaxModes> modes{};
     std::array<int8_t, 2 * kMaxFutureSteps> deltas{};
@@ -169,9 +193,63 @@ struct PredictionEncoder::Impl {
                          static_cast<uint8_t>(detail.stride), coding, deltas_offset);
     }
     const auto modes_offset = fbb.CreateVector(modes.data(), static_cast<size_t>(n_modes));
-    return fb::CreateAgent(fbb, a.track_id, static_cast<fb::AgentType>(a.type), x_cm, y_cm,
-                           wire::to_bam(a.pose.heading_rad), wire::to_cm_s(a.pose.speed_m_s),
-                           modes_offset);
+    // Without path_coding (its default, Modes), so these fragments keep the
+    // bytes they had before Curve existed.
+    fb::AgentBuilder b(fbb);
+    b.add_modes(modes_offset);
+    b.add_y_cm(y_cm);
+    b.add_x_cm(x_cm);
+    b.add_track_id(a.track_id);
+    b.add_speed_cm_s(wire::to_cm_s(a.pose.speed_m_s));
+    b.add_heading_bam(wire::to_bam(a.pose.heading_rad));
+    b.add_type(static_cast<fb::AgentType>(a.type));
+    return b.Finish();
+  }
+
+  // The agent's modes at `detail` as one Curve stream in curve_bytes; 0 when
+  // the coding cannot carry them (curve::encode_agent).
+  size_t encode_curve(const AgentPrediction& a, DetailLevel detail,
+                      const std::array<int, kMaxModes>& by_probability, int32_t x_cm,
+                      int32_t y_cm) const {
+    curve::AgentInput in;
+    in.origin_x_mm = int64_t{x_cm} * 10;
+    in.origin_y_mm = int64_t{y_cm} * 10;
+    in.resolution_mm = resolution_mm;
+    in.stride = detail.stride;
+    in.n_points = config.future_steps / detail.stride;
+    in.n_modes = std::min(detail.max_modes, config.num_modes);
+    for (int m = 0; m < in.n_modes; ++m) {
+      const int k = by_probability[static_cast<size_t>(m)];
+      const ModePrediction& mode = a.modes[static_cast<size_t>(k)];
+      in.modes[static_cast<size_t>(m)] = {k, wire::to_unit_byte(mode.probability),
+                                          &mode.points[static_cast<size_t>(detail.stride - 1)],
+                                          detail.stride};
+    }
+    return curve::encode_agent(in, curve_bytes);
+  }
+
+  // Modes most probable first; ties keep the model's order. Insertion sort:
+  // K is tiny, and std::stable_sort may allocate a buffer.
+  std::array<int, kMaxModes> modes_by_probability(const AgentPrediction& a) const {
+    std::array<int, kMaxModes> by_probability{};
+    for (int k = 0; k < config.num_modes; ++k) {
+      int i = k;
+      for (; i > 0 &&
+             a.modes[static_cast<size_t>(by_probability[static_cast<size_t>(i - 1)])].probability <
+                 a.modes[static_cast<size_t>(k)].probability;
+           --i) {
+        by_probability[static_cast<size_t>(i)] = by_probability[static_cast<size_t>(i - 1)];
+      }
+      by_probability[static_cast<size_t>(i)] = k;
+    }
+    return by_probability;
+  }
+
+  // True when the coding can carry the agent at `detail`.
+  bool curve_fits(const AgentPrediction& a, DetailLevel detail) const {
+    const int32_t x_cm = wire::to_cm(a.pose.position.x);
+    const int32_t y_cm = wire::to_cm(a.pose.position.y);
+    return encode_curve(a, detail, modes_by_probability(a), x_cm, y_cm) > 0;
   }
 
   // Each step is taken from the previous *reconstructed* point, so the
@@ -225,6 +303,7 @@ struct PredictionEncoder::Impl {
   }
 
   size_t agent_size(const AgentPrediction& a, DetailLevel detail) {
+    if (config.coding == PathCoding::kCurve && !curve_fits(a, detail)) return kUnsendable;
     sizing.Clear();
     build_agent(sizing, a, detail);
     return sizing.GetSize() + kPerAgentSlack;
@@ -325,9 +404,17 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     // Thinned levels take longer steps; a fast agent may only fit the finer
     // ones (the levels' strides grow, so the feasible ones are a prefix).
     int feasible = -1;
-    while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
-           s.steps_fit(a, s.effective(kDetailLevels[static_cast<size_t>(feasible + 1)]))) {
-      ++feasible;
+    if (s.config.coding == PathCoding::kCurve) {
+      // Any step fits; the coarsest level has the fewest bits (a level that
+      // still does not encode is sized kUnsendable and never chosen).
+      feasible = s.curve_fits(a, s.effective(kDetailLevels.back()))
+                     ? static_cast<int>(kDetailLevels.size()) - 1
+                     : -1;
+    } else {
+      while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
+             s.steps_fit(a, s.effective(kDetailLevels[static_cast<size_t>(feasible + 1)]))) {
+        ++feasible;
+      }
     }
     if (feasible < 0) {
       ++st.agents_invalid;  // a step longer than the coding can carry
@@ -364,6 +451,20 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   }
   const size_t header = s.build_fragment(frame, 0, 0, 0) + kPerFragmentSlack;
   const size_t mtu = s.config.mtu;
+  // An agent too large for a fragment of its own at its coarsest level can
+  // never be sent: invalid, so it does not drop the agents after it.
+  {
+    int kept = 0;
+    for (int p = 0; p < n_valid; ++p) {
+      const int agent = s.order[static_cast<size_t>(p)];
+      if (s.size_at_level[static_cast<size_t>(agent)][coarsest_of(agent)] + header > mtu) {
+        ++st.agents_invalid;
+        continue;
+      }
+      s.order[static_cast<size_t>(kept++)] = agent;
+    }
+    n_valid = kept;
+  }
   const size_t budget = s.config.cycle_byte_budget;
   s.reserve_after[static_cast<size_t>(n_valid)] = 0;
   for (int p = n_valid - 1; p >= 0; --p) {

@@ -23,8 +23,11 @@ constexpr int kModes = 6;
 constexpr int kSteps = 50;
 constexpr float kDt = 0.1f;
 
+// These tests pin the Modes coding's bytes and planner cases; the Curve
+// coding has its own in curve_coding_test.cc.
 EncoderConfig default_config() {
   EncoderConfig c;
+  c.coding = PathCoding::kModes;
   c.rsu_id = 42;
   c.cycle_byte_budget = 64 * 1200;
   return c;

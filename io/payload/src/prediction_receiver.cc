@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "curve_coding.h"
 #include "fragment_reader.h"
 #include "prediction_generated.h"
 #include "wire_units.h"
@@ -36,6 +37,35 @@ FragmentStatus check_signal(const fb::Signal* signal) {
   return FragmentStatus::kAccepted;
 }
 
+curve::DecodeContext curve_context(const fb::Prediction& p, const fb::Agent& a) {
+  return {int64_t{a.x_cm()} * 10, int64_t{a.y_cm()} * 10, p.resolution_mm(), p.horizon_steps(),
+          static_cast<int>(p.scene_probabilities()->size())};
+}
+
+// An agent in PathCoding.Modes: one Mode table per scene at most.
+bool modes_in_range(const fb::Prediction& p, const fb::Agent& a, uint32_t scenes) {
+  if (a.modes() == nullptr || a.modes()->size() > scenes || a.paths() != nullptr) return false;
+  uint32_t scenes_seen = 0;
+  for (const fb::Mode* m : *a.modes()) {
+    if (m->scene() >= scenes || m->stride() == 0 || m->deltas() == nullptr ||
+        (scenes_seen & (1u << m->scene())) != 0) {
+      return false;
+    }
+    scenes_seen |= 1u << m->scene();
+    const uint32_t n = m->deltas()->size();
+    uint32_t points = 0;
+    if (m->coding() == fb::DeltaCoding::Step && n % 2 == 0) {
+      points = n / 2;
+    } else if (m->coding() == fb::DeltaCoding::Acceleration && n >= 2) {
+      points = n - 1;
+    } else {
+      return false;
+    }
+    if (points * m->stride() > p.horizon_steps()) return false;
+  }
+  return true;
+}
+
 FragmentStatus check_agents(const fb::Prediction& p, const ReceiverConfig& config) {
   if (p.agents() == nullptr) return FragmentStatus::kAccepted;
   if (p.agents()->size() > static_cast<uint32_t>(config.max_agents)) {
@@ -44,27 +74,17 @@ FragmentStatus check_agents(const fb::Prediction& p, const ReceiverConfig& confi
   const uint32_t scenes = p.scene_probabilities()->size();
   for (uint32_t i = 0; i < p.agents()->size(); ++i) {
     const fb::Agent* a = p.agents()->Get(i);
-    if (static_cast<uint8_t>(a->type()) > static_cast<uint8_t>(fb::AgentType::MAX) ||
-        a->modes() == nullptr || a->modes()->size() > scenes) {
+    if (static_cast<uint8_t>(a->type()) > static_cast<uint8_t>(fb::AgentType::MAX)) {
       return FragmentStatus::kOutOfRange;
     }
-    uint32_t scenes_seen = 0;
-    for (const fb::Mode* m : *a->modes()) {
-      if (m->scene() >= scenes || m->stride() == 0 || m->deltas() == nullptr ||
-          (scenes_seen & (1u << m->scene())) != 0) {
+    if (a->path_coding() == fb::PathCoding::Curve) {
+      if (a->modes() != nullptr || a->paths() == nullptr ||
+          !curve::decode_agent({a->paths()->data(), a->paths()->size()}, curve_context(p, *a),
+                               nullptr)) {
         return FragmentStatus::kOutOfRange;
       }
-      scenes_seen |= 1u << m->scene();
-      const uint32_t n = m->deltas()->size();
-      uint32_t points = 0;
-      if (m->coding() == fb::DeltaCoding::Step && n % 2 == 0) {
-        points = n / 2;
-      } else if (m->coding() == fb::DeltaCoding::Acceleration && n >= 2) {
-        points = n - 1;
-      } else {
-        return FragmentStatus::kOutOfRange;
-      }
-      if (points * m->stride() > p.horizon_steps()) return FragmentStatus::kOutOfRange;
+    } else if (a->path_coding() != fb::PathCoding::Modes || !modes_in_range(p, *a, scenes)) {
+      return FragmentStatus::kOutOfRange;
     }
     for (uint32_t j = 0; j < i; ++j) {
       if (p.agents()->Get(j)->track_id() == a->track_id()) return FragmentStatus::kDuplicateAgent;
@@ -122,7 +142,9 @@ void read_signal(const fb::Prediction& p, io::SignalSnapshot* out) {
   }
 }
 
-void read_agent(const fb::Agent& a, int resolution_mm, int fragment_index, ReceivedAgent* out) {
+void read_agent(const fb::Agent& a, const fb::Prediction& p, ReceivedAgent* out) {
+  const int resolution_mm = p.resolution_mm();
+  const int fragment_index = p.fragment_index();
   out->track_id = a.track_id();
   out->type = static_cast<AgentType>(a.type());
   out->pose.position = {static_cast<float>(a.x_cm()) / 100.0f,
@@ -130,6 +152,11 @@ void read_agent(const fb::Agent& a, int resolution_mm, int fragment_index, Recei
   out->pose.heading_rad = wire::from_bam(a.heading_bam());
   out->pose.speed_m_s = static_cast<float>(a.speed_cm_s()) / 100.0f;
   out->fragment_index = fragment_index;
+  if (a.path_coding() == fb::PathCoding::Curve) {
+    // check() decoded this stream already: it cannot fail here.
+    curve::decode_agent({a.paths()->data(), a.paths()->size()}, curve_context(p, a), out);
+    return;
+  }
   out->num_modes = static_cast<int>(a.modes()->size());
   for (int m = 0; m < out->num_modes; ++m) {
     const fb::Mode* mode = a.modes()->Get(static_cast<uint32_t>(m));
@@ -402,7 +429,7 @@ struct PredictionReceiver::Impl {
     }
     src->last_heard_ns = now_ns;
     for (uint32_t i = 0; i < n_new; ++i) {
-      detail::read_agent(*p.agents()->Get(i), p.resolution_mm(), p.fragment_index(),
+      detail::read_agent(*p.agents()->Get(i), p,
                          &slot->agents[static_cast<size_t>(slot->num_agents++)]);
     }
     slot->cycle.fragments_received |= uint64_t{1} << p.fragment_index();

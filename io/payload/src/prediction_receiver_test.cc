@@ -21,6 +21,7 @@ std::vector<Bytes> encode_cycle(uint32_t cycle, int agents = 12, uint32_t rsu = 
   static const auto kAgents = testing::example_agents(40, kModes, 50, 0.1f);
   static const io::SignalSnapshot kSignal = testing::example_signal();
   EncoderConfig config;
+  config.coding = PathCoding::kModes;  // the fragments these tests break or pin
   config.rsu_id = rsu;
   config.cycle_byte_budget = 64 * 1200;
   PredictionEncoder encoder(config);
@@ -71,6 +72,7 @@ TEST(PredictionReceiver, JointScenesCollectEveryAgentsModeOfThatScene) {
   auto reordered = agents;
   reordered[2].modes[4].probability = 0.99f;
   EncoderConfig config;
+  config.coding = PathCoding::kModes;  // the fragments these tests break or pin
   config.cycle_byte_budget = 64 * 1200;
   PredictionEncoder encoder(config);
   ASSERT_EQ(encoder.encode(testing::example_frame(reordered, nullptr, 1, kModes), nullptr),

@@ -152,6 +152,7 @@ Measured measure(const std::vector<Window>& windows, const char* seed_prefix) {
   Measured r;
   std::vector<AgentPrediction> agents;
   EncoderConfig config;
+  config.coding = PathCoding::kModes;  // the fragments these tests break or pin
   config.cycle_byte_budget = kMaxFragments * config.mtu;
   PredictionEncoder encoder(config);
   std::map<uint32_t, const AgentPrediction*> by_id;

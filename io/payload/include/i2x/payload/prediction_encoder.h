@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string_view>
 
 #include "i2x/io/signal_snapshot.h"
 
@@ -68,12 +69,23 @@ struct ConflictZone {
   float radius_m = 0.0f;
 };
 
+// How agents' modes go on the wire (prediction.fbs PathCoding), see
+// io/payload/README.md for bytes and error of each.
+enum class PathCoding : uint8_t {
+  kModes = 0,  // a Mode table per mode, 1-2 bytes a point
+  kCurve = 1,  // one bit stream per agent: Bezier curve + Rice-coded residuals
+};
+// "modes" / "curve" <-> PathCoding; false for any other name.
+bool parse_path_coding(std::string_view name, PathCoding* out);
+const char* path_coding_name(PathCoding coding);
+
 struct EncoderConfig {
   uint32_t rsu_id = 0;
-  int num_modes = 6;                     // K, <= kMaxModes
-  int future_steps = 50;                 // T_f, <= kMaxFutureSteps
-  float dt_s = 0.1f;                     // time between future points
-  float resolution_m = 0.1f;             // size of one delta unit
+  int num_modes = 6;          // K, <= kMaxModes
+  int future_steps = 50;      // T_f, <= kMaxFutureSteps
+  float dt_s = 0.1f;          // time between future points
+  float resolution_m = 0.1f;  // size of one unit: max error half of it per axis
+  PathCoding coding = PathCoding::kCurve;
   size_t mtu = 1200;                     // bytes per fragment, <= kMaxMtu
   size_t cycle_byte_budget = 16 * 1200;  // all fragments of one cycle together
   int max_agents = 256;                  // agents one frame may carry

@@ -1,0 +1,70 @@
+// The `Curve` path coding of prediction.fbs: all modes of one agent in one
+// bit stream, each axis of each mode as a Bezier curve (degree 0..3, first
+// control point at the agent's position) plus the point's quantised residual
+// from that curve. The curve is evaluated in integers on both sides, and every
+// point is coded against it independently, so each point is within half a
+// unit per axis of its input on any path (zig-zags and jumps only cost bits),
+// and no error accumulates along the path. Layout: io/payload/README.md.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+
+#include "i2x/payload/prediction_receiver.h"
+
+namespace i2x::payload::curve {
+
+// Largest agent bit stream the encoder writes: an agent that needs more (a
+// path no detail level can code compactly) is not sent.
+inline constexpr size_t kMaxBytes = 4096;
+inline constexpr int kMaxDegree = 3;
+// Magnitude limits in units, checked on both sides: they keep the integer
+// evaluation inside int64 for up to kMaxFutureSteps points.
+inline constexpr int64_t kMaxControl = int64_t{1} << 31;
+inline constexpr int64_t kMaxResidual = int64_t{1} << 33;
+
+// One mode as the encoder sees it: `point(j)` for j < n_points.
+struct ModeInput {
+  int scene = 0;
+  uint8_t probability = 0;
+  const Point* points = nullptr;  // n_points, every stride-th of the model's
+  int point_stride = 1;           // in elements of `points`
+};
+
+struct AgentInput {
+  int64_t origin_x_mm = 0;  // the agent's wire position (x_cm * 10)
+  int64_t origin_y_mm = 0;
+  int resolution_mm = 100;
+  int stride = 1;  // time stride of the points, as Mode.stride
+  int n_points = 0;
+  int n_modes = 0;
+  std::array<ModeInput, kMaxModes> modes{};
+};
+
+// Writes the agent's bit stream to `out`; returns its size in bytes, or 0 when
+// it does not fit kMaxBytes or a value is out of the limits above.
+size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out);
+
+struct DecodeContext {
+  int64_t origin_x_mm = 0;
+  int64_t origin_y_mm = 0;
+  int resolution_mm = 100;
+  int horizon_steps = 50;
+  int num_scenes = 6;
+};
+
+// Parses (and, with `out`, reconstructs) one agent's stream. False on any
+// malformed stream: truncated, trailing bytes, value or count out of range,
+// duplicate scene. `out` gets num_modes and modes[].
+bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, ReceivedAgent* out);
+
+// Round-half-up division for den > 0: floor((2 * num + den) / (2 * den)).
+int64_t div_round(int64_t num, int64_t den);
+
+// The curve's value in units at point j (1-based) of n: sum over i of
+// C(d, i) * c[i] * j^i * (n - j)^(d - i) / n^d with c[0] = 0, by div_round.
+int64_t bezier_at(std::span<const int64_t> control, int degree, int j, int n);
+
+}  // namespace i2x::payload::curve
