@@ -6,11 +6,10 @@
 namespace i2x::payload::curve {
 namespace {
 
-// Rice quotients of kRiceEscape or more continue as Exp-Golomb (order 0), so
-// one wild residual costs tens of bits, not millions.
+// The encoder picks each mode's degree by a Rice estimate of its residual bits
+// (the range coder's cost is close and needs no trial run).
 constexpr uint64_t kRiceEscape = 16;
 constexpr int kMaxRiceK = 6;
-constexpr int kAllZero = 7;       // residual parameter: every residual of the axis is 0
 constexpr int kControlK = 2;      // Exp-Golomb order of the control-point steps
 constexpr int kMaxEgPrefix = 40;  // longer prefixes are malformed
 
@@ -32,111 +31,208 @@ int rice_bits(uint64_t z, int k) {
   return static_cast<int>(kRiceEscape) + eg_bits(q - kRiceEscape, 0) + k;
 }
 
-class BitWriter {
+// An adaptive binary range coder (LZMA's): 11-bit probabilities, integer only,
+// so both sides compute the same bits on any CPU. Each agent's stream starts
+// from fresh contexts.
+constexpr int kProbBits = 11;
+constexpr uint32_t kProbOne = 1u << kProbBits;
+constexpr int kAdaptShift = 4;  // fast adaptation: one agent has ~600 residuals
+constexpr uint32_t kTop = 1u << 24;
+
+struct Contexts {
+  // Residual bins: "is zero" by the previous residual's magnitude (0, 1, 2+);
+  // sign by the previous sign; magnitude unary bins by bin and previous zero.
+  static constexpr int kMagBins = 12;
+  std::array<uint16_t, 3> zero{};
+  std::array<uint16_t, 3> sign{};
+  std::array<std::array<uint16_t, kMagBins>, 2> magnitude{};
+  Contexts() {
+    zero.fill(kProbOne / 2);
+    sign.fill(kProbOne / 2);
+    for (auto& m : magnitude) m.fill(kProbOne / 2);
+  }
+};
+
+class RangeEncoder {
  public:
-  explicit BitWriter(std::span<uint8_t> out) : out_(out) {}
-  void put(uint64_t v, int n) {
-    for (int i = n - 1; i >= 0; --i) bit(((v >> i) & 1) != 0);
+  explicit RangeEncoder(std::span<uint8_t> out) : out_(out) {}
+  void bit(uint16_t* prob, bool b) {
+    const uint32_t bound = (range_ >> kProbBits) * *prob;
+    if (!b) {
+      range_ = bound;
+      *prob = static_cast<uint16_t>(*prob + ((kProbOne - *prob) >> kAdaptShift));
+    } else {
+      low_ += bound;
+      range_ -= bound;
+      *prob = static_cast<uint16_t>(*prob - (*prob >> kAdaptShift));
+    }
+    normalize();
+  }
+  void direct(uint64_t v, int n) {
+    for (int i = n - 1; i >= 0; --i) {
+      range_ >>= 1;
+      if (((v >> i) & 1) != 0) low_ += range_;
+      normalize();
+    }
   }
   void eg(uint64_t v, int k) {
     const uint64_t w = (v >> k) + 1;
     const int len = bit_length(w);
-    put(0, len - 1);
-    put(w, len);
-    put(v, k);
+    direct(0, len - 1);
+    direct(w, len);
+    direct(v, k);
   }
-  void rice(uint64_t z, int k) {
-    const uint64_t q = z >> k;
-    const uint64_t ones = q < kRiceEscape ? q : kRiceEscape;
-    for (uint64_t i = 0; i < ones; ++i) bit(true);
-    if (q < kRiceEscape) {
-      bit(false);
-    } else {
-      eg(q - kRiceEscape, 0);
-    }
-    put(z, k);
+  // Ends the stream; returns its size in bytes, 0 on overflow. The final
+  // value is rounded up to a multiple of 2^24 (range >= 2^24 leaves room), so
+  // its last 3 bytes are zero and are not sent: the decoder reads them as 0.
+  size_t finish() {
+    low_ = (low_ + (kTop - 1)) & ~uint64_t{kTop - 1};
+    for (int i = 0; i < 5; ++i) shift_low();
+    if (overflow_ || emitted_ < 4) return 0;
+    return emitted_ - 4;  // less the leading 0 of the first shift and the 3 zero bytes
   }
-  bool overflow() const { return overflow_; }
-  size_t bytes() const { return (bits_ + 7) / 8; }
 
  private:
-  void bit(bool b) {
-    const size_t byte = bits_ / 8;
-    if (byte >= out_.size()) {
-      overflow_ = true;
-      return;
+  void normalize() {
+    while (range_ < kTop) {
+      range_ <<= 8;
+      shift_low();
     }
-    if (bits_ % 8 == 0) out_[byte] = 0;
-    if (b) out_[byte] = static_cast<uint8_t>(out_[byte] | (0x80u >> (bits_ % 8)));
-    ++bits_;
+  }
+  void shift_low() {
+    if (static_cast<uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
+      const auto carry = static_cast<uint8_t>(low_ >> 32);
+      uint8_t temp = cache_;
+      do {
+        emit(static_cast<uint8_t>(temp + carry));
+        temp = 0xFF;
+      } while (--cache_size_ != 0);
+      cache_ = static_cast<uint8_t>(low_ >> 24);
+    }
+    ++cache_size_;
+    low_ = (low_ & 0x00FFFFFFu) << 8;
+  }
+  void emit(uint8_t b) {
+    // The first byte is always the initial cache, 0: not sent.
+    if (emitted_ > 0) {
+      if (emitted_ - 1 < out_.size()) {
+        out_[emitted_ - 1] = b;
+      } else if (b != 0 || emitted_ - 1 >= out_.size() + 3) {
+        overflow_ = true;
+      }
+    }
+    ++emitted_;
   }
   std::span<uint8_t> out_;
-  size_t bits_ = 0;
+  uint64_t low_ = 0;
+  uint32_t range_ = 0xFFFFFFFFu;
+  uint8_t cache_ = 0;
+  uint64_t cache_size_ = 1;
+  size_t emitted_ = 0;
   bool overflow_ = false;
 };
 
-// Every read checks the end; a failed read poisons the reader.
-class BitReader {
+// Reads past the end as zero bytes, up to the 3 the encoder leaves out; a
+// stream that needs more, or ends with bytes left, is malformed (at_end()).
+class RangeDecoder {
  public:
-  explicit BitReader(std::span<const uint8_t> in) : in_(in) {}
-  bool get(int n, uint64_t* v) {
-    uint64_t r = 0;
-    for (int i = 0; i < n; ++i) {
-      bool b = false;
-      if (!bit(&b)) return false;
-      r = (r << 1) | (b ? 1 : 0);
+  explicit RangeDecoder(std::span<const uint8_t> in) : in_(in) {
+    for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next();
+  }
+  bool bit(uint16_t* prob) {
+    const uint32_t bound = (range_ >> kProbBits) * *prob;
+    bool b = false;
+    if (code_ < bound) {
+      range_ = bound;
+      *prob = static_cast<uint16_t>(*prob + ((kProbOne - *prob) >> kAdaptShift));
+    } else {
+      code_ -= bound;
+      range_ -= bound;
+      *prob = static_cast<uint16_t>(*prob - (*prob >> kAdaptShift));
+      b = true;
     }
-    *v = r;
-    return true;
+    normalize();
+    return b;
+  }
+  uint64_t direct(int n) {
+    uint64_t v = 0;
+    for (int i = 0; i < n; ++i) {
+      range_ >>= 1;
+      const bool b = code_ >= range_;
+      if (b) code_ -= range_;
+      v = (v << 1) | (b ? 1 : 0);
+      normalize();
+    }
+    return v;
   }
   bool eg(int k, uint64_t* v) {
     int zeros = 0;
-    bool b = false;
-    for (;;) {
-      if (!bit(&b)) return false;
-      if (b) break;
-      if (++zeros > kMaxEgPrefix) return ok_ = false;
+    while (direct(1) == 0) {
+      if (++zeros > kMaxEgPrefix || !ok_) return ok_ = false;
     }
-    uint64_t rest = 0, low = 0;
-    if (!get(zeros, &rest) || !get(k, &low)) return false;
-    *v = ((((uint64_t{1} << zeros) | rest) - 1) << k) | low;
-    return true;
+    const uint64_t rest = direct(zeros);
+    *v = ((((uint64_t{1} << zeros) | rest) - 1) << k) | direct(k);
+    return ok_;
   }
-  bool rice(int k, uint64_t* z) {
-    uint64_t q = 0;
-    bool b = true;
-    while (q < kRiceEscape) {
-      if (!bit(&b)) return false;
-      if (!b) break;
-      ++q;
-    }
-    if (q == kRiceEscape) {
-      uint64_t extra = 0;
-      if (!eg(0, &extra)) return false;
-      q += extra;
-    }
-    uint64_t low = 0;
-    if (!get(k, &low)) return false;
-    *z = (q << k) | low;
-    return true;
-  }
-  // The stream ends within the last byte, and its padding is zero.
-  bool at_end() const {
-    if (!ok_ || in_.size() != (pos_ + 7) / 8) return false;
-    return pos_ % 8 == 0 || (in_[pos_ / 8] & (0xFFu >> (pos_ % 8))) == 0;
-  }
+  bool ok() const { return ok_; }
+  // Every byte was read, and exactly the 3 left-out zero bytes after them.
+  bool at_end() const { return ok_ && pos_ == in_.size() + 3 && code_ < range_; }
 
  private:
-  bool bit(bool* b) {
-    if (!ok_ || pos_ / 8 >= in_.size()) return ok_ = false;
-    *b = ((in_[pos_ / 8] >> (7 - pos_ % 8)) & 1) != 0;
-    ++pos_;
-    return true;
+  void normalize() {
+    while (range_ < kTop) {
+      range_ <<= 8;
+      code_ = (code_ << 8) | next();
+    }
+  }
+  uint32_t next() {
+    const size_t i = pos_++;
+    if (i < in_.size()) return in_[i];
+    if (i >= in_.size() + 3) ok_ = false;
+    return 0;
   }
   std::span<const uint8_t> in_;
   size_t pos_ = 0;
+  uint32_t code_ = 0;
+  uint32_t range_ = 0xFFFFFFFFu;
   bool ok_ = true;
 };
+
+void encode_residual(RangeEncoder& e, Contexts& c, int64_t prev, int64_t v) {
+  const uint64_t prev_mag = static_cast<uint64_t>(prev < 0 ? -prev : prev);
+  const size_t zc = prev_mag >= 2 ? 2 : static_cast<size_t>(prev_mag);
+  e.bit(&c.zero[zc], v != 0);
+  if (v == 0) return;
+  e.bit(&c.sign[prev < 0 ? 0 : (prev == 0 ? 1 : 2)], v < 0);
+  const uint64_t m = static_cast<uint64_t>(v < 0 ? -v : v) - 1;
+  auto& bins = c.magnitude[prev == 0 ? 0 : 1];
+  for (uint64_t i = 0; i < Contexts::kMagBins; ++i) {
+    e.bit(&bins[i], m > i);
+    if (m == i) return;
+  }
+  e.eg(m - Contexts::kMagBins, 0);
+}
+
+bool decode_residual(RangeDecoder& d, Contexts& c, int64_t prev, int64_t* v) {
+  const uint64_t prev_mag = static_cast<uint64_t>(prev < 0 ? -prev : prev);
+  const size_t zc = prev_mag >= 2 ? 2 : static_cast<size_t>(prev_mag);
+  if (!d.bit(&c.zero[zc])) {
+    *v = 0;
+    return d.ok();
+  }
+  const bool negative = d.bit(&c.sign[prev < 0 ? 0 : (prev == 0 ? 1 : 2)]);
+  auto& bins = c.magnitude[prev == 0 ? 0 : 1];
+  uint64_t m = 0;
+  while (m < Contexts::kMagBins && d.bit(&bins[m])) ++m;
+  if (m == Contexts::kMagBins) {
+    uint64_t extra = 0;
+    if (!d.eg(0, &extra)) return false;
+    m += extra;
+  }
+  if (m + 1 > static_cast<uint64_t>(kMaxResidual)) return false;
+  *v = negative ? -static_cast<int64_t>(m + 1) : static_cast<int64_t>(m + 1);
+  return d.ok();
+}
 
 int64_t ipow(int64_t b, int e) {
   int64_t r = 1;
@@ -148,8 +244,7 @@ int64_t ipow(int64_t b, int e) {
 struct AxisCode {
   std::array<int64_t, kMaxDegree + 1> control{};  // control[0] = 0: the agent's position
   std::array<int64_t, kMaxFutureSteps> residual{};
-  int k = 0;
-  int bits = 0;
+  int bits = 0;  // estimate
   bool ok = false;
 };
 
@@ -223,58 +318,44 @@ AxisCode code_axis(std::span<const double> target, int n, int degree) {
   }
   out.ok = true;
   out.bits += 3;
-  if (all_zero) {
-    out.k = kAllZero;
-    return out;
-  }
+  if (all_zero) return out;  // a few bits in the range coder
   int best = std::numeric_limits<int>::max();
   for (int k = 0; k <= kMaxRiceK; ++k) {
     int bits = 0;
     for (int j = 0; j < n; ++j) bits += rice_bits(zigzag(out.residual[static_cast<size_t>(j)]), k);
-    if (bits < best) {
-      best = bits;
-      out.k = k;
-    }
+    best = std::min(best, bits);
   }
   out.bits += best;
   return out;
 }
 
-void write_axis(BitWriter& w, const AxisCode& a, int degree, int n) {
+void write_axis(RangeEncoder& e, Contexts& c, const AxisCode& a, int degree, int n) {
   for (int i = 1; i <= degree; ++i) {
-    w.eg(zigzag(a.control[static_cast<size_t>(i)] - a.control[static_cast<size_t>(i - 1)]),
+    e.eg(zigzag(a.control[static_cast<size_t>(i)] - a.control[static_cast<size_t>(i - 1)]),
          kControlK);
   }
-  w.put(static_cast<uint64_t>(a.k), 3);
-  if (a.k == kAllZero) return;
-  for (int j = 0; j < n; ++j) w.rice(zigzag(a.residual[static_cast<size_t>(j)]), a.k);
+  int64_t prev = 0;
+  for (int j = 0; j < n; ++j) {
+    encode_residual(e, c, prev, a.residual[static_cast<size_t>(j)]);
+    prev = a.residual[static_cast<size_t>(j)];
+  }
 }
 
 // Reads one axis into units (curve + residual) per point; false when malformed.
-bool read_axis(BitReader& r, int degree, int n, std::span<int64_t> units) {
+bool read_axis(RangeDecoder& d, Contexts& c, int degree, int n, std::span<int64_t> units) {
   std::array<int64_t, kMaxDegree + 1> control{};
   for (int i = 1; i <= degree; ++i) {
     uint64_t z = 0;
-    if (!r.eg(kControlK, &z)) return false;
-    const int64_t step = unzigzag(z);
-    const int64_t prev = control[static_cast<size_t>(i - 1)];
-    // Both within kMaxControl, so the sum cannot overflow.
-    if (step > 2 * kMaxControl || step < -2 * kMaxControl) return false;
-    const int64_t c = prev + step;
-    if (c > kMaxControl || c < -kMaxControl) return false;
-    control[static_cast<size_t>(i)] = c;
+    if (!d.eg(kControlK, &z) || z > 4 * static_cast<uint64_t>(kMaxControl)) return false;
+    const int64_t c_i = control[static_cast<size_t>(i - 1)] + unzigzag(z);
+    if (c_i > kMaxControl || c_i < -kMaxControl) return false;
+    control[static_cast<size_t>(i)] = c_i;
   }
-  uint64_t k = 0;
-  if (!r.get(3, &k)) return false;
-  if (k != kAllZero && k > kMaxRiceK) return false;
+  int64_t prev = 0;
   for (int j = 1; j <= n; ++j) {
     int64_t res = 0;
-    if (k != kAllZero) {
-      uint64_t z = 0;
-      if (!r.rice(static_cast<int>(k), &z)) return false;
-      if (z > 2 * static_cast<uint64_t>(kMaxResidual)) return false;
-      res = unzigzag(z);
-    }
+    if (!decode_residual(d, c, prev, &res)) return false;
+    prev = res;
     units[static_cast<size_t>(j - 1)] = bezier_at(control, degree, j, n) + res;
   }
   return true;
@@ -303,10 +384,11 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
       in.n_points > kMaxFutureSteps || in.stride < 1 || in.stride > 255 || in.resolution_mm < 1) {
     return 0;
   }
-  BitWriter w(out);
-  w.put(static_cast<uint64_t>(in.n_modes - 1), 3);
-  w.put(static_cast<uint64_t>(in.stride), 8);
-  w.put(static_cast<uint64_t>(in.n_points), 8);
+  RangeEncoder w(out);
+  Contexts contexts;
+  w.direct(static_cast<uint64_t>(in.n_modes - 1), 3);
+  w.direct(static_cast<uint64_t>(in.stride), 8);
+  w.direct(static_cast<uint64_t>(in.n_points), 8);
   const auto n = in.n_points;
   for (int m = 0; m < in.n_modes; ++m) {
     const ModeInput& mode = in.modes[static_cast<size_t>(m)];
@@ -331,20 +413,21 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
       }
     }
     if (best_degree < 0) return 0;
-    w.put(static_cast<uint64_t>(mode.scene), 3);
-    w.put(mode.probability, 8);
-    w.put(static_cast<uint64_t>(best_degree), 2);
-    write_axis(w, best[0], best_degree, n);
-    write_axis(w, best[1], best_degree, n);
+    w.direct(static_cast<uint64_t>(mode.scene), 3);
+    w.direct(mode.probability, 8);
+    w.direct(static_cast<uint64_t>(best_degree), 2);
+    write_axis(w, contexts, best[0], best_degree, n);
+    write_axis(w, contexts, best[1], best_degree, n);
   }
-  return w.overflow() ? 0 : w.bytes();
+  return w.finish();
 }
 
 bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, ReceivedAgent* out) {
-  BitReader r(bytes);
-  uint64_t n_modes = 0, stride = 0, n_points = 0;
-  if (!r.get(3, &n_modes) || !r.get(8, &stride) || !r.get(8, &n_points)) return false;
-  ++n_modes;
+  RangeDecoder r(bytes);
+  Contexts contexts;
+  uint64_t n_modes = r.direct(3) + 1;
+  const uint64_t stride = r.direct(8);
+  const uint64_t n_points = r.direct(8);
   if (static_cast<int>(n_modes) > ctx.num_scenes || stride == 0 || n_points == 0 ||
       n_points > static_cast<uint64_t>(kMaxFutureSteps) ||
       n_points * stride > static_cast<uint64_t>(ctx.horizon_steps)) {
@@ -354,14 +437,14 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
   uint32_t scenes_seen = 0;
   std::array<std::array<int64_t, kMaxFutureSteps>, 2> units{};
   for (int m = 0; m < static_cast<int>(n_modes); ++m) {
-    uint64_t scene = 0, probability = 0, degree = 0;
-    if (!r.get(3, &scene) || !r.get(8, &probability) || !r.get(2, &degree)) return false;
+    const uint64_t scene = r.direct(3), probability = r.direct(8), degree = r.direct(2);
+    if (!r.ok()) return false;
     if (static_cast<int>(scene) >= ctx.num_scenes || (scenes_seen & (1u << scene)) != 0) {
       return false;
     }
     scenes_seen |= 1u << scene;
     for (auto& axis : units) {
-      if (!read_axis(r, static_cast<int>(degree), n, axis)) return false;
+      if (!read_axis(r, contexts, static_cast<int>(degree), n, axis)) return false;
     }
     if (out == nullptr) continue;
     ReceivedMode& rm = out->modes[static_cast<size_t>(m)];
