@@ -29,7 +29,7 @@ i2x_warnings(i2x-payload-listen)
 
 i2x_test(payload_test
   SOURCES src/prediction_encoder_test.cc src/prediction_receiver_test.cc src/loopback_cycle_test.cc
-          src/capture_test.cc src/real_motion_test.cc src/test_frames.cc
+          src/capture_test.cc src/real_motion_test.cc src/curve_coding_test.cc src/test_frames.cc
   DEPS i2x_io_payload i2x_io_net i2x_udp_receive LABELS unit)
 # Counts heap allocations by replacing the global allocation functions: its own binary.
 i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
