@@ -63,6 +63,12 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
                   "profile's [radio]");
   app->add_option("--stats-json", o->stats_json, "Write the run's statistics as JSON");
   app->add_option("--rsu-id", o->rsu_id, "RSU id in every payload");
+  app->add_option("--payload-coding", o->payload_coding,
+                  "Path coding of the payload: curve (compact) or modes (default: the board "
+                  "profile's [v2x] coding)");
+  app->add_option("--payload-resolution-mm", o->payload_resolution_mm,
+                  "Payload unit in mm; max error half of it per axis (default: the profile's)")
+      ->check(CLI::Range(1, 1000));
   app->add_flag("--quiet", o->quiet, "No progress line");
   app->add_option("--predictor", o->predictor,
                   "model (the generated I2XTraj-RT; default) or cv (constant velocity only)")
@@ -176,6 +182,14 @@ bool Service::setup(const CommonOptions& o) {
   config.dt_s = static_cast<float>(card.constants.dt_s);
   config.encoder.rsu_id = o.rsu_id;
   config.encoder.mtu = static_cast<size_t>(board.mtu);
+  const std::string coding = o.payload_coding.empty() ? board.payload_coding : o.payload_coding;
+  if (!payload::parse_path_coding(coding, &config.encoder.coding)) {
+    return fail("--payload-coding: '" + coding + "' is neither curve nor modes");
+  }
+  config.encoder.resolution_m =
+      static_cast<float>(o.payload_resolution_mm > 0 ? o.payload_resolution_mm
+                                                     : board.payload_resolution_mm) /
+      1000.0f;
   config.encoder.max_agents = board.n_max;
   config.encoder.dt_s = config.dt_s;
   {

@@ -52,6 +52,8 @@ struct CommonOptions {
   std::string stats_json;
   bool quiet = false;
   uint32_t rsu_id = 1;
+  std::string payload_coding;     // empty: the board profile's [v2x] coding
+  int payload_resolution_mm = 0;  // 0: the board profile's [v2x] resolution_mm
   std::string predictor = "model";
   int deadline_ms = 0;  // 0: the board profile's
   std::string model_card;

@@ -87,6 +87,8 @@ bool load_board_profile(const std::string& path, BoardProfile* profile, std::str
       !r.integer("model", "threads", 1, 16, &p.threads) ||
       !r.text("signal", "can_interface", &p.can_interface, true) ||
       !r.integer("v2x", "mtu", 256, static_cast<int>(payload::kMaxMtu), &p.mtu) ||
+      !r.text("v2x", "coding", &p.payload_coding, false) ||
+      !r.integer("v2x", "resolution_mm", 1, 1000, &p.payload_resolution_mm, false) ||
       !r.integer("cycle", "period_ms", 1, 10000, &p.period_ms) ||
       !r.integer("cycle", "deadline_ms", 1, 10000, &p.deadline_ms) || !r.radio(&p.radio)) {
     return false;
@@ -97,6 +99,9 @@ bool load_board_profile(const std::string& path, BoardProfile* profile, std::str
     p.numeric = NumericPath::kFixed;
   } else {
     return r.fail("model.numeric", "'" + numeric + "' is neither \"float\" nor \"fixed\"");
+  }
+  if (payload::PathCoding c; !payload::parse_path_coding(p.payload_coding, &c)) {
+    return r.fail("v2x.coding", "'" + p.payload_coding + "' is neither \"curve\" nor \"modes\"");
   }
   if (p.deadline_ms > p.period_ms) {
     return r.fail("cycle.deadline_ms", "longer than cycle.period_ms");

@@ -28,6 +28,8 @@ struct BoardProfile {
   int threads = 1;
   std::string can_interface = "can0";
   int mtu = 1200;
+  std::string payload_coding = "curve";  // [v2x] coding: "curve" or "modes" (io/payload)
+  int payload_resolution_mm = 100;       // [v2x] resolution_mm, 1..1000
   int period_ms = 100;
   int deadline_ms = 100;
   RadioProfile radio;
