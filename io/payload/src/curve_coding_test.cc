@@ -6,9 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "i2x/payload/prediction_encoder.h"
@@ -113,6 +116,14 @@ TEST(CurveCoding, ErrorWithinHalfAUnitOnAnyPath) {
                 EncodeError::kOk);
       ASSERT_EQ(stats.agents_sent, 12) << "shape " << static_cast<int>(shape);
       ASSERT_EQ(stats.agents_at_level[0], 12);
+      // Seeds for payload_receiver_fuzz (README, "Fuzzing"); it takes <= 4 kB.
+      if (const char* dir = std::getenv("I2X_WRITE_FUZZ_SEEDS");
+          dir != nullptr && resolution == 0.1f && encoder.fragment(0).size() <= 4096) {
+        std::ofstream(std::string(dir) + "/curve_shape_" + std::to_string(static_cast<int>(shape)),
+                      std::ios::binary)
+            .write(reinterpret_cast<const char*>(encoder.fragment(0).data()),
+                   static_cast<std::streamsize>(encoder.fragment(0).size()));
+      }
       // Half a unit, plus float rounding of positions of a few hundred metres.
       EXPECT_LE(max_axis_error(agents, decode_all(encoder)), resolution / 2 + 1e-4)
           << "shape " << static_cast<int>(shape) << " at " << resolution << " m";
