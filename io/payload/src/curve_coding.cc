@@ -1,5 +1,6 @@
 #include "curve_coding.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -38,6 +39,9 @@ constexpr int kProbBits = 11;
 constexpr uint32_t kProbOne = 1u << kProbBits;
 constexpr int kAdaptShift = 4;  // fast adaptation: one agent has ~600 residuals
 constexpr uint32_t kTop = 1u << 24;
+// Ends every stream: a truncated or corrupted one decodes its last bits as
+// noise, so it fails this (and the length check) but for about 1 in 2^16.
+constexpr uint64_t kEndMarker = 0xC0DE;
 
 struct Contexts {
   // Residual bins: "is zero" by the previous residual's magnitude (0, 1, 2+);
@@ -175,8 +179,9 @@ class RangeDecoder {
     return ok_;
   }
   bool ok() const { return ok_; }
-  // Every byte was read, and exactly the 3 left-out zero bytes after them.
-  bool at_end() const { return ok_ && pos_ == in_.size() + 3 && code_ < range_; }
+  // Every byte was read, and exactly the 3 left-out zero bytes after them;
+  // the encoder's final value is within 2^24 of the interval's low end.
+  bool at_end() const { return ok_ && pos_ == in_.size() + 3 && code_ < kTop; }
 
  private:
   void normalize() {
@@ -248,85 +253,163 @@ struct AxisCode {
   bool ok = false;
 };
 
-// Least squares control points 1..degree on the target units (control 0 is
-// fixed at 0), by Gaussian elimination on the normal equations.
-bool fit(std::span<const double> target, int n, int degree, std::array<double, kMaxDegree>* c) {
-  if (degree == 0) return true;
-  if (n < degree) return false;
-  std::array<std::array<double, kMaxDegree + 1>, kMaxDegree> a{};
-  for (int j = 1; j <= n; ++j) {
-    const double t = static_cast<double>(j) / n;
-    std::array<double, kMaxDegree> b{};
-    for (int i = 1; i <= degree; ++i) {
-      b[static_cast<size_t>(i - 1)] =
-          static_cast<double>(kBinomial[static_cast<size_t>(degree)][static_cast<size_t>(i)]) *
-          std::pow(t, i) * std::pow(1.0 - t, degree - i);
-    }
-    for (int r = 0; r < degree; ++r) {
-      for (int s = 0; s < degree; ++s)
-        a[static_cast<size_t>(r)][static_cast<size_t>(s)] +=
-            b[static_cast<size_t>(r)] * b[static_cast<size_t>(s)];
-      a[static_cast<size_t>(r)][static_cast<size_t>(degree)] +=
-          b[static_cast<size_t>(r)] * target[static_cast<size_t>(j - 1)];
-    }
+// For one point count n and each degree: the least-squares fit as a matrix
+// (control points 1..d = pinv * target, control 0 fixed at 0) and the integer
+// weights of bezier_mm, computed once per agent rather than per axis.
+struct Basis {
+  int n = 0;
+  std::array<bool, kMaxDegree + 1> ok{};
+  std::array<std::array<std::array<double, kMaxFutureSteps>, kMaxDegree>, kMaxDegree + 1> pinv{};
+  std::array<std::array<std::array<int64_t, kMaxDegree>, kMaxFutureSteps>, kMaxDegree + 1> weight{};
+  std::array<int64_t, kMaxDegree + 1> den{};
+};
+
+// Inverts the d x d matrix `a` in place (Gauss-Jordan, partial pivoting);
+// false when it is singular.
+bool invert(std::array<std::array<double, 2 * kMaxDegree>, kMaxDegree>& a, int d) {
+  for (int r = 0; r < d; ++r) {
+    for (int s = 0; s < d; ++s) a[static_cast<size_t>(r)][static_cast<size_t>(d + s)] = r == s;
   }
-  for (int col = 0; col < degree; ++col) {
+  for (int col = 0; col < d; ++col) {
     int pivot = col;
-    for (int r = col + 1; r < degree; ++r) {
+    for (int r = col + 1; r < d; ++r) {
       if (std::fabs(a[static_cast<size_t>(r)][static_cast<size_t>(col)]) >
           std::fabs(a[static_cast<size_t>(pivot)][static_cast<size_t>(col)]))
         pivot = r;
     }
     if (std::fabs(a[static_cast<size_t>(pivot)][static_cast<size_t>(col)]) < 1e-12) return false;
     std::swap(a[static_cast<size_t>(col)], a[static_cast<size_t>(pivot)]);
-    for (int r = 0; r < degree; ++r) {
+    const double inv = 1.0 / a[static_cast<size_t>(col)][static_cast<size_t>(col)];
+    for (int s = 0; s < 2 * d; ++s) a[static_cast<size_t>(col)][static_cast<size_t>(s)] *= inv;
+    for (int r = 0; r < d; ++r) {
       if (r == col) continue;
-      const double f = a[static_cast<size_t>(r)][static_cast<size_t>(col)] /
-                       a[static_cast<size_t>(col)][static_cast<size_t>(col)];
-      for (int s = col; s <= degree; ++s)
+      const double f = a[static_cast<size_t>(r)][static_cast<size_t>(col)];
+      for (int s = 0; s < 2 * d; ++s) {
         a[static_cast<size_t>(r)][static_cast<size_t>(s)] -=
             f * a[static_cast<size_t>(col)][static_cast<size_t>(s)];
+      }
     }
-  }
-  for (int r = 0; r < degree; ++r) {
-    (*c)[static_cast<size_t>(r)] = a[static_cast<size_t>(r)][static_cast<size_t>(degree)] /
-                                   a[static_cast<size_t>(r)][static_cast<size_t>(r)];
   }
   return true;
 }
 
-AxisCode code_axis(std::span<const double> target, int n, int degree) {
-  AxisCode out;
-  std::array<double, kMaxDegree> c{};
-  if (!fit(target, n, degree, &c)) return out;
-  out.bits = 0;
+void make_basis(int n, Basis* out) {
+  out->n = n;
+  out->ok[0] = true;
+  out->den[0] = 1;
+  for (int d = 1; d <= kMaxDegree; ++d) {
+    const auto du = static_cast<size_t>(d);
+    out->den[du] = ipow(n, d);
+    std::array<std::array<double, kMaxDegree>, kMaxFutureSteps> b{};
+    for (int j = 1; j <= n; ++j) {
+      const auto ju = static_cast<size_t>(j - 1);
+      for (int i = 1; i <= d; ++i) {
+        const int64_t w = kBinomial[du][static_cast<size_t>(i)] * ipow(j, i) * ipow(n - j, d - i);
+        out->weight[du][ju][static_cast<size_t>(i - 1)] = w;
+        b[ju][static_cast<size_t>(i - 1)] =
+            static_cast<double>(w) / static_cast<double>(out->den[du]);
+      }
+    }
+    out->ok[du] = n >= d;
+    if (!out->ok[du]) continue;
+    std::array<std::array<double, 2 * kMaxDegree>, kMaxDegree> a{};
+    for (int j = 0; j < n; ++j) {
+      for (int r = 0; r < d; ++r) {
+        for (int s = 0; s < d; ++s) {
+          a[static_cast<size_t>(r)][static_cast<size_t>(s)] +=
+              b[static_cast<size_t>(j)][static_cast<size_t>(r)] *
+              b[static_cast<size_t>(j)][static_cast<size_t>(s)];
+        }
+      }
+    }
+    out->ok[du] = invert(a, d);
+    if (!out->ok[du]) continue;
+    for (int i = 0; i < d; ++i) {
+      for (int j = 0; j < n; ++j) {
+        double v = 0.0;
+        for (int k = 0; k < d; ++k) {
+          v += a[static_cast<size_t>(i)][static_cast<size_t>(d + k)] *
+               b[static_cast<size_t>(j)][static_cast<size_t>(k)];
+        }
+        out->pinv[du][static_cast<size_t>(i)][static_cast<size_t>(j)] = v;
+      }
+    }
+  }
+}
+
+// bezier_mm from the precomputed weights: the same integers, the same result.
+int64_t curve_at_mm(const Basis& basis, const std::array<int64_t, kMaxDegree + 1>& control,
+                    int degree, int j, int resolution_mm) {
+  if (degree == 0) return 0;
+  const auto& w = basis.weight[static_cast<size_t>(degree)][static_cast<size_t>(j - 1)];
+  int64_t num = 0;
   for (int i = 1; i <= degree; ++i) {
-    const double v = std::round(c[static_cast<size_t>(i - 1)]);
+    num += control[static_cast<size_t>(i)] * w[static_cast<size_t>(i - 1)];
+  }
+  return scale_round(num, basis.den[static_cast<size_t>(degree)], resolution_mm);
+}
+
+AxisCode code_axis(std::span<const double> target, const Basis& basis, int degree) {
+  AxisCode out;
+  const int n = basis.n;
+  const auto du = static_cast<size_t>(degree);
+  if (!basis.ok[du]) return out;
+  for (int i = 1; i <= degree; ++i) {
+    double c = 0.0;
+    for (int j = 0; j < n; ++j) {
+      c += basis.pinv[du][static_cast<size_t>(i - 1)][static_cast<size_t>(j)] *
+           target[static_cast<size_t>(j)];
+    }
+    const double v = std::floor(c + 0.5);
     if (!(std::fabs(v) <= static_cast<double>(kMaxControl))) return out;
     out.control[static_cast<size_t>(i)] = static_cast<int64_t>(v);
     out.bits += eg_bits(
         zigzag(out.control[static_cast<size_t>(i)] - out.control[static_cast<size_t>(i - 1)]),
         kControlK);
   }
-  bool all_zero = true;
+  // Residuals from the curve in doubles: within a unit of the exact ones
+  // (exact_residuals()), and enough to pick the degree.
+  const double inv_den = 1.0 / static_cast<double>(basis.den[du]);
+  uint64_t sum = 0;
   for (int j = 1; j <= n; ++j) {
-    const double r = std::round(target[static_cast<size_t>(j - 1)] -
-                                static_cast<double>(bezier_at(out.control, degree, j, n)));
-    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return out;
+    double curve = 0.0;
+    for (int i = 1; i <= degree; ++i) {
+      curve += static_cast<double>(out.control[static_cast<size_t>(i)]) *
+               static_cast<double>(
+                   basis.weight[du][static_cast<size_t>(j - 1)][static_cast<size_t>(i - 1)]);
+    }
+    const double r = std::floor(target[static_cast<size_t>(j - 1)] - curve * inv_den + 0.5);
+    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual) - 2.0)) return out;
     out.residual[static_cast<size_t>(j - 1)] = static_cast<int64_t>(r);
-    all_zero = all_zero && r == 0.0;
+    sum += zigzag(out.residual[static_cast<size_t>(j - 1)]);
   }
   out.ok = true;
-  out.bits += 3;
-  if (all_zero) return out;  // a few bits in the range coder
+  if (sum == 0) return out;  // a few bits in the range coder
+  // The Rice parameter near log2 of the mean, and its neighbours.
+  const int k0 = std::min(kMaxRiceK, bit_length(sum / static_cast<uint64_t>(n)));
   int best = std::numeric_limits<int>::max();
-  for (int k = 0; k <= kMaxRiceK; ++k) {
+  for (int k = std::max(0, k0 - 1); k <= std::min(kMaxRiceK, k0 + 1); ++k) {
     int bits = 0;
     for (int j = 0; j < n; ++j) bits += rice_bits(zigzag(out.residual[static_cast<size_t>(j)]), k);
     best = std::min(best, bits);
   }
   out.bits += best;
   return out;
+}
+
+// The residuals the receiver adds to the integer curve: each point's input
+// minus curve_at_mm, in units, rounded, so every point is within half a unit.
+bool exact_residuals(std::span<const double> target, const Basis& basis, int degree,
+                     int resolution_mm, AxisCode* a) {
+  for (int j = 1; j <= basis.n; ++j) {
+    const double curve_units =
+        static_cast<double>(curve_at_mm(basis, a->control, degree, j, resolution_mm)) /
+        resolution_mm;
+    const double r = std::floor(target[static_cast<size_t>(j - 1)] - curve_units + 0.5);
+    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return false;
+    a->residual[static_cast<size_t>(j - 1)] = static_cast<int64_t>(r);
+  }
+  return true;
 }
 
 void write_axis(RangeEncoder& e, Contexts& c, const AxisCode& a, int degree, int n) {
@@ -341,8 +424,10 @@ void write_axis(RangeEncoder& e, Contexts& c, const AxisCode& a, int degree, int
   }
 }
 
-// Reads one axis into units (curve + residual) per point; false when malformed.
-bool read_axis(RangeDecoder& d, Contexts& c, int degree, int n, std::span<int64_t> units) {
+// Reads one axis into mm from the agent (curve + residual) per point; false
+// when malformed.
+bool read_axis(RangeDecoder& d, Contexts& c, int degree, int n, int resolution_mm,
+               std::span<int64_t> offset_mm) {
   std::array<int64_t, kMaxDegree + 1> control{};
   for (int i = 1; i <= degree; ++i) {
     uint64_t z = 0;
@@ -356,7 +441,8 @@ bool read_axis(RangeDecoder& d, Contexts& c, int degree, int n, std::span<int64_
     int64_t res = 0;
     if (!decode_residual(d, c, prev, &res)) return false;
     prev = res;
-    units[static_cast<size_t>(j - 1)] = bezier_at(control, degree, j, n) + res;
+    offset_mm[static_cast<size_t>(j - 1)] =
+        bezier_mm(control, degree, j, n, resolution_mm) + res * resolution_mm;
   }
   return true;
 }
@@ -369,14 +455,20 @@ int64_t div_round(int64_t num, int64_t den) {
   return (a % b != 0 && a < 0) ? q - 1 : q;  // floor
 }
 
-int64_t bezier_at(std::span<const int64_t> control, int degree, int j, int n) {
+int64_t scale_round(int64_t num, int64_t den, int64_t resolution_mm) {
+  int64_t q = num / den;
+  if (num % den != 0 && num < 0) --q;  // floor
+  return q * resolution_mm + div_round((num - q * den) * resolution_mm, den);
+}
+
+int64_t bezier_mm(std::span<const int64_t> control, int degree, int j, int n, int resolution_mm) {
   if (degree == 0) return 0;
   int64_t num = 0;
   for (int i = 1; i <= degree; ++i) {
     num += kBinomial[static_cast<size_t>(degree)][static_cast<size_t>(i)] *
            control[static_cast<size_t>(i)] * ipow(j, i) * ipow(n - j, degree - i);
   }
-  return div_round(num, ipow(n, degree));
+  return scale_round(num, ipow(n, degree), resolution_mm);
 }
 
 size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
@@ -390,6 +482,8 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
   w.direct(static_cast<uint64_t>(in.stride), 8);
   w.direct(static_cast<uint64_t>(in.n_points), 8);
   const auto n = in.n_points;
+  Basis basis;
+  make_basis(n, &basis);
   for (int m = 0; m < in.n_modes; ++m) {
     const ModeInput& mode = in.modes[static_cast<size_t>(m)];
     std::array<std::array<double, kMaxFutureSteps>, 2> target{};
@@ -404,21 +498,29 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
     int best_degree = -1;
     std::array<AxisCode, 2> best{};
     for (int d = 0; d <= kMaxDegree; ++d) {
-      const std::array<AxisCode, 2> c{code_axis({target[0].data(), static_cast<size_t>(n)}, n, d),
-                                      code_axis({target[1].data(), static_cast<size_t>(n)}, n, d)};
+      const std::array<AxisCode, 2> c{
+          code_axis({target[0].data(), static_cast<size_t>(n)}, basis, d),
+          code_axis({target[1].data(), static_cast<size_t>(n)}, basis, d)};
       if (!c[0].ok || !c[1].ok) continue;
       if (best_degree < 0 || c[0].bits + c[1].bits < best[0].bits + best[1].bits) {
         best_degree = d;
         best = c;
       }
     }
-    if (best_degree < 0) return 0;
+    if (best_degree < 0 ||
+        !exact_residuals({target[0].data(), static_cast<size_t>(n)}, basis, best_degree,
+                         in.resolution_mm, &best[0]) ||
+        !exact_residuals({target[1].data(), static_cast<size_t>(n)}, basis, best_degree,
+                         in.resolution_mm, &best[1])) {
+      return 0;
+    }
     w.direct(static_cast<uint64_t>(mode.scene), 3);
     w.direct(mode.probability, 8);
     w.direct(static_cast<uint64_t>(best_degree), 2);
     write_axis(w, contexts, best[0], best_degree, n);
     write_axis(w, contexts, best[1], best_degree, n);
   }
+  w.direct(kEndMarker, 16);
   return w.finish();
 }
 
@@ -435,7 +537,7 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
   }
   const int n = static_cast<int>(n_points);
   uint32_t scenes_seen = 0;
-  std::array<std::array<int64_t, kMaxFutureSteps>, 2> units{};
+  std::array<std::array<int64_t, kMaxFutureSteps>, 2> offset_mm{};
   for (int m = 0; m < static_cast<int>(n_modes); ++m) {
     const uint64_t scene = r.direct(3), probability = r.direct(8), degree = r.direct(2);
     if (!r.ok()) return false;
@@ -443,8 +545,10 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
       return false;
     }
     scenes_seen |= 1u << scene;
-    for (auto& axis : units) {
-      if (!read_axis(r, contexts, static_cast<int>(degree), n, axis)) return false;
+    for (auto& axis : offset_mm) {
+      if (!read_axis(r, contexts, static_cast<int>(degree), n, ctx.resolution_mm, axis)) {
+        return false;
+      }
     }
     if (out == nullptr) continue;
     ReceivedMode& rm = out->modes[static_cast<size_t>(m)];
@@ -453,13 +557,13 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
     rm.stride = static_cast<int>(stride);
     rm.num_points = n;
     for (int j = 0; j < n; ++j) {
-      const int64_t x_mm = ctx.origin_x_mm + units[0][static_cast<size_t>(j)] * ctx.resolution_mm;
-      const int64_t y_mm = ctx.origin_y_mm + units[1][static_cast<size_t>(j)] * ctx.resolution_mm;
+      const int64_t x_mm = ctx.origin_x_mm + offset_mm[0][static_cast<size_t>(j)];
+      const int64_t y_mm = ctx.origin_y_mm + offset_mm[1][static_cast<size_t>(j)];
       rm.points[static_cast<size_t>(j)] = {static_cast<float>(static_cast<double>(x_mm) / 1000.0),
                                            static_cast<float>(static_cast<double>(y_mm) / 1000.0)};
     }
   }
-  if (!r.at_end()) return false;
+  if (r.direct(16) != kEndMarker || !r.at_end()) return false;
   if (out != nullptr) out->num_modes = static_cast<int>(n_modes);
   return true;
 }

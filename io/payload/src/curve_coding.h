@@ -63,8 +63,16 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
 // Round-half-up division for den > 0: floor((2 * num + den) / (2 * den)).
 int64_t div_round(int64_t num, int64_t den);
 
-// The curve's value in units at point j (1-based) of n: sum over i of
-// C(d, i) * c[i] * j^i * (n - j)^(d - i) / n^d with c[0] = 0, by div_round.
-int64_t bezier_at(std::span<const int64_t> control, int degree, int j, int n);
+// num * resolution_mm / den rounded half up, exact in int64 for
+// |num / den| < 2^46, 0 < den < 2^21, resolution_mm < 2^16 (bezier_mm stays
+// within 2^33): floor(num / den) * resolution_mm plus div_round(remainder *
+// resolution_mm, den).
+int64_t scale_round(int64_t num, int64_t den, int64_t resolution_mm);
+
+// The curve's offset in mm from the agent at point j (1-based) of n, control
+// points in units: scale_round of sum over i of C(d, i) * c[i] * j^i *
+// (n - j)^(d - i), over n^d, with c[0] = 0. The curve is kept to the mm (not
+// rounded to a unit), so a path the curve fits has zero residuals.
+int64_t bezier_mm(std::span<const int64_t> control, int degree, int j, int n, int resolution_mm);
 
 }  // namespace i2x::payload::curve

@@ -257,9 +257,15 @@ TEST(CurveCoding, IntegerCurveMatchesItsDefinition) {
   EXPECT_EQ(curve::div_round(5, 2), 3);
   EXPECT_EQ(curve::div_round(-5, 2), -2);  // half up
   EXPECT_EQ(curve::div_round(-7, 2), -3);
+  EXPECT_EQ(curve::scale_round(-7, 3, 100), -233);  // -233.3
+  EXPECT_EQ(curve::scale_round(-5, 2, 1), -2);      // -2.5 half up
+  // The largest curve: 2^31 units of 65.535 m at n^d = 80^3.
+  const int64_t big = (int64_t{1} << 31) * 512000 + 255999;
+  EXPECT_EQ(curve::scale_round(big, 512000, 65535), (int64_t{1} << 31) * 65535 + 32767);
   const std::array<int64_t, 4> c{0, 30, 60, 90};  // a straight line: 90 units at j = n
-  for (int j = 1; j <= 50; ++j)
-    EXPECT_EQ(curve::bezier_at(c, 3, j, 50), curve::div_round(90 * j, 50));
+  for (int j = 1; j <= 50; ++j) {
+    EXPECT_EQ(curve::bezier_mm(c, 3, j, 50, 100), curve::div_round(9000 * j, 50));
+  }
 }
 
 }  // namespace

@@ -5,9 +5,9 @@
 #include <chrono>
 #include <cstdio>
 
-#include "i2x/testing/allocation_counter.h"
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
+#include "i2x/testing/allocation_counter.h"
 #include "test_frames.h"
 
 namespace i2x::payload {

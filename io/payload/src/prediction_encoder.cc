@@ -151,15 +151,19 @@ struct PredictionEncoder::Impl {
     return true;
   }
 
+  // `curve_ready`: curve_bytes already holds this agent's Curve stream of
+  // that many bytes at `detail` (agent_size() encodes it once for both).
   flatbuffers::Offset<fb::Agent> build_agent(flatbuffers::FlatBufferBuilder& fbb,
-                                             const AgentPrediction& a, DetailLevel detail) const {
+                                             const AgentPrediction& a, DetailLevel detail,
+                                             size_t curve_ready = 0) const {
     const std::array<int, kMaxModes> by_probability = modes_by_probability(a);
     const int n_modes = std::min(detail.max_modes, config.num_modes);
     const int n_points = config.future_steps / detail.stride;
     const int32_t x_cm = wire::to_cm(a.pose.position.x);
     const int32_t y_cm = wire::to_cm(a.pose.position.y);
     if (config.coding == PathCoding::kCurve) {
-      const size_t n_bytes = encode_curve(a, detail, by_probability, x_cm, y_cm);
+      const size_t n_bytes =
+          curve_ready > 0 ? curve_ready : encode_curve(a, detail, by_probability, x_cm, y_cm);
       const auto paths = fbb.CreateVector(curve_bytes.data(), n_bytes);
       fb::AgentBuilder b(fbb);
       b.add_paths(paths);
@@ -303,9 +307,14 @@ struct PredictionEncoder::Impl {
   }
 
   size_t agent_size(const AgentPrediction& a, DetailLevel detail) {
-    if (config.coding == PathCoding::kCurve && !curve_fits(a, detail)) return kUnsendable;
+    size_t curve_ready = 0;
+    if (config.coding == PathCoding::kCurve) {
+      curve_ready = encode_curve(a, detail, modes_by_probability(a), wire::to_cm(a.pose.position.x),
+                                 wire::to_cm(a.pose.position.y));
+      if (curve_ready == 0) return kUnsendable;
+    }
     sizing.Clear();
-    build_agent(sizing, a, detail);
+    build_agent(sizing, a, detail, curve_ready);
     return sizing.GetSize() + kPerAgentSlack;
   }
 
