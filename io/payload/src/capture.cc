@@ -96,6 +96,7 @@ std::string fragment_to_json(std::span<const uint8_t> bytes, uint64_t record_ind
   j["dt_s"] = p->dt_ms() / 1000.0;
   j["horizon_steps"] = p->horizon_steps();
   j["resolution_m"] = p->resolution_mm() / 1000.0;
+  j["path_coding"] = p->path_coding() == fb::PathCoding::Curve ? "curve" : "modes";
   nlohmann::json scenes = nlohmann::json::array();
   for (const uint8_t q : *p->scene_probabilities()) scenes.push_back(q / 255.0);
   j["scene_probabilities"] = std::move(scenes);
@@ -103,11 +104,13 @@ std::string fragment_to_json(std::span<const uint8_t> bytes, uint64_t record_ind
   detail::read_signal(*p, &signal);
   j["signal"] = signal_json(signal);
   nlohmann::json agents = nlohmann::json::array();
-  if (p->agents() != nullptr) {
+  {
     // ReceivedAgent is large; one on the heap is fine outside the cycle.
     auto agent = std::make_unique<ReceivedAgent>();
-    for (const fb::Agent* a : *p->agents()) {
-      detail::read_agent(*a, *p, agent.get());
+    detail::AgentCursor cursor(*p);
+    detail::AgentRef ref;
+    while (cursor.next(&ref)) {
+      detail::read_agent(ref, *p, agent.get());
       agents.push_back(agent_json(*agent));
     }
   }

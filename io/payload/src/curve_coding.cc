@@ -449,6 +449,60 @@ bool read_axis(RangeDecoder& d, Contexts& c, int degree, int n, int resolution_m
 
 }  // namespace
 
+size_t record_size(size_t stream_bytes) {
+  const size_t rest = kRecordFixedBytes + stream_bytes;
+  return rest + (rest < 128 ? 1 : 2);
+}
+
+size_t write_record(const AgentRecord& r, std::span<uint8_t> out) {
+  const size_t rest = kRecordFixedBytes + r.stream.size();
+  size_t p = 0;
+  if (rest < 128) {
+    out[p++] = static_cast<uint8_t>(rest);
+  } else {
+    out[p++] = static_cast<uint8_t>(0x80 | (rest & 0x7F));
+    out[p++] = static_cast<uint8_t>(rest >> 7);
+  }
+  const auto le = [&](uint64_t v, int bytes) {
+    for (int i = 0; i < bytes; ++i) out[p++] = static_cast<uint8_t>(v >> (8 * i));
+  };
+  le(r.track_id, 4);
+  le(r.type, 1);
+  le(static_cast<uint32_t>(r.x_cm), 4);
+  le(static_cast<uint32_t>(r.y_cm), 4);
+  le(r.heading_bam, 2);
+  le(r.speed_cm_s, 2);
+  std::copy(r.stream.begin(), r.stream.end(), out.begin() + static_cast<std::ptrdiff_t>(p));
+  return p + r.stream.size();
+}
+
+bool read_record(std::span<const uint8_t> records, size_t* pos, AgentRecord* out) {
+  size_t p = *pos;
+  const size_t left = records.size() - p;
+  if (left < 1) return false;
+  size_t rest = records[p] & 0x7Fu;
+  if ((records[p++] & 0x80u) != 0) {
+    // Two bytes at most; a zero high byte is not the shortest form.
+    if (left < 2 || records[p] == 0 || (records[p] & 0x80u) != 0) return false;
+    rest |= size_t{records[p++]} << 7;
+  }
+  if (rest < kRecordFixedBytes || rest > records.size() - p) return false;
+  const auto le = [&](int bytes) {
+    uint64_t v = 0;
+    for (int i = 0; i < bytes; ++i) v |= uint64_t{records[p++]} << (8 * i);
+    return v;
+  };
+  out->track_id = static_cast<uint32_t>(le(4));
+  out->type = static_cast<uint8_t>(le(1));
+  out->x_cm = static_cast<int32_t>(static_cast<uint32_t>(le(4)));
+  out->y_cm = static_cast<int32_t>(static_cast<uint32_t>(le(4)));
+  out->heading_bam = static_cast<uint16_t>(le(2));
+  out->speed_cm_s = static_cast<uint16_t>(le(2));
+  out->stream = records.subspan(p, rest - kRecordFixedBytes);
+  *pos = p + out->stream.size();
+  return true;
+}
+
 int64_t div_round(int64_t num, int64_t den) {
   const int64_t a = 2 * num + den, b = 2 * den;
   const int64_t q = a / b;

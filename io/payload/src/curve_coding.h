@@ -60,6 +60,25 @@ struct DecodeContext {
 // duplicate scene. `out` gets num_modes and modes[].
 bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, ReceivedAgent* out);
 
+// A Curve fragment's agent_records: per agent, the byte count of the rest
+// (LEB128, 1 or 2 bytes, shortest form), then track_id u32, type u8, x_cm and
+// y_cm i32, heading_bam and speed_cm_s u16, all little-endian, then the
+// agent's stream (encode_agent).
+inline constexpr size_t kRecordFixedBytes = 17;
+struct AgentRecord {
+  uint32_t track_id = 0;
+  uint8_t type = 0;
+  int32_t x_cm = 0, y_cm = 0;
+  uint16_t heading_bam = 0, speed_cm_s = 0;
+  std::span<const uint8_t> stream;
+};
+size_t record_size(size_t stream_bytes);
+// Writes the record to `out` (at least record_size bytes); returns its size.
+size_t write_record(const AgentRecord& r, std::span<uint8_t> out);
+// Reads the record at `*pos` and moves `*pos` past it; false (and `*pos`
+// unchanged) when it is truncated or its length is not in shortest form.
+bool read_record(std::span<const uint8_t> records, size_t* pos, AgentRecord* out);
+
 // Round-half-up division for den > 0: floor((2 * num + den) / (2 * den)).
 int64_t div_round(int64_t num, int64_t den);
 

@@ -244,7 +244,9 @@ TEST(CurveCoding, ReceiverCountsAMalformedStreamAndKeepsTheOtherFragments) {
             EncodeError::kOk);
   std::vector<uint8_t> bytes(encoder.fragment(0).begin(), encoder.fragment(0).end());
   auto* p = fb::GetMutablePrediction(bytes.data());
-  auto* paths = p->mutable_agents()->GetMutableObject(0)->mutable_paths();
+  ASSERT_EQ(p->path_coding(), fb::PathCoding::Curve);
+  ASSERT_EQ(p->agents(), nullptr);
+  auto* paths = p->mutable_agent_records();  // one agent: its stream ends the records
   ASSERT_NE(paths, nullptr);
   paths->Mutate(paths->size() - 1, static_cast<uint8_t>(paths->Get(paths->size() - 1) ^ 0xFF));
   PredictionReceiver receiver({}, nullptr);

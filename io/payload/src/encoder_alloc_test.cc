@@ -24,11 +24,14 @@ TEST(PayloadAllocations, CounterSeesAnAllocation) {
   EXPECT_EQ(seen, 1);  // the window works, so a zero below means something
 }
 
-TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
+// 256 agents into a budget that forces every detail level and drops, in
+// each coding (Curve agents are about 4x smaller, so its budget is too).
+void encode_allocates_nothing(PathCoding coding, int budget_fragments) {
   const auto agents = testing::example_agents(256, 6, 50, 0.1f);
   const io::SignalSnapshot signal = testing::example_signal();
   EncoderConfig config;
-  config.cycle_byte_budget = 32 * 1200;  // forces every detail level and drops
+  config.coding = coding;
+  config.cycle_byte_budget = static_cast<size_t>(budget_fragments) * 1200;
   PredictionEncoder encoder(config);
   EncodeStats stats;
   long during = -1;
@@ -43,11 +46,21 @@ TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
   }
   const std::chrono::duration<double, std::milli> elapsed =
       std::chrono::steady_clock::now() - start;
-  std::printf("[encode] 256 agents, K=6, T_f=50, budget 32 x 1200 B: %.2f ms per cycle\n",
-              elapsed.count() / kCycles);
+  std::printf("[encode] %s, 256 agents, K=6, T_f=50, budget %d x 1200 B: %.2f ms per cycle\n",
+              path_coding_name(coding), budget_fragments, elapsed.count() / kCycles);
   EXPECT_EQ(during, 0);
   EXPECT_GT(stats.fragments, 1);
   EXPECT_GT(stats.agents_dropped, 0);
+  EXPECT_GT(stats.agents_at_level[0], 0);
+  EXPECT_GT(stats.agents_at_level[3], 0);
+}
+
+TEST(PayloadAllocations, EncodeAndFragmentAllocateNothingAfterStartUp) {
+  encode_allocates_nothing(PathCoding::kModes, 32);
+}
+
+TEST(PayloadAllocations, CurveEncodeAllocatesNothingAfterStartUp) {
+  encode_allocates_nothing(PathCoding::kCurve, 8);
 }
 
 TEST(PayloadAllocations, ReceiveAndReassembleAllocateNothingAfterStartUp) {

@@ -4,6 +4,7 @@
 
 #include <span>
 
+#include "curve_coding.h"
 #include "i2x/payload/prediction_receiver.h"
 #include "prediction_generated.h"
 
@@ -13,6 +14,28 @@ namespace i2x::payload::detail {
 FragmentStatus check(std::span<const uint8_t> bytes, const ReceiverConfig& config,
                      const fb::Prediction** out);
 void read_signal(const fb::Prediction& p, io::SignalSnapshot* out);
-void read_agent(const fb::Agent& a, const fb::Prediction& p, ReceivedAgent* out);
+
+// One agent of a fragment, in either PathCoding.
+struct AgentRef {
+  const fb::Agent* table = nullptr;  // Modes; null for a Curve record
+  curve::AgentRecord record;         // Curve
+  uint32_t track_id = 0;
+};
+
+// Walks the agents of a fragment check() accepted, in their order.
+class AgentCursor {
+ public:
+  explicit AgentCursor(const fb::Prediction& p);
+  bool next(AgentRef* out);
+
+ private:
+  const fb::Prediction* p_;
+  std::span<const uint8_t> records_;
+  size_t pos_ = 0;
+  uint32_t tables_ = 0, index_ = 0;
+};
+
+uint32_t agent_count(const fb::Prediction& p);
+void read_agent(const AgentRef& a, const fb::Prediction& p, ReceivedAgent* out);
 
 }  // namespace i2x::payload::detail

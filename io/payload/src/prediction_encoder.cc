@@ -74,8 +74,15 @@ struct PredictionEncoder::Impl {
       size_at_level;                  // per agent, bytes at each DetailLevel
   std::vector<int8_t> level;          // per agent; -1 = not sent
   std::vector<size_t> reserve_after;  // per position in `order`
-  // One agent's Curve bit stream while its table is built.
+  // Curve: the stream of the agent last sized (scratch_owner = agent * 8 +
+  // level, -1 none), the planned agents' streams, one fragment's records.
   mutable std::array<uint8_t, curve::kMaxBytes> curve_bytes{};
+  mutable size_t curve_stream_size = 0;
+  mutable int scratch_owner = -1;
+  std::vector<uint8_t> streams;  // the cycle budget's worth
+  size_t streams_used = 0;
+  std::vector<size_t> stream_offset, stream_size;  // per agent
+  std::vector<uint8_t> records;                    // one fragment
 
   explicit Impl(const EncoderConfig& c)
       : config(c),
@@ -103,6 +110,12 @@ struct PredictionEncoder::Impl {
     coarsest_level.resize(n);
     level.resize(n);
     reserve_after.resize(n + 1);
+    if (c.coding == PathCoding::kCurve) {
+      streams.resize(std::min(c.cycle_byte_budget, kMaxFragments * c.mtu));
+      stream_offset.resize(n);
+      stream_size.resize(n);
+      records.resize(c.mtu);
+    }
   }
 
   float distance_to_conflict(Point p) const {
@@ -151,31 +164,14 @@ struct PredictionEncoder::Impl {
     return true;
   }
 
-  // `curve_ready`: curve_bytes already holds this agent's Curve stream of
-  // that many bytes at `detail` (agent_size() encodes it once for both).
+  // One agent as an Agent table (PathCoding::kModes).
   flatbuffers::Offset<fb::Agent> build_agent(flatbuffers::FlatBufferBuilder& fbb,
-                                             const AgentPrediction& a, DetailLevel detail,
-                                             size_t curve_ready = 0) const {
+                                             const AgentPrediction& a, DetailLevel detail) const {
     const std::array<int, kMaxModes> by_probability = modes_by_probability(a);
     const int n_modes = std::min(detail.max_modes, config.num_modes);
     const int n_points = config.future_steps / detail.stride;
     const int32_t x_cm = wire::to_cm(a.pose.position.x);
     const int32_t y_cm = wire::to_cm(a.pose.position.y);
-    if (config.coding == PathCoding::kCurve) {
-      const size_t n_bytes =
-          curve_ready > 0 ? curve_ready : encode_curve(a, detail, by_probability, x_cm, y_cm);
-      const auto paths = fbb.CreateVector(curve_bytes.data(), n_bytes);
-      fb::AgentBuilder b(fbb);
-      b.add_paths(paths);
-      b.add_y_cm(y_cm);
-      b.add_x_cm(x_cm);
-      b.add_track_id(a.track_id);
-      b.add_speed_cm_s(wire::to_cm_s(a.pose.speed_m_s));
-      b.add_heading_bam(wire::to_bam(a.pose.heading_rad));
-      b.add_path_coding(fb::PathCoding::Curve);
-      b.add_type(static_cast<fb::AgentType>(a.type));
-      return b.Finish();
-    }
 
     std::array<flatbuffers::Offset<fb::Mode>, kMaxModes> modes{};
     std::array<int8_t, 2 * kMaxFutureSteps> deltas{};
@@ -229,7 +225,8 @@ struct PredictionEncoder::Impl {
                                           &mode.points[static_cast<size_t>(detail.stride - 1)],
                                           detail.stride};
     }
-    return curve::encode_agent(in, curve_bytes);
+    curve_stream_size = curve::encode_agent(in, curve_bytes);
+    return curve_stream_size;
   }
 
   // Modes most probable first; ties keep the model's order. Insertion sort:
@@ -253,6 +250,7 @@ struct PredictionEncoder::Impl {
   bool curve_fits(const AgentPrediction& a, DetailLevel detail) const {
     const int32_t x_cm = wire::to_cm(a.pose.position.x);
     const int32_t y_cm = wire::to_cm(a.pose.position.y);
+    scratch_owner = -1;
     return encode_curve(a, detail, modes_by_probability(a), x_cm, y_cm) > 0;
   }
 
@@ -306,23 +304,63 @@ struct PredictionEncoder::Impl {
     return n_points == 0 ? 0 : static_cast<size_t>(n_points + 1);
   }
 
-  size_t agent_size(const AgentPrediction& a, DetailLevel detail) {
-    size_t curve_ready = 0;
+  // Bytes the agent adds to a fragment at `detail`: exact for a Curve record
+  // (its stream is left in curve_bytes, owned by scratch_owner), an upper
+  // bound for an Agent table.
+  size_t agent_size(int agent, const AgentPrediction& a, size_t level_index) {
+    const DetailLevel detail = effective(kDetailLevels[level_index]);
     if (config.coding == PathCoding::kCurve) {
-      curve_ready = encode_curve(a, detail, modes_by_probability(a), wire::to_cm(a.pose.position.x),
-                                 wire::to_cm(a.pose.position.y));
-      if (curve_ready == 0) return kUnsendable;
+      const size_t n = encode_curve(a, detail, modes_by_probability(a),
+                                    wire::to_cm(a.pose.position.x), wire::to_cm(a.pose.position.y));
+      scratch_owner = n == 0 ? -1 : agent * 8 + static_cast<int>(level_index);
+      return n == 0 ? kUnsendable : curve::record_size(n);
     }
     sizing.Clear();
-    build_agent(sizing, a, detail, curve_ready);
+    build_agent(sizing, a, detail);
     return sizing.GetSize() + kPerAgentSlack;
+  }
+
+  // Keeps the Curve stream of an agent just planned at `level_index` for its
+  // fragment (the planner usually sized it last, so it is not encoded again).
+  // False only if the planner's bound is wrong (the streams of planned agents
+  // fit the budget).
+  bool keep_stream(int agent, const AgentPrediction& a, size_t level_index) {
+    if (scratch_owner != agent * 8 + static_cast<int>(level_index)) {
+      agent_size(agent, a, level_index);
+    }
+    const size_t len = curve_stream_size;
+    if (streams_used + len > streams.size()) return false;
+    stream_offset[static_cast<size_t>(agent)] = streams_used;
+    stream_size[static_cast<size_t>(agent)] = len;
+    std::memcpy(streams.data() + streams_used, curve_bytes.data(), len);
+    streams_used += len;
+    return true;
   }
 
   // Builds fragment `index` from order[begin, end) into its slot.
   size_t build_fragment(const PredictionFrame& frame, int index, int begin, int end) {
     builder.Clear();
-    std::array<flatbuffers::Offset<fb::Agent>, kMaxAgentsPerFragment> agents_small{};
     const int count = end - begin;
+    if (config.coding == PathCoding::kCurve) {
+      size_t used = 0;
+      for (int i = 0; i < count; ++i) {
+        const int agent = order[static_cast<size_t>(begin + i)];
+        const AgentPrediction& a = frame.agents[static_cast<size_t>(agent)];
+        const size_t len = stream_size[static_cast<size_t>(agent)];
+        curve::AgentRecord r{a.track_id,
+                             static_cast<uint8_t>(a.type),
+                             wire::to_cm(a.pose.position.x),
+                             wire::to_cm(a.pose.position.y),
+                             wire::to_bam(a.pose.heading_rad),
+                             wire::to_cm_s(a.pose.speed_m_s),
+                             {streams.data() + stream_offset[static_cast<size_t>(agent)], len}};
+        used += curve::write_record(r, {records.data() + used, records.size() - used});
+      }
+      const auto offset = builder.CreateVector(records.data(), used);
+      builder.Finish(build_header(frame, index, 0, offset), fb::PredictionIdentifier());
+      return builder.GetSize();
+    }
+    std::array<flatbuffers::Offset<fb::Agent>, kMaxAgentsPerFragment> agents_small{};
     for (int i = 0; i < count; ++i) {
       const int agent = order[static_cast<size_t>(begin + i)];
       const int lvl = level[static_cast<size_t>(agent)];
@@ -331,14 +369,18 @@ struct PredictionEncoder::Impl {
                       effective(kDetailLevels[static_cast<size_t>(lvl)]));
     }
     const auto agents = builder.CreateVector(agents_small.data(), static_cast<size_t>(count));
-    const auto root = build_header(frame, index, agents);
+    const auto root = build_header(frame, index, agents, 0);
     builder.Finish(root, fb::PredictionIdentifier());
     return builder.GetSize();
   }
 
+  // The fields in the order of the generated CreatePrediction; a Modes
+  // fragment leaves out path_coding and agent_records, so it keeps the bytes
+  // it had before they existed.
   flatbuffers::Offset<fb::Prediction> build_header(
       const PredictionFrame& frame, int index,
-      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Agent>>> agents) {
+      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Agent>>> agents,
+      flatbuffers::Offset<flatbuffers::Vector<uint8_t>> agent_records) {
     std::array<fb::SignalGroup, io::kMaxSignalGroups> groups{};
     size_t n_groups = 0;
     bool stale = true;
@@ -363,11 +405,22 @@ struct PredictionEncoder::Impl {
     }
     const auto scenes_offset =
         builder.CreateVector(scenes.data(), static_cast<size_t>(config.num_modes));
-    return fb::CreatePrediction(
-        builder, config.rsu_id, frame.cycle, frame.time_ms, static_cast<uint8_t>(index),
-        kFragmentCountPlaceholder, static_cast<uint16_t>(std::lround(config.dt_s * 1000.0f)),
-        static_cast<uint8_t>(config.future_steps), static_cast<uint16_t>(resolution_mm),
-        scenes_offset, signal, agents);
+    const bool curve = config.coding == PathCoding::kCurve;
+    fb::PredictionBuilder b(builder);
+    b.add_time_ms(frame.time_ms);
+    if (curve) b.add_agent_records(agent_records);
+    if (!curve) b.add_agents(agents);
+    b.add_signal(signal);
+    b.add_scene_probabilities(scenes_offset);
+    b.add_cycle(frame.cycle);
+    b.add_rsu_id(config.rsu_id);
+    b.add_resolution_mm(static_cast<uint16_t>(resolution_mm));
+    b.add_dt_ms(static_cast<uint16_t>(std::lround(config.dt_s * 1000.0f)));
+    if (curve) b.add_path_coding(fb::PathCoding::Curve);
+    b.add_horizon_steps(static_cast<uint8_t>(config.future_steps));
+    b.add_fragment_count(kFragmentCountPlaceholder);
+    b.add_fragment_index(static_cast<uint8_t>(index));
+    return b.Finish();
   }
 
   DetailLevel effective(DetailLevel d) const {
@@ -394,6 +447,8 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   EncodeStats& st = stats != nullptr ? *stats : local;
   st = EncodeStats{};
   s.fragment_count = 0;
+  s.streams_used = 0;
+  s.scratch_owner = -1;
   if (!s.ok) return EncodeError::kBadConfig;
   if (frame.agents.size() > static_cast<size_t>(s.config.max_agents)) {
     return EncodeError::kTooManyAgents;
@@ -449,7 +504,7 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   const auto size_of = [&](int agent, size_t l) {
     size_t& size = s.size_at_level[static_cast<size_t>(agent)][l];
     if (size == 0) {
-      size = s.agent_size(frame.agents[static_cast<size_t>(agent)], s.effective(kDetailLevels[l]));
+      size = s.agent_size(agent, frame.agents[static_cast<size_t>(agent)], l);
     }
     return size;
   };
@@ -518,6 +573,11 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     }
     if (spent + open + size > budget) break;
     open += size;
+    if (s.config.coding == PathCoding::kCurve &&
+        !s.keep_stream(agent, frame.agents[static_cast<size_t>(agent)],
+                       static_cast<size_t>(chosen))) {
+      return EncodeError::kFragmentOverflow;
+    }
     s.level[static_cast<size_t>(agent)] = static_cast<int8_t>(chosen);
     ++st.agents_at_level[static_cast<size_t>(chosen)];
     ++sent;

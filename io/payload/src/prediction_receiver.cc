@@ -37,14 +37,14 @@ FragmentStatus check_signal(const fb::Signal* signal) {
   return FragmentStatus::kAccepted;
 }
 
-curve::DecodeContext curve_context(const fb::Prediction& p, const fb::Agent& a) {
-  return {int64_t{a.x_cm()} * 10, int64_t{a.y_cm()} * 10, p.resolution_mm(), p.horizon_steps(),
+curve::DecodeContext curve_context(const fb::Prediction& p, const curve::AgentRecord& r) {
+  return {int64_t{r.x_cm} * 10, int64_t{r.y_cm} * 10, p.resolution_mm(), p.horizon_steps(),
           static_cast<int>(p.scene_probabilities()->size())};
 }
 
 // An agent in PathCoding.Modes: one Mode table per scene at most.
 bool modes_in_range(const fb::Prediction& p, const fb::Agent& a, uint32_t scenes) {
-  if (a.modes() == nullptr || a.modes()->size() > scenes || a.paths() != nullptr) return false;
+  if (a.modes() == nullptr || a.modes()->size() > scenes) return false;
   uint32_t scenes_seen = 0;
   for (const fb::Mode* m : *a.modes()) {
     if (m->scene() >= scenes || m->stride() == 0 || m->deltas() == nullptr ||
@@ -66,7 +66,36 @@ bool modes_in_range(const fb::Prediction& p, const fb::Agent& a, uint32_t scenes
   return true;
 }
 
+// PathCoding.Curve: every record whole, its stream decodable, ids distinct.
+FragmentStatus check_records(const fb::Prediction& p, const ReceiverConfig& config) {
+  if (p.agents() != nullptr) return FragmentStatus::kOutOfRange;
+  if (p.agent_records() == nullptr) return FragmentStatus::kAccepted;
+  const std::span<const uint8_t> bytes(p.agent_records()->data(), p.agent_records()->size());
+  size_t pos = 0;
+  int count = 0;
+  while (pos < bytes.size()) {
+    const size_t start = pos;
+    curve::AgentRecord r;
+    if (!curve::read_record(bytes, &pos, &r)) return FragmentStatus::kOutOfRange;
+    if (++count > config.max_agents) return FragmentStatus::kTooManyAgents;
+    if (r.type > static_cast<uint8_t>(fb::AgentType::MAX) ||
+        !curve::decode_agent(r.stream, curve_context(p, r), nullptr)) {
+      return FragmentStatus::kOutOfRange;
+    }
+    curve::AgentRecord earlier;
+    for (size_t q = 0; q < start;) {
+      curve::read_record(bytes, &q, &earlier);  // read once already
+      if (earlier.track_id == r.track_id) return FragmentStatus::kDuplicateAgent;
+    }
+  }
+  return FragmentStatus::kAccepted;
+}
+
 FragmentStatus check_agents(const fb::Prediction& p, const ReceiverConfig& config) {
+  if (p.path_coding() == fb::PathCoding::Curve) return check_records(p, config);
+  if (p.path_coding() != fb::PathCoding::Modes || p.agent_records() != nullptr) {
+    return FragmentStatus::kOutOfRange;
+  }
   if (p.agents() == nullptr) return FragmentStatus::kAccepted;
   if (p.agents()->size() > static_cast<uint32_t>(config.max_agents)) {
     return FragmentStatus::kTooManyAgents;
@@ -77,15 +106,7 @@ FragmentStatus check_agents(const fb::Prediction& p, const ReceiverConfig& confi
     if (static_cast<uint8_t>(a->type()) > static_cast<uint8_t>(fb::AgentType::MAX)) {
       return FragmentStatus::kOutOfRange;
     }
-    if (a->path_coding() == fb::PathCoding::Curve) {
-      if (a->modes() != nullptr || a->paths() == nullptr ||
-          !curve::decode_agent({a->paths()->data(), a->paths()->size()}, curve_context(p, *a),
-                               nullptr)) {
-        return FragmentStatus::kOutOfRange;
-      }
-    } else if (a->path_coding() != fb::PathCoding::Modes || !modes_in_range(p, *a, scenes)) {
-      return FragmentStatus::kOutOfRange;
-    }
+    if (!modes_in_range(p, *a, scenes)) return FragmentStatus::kOutOfRange;
     for (uint32_t j = 0; j < i; ++j) {
       if (p.agents()->Get(j)->track_id() == a->track_id()) return FragmentStatus::kDuplicateAgent;
     }
@@ -142,21 +163,57 @@ void read_signal(const fb::Prediction& p, io::SignalSnapshot* out) {
   }
 }
 
-void read_agent(const fb::Agent& a, const fb::Prediction& p, ReceivedAgent* out) {
+AgentCursor::AgentCursor(const fb::Prediction& p) : p_(&p) {
+  if (p.path_coding() == fb::PathCoding::Curve) {
+    if (p.agent_records() != nullptr)
+      records_ = {p.agent_records()->data(), p.agent_records()->size()};
+  } else if (p.agents() != nullptr) {
+    tables_ = p.agents()->size();
+  }
+}
+
+bool AgentCursor::next(AgentRef* out) {
+  if (p_->path_coding() == fb::PathCoding::Curve) {
+    if (pos_ >= records_.size() || !curve::read_record(records_, &pos_, &out->record)) return false;
+    out->table = nullptr;
+    out->track_id = out->record.track_id;
+    return true;
+  }
+  if (index_ >= tables_) return false;
+  out->table = p_->agents()->Get(index_++);
+  out->track_id = out->table->track_id();
+  return true;
+}
+
+uint32_t agent_count(const fb::Prediction& p) {
+  AgentCursor cursor(p);
+  AgentRef a;
+  uint32_t n = 0;
+  while (cursor.next(&a)) ++n;
+  return n;
+}
+
+void read_agent(const AgentRef& ref, const fb::Prediction& p, ReceivedAgent* out) {
+  out->fragment_index = p.fragment_index();
+  if (ref.table == nullptr) {
+    const curve::AgentRecord& r = ref.record;
+    out->track_id = r.track_id;
+    out->type = static_cast<AgentType>(r.type);
+    out->pose.position = {static_cast<float>(r.x_cm) / 100.0f, static_cast<float>(r.y_cm) / 100.0f};
+    out->pose.heading_rad = wire::from_bam(r.heading_bam);
+    out->pose.speed_m_s = static_cast<float>(r.speed_cm_s) / 100.0f;
+    // check() decoded this stream already: it cannot fail here.
+    curve::decode_agent(r.stream, curve_context(p, r), out);
+    return;
+  }
+  const fb::Agent& a = *ref.table;
   const int resolution_mm = p.resolution_mm();
-  const int fragment_index = p.fragment_index();
   out->track_id = a.track_id();
   out->type = static_cast<AgentType>(a.type());
   out->pose.position = {static_cast<float>(a.x_cm()) / 100.0f,
                         static_cast<float>(a.y_cm()) / 100.0f};
   out->pose.heading_rad = wire::from_bam(a.heading_bam());
   out->pose.speed_m_s = static_cast<float>(a.speed_cm_s()) / 100.0f;
-  out->fragment_index = fragment_index;
-  if (a.path_coding() == fb::PathCoding::Curve) {
-    // check() decoded this stream already: it cannot fail here.
-    curve::decode_agent({a.paths()->data(), a.paths()->size()}, curve_context(p, a), out);
-    return;
-  }
   out->num_modes = static_cast<int>(a.modes()->size());
   for (int m = 0; m < out->num_modes; ++m) {
     const fb::Mode* mode = a.modes()->Get(static_cast<uint32_t>(m));
@@ -405,13 +462,15 @@ struct PredictionReceiver::Impl {
         return FragmentStatus::kDuplicate;
       }
     }
-    const uint32_t n_new = p.agents() == nullptr ? 0 : p.agents()->size();
+    const uint32_t n_new = detail::agent_count(p);
     if (slot != nullptr) {
       if (slot->num_agents + static_cast<int>(n_new) > config.max_agents) {
         return FragmentStatus::kTooManyAgents;
       }
-      for (uint32_t i = 0; i < n_new; ++i) {
-        const uint32_t id = p.agents()->Get(i)->track_id();
+      detail::AgentCursor cursor(p);
+      detail::AgentRef ref;
+      while (cursor.next(&ref)) {
+        const uint32_t id = ref.track_id;
         for (int j = 0; j < slot->num_agents; ++j) {
           if (slot->agents[static_cast<size_t>(j)].track_id == id) {
             return FragmentStatus::kDuplicateAgent;
@@ -428,9 +487,10 @@ struct PredictionReceiver::Impl {
       }
     }
     src->last_heard_ns = now_ns;
-    for (uint32_t i = 0; i < n_new; ++i) {
-      detail::read_agent(*p.agents()->Get(i), p,
-                         &slot->agents[static_cast<size_t>(slot->num_agents++)]);
+    detail::AgentCursor cursor(p);
+    detail::AgentRef ref;
+    while (cursor.next(&ref)) {
+      detail::read_agent(ref, p, &slot->agents[static_cast<size_t>(slot->num_agents++)]);
     }
     slot->cycle.fragments_received |= uint64_t{1} << p.fragment_index();
     if (__builtin_popcountll(slot->cycle.fragments_received) == slot->cycle.fragment_count) {
