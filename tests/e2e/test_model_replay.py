@@ -3,11 +3,14 @@ with the generated model, three cycles' model inputs dumped (--dump-inputs),
 the PyTorch model (models/i2xtraj-rt/i2xtraj_rt.pt) run on those inputs, and
 its predictions compared with the decoded payloads of the same cycles.
 
-Bounds: the payload quantises every point to resolution_mm (100 mm) along a
-closed loop, so per axis |payload - torch| <= resolution / 2 + 1e-3 m (the
-quantisation plus the issue's 1e-3 m). Torch's own outputs put through the
-same quantiser must give bit-identical points except where the generated
-model and torch straddle a rounding edge; the fraction is printed.
+Bounds: both payload codings quantise every point to resolution_mm (100 mm),
+the default Curve coding against the curve it sends, the Modes coding (a
+second replay with --payload-coding modes) along a closed loop, so per axis
+|payload - torch| <= resolution / 2 + 1e-3 m (the quantisation plus the
+issue's 1e-3 m). Torch's own outputs put through the same quantiser (for
+Curve: the decoded curve, evaluated in integers as curve_coding.h defines)
+must give bit-identical points except where the generated model and torch
+straddle a rounding edge; the fractions are printed.
 
 The same cycles are also rebuilt in Python with preprocess.py from the
 recording's CSVs. The runtime reads the lights from the controller's CAN log,
@@ -67,8 +70,20 @@ def run(tmp_path_factory):
                            check=True, timeout=300).stdout.splitlines()
     records = [json.loads(line) for line in lines]
     net, _ = load_checkpoint(MODEL_DIR / export.WEIGHTS_FILE)
+    # The same cycles in the Modes coding (the model's outputs are the same).
+    modes_capture = out / "modes.cap"
+    done = subprocess.run(
+        [RSU, "replay", "--recording", str(RECORDING), "--capture", str(modes_capture),
+         "--quiet", "--predictor", "model", "--deadline-ms", "3600000",
+         "--max-cycles", str(max(CYCLES) + 1), "--payload-coding", "modes"],
+        capture_output=True, text=True, timeout=1500)
+    assert done.returncode == 0, done.stderr
+    lines = subprocess.run([INSPECT, "payload", str(modes_capture)], capture_output=True,
+                           text=True, check=True, timeout=300).stdout.splitlines()
+    modes_records = [json.loads(line) for line in lines][:-1]
     return {"stdout": done.stdout, "stats": json.load(open(stats)), "records": records[:-1],
-            "summary": records[-1]["summary"], "dump": dump, "net": net}
+            "modes_records": modes_records, "summary": records[-1]["summary"], "dump": dump,
+            "net": net}
 
 
 def test_every_cycle_ran_the_model_and_every_fragment_verifies(run):
@@ -100,9 +115,41 @@ def quantise(points, x_cm, y_cm, res_mm=100):
     return out
 
 
-def test_payloads_match_pytorch_on_the_dumped_inputs(run):
+def curve_quantise(points, x_cm, y_cm, curve, res_mm=100):
+    """The Curve coding (io/payload/src/curve_coding.h): the sent curve in
+    integers (bezier_mm), each point's residual from it rounded half up."""
+    d, n = curve["degree"], len(points)
+    binom = [[1], [1, 1], [1, 2, 1], [1, 3, 3, 1]][d]
+
+    def floor_div(a, b):
+        return a // b  # Python floors, as the C++ does
+
+    def curve_mm(control, j):
+        if d == 0:
+            return 0
+        num = sum(binom[i] * control[i] * j**i * (n - j)**(d - i) for i in range(1, d + 1))
+        den = n**d
+        q = floor_div(num, den)
+        return q * res_mm + floor_div(2 * (num - q * den) * res_mm + den, 2 * den)
+
+    out = []
+    for j, (px, py) in enumerate(points, start=1):
+        pt = []
+        for p, origin, control in ((px, x_cm * 10, curve["control_x"]),
+                                   (py, y_cm * 10, curve["control_y"])):
+            c = curve_mm(control, j)
+            target = (float(np.float32(p)) * 1000.0 - origin) / res_mm
+            r = math.floor(target - c / res_mm + 0.5)
+            pt.append(origin + c + r * res_mm)
+        out.append(tuple(pt))
+    return out
+
+
+@pytest.mark.parametrize("coding", ["curve", "modes"])
+def test_payloads_match_pytorch_on_the_dumped_inputs(run, coding):
     by_cycle = defaultdict(list)
-    for r in run["records"]:
+    for r in run["records" if coding == "curve" else "modes_records"]:
+        assert r["path_coding"] == coding
         by_cycle[r["cycle"]].append(r)
     worst, identical, total, worst_model = 0.0, 0, 0, 0.0
     for cycle in CYCLES:
@@ -132,12 +179,13 @@ def test_payloads_match_pytorch_on_the_dumped_inputs(run):
                 assert np.all(np.abs(got - want) <= BOUND_M), f"cycle {cycle} track {tid} scene {k}"
                 assert mode["probability"] == pytest.approx(
                     float(torch_out["agent_probs"][row, k]), abs=1 / 255 / 2 + 1e-5)
-                ref = quantise(want, x_cm, y_cm)
+                ref = (curve_quantise(want, x_cm, y_cm, mode["curve"]) if coding == "curve"
+                       else quantise(want, x_cm, y_cm))
                 for (gx, gy), (rx, ry) in zip(got, ref):
                     identical += int(round(gx * 1000) == rx and round(gy * 1000) == ry)
                     total += 1
     assert total > 0
-    print(f"\npayload vs torch on cycles {CYCLES}: max |d| {worst:.4f} m per axis (bound "
+    print(f"\n{coding} payload vs torch on cycles {CYCLES}: max |d| {worst:.4f} m per axis (bound "
           f"{BOUND_M} m); generated model vs torch {worst_model:.2e} m; "
           f"{identical}/{total} points ({100.0 * identical / total:.2f} %) bit-identical "
           f"to torch's outputs through the encoder's quantiser")

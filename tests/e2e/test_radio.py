@@ -79,7 +79,9 @@ def replay(tmp_path, profile, radio_port, cycles=60):
     done = subprocess.run(
         [RSU, "replay", "--recording", RECORDING, "--profile", str(profile), "--quiet",
          "--capture", str(capture), "--radio", f"127.0.0.1:{radio_port}",
-         "--max-cycles", str(cycles), "--predictor", "cv"],
+         "--max-cycles", str(cycles), "--predictor", "cv",
+         # Modes coding: its larger agents make cycles of several fragments.
+         "--payload-coding", "modes"],
         capture_output=True, text=True, timeout=300)
     return done, capture
 

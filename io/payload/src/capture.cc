@@ -40,10 +40,18 @@ nlohmann::json agent_json(const ReceivedAgent& a) {
       const Point& p = mode.points[static_cast<size_t>(j)];
       points.push_back({p.x, p.y});
     }
-    modes.push_back({{"scene", mode.scene},
-                     {"probability", mode.probability},
-                     {"stride", mode.stride},
-                     {"points", std::move(points)}});
+    nlohmann::json entry = {{"scene", mode.scene},
+                            {"probability", mode.probability},
+                            {"stride", mode.stride},
+                            {"points", std::move(points)}};
+    if (mode.curve_degree >= 0) {
+      const auto d = static_cast<std::ptrdiff_t>(mode.curve_degree) + 1;
+      const auto& c = mode.curve_control;
+      entry["curve"] = {{"degree", mode.curve_degree},
+                        {"control_x", std::vector<int64_t>(c[0].begin(), c[0].begin() + d)},
+                        {"control_y", std::vector<int64_t>(c[1].begin(), c[1].begin() + d)}};
+    }
+    modes.push_back(std::move(entry));
   }
   return {{"track_id", a.track_id},
           {"type", static_cast<int>(a.type)},

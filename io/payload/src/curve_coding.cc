@@ -427,8 +427,8 @@ void write_axis(RangeEncoder& e, Contexts& c, const AxisCode& a, int degree, int
 // Reads one axis into mm from the agent (curve + residual) per point; false
 // when malformed.
 bool read_axis(RangeDecoder& d, Contexts& c, int degree, int n, int resolution_mm,
-               std::span<int64_t> offset_mm) {
-  std::array<int64_t, kMaxDegree + 1> control{};
+               std::span<int64_t> offset_mm, std::array<int64_t, kMaxDegree + 1>& control) {
+  control = {};
   for (int i = 1; i <= degree; ++i) {
     uint64_t z = 0;
     if (!d.eg(kControlK, &z) || z > 4 * static_cast<uint64_t>(kMaxControl)) return false;
@@ -592,6 +592,7 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
   const int n = static_cast<int>(n_points);
   uint32_t scenes_seen = 0;
   std::array<std::array<int64_t, kMaxFutureSteps>, 2> offset_mm{};
+  std::array<std::array<int64_t, kMaxDegree + 1>, 2> control{};
   for (int m = 0; m < static_cast<int>(n_modes); ++m) {
     const uint64_t scene = r.direct(3), probability = r.direct(8), degree = r.direct(2);
     if (!r.ok()) return false;
@@ -599,8 +600,9 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
       return false;
     }
     scenes_seen |= 1u << scene;
-    for (auto& axis : offset_mm) {
-      if (!read_axis(r, contexts, static_cast<int>(degree), n, ctx.resolution_mm, axis)) {
+    for (size_t axis = 0; axis < 2; ++axis) {
+      if (!read_axis(r, contexts, static_cast<int>(degree), n, ctx.resolution_mm, offset_mm[axis],
+                     control[axis])) {
         return false;
       }
     }
@@ -610,6 +612,8 @@ bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, Rece
     rm.probability = static_cast<float>(probability) / 255.0f;
     rm.stride = static_cast<int>(stride);
     rm.num_points = n;
+    rm.curve_degree = static_cast<int>(degree);
+    rm.curve_control = control;
     for (int j = 0; j < n; ++j) {
       const int64_t x_mm = ctx.origin_x_mm + offset_mm[0][static_cast<size_t>(j)];
       const int64_t y_mm = ctx.origin_y_mm + offset_mm[1][static_cast<size_t>(j)];

@@ -221,6 +221,7 @@ void read_agent(const AgentRef& ref, const fb::Prediction& p, ReceivedAgent* out
     r.scene = mode->scene();
     r.probability = static_cast<float>(mode->probability()) / 255.0f;
     r.stride = mode->stride();
+    r.curve_degree = -1;
     const auto& d = *mode->deltas();
     const bool acceleration = mode->coding() == fb::DeltaCoding::Acceleration;
     r.num_points = static_cast<int>(acceleration ? d.size() - 1 : d.size() / 2);

@@ -38,6 +38,11 @@ struct ReceivedMode {
   int stride = 1;  // point j is at time (j + 1) * stride * dt_s
   int num_points = 0;
   std::array<Point, kMaxFutureSteps> points{};
+  // PathCoding::kCurve: the curve the points' residuals were added to (degree
+  // 0..3; control points per axis in units of the cycle's resolution from the
+  // agent's wire position, [0] = 0). -1: the mode came as Modes deltas.
+  int curve_degree = -1;
+  std::array<std::array<int64_t, 4>, 2> curve_control{};
 };
 
 struct ReceivedAgent {
