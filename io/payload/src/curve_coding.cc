@@ -9,7 +9,6 @@ namespace {
 
 // The encoder picks each mode's degree by a Rice estimate of its residual bits
 // (the range coder's cost is close and needs no trial run).
-constexpr uint64_t kRiceEscape = 16;
 constexpr int kMaxRiceK = 6;
 constexpr int kControlK = 2;      // Exp-Golomb order of the control-point steps
 constexpr int kMaxEgPrefix = 40;  // longer prefixes are malformed
@@ -26,11 +25,6 @@ int bit_length(uint64_t v) { return v == 0 ? 0 : 64 - __builtin_clzll(v); }
 
 // Bits of Exp-Golomb order k of v.
 int eg_bits(uint64_t v, int k) { return 2 * bit_length((v >> k) + 1) - 1 + k; }
-int rice_bits(uint64_t z, int k) {
-  const uint64_t q = z >> k;
-  if (q < kRiceEscape) return static_cast<int>(q) + 1 + k;
-  return static_cast<int>(kRiceEscape) + eg_bits(q - kRiceEscape, 0) + k;
-}
 
 // An adaptive binary range coder (LZMA's): 11-bit probabilities, integer only,
 // so both sides compute the same bits on any CPU. Each agent's stream starts
@@ -253,17 +247,6 @@ struct AxisCode {
   bool ok = false;
 };
 
-// For one point count n and each degree: the least-squares fit as a matrix
-// (control points 1..d = pinv * target, control 0 fixed at 0) and the integer
-// weights of bezier_mm, computed once per agent rather than per axis.
-struct Basis {
-  int n = 0;
-  std::array<bool, kMaxDegree + 1> ok{};
-  std::array<std::array<std::array<double, kMaxFutureSteps>, kMaxDegree>, kMaxDegree + 1> pinv{};
-  std::array<std::array<std::array<int64_t, kMaxDegree>, kMaxFutureSteps>, kMaxDegree + 1> weight{};
-  std::array<int64_t, kMaxDegree + 1> den{};
-};
-
 // Inverts the d x d matrix `a` in place (Gauss-Jordan, partial pivoting);
 // false when it is singular.
 bool invert(std::array<std::array<double, 2 * kMaxDegree>, kMaxDegree>& a, int d) {
@@ -292,6 +275,8 @@ bool invert(std::array<std::array<double, 2 * kMaxDegree>, kMaxDegree>& a, int d
   }
   return true;
 }
+
+}  // namespace
 
 void make_basis(int n, Basis* out) {
   out->n = n;
@@ -336,6 +321,8 @@ void make_basis(int n, Basis* out) {
     }
   }
 }
+
+namespace {
 
 // bezier_mm from the precomputed weights: the same integers, the same result.
 int64_t curve_at_mm(const Basis& basis, const std::array<int64_t, kMaxDegree + 1>& control,
@@ -385,14 +372,11 @@ AxisCode code_axis(std::span<const double> target, const Basis& basis, int degre
   }
   out.ok = true;
   if (sum == 0) return out;  // a few bits in the range coder
-  // The Rice parameter near log2 of the mean, and its neighbours.
-  const int k0 = std::min(kMaxRiceK, bit_length(sum / static_cast<uint64_t>(n)));
-  int best = std::numeric_limits<int>::max();
-  for (int k = std::max(0, k0 - 1); k <= std::min(kMaxRiceK, k0 + 1); ++k) {
-    int bits = 0;
-    for (int j = 0; j < n; ++j) bits += rice_bits(zigzag(out.residual[static_cast<size_t>(j)]), k);
-    best = std::min(best, bits);
-  }
+  // Rice bits at k = log2 of the mean, from the sum alone: n (1 + k) plus
+  // about sum / 2^k for the unary parts. An estimate for the degree choice.
+  const int k = std::min(kMaxRiceK, bit_length(sum / static_cast<uint64_t>(n)));
+  const auto best =
+      static_cast<int>(static_cast<uint64_t>(n) * static_cast<uint64_t>(1 + k) + (sum >> k));
   out.bits += best;
   return out;
 }
@@ -525,7 +509,7 @@ int64_t bezier_mm(std::span<const int64_t> control, int degree, int j, int n, in
   return scale_round(num, ipow(n, degree), resolution_mm);
 }
 
-size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
+size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, const Basis* shared) {
   if (in.n_modes < 1 || in.n_modes > kMaxModes || in.n_points < 1 ||
       in.n_points > kMaxFutureSteps || in.stride < 1 || in.stride > 255 || in.resolution_mm < 1) {
     return 0;
@@ -536,8 +520,9 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out) {
   w.direct(static_cast<uint64_t>(in.stride), 8);
   w.direct(static_cast<uint64_t>(in.n_points), 8);
   const auto n = in.n_points;
-  Basis basis;
-  make_basis(n, &basis);
+  Basis local;
+  if (shared == nullptr || shared->n != n) make_basis(n, &local);
+  const Basis& basis = shared != nullptr && shared->n == n ? *shared : local;
   for (int m = 0; m < in.n_modes; ++m) {
     const ModeInput& mode = in.modes[static_cast<size_t>(m)];
     std::array<std::array<double, kMaxFutureSteps>, 2> target{};

@@ -43,9 +43,23 @@ struct AgentInput {
   std::array<ModeInput, kMaxModes> modes{};
 };
 
-// Writes the agent's bit stream to `out`; returns its size in bytes, or 0 when
-// it does not fit kMaxBytes or a value is out of the limits above.
-size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out);
+// For one point count n and each degree: the least-squares fit as a matrix
+// (control points 1..d = pinv * target, control 0 fixed at 0) and the integer
+// weights of bezier_mm. Depends on n only: an encoder makes one per detail level.
+struct Basis {
+  int n = 0;
+  std::array<bool, kMaxDegree + 1> ok{};
+  std::array<std::array<std::array<double, kMaxFutureSteps>, kMaxDegree>, kMaxDegree + 1> pinv{};
+  std::array<std::array<std::array<int64_t, kMaxDegree>, kMaxFutureSteps>, kMaxDegree + 1> weight{};
+  std::array<int64_t, kMaxDegree + 1> den{};
+};
+void make_basis(int n, Basis* out);
+
+// Writes the agent's stream to `out`; returns its size in bytes, or 0 when it
+// does not fit kMaxBytes or a value is out of the limits above. `basis` (for
+// in.n_points) saves making one; without it, or for another n, one is made.
+size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out,
+                    const Basis* basis = nullptr);
 
 struct DecodeContext {
   int64_t origin_x_mm = 0;

@@ -60,9 +60,12 @@ Scene load_scene(const fs::path& dir) {
   return s;
 }
 
-TEST(ModelOutput, EncodesEveryGoldenSceneWithinResolution) {
+class ModelOutput : public ::testing::TestWithParam<PathCoding> {};
+
+TEST_P(ModelOutput, EncodesEveryGoldenSceneWithinResolution) {
   ASSERT_TRUE(fs::exists(kGolden)) << kGolden;
   EncoderConfig config;  // K = 6, T_f = 50, 0.1 m, MTU 1200
+  config.coding = GetParam();
   config.cycle_byte_budget = 64 * 1200;
   PredictionEncoder encoder(config);
   ASSERT_TRUE(encoder.ok());
@@ -112,12 +115,18 @@ TEST(ModelOutput, EncodesEveryGoldenSceneWithinResolution) {
   ASSERT_GE(scenes, 8);
   const double mean_error = sum_error / static_cast<double>(points);
   std::printf(
-      "payload on model output: %d golden scenes, %zu agents, %.0f bytes/agent (K=6, "
+      "payload (%s) on model output: %d golden scenes, %zu agents, %.0f bytes/agent (K=6, "
       "T_f=50, 0.1 m), reconstruction error max %.4f m, mean %.4f m\n",
-      scenes, agents, static_cast<double>(bytes) / static_cast<double>(agents), max_error,
-      mean_error);
+      path_coding_name(GetParam()), scenes, agents,
+      static_cast<double>(bytes) / static_cast<double>(agents), max_error, mean_error);
   EXPECT_LE(max_error, 0.05 * std::sqrt(2.0) + 1e-4);  // half a unit per axis
 }
+
+INSTANTIATE_TEST_SUITE_P(Codings, ModelOutput,
+                         ::testing::Values(PathCoding::kModes, PathCoding::kCurve),
+                         [](const auto& info) {
+                           return std::string(path_coding_name(info.param));
+                         });
 
 }  // namespace
 }  // namespace i2x::payload

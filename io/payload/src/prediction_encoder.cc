@@ -83,6 +83,7 @@ struct PredictionEncoder::Impl {
   size_t streams_used = 0;
   std::vector<size_t> stream_offset, stream_size;  // per agent
   std::vector<uint8_t> records;                    // one fragment
+  std::vector<curve::Basis> bases;                 // per detail level
 
   explicit Impl(const EncoderConfig& c)
       : config(c),
@@ -115,6 +116,10 @@ struct PredictionEncoder::Impl {
       stream_offset.resize(n);
       stream_size.resize(n);
       records.resize(c.mtu);
+      bases.resize(kDetailLevels.size());
+      for (size_t l = 0; l < kDetailLevels.size(); ++l) {
+        curve::make_basis(c.future_steps / effective(kDetailLevels[l]).stride, &bases[l]);
+      }
     }
   }
 
@@ -225,7 +230,11 @@ struct PredictionEncoder::Impl {
                                           &mode.points[static_cast<size_t>(detail.stride - 1)],
                                           detail.stride};
     }
-    curve_stream_size = curve::encode_agent(in, curve_bytes);
+    const curve::Basis* basis = nullptr;
+    for (const curve::Basis& b : bases) {
+      if (b.n == in.n_points) basis = &b;
+    }
+    curve_stream_size = curve::encode_agent(in, curve_bytes, basis);
     return curve_stream_size;
   }
 
