@@ -158,7 +158,7 @@ int main(int argc, char** argv) {
       const double agents = static_cast<double>(std::max<size_t>(r.agents, 1));
       std::printf(
           "| %s (%zu %s, %zu agents) | `%s` | %.2f m | %.0f | %.1f | %.4f m | %.4f m | %.4f |\n",
-          name.c_str(), r.scenes, "scenes", r.agents, path_coding_name(coding), res_mm / 1000.0,
+          name.c_str(), r.scenes, "frames", r.agents, path_coding_name(coding), res_mm / 1000.0,
           static_cast<double>(r.bytes) / agents,
           agents / static_cast<double>(std::max<size_t>(r.fragments, 1)), r.max_error,
           r.sum_error / static_cast<double>(std::max<size_t>(r.points, 1)),

@@ -148,11 +148,12 @@ struct Measured {
 };
 
 // Encodes the windows 32 agents per cycle at full detail and decodes them.
-Measured measure(const std::vector<Window>& windows, const char* seed_prefix) {
+Measured measure(const std::vector<Window>& windows, const char* seed_prefix,
+                 PathCoding coding = PathCoding::kModes) {
   Measured r;
   std::vector<AgentPrediction> agents;
   EncoderConfig config;
-  config.coding = PathCoding::kModes;  // the fragments these tests break or pin
+  config.coding = coding;
   config.cycle_byte_budget = kMaxFragments * config.mtu;
   PredictionEncoder encoder(config);
   std::map<uint32_t, const AgentPrediction*> by_id;
@@ -254,6 +255,36 @@ TEST(RealMotion, EncodingMatchesTheCommittedFragmentsBitForBit) {
     const std::vector<uint8_t> committed((std::istreambuf_iterator<char>(in)), {});
     EXPECT_EQ(m.first_fragments[f], committed) << "fragment " << f;
   }
+}
+
+TEST(RealMotion, SindPedestriansCurve) {
+  const Measured m = measure(sind_pedestrians(), "curve_sind", PathCoding::kCurve);
+  report("SinD pedestrians, curve", m, 1.0);
+  EXPECT_LE(m.max_error_m, kBound);
+  EXPECT_GT(m.sum_error_m / static_cast<double>(m.points), 0.0);
+}
+
+// The Curve encoder fits in doubles (no fused multiply-add: -std=c++20 keeps
+// -ffp-contract=off) and codes in integers: the same bits on every CPU.
+TEST(RealMotion, CurveEncodingMatchesTheCommittedFragmentsBitForBit) {
+  const Measured m = measure(sind_pedestrians(), "curve_sind", PathCoding::kCurve);
+  ASSERT_GE(m.first_fragments.size(), 1u);
+  for (size_t f = 0; f < m.first_fragments.size(); ++f) {
+    std::ifstream in(std::string(I2X_SOURCE_DIR) +
+                         "/io/payload/payload_receiver_fuzz_corpus/curve_sind_fragment_" +
+                         std::to_string(f),
+                     std::ios::binary);
+    ASSERT_TRUE(in) << "fragment " << f;
+    const std::vector<uint8_t> committed((std::istreambuf_iterator<char>(in)), {});
+    EXPECT_EQ(m.first_fragments[f], committed) << "fragment " << f;
+  }
+}
+
+TEST(RealMotion, VtpTlVehiclesCurve) {
+  const auto windows = vtp_vehicles();
+  const Measured m = measure(windows, "curve_vtp", PathCoding::kCurve);
+  report("VTP-TL vehicles, curve", m, kVtpMetresPerPixel);
+  EXPECT_LE(m.max_error_m, kBound);
 }
 
 TEST(RealMotion, VtpTlVehicles) {
