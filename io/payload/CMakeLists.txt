@@ -14,7 +14,7 @@ add_custom_target(i2x_payload_schema DEPENDS "${generated_dir}/prediction_genera
 
 find_package(nlohmann_json REQUIRED)
 i2x_library(i2x_io_payload
-  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/capture.cc
+  SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/capture.cc src/curve_coding.cc
   DEPS nlohmann_json::nlohmann_json
   PUBLIC_DEPS i2x_signal_types)
 add_dependencies(i2x_io_payload i2x_payload_schema)
@@ -29,7 +29,7 @@ i2x_warnings(i2x-payload-listen)
 
 i2x_test(payload_test
   SOURCES src/prediction_encoder_test.cc src/prediction_receiver_test.cc src/loopback_cycle_test.cc
-          src/capture_test.cc src/real_motion_test.cc src/test_frames.cc
+          src/capture_test.cc src/real_motion_test.cc src/curve_coding_test.cc src/test_frames.cc
   DEPS i2x_io_payload i2x_io_net i2x_udp_receive LABELS unit)
 # Counts heap allocations by replacing the global allocation functions: its own binary.
 i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
@@ -41,3 +41,9 @@ i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS 
 # The payload on the committed model's golden outputs: bytes per agent, error.
 i2x_test(payload_model_output_test SOURCES src/model_output_test.cc
   DEPS i2x_io_payload i2x_golden_tensors LABELS golden)
+
+# The rate-distortion table of io/payload/README.md (bytes per agent, error).
+add_executable(payload-rate-distortion src/rate_distortion_main.cc)
+target_link_libraries(payload-rate-distortion PRIVATE i2x_io_payload i2x_golden_tensors
+  CLI11::CLI11)
+i2x_warnings(payload-rate-distortion)

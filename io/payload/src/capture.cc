@@ -40,10 +40,18 @@ nlohmann::json agent_json(const ReceivedAgent& a) {
       const Point& p = mode.points[static_cast<size_t>(j)];
       points.push_back({p.x, p.y});
     }
-    modes.push_back({{"scene", mode.scene},
-                     {"probability", mode.probability},
-                     {"stride", mode.stride},
-                     {"points", std::move(points)}});
+    nlohmann::json entry = {{"scene", mode.scene},
+                            {"probability", mode.probability},
+                            {"stride", mode.stride},
+                            {"points", std::move(points)}};
+    if (mode.curve_degree >= 0) {
+      const auto d = static_cast<std::ptrdiff_t>(mode.curve_degree) + 1;
+      const auto& c = mode.curve_control;
+      entry["curve"] = {{"degree", mode.curve_degree},
+                        {"control_x", std::vector<int64_t>(c[0].begin(), c[0].begin() + d)},
+                        {"control_y", std::vector<int64_t>(c[1].begin(), c[1].begin() + d)}};
+    }
+    modes.push_back(std::move(entry));
   }
   return {{"track_id", a.track_id},
           {"type", static_cast<int>(a.type)},
@@ -96,6 +104,7 @@ std::string fragment_to_json(std::span<const uint8_t> bytes, uint64_t record_ind
   j["dt_s"] = p->dt_ms() / 1000.0;
   j["horizon_steps"] = p->horizon_steps();
   j["resolution_m"] = p->resolution_mm() / 1000.0;
+  j["path_coding"] = p->path_coding() == fb::PathCoding::Curve ? "curve" : "modes";
   nlohmann::json scenes = nlohmann::json::array();
   for (const uint8_t q : *p->scene_probabilities()) scenes.push_back(q / 255.0);
   j["scene_probabilities"] = std::move(scenes);
@@ -103,11 +112,13 @@ std::string fragment_to_json(std::span<const uint8_t> bytes, uint64_t record_ind
   detail::read_signal(*p, &signal);
   j["signal"] = signal_json(signal);
   nlohmann::json agents = nlohmann::json::array();
-  if (p->agents() != nullptr) {
+  {
     // ReceivedAgent is large; one on the heap is fine outside the cycle.
     auto agent = std::make_unique<ReceivedAgent>();
-    for (const fb::Agent* a : *p->agents()) {
-      detail::read_agent(*a, p->resolution_mm(), p->fragment_index(), agent.get());
+    detail::AgentCursor cursor(*p);
+    detail::AgentRef ref;
+    while (cursor.next(&ref)) {
+      detail::read_agent(ref, *p, agent.get());
       agents.push_back(agent_json(*agent));
     }
   }

@@ -6,6 +6,7 @@
 #include <limits>
 #include <vector>
 
+#include "curve_coding.h"
 #include "fixed_arena_allocator.h"
 #include "prediction_generated.h"
 #include "wire_units.h"
@@ -32,7 +33,25 @@ bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 // Positions travel as int32 centimetres; anything farther is not a track.
 bool plausible(Point p) { return finite(p) && std::fabs(p.x) < 1e6f && std::fabs(p.y) < 1e6f; }
 
+// Size of a detail level the coding cannot carry: never fits a fragment.
+constexpr size_t kUnsendable = std::numeric_limits<size_t>::max() / 4;
+
 }  // namespace
+
+bool parse_path_coding(std::string_view name, PathCoding* out) {
+  if (name == "modes") {
+    *out = PathCoding::kModes;
+  } else if (name == "curve") {
+    *out = PathCoding::kCurve;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* path_coding_name(PathCoding coding) {
+  return coding == PathCoding::kCurve ? "curve" : "modes";
+}
 
 struct PredictionEncoder::Impl {
   EncoderConfig config;
@@ -55,6 +74,16 @@ struct PredictionEncoder::Impl {
       size_at_level;                  // per agent, bytes at each DetailLevel
   std::vector<int8_t> level;          // per agent; -1 = not sent
   std::vector<size_t> reserve_after;  // per position in `order`
+  // Curve: the stream of the agent last sized (scratch_owner = agent * 8 +
+  // level, -1 none), the planned agents' streams, one fragment's records.
+  mutable std::array<uint8_t, curve::kMaxBytes> curve_bytes{};
+  mutable size_t curve_stream_size = 0;
+  mutable int scratch_owner = -1;
+  std::vector<uint8_t> streams;  // the cycle budget's worth
+  size_t streams_used = 0;
+  std::vector<size_t> stream_offset, stream_size;  // per agent
+  std::vector<uint8_t> records;                    // one fragment
+  std::vector<curve::Basis> bases;                 // per detail level
 
   explicit Impl(const EncoderConfig& c)
       : config(c),
@@ -66,7 +95,8 @@ struct PredictionEncoder::Impl {
          c.future_steps <= kMaxFutureSteps && c.future_steps <= 255 && c.dt_s > 0.0f &&
          c.dt_s * 1000.0f <= 65535.0f && c.resolution_m >= 0.001f && c.resolution_m <= 65.0f &&
          c.mtu >= 256 && c.mtu <= kMaxMtu && c.max_agents >= 1 && c.num_conflict_zones >= 0 &&
-         c.num_conflict_zones <= static_cast<int>(c.conflict_zones.size());
+         c.num_conflict_zones <= static_cast<int>(c.conflict_zones.size()) &&
+         (c.coding == PathCoding::kModes || c.coding == PathCoding::kCurve);
     if (!ok) return;
     // Every field on the wire, defaults included: fragments all have one
     // layout, and tools can patch any field in place.
@@ -81,6 +111,16 @@ struct PredictionEncoder::Impl {
     coarsest_level.resize(n);
     level.resize(n);
     reserve_after.resize(n + 1);
+    if (c.coding == PathCoding::kCurve) {
+      streams.resize(std::min(c.cycle_byte_budget, kMaxFragments * c.mtu));
+      stream_offset.resize(n);
+      stream_size.resize(n);
+      records.resize(c.mtu);
+      bases.resize(kDetailLevels.size());
+      for (size_t l = 0; l < kDetailLevels.size(); ++l) {
+        curve::make_basis(c.future_steps / effective(kDetailLevels[l]).stride, &bases[l]);
+      }
+    }
   }
 
   float distance_to_conflict(Point p) const {
@@ -129,21 +169,10 @@ struct PredictionEncoder::Impl {
     return true;
   }
 
+  // One agent as an Agent table (PathCoding::kModes).
   flatbuffers::Offset<fb::Agent> build_agent(flatbuffers::FlatBufferBuilder& fbb,
                                              const AgentPrediction& a, DetailLevel detail) const {
-    // Modes most probable first; ties keep the model's order. Insertion sort:
-    // K is tiny, and std::stable_sort may allocate a buffer.
-    std::array<int, kMaxModes> by_probability{};
-    for (int k = 0; k < config.num_modes; ++k) {
-      int i = k;
-      for (; i > 0 &&
-             a.modes[static_cast<size_t>(by_probability[static_cast<size_t>(i - 1)])].probability <
-                 a.modes[static_cast<size_t>(k)].probability;
-           --i) {
-        by_probability[static_cast<size_t>(i)] = by_probability[static_cast<size_t>(i - 1)];
-      }
-      by_probability[static_cast<size_t>(i)] = k;
-    }
+    const std::array<int, kMaxModes> by_probability = modes_by_probability(a);
     const int n_modes = std::min(detail.max_modes, config.num_modes);
     const int n_points = config.future_steps / detail.stride;
     const int32_t x_cm = wire::to_cm(a.pose.position.x);
@@ -169,9 +198,69 @@ struct PredictionEncoder::Impl {
                          static_cast<uint8_t>(detail.stride), coding, deltas_offset);
     }
     const auto modes_offset = fbb.CreateVector(modes.data(), static_cast<size_t>(n_modes));
-    return fb::CreateAgent(fbb, a.track_id, static_cast<fb::AgentType>(a.type), x_cm, y_cm,
-                           wire::to_bam(a.pose.heading_rad), wire::to_cm_s(a.pose.speed_m_s),
-                           modes_offset);
+    // Without path_coding (its default, Modes), so these fragments keep the
+    // bytes they had before Curve existed.
+    fb::AgentBuilder b(fbb);
+    b.add_modes(modes_offset);
+    b.add_y_cm(y_cm);
+    b.add_x_cm(x_cm);
+    b.add_track_id(a.track_id);
+    b.add_speed_cm_s(wire::to_cm_s(a.pose.speed_m_s));
+    b.add_heading_bam(wire::to_bam(a.pose.heading_rad));
+    b.add_type(static_cast<fb::AgentType>(a.type));
+    return b.Finish();
+  }
+
+  // The agent's modes at `detail` as one Curve stream in curve_bytes; 0 when
+  // the coding cannot carry them (curve::encode_agent).
+  size_t encode_curve(const AgentPrediction& a, DetailLevel detail,
+                      const std::array<int, kMaxModes>& by_probability, int32_t x_cm,
+                      int32_t y_cm) const {
+    curve::AgentInput in;
+    in.origin_x_mm = int64_t{x_cm} * 10;
+    in.origin_y_mm = int64_t{y_cm} * 10;
+    in.resolution_mm = resolution_mm;
+    in.stride = detail.stride;
+    in.n_points = config.future_steps / detail.stride;
+    in.n_modes = std::min(detail.max_modes, config.num_modes);
+    for (int m = 0; m < in.n_modes; ++m) {
+      const int k = by_probability[static_cast<size_t>(m)];
+      const ModePrediction& mode = a.modes[static_cast<size_t>(k)];
+      in.modes[static_cast<size_t>(m)] = {k, wire::to_unit_byte(mode.probability),
+                                          &mode.points[static_cast<size_t>(detail.stride - 1)],
+                                          detail.stride};
+    }
+    const curve::Basis* basis = nullptr;
+    for (const curve::Basis& b : bases) {
+      if (b.n == in.n_points) basis = &b;
+    }
+    curve_stream_size = curve::encode_agent(in, curve_bytes, basis);
+    return curve_stream_size;
+  }
+
+  // Modes most probable first; ties keep the model's order. Insertion sort:
+  // K is tiny, and std::stable_sort may allocate a buffer.
+  std::array<int, kMaxModes> modes_by_probability(const AgentPrediction& a) const {
+    std::array<int, kMaxModes> by_probability{};
+    for (int k = 0; k < config.num_modes; ++k) {
+      int i = k;
+      for (; i > 0 &&
+             a.modes[static_cast<size_t>(by_probability[static_cast<size_t>(i - 1)])].probability <
+                 a.modes[static_cast<size_t>(k)].probability;
+           --i) {
+        by_probability[static_cast<size_t>(i)] = by_probability[static_cast<size_t>(i - 1)];
+      }
+      by_probability[static_cast<size_t>(i)] = k;
+    }
+    return by_probability;
+  }
+
+  // True when the coding can carry the agent at `detail`.
+  bool curve_fits(const AgentPrediction& a, DetailLevel detail) const {
+    const int32_t x_cm = wire::to_cm(a.pose.position.x);
+    const int32_t y_cm = wire::to_cm(a.pose.position.y);
+    scratch_owner = -1;
+    return encode_curve(a, detail, modes_by_probability(a), x_cm, y_cm) > 0;
   }
 
   // Each step is taken from the previous *reconstructed* point, so the
@@ -224,17 +313,63 @@ struct PredictionEncoder::Impl {
     return n_points == 0 ? 0 : static_cast<size_t>(n_points + 1);
   }
 
-  size_t agent_size(const AgentPrediction& a, DetailLevel detail) {
+  // Bytes the agent adds to a fragment at `detail`: exact for a Curve record
+  // (its stream is left in curve_bytes, owned by scratch_owner), an upper
+  // bound for an Agent table.
+  size_t agent_size(int agent, const AgentPrediction& a, size_t level_index) {
+    const DetailLevel detail = effective(kDetailLevels[level_index]);
+    if (config.coding == PathCoding::kCurve) {
+      const size_t n = encode_curve(a, detail, modes_by_probability(a),
+                                    wire::to_cm(a.pose.position.x), wire::to_cm(a.pose.position.y));
+      scratch_owner = n == 0 ? -1 : agent * 8 + static_cast<int>(level_index);
+      return n == 0 ? kUnsendable : curve::record_size(n);
+    }
     sizing.Clear();
     build_agent(sizing, a, detail);
     return sizing.GetSize() + kPerAgentSlack;
   }
 
+  // Keeps the Curve stream of an agent just planned at `level_index` for its
+  // fragment (the planner usually sized it last, so it is not encoded again).
+  // False only if the planner's bound is wrong (the streams of planned agents
+  // fit the budget).
+  bool keep_stream(int agent, const AgentPrediction& a, size_t level_index) {
+    if (scratch_owner != agent * 8 + static_cast<int>(level_index)) {
+      agent_size(agent, a, level_index);
+    }
+    const size_t len = curve_stream_size;
+    if (streams_used + len > streams.size()) return false;
+    stream_offset[static_cast<size_t>(agent)] = streams_used;
+    stream_size[static_cast<size_t>(agent)] = len;
+    std::memcpy(streams.data() + streams_used, curve_bytes.data(), len);
+    streams_used += len;
+    return true;
+  }
+
   // Builds fragment `index` from order[begin, end) into its slot.
   size_t build_fragment(const PredictionFrame& frame, int index, int begin, int end) {
     builder.Clear();
-    std::array<flatbuffers::Offset<fb::Agent>, kMaxAgentsPerFragment> agents_small{};
     const int count = end - begin;
+    if (config.coding == PathCoding::kCurve) {
+      size_t used = 0;
+      for (int i = 0; i < count; ++i) {
+        const int agent = order[static_cast<size_t>(begin + i)];
+        const AgentPrediction& a = frame.agents[static_cast<size_t>(agent)];
+        const size_t len = stream_size[static_cast<size_t>(agent)];
+        curve::AgentRecord r{a.track_id,
+                             static_cast<uint8_t>(a.type),
+                             wire::to_cm(a.pose.position.x),
+                             wire::to_cm(a.pose.position.y),
+                             wire::to_bam(a.pose.heading_rad),
+                             wire::to_cm_s(a.pose.speed_m_s),
+                             {streams.data() + stream_offset[static_cast<size_t>(agent)], len}};
+        used += curve::write_record(r, {records.data() + used, records.size() - used});
+      }
+      const auto offset = builder.CreateVector(records.data(), used);
+      builder.Finish(build_header(frame, index, 0, offset), fb::PredictionIdentifier());
+      return builder.GetSize();
+    }
+    std::array<flatbuffers::Offset<fb::Agent>, kMaxAgentsPerFragment> agents_small{};
     for (int i = 0; i < count; ++i) {
       const int agent = order[static_cast<size_t>(begin + i)];
       const int lvl = level[static_cast<size_t>(agent)];
@@ -243,14 +378,18 @@ struct PredictionEncoder::Impl {
                       effective(kDetailLevels[static_cast<size_t>(lvl)]));
     }
     const auto agents = builder.CreateVector(agents_small.data(), static_cast<size_t>(count));
-    const auto root = build_header(frame, index, agents);
+    const auto root = build_header(frame, index, agents, 0);
     builder.Finish(root, fb::PredictionIdentifier());
     return builder.GetSize();
   }
 
+  // The fields in the order of the generated CreatePrediction; a Modes
+  // fragment leaves out path_coding and agent_records, so it keeps the bytes
+  // it had before they existed.
   flatbuffers::Offset<fb::Prediction> build_header(
       const PredictionFrame& frame, int index,
-      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Agent>>> agents) {
+      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Agent>>> agents,
+      flatbuffers::Offset<flatbuffers::Vector<uint8_t>> agent_records) {
     std::array<fb::SignalGroup, io::kMaxSignalGroups> groups{};
     size_t n_groups = 0;
     bool stale = true;
@@ -275,11 +414,22 @@ struct PredictionEncoder::Impl {
     }
     const auto scenes_offset =
         builder.CreateVector(scenes.data(), static_cast<size_t>(config.num_modes));
-    return fb::CreatePrediction(
-        builder, config.rsu_id, frame.cycle, frame.time_ms, static_cast<uint8_t>(index),
-        kFragmentCountPlaceholder, static_cast<uint16_t>(std::lround(config.dt_s * 1000.0f)),
-        static_cast<uint8_t>(config.future_steps), static_cast<uint16_t>(resolution_mm),
-        scenes_offset, signal, agents);
+    const bool curve = config.coding == PathCoding::kCurve;
+    fb::PredictionBuilder b(builder);
+    b.add_time_ms(frame.time_ms);
+    if (curve) b.add_agent_records(agent_records);
+    if (!curve) b.add_agents(agents);
+    b.add_signal(signal);
+    b.add_scene_probabilities(scenes_offset);
+    b.add_cycle(frame.cycle);
+    b.add_rsu_id(config.rsu_id);
+    b.add_resolution_mm(static_cast<uint16_t>(resolution_mm));
+    b.add_dt_ms(static_cast<uint16_t>(std::lround(config.dt_s * 1000.0f)));
+    if (curve) b.add_path_coding(fb::PathCoding::Curve);
+    b.add_horizon_steps(static_cast<uint8_t>(config.future_steps));
+    b.add_fragment_count(kFragmentCountPlaceholder);
+    b.add_fragment_index(static_cast<uint8_t>(index));
+    return b.Finish();
   }
 
   DetailLevel effective(DetailLevel d) const {
@@ -306,6 +456,8 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   EncodeStats& st = stats != nullptr ? *stats : local;
   st = EncodeStats{};
   s.fragment_count = 0;
+  s.streams_used = 0;
+  s.scratch_owner = -1;
   if (!s.ok) return EncodeError::kBadConfig;
   if (frame.agents.size() > static_cast<size_t>(s.config.max_agents)) {
     return EncodeError::kTooManyAgents;
@@ -325,9 +477,17 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     // Thinned levels take longer steps; a fast agent may only fit the finer
     // ones (the levels' strides grow, so the feasible ones are a prefix).
     int feasible = -1;
-    while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
-           s.steps_fit(a, s.effective(kDetailLevels[static_cast<size_t>(feasible + 1)]))) {
-      ++feasible;
+    if (s.config.coding == PathCoding::kCurve) {
+      // Any step fits; the coarsest level has the fewest bits (a level that
+      // still does not encode is sized kUnsendable and never chosen).
+      feasible = s.curve_fits(a, s.effective(kDetailLevels.back()))
+                     ? static_cast<int>(kDetailLevels.size()) - 1
+                     : -1;
+    } else {
+      while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
+             s.steps_fit(a, s.effective(kDetailLevels[static_cast<size_t>(feasible + 1)]))) {
+        ++feasible;
+      }
     }
     if (feasible < 0) {
       ++st.agents_invalid;  // a step longer than the coding can carry
@@ -353,7 +513,7 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   const auto size_of = [&](int agent, size_t l) {
     size_t& size = s.size_at_level[static_cast<size_t>(agent)][l];
     if (size == 0) {
-      size = s.agent_size(frame.agents[static_cast<size_t>(agent)], s.effective(kDetailLevels[l]));
+      size = s.agent_size(agent, frame.agents[static_cast<size_t>(agent)], l);
     }
     return size;
   };
@@ -364,6 +524,20 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
   }
   const size_t header = s.build_fragment(frame, 0, 0, 0) + kPerFragmentSlack;
   const size_t mtu = s.config.mtu;
+  // An agent too large for a fragment of its own at its coarsest level can
+  // never be sent: invalid, so it does not drop the agents after it.
+  {
+    int kept = 0;
+    for (int p = 0; p < n_valid; ++p) {
+      const int agent = s.order[static_cast<size_t>(p)];
+      if (s.size_at_level[static_cast<size_t>(agent)][coarsest_of(agent)] + header > mtu) {
+        ++st.agents_invalid;
+        continue;
+      }
+      s.order[static_cast<size_t>(kept++)] = agent;
+    }
+    n_valid = kept;
+  }
   const size_t budget = s.config.cycle_byte_budget;
   s.reserve_after[static_cast<size_t>(n_valid)] = 0;
   for (int p = n_valid - 1; p >= 0; --p) {
@@ -408,6 +582,11 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     }
     if (spent + open + size > budget) break;
     open += size;
+    if (s.config.coding == PathCoding::kCurve &&
+        !s.keep_stream(agent, frame.agents[static_cast<size_t>(agent)],
+                       static_cast<size_t>(chosen))) {
+      return EncodeError::kFragmentOverflow;
+    }
     s.level[static_cast<size_t>(agent)] = static_cast<int8_t>(chosen);
     ++st.agents_at_level[static_cast<size_t>(chosen)];
     ++sent;
