@@ -21,7 +21,8 @@ else()
             # one file per operator family, one registration record per operator
             src/ops/registry.cc src/ops/common.cc src/ops/elementwise.cc src/ops/matmul.cc
             src/ops/normalization.cc src/ops/reduce.cc src/ops/indexing.cc src/ops/movement.cc
-            src/ops/views.cc src/ops/shape.cc src/ops/attention.cc
+            src/ops/views.cc src/ops/shape.cc src/ops/attention.cc src/ops/quantized.cc
+            src/quantize.cc
     PUBLIC_DEPS i2x_kernels fmt::fmt
     DEPS onnx_proto nlohmann_json::nlohmann_json OpenSSL::Crypto)
   add_executable(i2x-codegen src/main.cc)

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstring>
 #include <set>
@@ -239,9 +240,19 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   h += "  void run(const Inputs& in, const Outputs& out, unsigned char* scratch);\n";
   h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as "
        "zeros.\n";
-  h += "  std::int64_t index_errors() const { return index_errors_; }\n\n private:\n";
+  const bool saturations = std::any_of(g.nodes.begin(), g.nodes.end(),
+                                      [](const Node& n) { return n.call.counts_saturations; });
+  h += "  std::int64_t index_errors() const { return index_errors_; }\n";
+  if (saturations) {
+    h += "  // Fixed point: input values (NaN, inf, beyond the calibrated range, masks not 0/1)\n"
+         "  // saturated at the boundary so far.\n"
+         "  std::int64_t saturated_inputs() const { return saturated_inputs_; }\n";
+  }
+  h += "\n private:\n";
   h += "  alignas(64) unsigned char persistent_[kPersistentBytes > 0 ? kPersistentBytes : 1];\n"
-       "  std::int64_t index_errors_ = 0;\n};\n\n";
+       "  std::int64_t index_errors_ = 0;\n";
+  if (saturations) h += "  std::int64_t saturated_inputs_ = 0;\n";
+  h += "};\n\n";
   h += fmt::format("}}  // namespace {}\n", o.name_space);
 
   std::string s;
@@ -253,6 +264,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (const Node& n : g.nodes) {
     if (n.call.alias) continue;
     for (const std::string& k : op_record(n).headers) headers.insert(k);
+    for (const std::string& k : n.call.headers) headers.insert(k);
   }
   for (const std::string& k : headers) s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
   s += "\n// A per-op timing hook: define both to time each kernel call.\n";
@@ -263,6 +275,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (const auto& [dtype, bytes] : pool.bytes)
     constant_bytes += static_cast<int64_t>(bytes.size());
   EmittedModel result;
+  result.weight_bytes = weight_bytes;
   if (constant_bytes > o.blob_threshold_bytes && !pool.bytes.empty()) {
     if (o.blob_path.empty())
       throw GenerationError("constants exceed the text threshold: give a blob path");
@@ -333,6 +346,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
     for (int id : n.outputs) out.push_back(id < 0 ? "" : pointer(id, true));
     std::string call = n.call.emit(in, out);
     if (n.call.counts_index_errors) call = "index_errors_ += " + call + ";";
+    if (n.call.counts_saturations) call = "saturated_inputs_ += " + call + ";";
     code += fmt::format("  // {} ({}) -> {}\n", n.name, n.op, tensor_comment(g.at(n.outputs[0])));
     code += fmt::format("  I2X_OP_BEGIN({}, \"{}\", \"{}\");\n", index, n.name, n.op);
     size_t start = 0;

@@ -10,9 +10,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstring>
 #include <optional>
 
+#include "i2x/codegen/ops.h"
 #include "i2x/codegen/passes.h"
+#include "i2x/codegen/quantize.h"
+#include "i2x/kernels/q_fixedpoint.h"
 #include "i2x/kernels/gatv2.h"
 
 namespace i2x::codegen {
@@ -238,6 +243,8 @@ struct Match {
   Shape space;  // [B, Q, E, D]
   int64_t heads = 0;
   float alpha = 0.2f;
+  int z = -1;       // the LeakyRelu output (its scale is the fixed-point kernel's s_z)
+  int scores = -1;  // the Softmax input (s_score)
 };
 
 Match match(const Graph& g, const Matcher& m, const Node& softmax) {
@@ -275,6 +282,8 @@ Match match(const Graph& g, const Matcher& m, const Node& softmax) {
   need(w.is_constant() && w.shape.size() == 2 && w.shape[1] == r.heads,
        "score projection is not a constant [D, H]");
   const int z = p->inputs[0];
+  r.z = z;
+  r.scores = softmax.inputs[0];
   const Node* leaky = m.producer(z);
   need(leaky != nullptr && leaky->op == "LeakyRelu", "score input is not a LeakyRelu");
   r.alpha = leaky->attr_f("alpha", 0.01f);
@@ -354,6 +363,171 @@ Match match(const Graph& g, const Matcher& m, const Node& softmax) {
   return r;
 }
 
+// The additive mask bias (mask - 1) * c of the exporter, traced back through
+// views to the 0/1 mask (uint8 on the fixed-point path): q_gatv2 keeps a key
+// where it is nonzero. -1 when the bias is anything else.
+int mask_of_bias(const Graph& g, int id) {
+  for (int depth = 0; depth < 8 && id >= 0; ++depth) {
+    if (g.at(id).dtype == DType::kUint8) return id;
+    const Node* p = nullptr;
+    for (const Node& n : g.nodes) {
+      if (std::find(n.outputs.begin(), n.outputs.end(), id) != n.outputs.end()) p = &n;
+    }
+    if (p == nullptr) return -1;
+    if (p->op == "Unsqueeze" || p->op == "Reshape" || p->op == "Squeeze" || p->op == "Identity" ||
+        p->op == "Sub") {
+      id = p->inputs[0];
+    } else if (p->op == "Mul") {
+      id = g.at(p->inputs[0]).is_constant() ? p->inputs[1] : p->inputs[0];
+    } else {
+      return -1;
+    }
+  }
+  return -1;
+}
+
+std::string qm_literal(const kernels::QuantizedMultiplier& m) {
+  return fmt::format("{{{}, {}}}", m.multiplier, m.shift);
+}
+
+// The fixed-point lowering: q_gatv2_attention with the multipliers of the
+// operands' scales, the score weight int8 per head, the mask from the bias.
+void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, int64_t e,
+                       int64_t d) {
+  auto fail = [&](const std::string& why) {
+    throw GenerationError(fmt::format("node '{}' (I2xGatv2): fixed point: {}", n.name, why));
+  };
+  auto scale = [&](int id) {
+    const Tensor& t = g.at(id);
+    if (t.quant.scale.empty()) fail("tensor '" + t.name + "' has no scale");
+    return static_cast<double>(t.quant.scale[0]);
+  };
+  // The score bias: the exporter's additive 0/1 mask becomes q_gatv2's
+  // mask; a constant bias becomes int16 codes at the scores' scale.
+  bool masked = false;
+  int bias = -1;
+  if (n.inputs[1] >= 0) {
+    const int mask = mask_of_bias(g, n.inputs[1]);
+    const Tensor& bt = g.at(n.inputs[1]);
+    if (mask >= 0) {
+      if (r.bias_view.stride[3] != 0) fail("the mask differs between heads");
+      n.inputs[1] = mask;
+      masked = true;
+    } else if (bt.is_constant() && bt.dtype == DType::kFloat) {
+      const double ss0 = scale(r.scores);
+      Tensor c = bt;
+      c.name += "/int16_scores";
+      c.dtype = DType::kInt16;
+      const std::vector<double> v = bt.reals();
+      c.data.assign(v.size() * 2, 0);
+      for (size_t i = 0; i < v.size(); ++i) {
+        const double code = std::clamp(std::nearbyint(v[i] / ss0), -32767.0, 32767.0);
+        const auto q16 = static_cast<int16_t>(code);
+        std::memcpy(c.data.data() + 2 * i, &q16, 2);
+      }
+      bias = g.add_tensor(std::move(c));
+      n.inputs[1] = bias;
+    } else {
+      fail("the score bias is neither the exporter's 0/1 mask nor a constant");
+    }
+  }
+  if (g.at(n.inputs[2]).dtype == DType::kFloat) n.inputs[2] = quantize_weight_int8(g, n.inputs[2], false);
+  const Tensor& w = g.at(n.inputs[2]);
+  // A constant row source (the exporter's value bias): int16 codes.
+  for (size_t i : {size_t{3}, size_t{5}, size_t{7}, size_t{9}}) {
+    if (n.inputs[i] >= 0 && g.at(n.inputs[i]).is_constant() && g.at(n.inputs[i]).dtype == DType::kFloat)
+      n.inputs[i] = quantize_constant_int16(g, n.inputs[i]);
+  }
+  // Two key (or value) sources of int8 and int16: the int8 one widened
+  // (a Cast: the same codes, the same scale), as the kernel takes one type.
+  for (size_t first : {size_t{3}, size_t{7}}) {
+    const size_t second = first + 2;
+    if (n.inputs[second] < 0 || g.at(n.inputs[first]).dtype == g.at(n.inputs[second]).dtype) continue;
+    const size_t narrow = g.at(n.inputs[first]).dtype == DType::kInt8 ? first : second;
+    Tensor wide = g.at(n.inputs[narrow]);
+    wide.name += "/int16";
+    wide.kind = TensorKind::kIntermediate;
+    wide.data.clear();
+    wide.quant.storage = DType::kInt16;
+    const int wid = g.add_tensor(std::move(wide));
+    Node c;
+    c.name = n.name + "/widen" + std::to_string(narrow);
+    c.op = "Cast";
+    c.inputs = {n.inputs[narrow]};
+    c.outputs = {wid};
+    c.in_init = n.in_init;
+    c.attributes["to"].i = static_cast<int64_t>(DType::kInt16);
+    lower_node(g, c);
+    g.nodes.push_back(std::move(c));
+    n.inputs[narrow] = wid;
+  }
+  const DType tq = g.at(n.inputs[0]).dtype;
+  const DType tk = g.at(n.inputs[3]).dtype;
+  const DType tv = g.at(n.inputs[7]).dtype;
+  const Tensor& out = g.at(n.outputs[0]);
+  if (out.quant.storage == DType::kUndefined) fail("the output has no quantization parameters");
+  const DType to = out.quant.storage;
+  const double sz = scale(r.z);
+  const double ss = scale(r.scores);
+  const double so = scale(n.outputs[0]);
+  namespace k = kernels;
+  const auto q_to_wide = k::quantize_multiplier(scale(n.inputs[0]) * 256.0 / sz);
+  k::QuantizedMultiplier k_to_wide[2] = {};
+  k::QuantizedMultiplier v_to_wide[2] = {};
+  for (int i = 0; i < 2; ++i) {
+    if (n.inputs[3 + 2 * i] >= 0)
+      k_to_wide[i] = k::quantize_multiplier(scale(n.inputs[3 + 2 * i]) * 256.0 / sz);
+    if (n.inputs[7 + 2 * i] >= 0)
+      v_to_wide[i] = k::quantize_multiplier(scale(n.inputs[7 + 2 * i]) * 256.0 / (32767.0 * so));
+  }
+  std::string score_requant;
+  for (int64_t h = 0; h < r.heads; ++h) {
+    const auto m = k::quantize_multiplier(sz * static_cast<double>(w.quant.scale.at(h)) / ss);
+    score_requant += qm_literal(m) + ", ";
+  }
+  const auto alpha = k::quantize_multiplier(static_cast<double>(r.alpha));
+  const auto softmax = k::quantize_multiplier(ss * 4096.0);
+  Tensor& o = g.at(n.outputs[0]);
+  o.dtype = to;
+  n.call = KernelCall{};
+  n.call.headers = {"q_gatv2"};
+  const bool has_bias = bias >= 0;
+  const std::string cq = dtype_cpp_type(tq);
+  const std::string ck = dtype_cpp_type(tk);
+  const std::string cv = dtype_cpp_type(tv);
+  const std::string co = dtype_cpp_type(to);
+  n.call.emit = [=](const std::vector<std::string>& in, const std::vector<std::string>& out_ptr) {
+    std::string ops = fmt::format("i2x::kernels::QGatv2Operands<{}, {}>{{{{", ck, cv);
+    for (size_t i = 0; i < 2; ++i) {
+      ops += i < r.keys.size() ? rows_literal(r.keys[i], in[3 + 2 * i], in[4 + 2 * i]) : "{}";
+      ops += i == 0 ? ", " : "";
+    }
+    ops += fmt::format("}}, {}, {{", r.keys.size());
+    for (size_t i = 0; i < 2; ++i) {
+      ops += i < r.values.size() ? rows_literal(r.values[i], in[7 + 2 * i], in[8 + 2 * i]) : "{}";
+      ops += i == 0 ? ", " : "";
+    }
+    ops += fmt::format("}}, {}}}", r.values.size());
+    const auto& bs = r.bias_view.stride;
+    const std::string shape =
+        masked ? fmt::format("i2x::kernels::QGatv2Shape{{{}, {}, {}, {{{}, {}}}, {{{}, {}, {}}}, {{0, 0, 0, 0}}}}",
+                             b, q, e, r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2])
+               : fmt::format("i2x::kernels::QGatv2Shape{{{}, {}, {}, {{{}, {}}}, {{0, 0, 0}}, {{{}, {}, {}, {}}}}}",
+                             b, q, e, r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2], bs[3]);
+    return fmt::format(
+        "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kScore[] = {{{}}};\n"
+        "  index_errors_ += i2x::kernels::q_gatv2_attention<{}, {}, {}, {}, {}, {}>(\n    {},\n    "
+        "{},\n    {},\n    {}, {}, {},\n    i2x::kernels::QGatv2Params{{{}, {{{}, {}}}, {}, "
+        "kScore, i2x::kernels::QSoftmax{{{}}}, {{{}, {}}}}},\n    {});\n}}",
+        score_requant, d, r.heads, cq, ck, cv, co, shape, in[0], ops, in[2],
+        masked ? fmt::format("reinterpret_cast<const std::uint8_t*>({})", in[1]) : "nullptr",
+        has_bias ? in[1] : "nullptr",
+        qm_literal(q_to_wide), qm_literal(k_to_wide[0]), qm_literal(k_to_wide[1]),
+        qm_literal(alpha), qm_literal(softmax), qm_literal(v_to_wide[0]), qm_literal(v_to_wide[1]),
+        out_ptr[0]);
+  };
+}
+
 }  // namespace
 
 void fuse_gatv2_attention(Graph& g, PassStats* stats) {
@@ -425,6 +599,7 @@ void fuse_gatv2_attention(Graph& g, PassStats* stats) {
           "{},\n    {}, {}, {});",
           d, r.heads, shape, in[0], ops, in[2], in[1].empty() ? "nullptr" : in[1], out_ptr[0]);
     };
+    f.lower_fixed = [r, b, q, e, d](Graph& gg, Node& node) { lower_gatv2_fixed(gg, node, r, b, q, e, d); };
     n = std::move(f);
     ++stats->fused;
   }

@@ -1,6 +1,7 @@
 #include "i2x/codegen/generate.h"
 
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "i2x/codegen/onnx_import.h"
@@ -13,6 +14,11 @@ Generated generate(const std::string& onnx_path, const std::string& card_path,
   Generated m;
   m.graph = import_model(onnx_path, card_path, import);
   m.stats = run_passes(m.graph, passes);
+  if (!import.quant_params.empty()) {
+    const QuantFile q = load_quant_params(import.quant_params, onnx_path, file_sha256(onnx_path));
+    quantize_graph(m.graph, q, &m.quant);
+    m.fixed_point = true;
+  }
   m.plan = plan_memory(m.graph);
   m.code = emit_model(m.graph, m.plan, m.stats, emit);
   return m;
@@ -49,6 +55,23 @@ std::string report_json(const Generated& m) {
   r["weights_blob_bytes"] = m.code.blob.size();
   r["weights_blob_fnv1a"] = m.code.blob_hash;
   r["sizes"] = m.graph.sizes;
+  if (m.fixed_point) {
+    int64_t weight_bytes = 0;
+    std::set<int> read;
+    for (const Node& n : m.graph.nodes) {
+      for (int id : n.inputs) {
+        if (id >= 0 && m.graph.at(id).is_constant() && read.insert(id).second)
+          weight_bytes += static_cast<int64_t>(m.graph.at(id).bytes());
+      }
+    }
+    r["numeric"] = "fixed";
+    r["weight_bytes"] = m.code.weight_bytes;
+    r["fixed_point"] = {{"ops", m.quant.lines},
+                        {"quantized_inputs", m.quant.quantized_inputs},
+                        {"mask_inputs", m.quant.masks},
+                        {"dequantized_outputs", m.quant.dequantized_outputs},
+                        {"constant_bytes_read", weight_bytes}};
+  }
   return r.dump(2);
 }
 

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -193,6 +194,10 @@ int main(int argc, char** argv) {
   bool list_ops = false;
   std::vector<std::string> dims;
   std::string write_onnx;
+  std::string quant;
+  app.add_option("--quant", quant,
+                 "quant/'s parameter file (quant_params.json): generate the fixed-point model; "
+                 "refused when its onnx_sha256 is not the ONNX file's");
   app.add_option("--onnx", onnx, "ONNX model");
   app.add_option("--card", card, "model card JSON (static inputs, shapes, sizes)");
   app.add_option("--out-dir", out_dir, "where <name>.h and <name>.cc go");
@@ -232,6 +237,7 @@ int main(int argc, char** argv) {
     passes.fuse_attention = !no_fuse_attention;
     ImportOptions import;
     import.write_onnx = write_onnx;
+    import.quant_params = quant;
     for (const std::string& d : dims) {
       const size_t eq = d.find('=');
       if (eq == std::string::npos || eq == 0)
@@ -245,7 +251,28 @@ int main(int argc, char** argv) {
     if (!m.code.blob.empty()) {
       write_if_changed(emit.blob_path, std::string(m.code.blob.begin(), m.code.blob.end()));
     }
-    if (!report.empty()) write_if_changed(report, report_json(m) + "\n");
+    if (!report.empty()) {
+      std::string text = report_json(m);
+      if (m.fixed_point) {  // beside the float model of the same ONNX file and sizes
+        ImportOptions float_import = import;
+        float_import.quant_params.clear();
+        float_import.write_onnx.clear();
+        EmitOptions float_emit = emit;
+        const Generated f = generate(onnx, card, passes, float_emit, float_import);
+        auto r = nlohmann::json::parse(text);
+        r["float_model"] = {{"arena_bytes", f.plan.arena_bytes},
+                            {"persistent_bytes", f.plan.persistent_bytes},
+                            {"scratch_bytes", f.plan.scratch_bytes},
+                            {"weights_blob_bytes", f.code.blob.size()},
+                            {"weight_bytes", f.code.weight_bytes}};
+        r["fixed_vs_float"] = {
+            {"arena", static_cast<double>(m.plan.arena_bytes) / static_cast<double>(f.plan.arena_bytes)},
+            {"scratch", static_cast<double>(m.plan.scratch_bytes) / static_cast<double>(f.plan.scratch_bytes)},
+            {"weights", static_cast<double>(m.code.weight_bytes) / static_cast<double>(f.code.weight_bytes)}};
+        text = r.dump(2);
+      }
+      write_if_changed(report, text + "\n");
+    }
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::cout << fmt::format(

@@ -484,3 +484,15 @@ Graph import_model(const std::string& onnx_path, const std::string& card_path,
 }
 
 }  // namespace i2x::codegen
+
+namespace i2x::codegen {
+
+std::string file_sha256(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw GenerationError("cannot read " + path);
+  std::stringstream bytes;
+  bytes << in.rdbuf();
+  return sha256_hex(bytes.str());
+}
+
+}  // namespace i2x::codegen

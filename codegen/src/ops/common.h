@@ -5,6 +5,8 @@
 #include <fmt/format.h>
 
 #include <cstdint>
+#include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -70,5 +72,10 @@ std::vector<OpRecord> movement_ops();       // movement.cc
 std::vector<OpRecord> view_ops();           // views.cc
 std::vector<OpRecord> shape_ops();          // shape.cc
 std::vector<OpRecord> attention_ops();      // attention.cc
+std::vector<OpRecord> quantized_ops();      // quantized.cc: the fixed-point boundary
+// quantized.cc: the int8 / int16 lowering per op, and the ops whose float
+// lowering is dtype-generic (data movement) and serves both paths.
+const std::map<std::string, Lowering>& fixed_point_lowerings();
+const std::set<std::string>& dtype_generic_ops();
 
 }  // namespace i2x::codegen::ops

@@ -42,8 +42,22 @@ const std::vector<OpRecord>& op_records() {
     std::vector<OpRecord> all;
     for (auto family : {ops::elementwise_ops, ops::matmul_ops, ops::normalization_ops,
                         ops::reduce_ops, ops::indexing_ops, ops::movement_ops, ops::view_ops,
-                        ops::shape_ops, ops::attention_ops}) {
+                        ops::shape_ops, ops::attention_ops, ops::quantized_ops}) {
       for (OpRecord& r : family()) all.push_back(std::move(r));
+    }
+    // The fixed-point path's lowerings (quantized.cc) beside the float ones.
+    for (OpRecord& r : all) {
+      Lowering fixed = nullptr;
+      if (auto it = ops::fixed_point_lowerings().find(r.name);
+          it != ops::fixed_point_lowerings().end()) {
+        fixed = it->second;
+      } else if (ops::dtype_generic_ops().count(r.name) != 0) {
+        fixed = r.lowering_for(NumericPath::kFloat);
+      }
+      if (fixed != nullptr && r.lowering_for(NumericPath::kInt8) == nullptr) {
+        r.lowerings.push_back({NumericPath::kInt8, fixed});
+        r.lowerings.push_back({NumericPath::kInt16, fixed});
+      }
     }
     std::sort(all.begin(), all.end(),
               [](const OpRecord& a, const OpRecord& b) { return a.name < b.name; });

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <random>
 #include <vector>
 
@@ -144,6 +145,44 @@ TEST(QElementwise, GatherCopyAndConcatMoveInt8AndInt16Exactly) {
   EXPECT_EQ(row[0][1], -127);
   EXPECT_EQ(row[1][2], 127);
   EXPECT_EQ(row[1][0], 0);
+}
+
+}  // namespace
+}  // namespace i2x::kernels
+
+namespace i2x::kernels {
+namespace {
+
+// The masked mean: against exact rational rounding (half away from zero) of
+// the multiplied numerator, every count from 0 (read as 1) to 300, both signs.
+TEST(QElementwise, DivideRoundedIsExactIntegerRounding) {
+  const QuantizedMultiplier one = quantize_multiplier(1.0);
+  std::mt19937 rng(71);
+  std::uniform_int_distribution<int32_t> num(-256 * 32767, 256 * 32767);
+  for (int32_t d = -1; d <= 300; ++d) {
+    for (int i = 0; i < 50; ++i) {
+      const int32_t a = num(rng);
+      const int64_t dd = d < 1 ? 1 : d;
+      // round(a / dd) half away from zero, by long division on the magnitude
+      const int64_t mag = (std::llabs(a) * 2 + dd) / (2 * dd);
+      EXPECT_EQ(q_divide_rounded_one(a, d, one), a < 0 ? -mag : mag) << a << " / " << d;
+    }
+  }
+  EXPECT_EQ(q_divide_rounded_one(5, 2, one), 3);    // 2.5 -> 3
+  EXPECT_EQ(q_divide_rounded_one(-5, 2, one), -3);  // -2.5 -> -3
+  EXPECT_EQ(q_divide_rounded_one(7, 0, one), 7);    // a zero count reads as 1
+  // Saturation of the int16 result at both ends.
+  BroadcastShape s;
+  s.rank = 1;
+  s.dims[0] = 2;
+  s.strides[0][0] = 1;
+  s.strides[1][0] = 0;
+  const int32_t a[2] = {100000, -100000};
+  const int32_t b[1] = {1};
+  int16_t y[2] = {};
+  q_divide_rounded(s, a, b, one, y);
+  EXPECT_EQ(y[0], 32767);
+  EXPECT_EQ(y[1], -32767);
 }
 
 }  // namespace

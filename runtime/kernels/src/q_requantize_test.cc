@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -123,6 +124,22 @@ TEST(QRequantize, QuantizeRoundsTiesToEvenSaturatesAndCounts) {
   q_dequantize(3, z, 0.001f, back);
   EXPECT_EQ(back[1], -12 * 0.001f);
   EXPECT_EQ(back[2], 32767 * 0.001f);
+}
+
+}  // namespace
+}  // namespace i2x::kernels
+
+namespace i2x::kernels {
+namespace {
+
+TEST(QRequantize, MaskFromFloatIsZeroOrOneAndCountsOddValues) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  const float x[] = {0.0f, 1.0f, -0.0f, 0.5f, 0.49999997f, 7.0f, -3.0f, nan, inf, -inf, 1.0f};
+  const uint8_t want[] = {0, 1, 0, 1, 0, 1, 0, 0, 1, 0, 1};
+  uint8_t y[11] = {};
+  EXPECT_EQ(q_mask_from_float(11, x, y), 7);  // all but the 0, 1, -0, 1
+  for (int i = 0; i < 11; ++i) EXPECT_EQ(y[i], want[i]) << i;
 }
 
 }  // namespace

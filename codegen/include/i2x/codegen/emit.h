@@ -26,6 +26,7 @@ struct EmittedModel {
   std::string source;
   std::vector<uint8_t> blob;  // write to EmitOptions::blob_path when not empty
   std::string blob_hash;      // FNV-1a of the blob, names its symbols
+  int64_t weight_bytes = 0;   // kWeightBytes: the constants the code reads
 };
 
 // A C++ identifier for a tensor name (card and ONNX names may hold '.', '/', ':').

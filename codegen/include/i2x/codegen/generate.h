@@ -8,6 +8,7 @@
 #include "i2x/codegen/onnx_import.h"
 #include "i2x/codegen/passes.h"
 #include "i2x/codegen/planner.h"
+#include "i2x/codegen/quantize.h"
 
 namespace i2x::codegen {
 
@@ -16,6 +17,8 @@ struct Generated {
   PassStats stats;
   MemoryPlan plan;
   EmittedModel code;
+  bool fixed_point = false;
+  QuantizeStats quant;
 };
 
 Generated generate(const std::string& onnx_path, const std::string& card_path,

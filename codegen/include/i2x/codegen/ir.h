@@ -70,6 +70,10 @@ struct QuantParams {
   std::vector<float> scale;
   std::vector<int32_t> zero_point;
   int axis = -1;
+  // The fixed-point path's storage type of the tensor (int8 / int16
+  // activations, uint8 0/1 masks, int32 counts and sums): set by
+  // quantize_graph() before the node that makes it is lowered.
+  DType storage = DType::kUndefined;
 };
 
 enum class TensorKind {
@@ -104,6 +108,8 @@ struct Tensor {
   std::vector<double> reals() const;
 };
 
+struct Graph;
+
 struct Attribute {
   int64_t i = 0;
   float f = 0.0f;
@@ -129,6 +135,11 @@ struct KernelCall {
   bool in_place_ok = false;
   // The kernel returns a count of out-of-range indices to accumulate.
   bool counts_index_errors = false;
+  // The kernel returns a count of saturated (NaN, inf, out-of-range) inputs
+  // of the fixed-point path's boundary to accumulate.
+  bool counts_saturations = false;
+  // Kernel headers beyond the record's (the fixed-point path's q_*.h).
+  std::vector<std::string> headers{};
 };
 
 struct Node {
@@ -139,6 +150,9 @@ struct Node {
   std::map<std::string, Attribute> attributes;
   KernelCall call;
   bool in_init = false;  // hoisted: depends only on static inputs and constants
+  // A pass-made node's lowering on the fixed-point path (the pass knows the
+  // pattern it matched; fuse_attention.cc sets it for I2xGatv2).
+  std::function<void(Graph&, Node&)> lower_fixed{};
 
   bool has(const std::string& a) const { return attributes.count(a) != 0; }
   int64_t attr_i(const std::string& a, int64_t fallback) const;

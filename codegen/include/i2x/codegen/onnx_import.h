@@ -22,7 +22,13 @@ struct ImportOptions {
   // take the new value; anything else holding that size fails generation.
   std::map<std::string, int64_t> dims;
   std::string write_onnx;  // write the (re-sized) ONNX file here, for peers
+  // quant/'s parameter file (quant_params.json): generate the fixed-point
+  // model (codegen/src/quantize.cc); empty for the float model.
+  std::string quant_params;
 };
+
+// The SHA-256 of a file, lower-case hex (the card's and the quant file's onnx_sha256).
+std::string file_sha256(const std::string& path);
 
 Graph import_model(const std::string& onnx_path, const std::string& card_path,
                    const ImportOptions& options = {});

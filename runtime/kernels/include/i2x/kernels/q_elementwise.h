@@ -68,6 +68,25 @@ void q_mul(const BroadcastShape& s, const TA* a, const TB* b, const QMul& p, TY*
   });
 }
 
+// y = saturate(round_half_away(M(a) / max(b, 1))) for int32 a, b: a masked
+// mean (a sum over the kept rows divided by their count). M =
+// multiply_by_quantized_multiplier (s_a / (s_b s_y)); the division is exact
+// integer arithmetic, |M(a)| + d / 2 < 2^31 + 2^30 in int64.
+inline int32_t q_divide_rounded_one(int32_t a, int32_t b, QuantizedMultiplier m) {
+  const int64_t t = multiply_by_quantized_multiplier(a, m);
+  const int64_t d = b < 1 ? 1 : b;
+  const int64_t q = ((t < 0 ? -t : t) + d / 2) / d;
+  return static_cast<int32_t>(t < 0 ? -q : q);
+}
+
+template <class TY>
+void q_divide_rounded(const BroadcastShape& s, const int32_t* a, const int32_t* b,
+                      QuantizedMultiplier m, TY* y) {
+  broadcast2(s, a, b, y, [m](int32_t x, int32_t z) {
+    return saturate_symmetric<TY>(q_divide_rounded_one(x, z, m));
+  });
+}
+
 // Writes x, viewed as [outer, part], into columns [column, column + part) of
 // y viewed as [outer, row], each element rescaled by m (s_x / s_y) as
 // q_rescale does and saturated: a Concat operand whose scale is not the

@@ -59,6 +59,20 @@ int64_t q_quantize(int64_t n, const float* x, float inv_scale, T* y) {
   return saturated;
 }
 
+// A 0/1 mask at the input boundary: y = (x >= 0.5f) ? 1 : 0 (NaN gives 0),
+// one IEEE comparison, the same bits everywhere. Values other than exactly
+// 0 or 1 (NaN, inf, 0.3, 7) are counted in the return value: the float
+// model would weigh them, the fixed-point model cannot.
+inline int64_t q_mask_from_float(int64_t n, const float* x, uint8_t* y) {
+  int64_t odd = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    const float v = x[i];
+    odd += (v == 0.0f || v == 1.0f) ? 0 : 1;
+    y[i] = v >= 0.5f ? uint8_t{1} : uint8_t{0};
+  }
+  return odd;
+}
+
 // The output boundary: y = x * scale, one IEEE multiplication (exact for
 // int8 / int16 x, one rounding for the product: the same bits everywhere).
 template <class T>
