@@ -1,16 +1,18 @@
 # i2x_generate_model(<target> ONNX <model.onnx> [CARD <card.json>]
 #                    [NAMESPACE <ns>] [CLASS <name>] [DEPENDS <files>...]
 #                    [DIMS <size>=<value>...] [WRITE_ONNX <file.onnx>]
-#                    [EXTRA_ARGS <i2x-codegen options>...])
+#                    [QUANT <quant_params.json>] [EXTRA_ARGS <i2x-codegen options>...])
 # Generates <target>.h / <target>.cc at build time and builds them into the
 # static library <target> (include "<target>.h"). Generated code builds with
 # the project's warnings as errors. Returns silently when no generator is
 # available (a cross build without I2X_HOST_CODEGEN).
 # DIMS re-sizes card sizes (e.g. DIMS N_max=64: the model for 64 agents); all
 # sizes of one model share one weights blob in a binary. WRITE_ONNX also
-# writes the re-sized ONNX file (for peers), as a by-product.
+# writes the re-sized ONNX file (for peers), as a by-product. QUANT generates
+# the fixed-point model from quant/'s parameter file (same API: float Inputs
+# quantized at the boundary, float Outputs dequantized).
 function(i2x_generate_model target)
-  cmake_parse_arguments(A "" "ONNX;CARD;NAMESPACE;CLASS;WRITE_ONNX" "DEPENDS;EXTRA_ARGS;DIMS" ${ARGN})
+  cmake_parse_arguments(A "" "ONNX;CARD;NAMESPACE;CLASS;WRITE_ONNX;QUANT" "DEPENDS;EXTRA_ARGS;DIMS" ${ARGN})
   if(NOT I2X_CODEGEN_COMMAND)
     return()
   endif()
@@ -29,6 +31,11 @@ function(i2x_generate_model target)
   foreach(d ${A_DIMS})
     list(APPEND dim_args --dim ${d})
   endforeach()
+  set(quant_dep "")
+  if(A_QUANT)
+    list(APPEND dim_args --quant "${A_QUANT}")
+    set(quant_dep "${A_QUANT}")
+  endif()
   set(onnx_out "")
   if(A_WRITE_ONNX)
     list(APPEND dim_args --write-onnx "${A_WRITE_ONNX}")
@@ -46,7 +53,7 @@ function(i2x_generate_model target)
             --name ${target} --namespace ${A_NAMESPACE} --class ${A_CLASS}
             --report "${out}/${target}_report.json" ${dim_args} ${A_EXTRA_ARGS}
     BYPRODUCTS "${out}/${target}_weights.bin" "${out}/${target}_report.json" ${onnx_out}
-    DEPENDS "${A_ONNX}" ${A_CARD} ${A_DEPENDS} ${generator_dep}
+    DEPENDS "${A_ONNX}" ${A_CARD} ${quant_dep} ${A_DEPENDS} ${generator_dep}
     COMMENT "i2x-codegen ${target}"
     VERBATIM)
   add_library(${target} STATIC "${out}/${target}.cc" "${out}/${target}.h")

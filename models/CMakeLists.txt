@@ -36,6 +36,31 @@ foreach(n ${I2X_MODEL_SIZES})
 endforeach()
 set(I2X_MODEL_SIZE_TARGETS ${targets} CACHE INTERNAL "")
 
+# The fixed-point model (issue 19) from the same ONNX file and quant/'s
+# parameter file, at every size the float one has: i2xtraj_rt_fixed
+# (I2xTrajRtFixed) at the card's N_max, i2xtraj_rt_fixed_n<N> otherwise. Same
+# init()/run() API, its own kScratchBytes (smaller: a workspace for the float
+# sizes serves it too).
+set(fixed_targets "")
+foreach(n ${I2X_MODEL_SIZES})
+  if(n EQUAL I2X_MODEL_CARD_N_MAX)
+    set(t i2xtraj_rt_fixed)
+    set(c I2xTrajRtFixed)
+    set(dims "")
+  else()
+    set(t i2xtraj_rt_fixed_n${n})
+    set(c I2xTrajRtFixedN${n})
+    set(dims DIMS N_max=${n})
+  endif()
+  i2x_generate_model(${t}
+    ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
+    QUANT ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/quant_params.json
+    NAMESPACE i2x::models CLASS ${c} ${dims})
+  list(APPEND fixed_targets ${t})
+endforeach()
+set(I2X_MODEL_FIXED_TARGETS ${fixed_targets} CACHE INTERNAL "")
+
 # i2xtraj_rt_sizes.h: the board's sizes, ascending, for GeneratedModelPredictor<...>.
 if(TARGET i2xtraj_rt)
   set(I2X_MODEL_INCLUDES "")

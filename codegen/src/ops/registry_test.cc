@@ -22,7 +22,8 @@ TEST(OpRecords, NamesAreUniqueAndSorted) {
 
 TEST(OpRecords, EveryOpReadFromOnnxLowersOnTheFloatPath) {
   for (const OpRecord& r : op_records()) {
-    if (r.listing == OpListing::kInternal && r.lowerings.empty()) continue;  // a pass's own call
+    // A pass's own call, or the fixed-point path's boundary (quantize.cc).
+    if (r.listing == OpListing::kInternal && r.lowering_for(NumericPath::kFloat) == nullptr) continue;
     EXPECT_NE(r.lowering_for(NumericPath::kFloat), nullptr) << r.name;
   }
 }
@@ -86,9 +87,19 @@ TEST(OpRecords, AQuantizedNodeNeedsALoweringForItsPath) {
 
   Graph q = one_relu(DType::kInt8, true);
   EXPECT_EQ(numeric_path(q, q.nodes[0]), NumericPath::kInt8);
+  // Relu has an int8 lowering (q_leaky_relu) once its output has a storage type.
+  for (Tensor& t : q.tensors) {
+    t.quant.storage = DType::kInt8;
+    t.quant.scale = {0.5f};
+  }
+  lower_node(q, q.nodes[0]);
+  EXPECT_NE(q.nodes[0].call.emit({"x", ""}, {"y"}).find("q_leaky_relu<std::int8_t, std::int8_t>"),
+            std::string::npos);
+  // Exp has none: generation fails naming the path.
+  q.nodes[0].op = "Exp";
   try {
     lower_node(q, q.nodes[0]);
-    FAIL() << "no record lowers int8 yet";
+    FAIL() << "Exp has no int8 lowering";
   } catch (const GenerationError& e) {
     EXPECT_NE(std::string(e.what()).find("no int8 lowering"), std::string::npos) << e.what();
   }
