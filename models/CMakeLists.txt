@@ -74,3 +74,17 @@ if(TARGET i2xtraj_rt)
   target_include_directories(i2xtraj_rt_sizes INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
   target_link_libraries(i2xtraj_rt_sizes INTERFACE ${targets})
 endif()
+
+# The layer-by-layer float-vs-fixed report (tests/golden/): both models at the
+# card's N_max with --taps (a hook after every kernel call); nothing else links them.
+if(I2X_BUILD_TESTS)
+  i2x_generate_model(i2xtraj_rt_taps
+    ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
+    NAMESPACE i2x::models CLASS I2xTrajRtTaps EXTRA_ARGS --taps)
+  i2x_generate_model(i2xtraj_rt_fixed_taps
+    ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
+    QUANT ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/quant_params.json
+    NAMESPACE i2x::models CLASS I2xTrajRtFixedTaps EXTRA_ARGS --taps)
+endif()

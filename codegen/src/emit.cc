@@ -59,6 +59,15 @@ std::string element_literal(DType t, const uint8_t* p) {
   });
 }
 
+std::string escape_string(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out;
+}
+
 const OpRecord& op_record(const Node& n) {
   const OpRecord* r = find_op(n.op);
   if (r == nullptr) throw GenerationError("node '" + n.name + "': no record for op " + n.op);
@@ -248,7 +257,16 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
          "  // saturated at the boundary so far.\n"
          "  std::int64_t saturated_inputs() const { return saturated_inputs_; }\n";
   }
+  if (o.taps) {
+    h += "  // Debug taps (i2x-codegen --taps): after every kernel call, each output tensor:\n"
+         "  // its graph name, onnx::TensorProto dtype, data, element count and scale\n"
+         "  // (real = scale x code for integer codes; 0 for float tensors).\n"
+         "  using Tap = void (*)(void* context, const char* tensor, int dtype, const void* data,\n"
+         "                       std::size_t elements, double scale);\n"
+         "  void set_tap(Tap tap, void* context) {\n    tap_ = tap;\n    tap_context_ = context;\n  }\n";
+  }
   h += "\n private:\n";
+  if (o.taps) h += "  Tap tap_ = nullptr;\n  void* tap_context_ = nullptr;\n";
   h += "  alignas(64) unsigned char persistent_[kPersistentBytes > 0 ? kPersistentBytes : 1];\n"
        "  std::int64_t index_errors_ = 0;\n";
   if (saturations) h += "  std::int64_t saturated_inputs_ = 0;\n";
@@ -339,7 +357,20 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
 
   auto emit_node = [&](size_t index, const Node& n) {
     std::string code;
-    if (n.call.alias) return code;  // a view: no code, same bytes
+    auto taps = [&]() {
+      std::string t;
+      if (!o.taps) return t;
+      for (int id : n.outputs) {
+        if (id < 0 || plan.storage[static_cast<size_t>(id)] == Storage::kNone) continue;
+        const Tensor& x = g.at(id);
+        const bool coded = x.dtype != DType::kFloat && x.quant.scale.size() == 1;
+        t += fmt::format("  if (tap_ != nullptr) tap_(tap_context_, \"{}\", {}, {}, {}, {});\n",
+                         escape_string(x.name), static_cast<int>(x.dtype), pointer(id, false),
+                         x.elements(), coded ? fmt::format("{:a}", double{x.quant.scale[0]}) : "0.0");
+      }
+      return t;
+    };
+    if (n.call.alias) return taps();  // a view: no code, same bytes
     std::vector<std::string> in;
     std::vector<std::string> out;
     for (int id : n.inputs) in.push_back(id < 0 ? "" : pointer(id, false));
@@ -357,7 +388,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
       start = end + 1;
     }
     code += fmt::format("  I2X_OP_END({}, \"{}\", \"{}\");\n", index, n.name, n.op);
-    return code;
+    return code + taps();
   };
 
   s += fmt::format("void {}::init(const StaticInputs& in, unsigned char* scratch) {{\n",

@@ -363,22 +363,50 @@ Match match(const Graph& g, const Matcher& m, const Node& softmax) {
   return r;
 }
 
-// The additive mask bias (mask - 1) * c of the exporter, traced back through
-// views to the 0/1 mask (uint8 on the fixed-point path): q_gatv2 keeps a key
-// where it is nonzero. -1 when the bias is anything else.
+// The additive mask bias (mask - 1) * c of the exporter (c > 0), traced back
+// through views to the 0/1 mask (uint8 on the fixed-point path): q_gatv2
+// keeps a key where it is nonzero. The Sub and Mul are passed through
+// before any dtype test: on the fixed-point path (mask - 1) is itself uint8
+// (255 where the key is masked) and must not be taken for the mask. Only
+// ops that keep every element in place are passed, and the mask must hold as
+// many elements as the bias, so the bias's strides address the same
+// elements. -1 when the bias is anything else.
 int mask_of_bias(const Graph& g, int id) {
+  const int64_t elements = g.at(id).elements();
+  auto scalar = [&](int c, double want_sign) {
+    const Tensor& t = g.at(c);
+    if (!t.is_constant() || t.elements() != 1) return false;
+    // Integer codes (quantize_graph made the constant int16) times their scale.
+    const bool coded = t.dtype != DType::kFloat && t.quant.scale.size() == 1;
+    const double v = t.reals().at(0) * (coded ? static_cast<double>(t.quant.scale[0]) : 1.0);
+    return want_sign == 0.0 ? std::fabs(v - 1.0) < 1e-3 : v * want_sign > 0.0;
+  };
+  bool through_sub = false;
+  bool through_mul = false;
   for (int depth = 0; depth < 8 && id >= 0; ++depth) {
-    if (g.at(id).dtype == DType::kUint8) return id;
     const Node* p = nullptr;
     for (const Node& n : g.nodes) {
       if (std::find(n.outputs.begin(), n.outputs.end(), id) != n.outputs.end()) p = &n;
     }
-    if (p == nullptr) return -1;
-    if (p->op == "Unsqueeze" || p->op == "Reshape" || p->op == "Squeeze" || p->op == "Identity" ||
-        p->op == "Sub") {
+    if (p != nullptr && p->op == "Mul" && !through_mul && p->inputs.size() == 2) {
+      const int c = g.at(p->inputs[0]).is_constant() ? 0 : 1;
+      if (!scalar(p->inputs[static_cast<size_t>(c)], 1.0)) return -1;  // (mask - 1) * c, c > 0
+      id = p->inputs[static_cast<size_t>(1 - c)];
+      through_mul = true;
+      continue;
+    }
+    if (p != nullptr && p->op == "Sub" && !through_sub && p->inputs.size() == 2) {
+      if (!scalar(p->inputs[1], 0.0)) return -1;  // mask - 1
       id = p->inputs[0];
-    } else if (p->op == "Mul") {
-      id = g.at(p->inputs[0]).is_constant() ? p->inputs[1] : p->inputs[0];
+      through_sub = true;
+      continue;
+    }
+    if (g.at(id).dtype == DType::kUint8) {
+      return through_sub && through_mul && g.at(id).elements() == elements ? id : -1;
+    }
+    if (p == nullptr) return -1;
+    if (p->op == "Unsqueeze" || p->op == "Reshape" || p->op == "Squeeze" || p->op == "Identity") {
+      id = p->inputs[0];
     } else {
       return -1;
     }

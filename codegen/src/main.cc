@@ -192,6 +192,7 @@ int main(int argc, char** argv) {
   bool no_fuse_attention = false;
   int64_t blob_threshold = 256 * 1024;
   bool list_ops = false;
+  bool taps = false;
   std::vector<std::string> dims;
   std::string write_onnx;
   std::string quant;
@@ -217,6 +218,9 @@ int main(int argc, char** argv) {
   app.add_option("--batch", batch, "file of lines 'name model.onnx [card.json]': generate all");
   app.add_option("--shards", shards, "batch: number of shard sources")->check(CLI::Range(1, 256));
   app.add_flag("--list-ops", list_ops, "print the supported operators");
+  app.add_flag("--taps", taps,
+               "debug: the class gets set_tap(), called after every kernel call with its "
+               "outputs (the layer-by-layer float-vs-fixed report)");
   CLI11_PARSE(app, argc, argv);
   try {
     if (list_ops) {
@@ -231,6 +235,7 @@ int main(int argc, char** argv) {
     emit.name_space = name_space;
     emit.header_include = name + ".h";
     emit.blob_threshold_bytes = blob_threshold;
+    emit.taps = taps;
     emit.blob_path = fs::absolute(fs::path(out_dir) / (name + "_weights.bin")).string();
     PassOptions passes;
     passes.fuse = !no_fuse;

@@ -101,6 +101,27 @@ int int16_constant(Graph& g, int id, bool reciprocal) {
   return g.add_tensor(std::move(q));
 }
 
+// A float constant of 0s and 1s (the exporter's ones_like beside a mask) as
+// uint8 0/1 at scale 1: a mask times it stays an exact mask. -1 otherwise.
+int uint8_mask_constant(Graph& g, int id) {
+  const Tensor& c = g.at(id);
+  const std::vector<double> v = c.reals();
+  for (double x : v) {
+    if (x != 0.0 && x != 1.0) return -1;
+  }
+  Tensor q;
+  q.name = c.name + "/uint8";
+  q.dtype = DType::kUint8;
+  q.shape = c.shape;
+  q.shape_known = true;
+  q.kind = TensorKind::kConstant;
+  q.sized = c.sized;
+  q.data.resize(v.size());
+  for (size_t i = 0; i < v.size(); ++i) q.data[i] = v[i] != 0.0 ? 1 : 0;
+  set_q(q, DType::kUint8, 1.0);
+  return g.add_tensor(std::move(q));
+}
+
 bool is_view_op(const std::string& op) {
   static const std::set<std::string> v = {"Reshape", "Flatten",   "Squeeze", "Unsqueeze",
                                           "Identity", "Transpose", "Slice",   "Gather",
@@ -122,6 +143,15 @@ class Quantizer {
     boundary_outputs();
     PassStats dead;
     eliminate_dead_nodes(g_, &dead);
+    // The exporter's additive mask bias (mask - 1) * c has no uint8 value
+    // ((mask - 1) is negative): only the fused attention may read it, as its
+    // 0/1 mask (fuse_attention.cc's mask_of_bias), and it must be dead now.
+    for (const Node& n : g_.nodes) {
+      if ((n.op == "Sub" || n.op == "Add") && !n.outputs.empty() && n.outputs[0] >= 0 &&
+          g_.at(n.outputs[0]).dtype == DType::kUint8)
+        throw GenerationError("fixed point: node '" + n.name +
+                              "': a mask difference (mask - 1) is read outside a fused attention");
+    }
     for (const Node& n : g_.nodes) {
       std::string types;
       for (int id : n.outputs) {
@@ -214,6 +244,14 @@ class Quantizer {
         const Tensor& c = g_.at(n.inputs[i]);
         if (!c.is_constant() || c.dtype != DType::kFloat) continue;
         const bool recip = n.op == "Div" && i == 1;
+        const int other = n.inputs.size() == 2 ? n.inputs[1 - i] : -1;
+        if (n.op == "Mul" && other >= 0 && g_.at(other).dtype == DType::kUint8) {
+          const int m = uint8_mask_constant(g_, n.inputs[i]);
+          if (m >= 0) {
+            n.inputs[i] = m;
+            continue;
+          }
+        }
         n.inputs[i] = int16_constant(g_, n.inputs[i], recip);
         if (recip) n.op = "Mul";
       }

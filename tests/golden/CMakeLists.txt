@@ -11,3 +11,13 @@ if(TARGET i2xtraj_rt_fixed AND TARGET i2xtraj_rt)
   i2x_test(i2xtraj_rt_fixed_golden_test SOURCES i2xtraj_rt_fixed_golden_test.cc
            DEPS i2xtraj_rt i2xtraj_rt_fixed i2x_allocation_counter i2x_golden_tensors LABELS golden)
 endif()
+
+# The layer-by-layer float-vs-fixed report on the golden scenes (issue 19):
+# `i2xtraj_rt_fixed_layer_report --out FILE` writes it; ctest checks its bounds.
+if(TARGET i2xtraj_rt_fixed_taps AND TARGET i2xtraj_rt_taps)
+  add_executable(i2xtraj_rt_fixed_layer_report i2xtraj_rt_fixed_layer_report.cc)
+  target_link_libraries(i2xtraj_rt_fixed_layer_report PRIVATE i2xtraj_rt i2xtraj_rt_taps
+                        i2xtraj_rt_fixed_taps i2x_golden_tensors)
+  target_compile_definitions(i2xtraj_rt_fixed_layer_report PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  i2x_warnings(i2xtraj_rt_fixed_layer_report)
+endif()

@@ -19,6 +19,10 @@ struct EmitOptions {
   // source links in with .incbin instead of text arrays (compile time).
   int64_t blob_threshold_bytes = 256 * 1024;
   std::string blob_path;  // absolute path of that file (required above the threshold)
+  // Debug taps (--taps): after every kernel call the class calls a
+  // caller-set hook with each output tensor (name, dtype, bytes, scale), for
+  // the layer-by-layer float-vs-fixed report. Off: the code is unchanged.
+  bool taps = false;
 };
 
 struct EmittedModel {
