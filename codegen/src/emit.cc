@@ -250,7 +250,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as "
        "zeros.\n";
   const bool saturations = std::any_of(g.nodes.begin(), g.nodes.end(),
-                                      [](const Node& n) { return n.call.counts_saturations; });
+                                       [](const Node& n) { return n.call.counts_saturations; });
   h += "  std::int64_t index_errors() const { return index_errors_; }\n";
   if (saturations) {
     h += "  // Fixed point: input values (NaN, inf, beyond the calibrated range, masks not 0/1)\n"
@@ -263,7 +263,8 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
          "  // (real = scale x code for integer codes; 0 for float tensors).\n"
          "  using Tap = void (*)(void* context, const char* tensor, int dtype, const void* data,\n"
          "                       std::size_t elements, double scale);\n"
-         "  void set_tap(Tap tap, void* context) {\n    tap_ = tap;\n    tap_context_ = context;\n  }\n";
+         "  void set_tap(Tap tap, void* context) {\n    tap_ = tap;\n    tap_context_ = context;\n "
+         " }\n";
   }
   h += "\n private:\n";
   if (o.taps) h += "  Tap tap_ = nullptr;\n  void* tap_context_ = nullptr;\n";
@@ -366,7 +367,8 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
         const bool coded = x.dtype != DType::kFloat && x.quant.scale.size() == 1;
         t += fmt::format("  if (tap_ != nullptr) tap_(tap_context_, \"{}\", {}, {}, {}, {});\n",
                          escape_string(x.name), static_cast<int>(x.dtype), pointer(id, false),
-                         x.elements(), coded ? fmt::format("{:a}", double{x.quant.scale[0]}) : "0.0");
+                         x.elements(),
+                         coded ? fmt::format("{:a}", double{x.quant.scale[0]}) : "0.0");
       }
       return t;
     };

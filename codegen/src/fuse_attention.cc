@@ -17,8 +17,8 @@
 #include "i2x/codegen/ops.h"
 #include "i2x/codegen/passes.h"
 #include "i2x/codegen/quantize.h"
-#include "i2x/kernels/q_fixedpoint.h"
 #include "i2x/kernels/gatv2.h"
+#include "i2x/kernels/q_fixedpoint.h"
 
 namespace i2x::codegen {
 namespace {
@@ -459,18 +459,21 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
       fail("the score bias is neither the exporter's 0/1 mask nor a constant");
     }
   }
-  if (g.at(n.inputs[2]).dtype == DType::kFloat) n.inputs[2] = quantize_weight_int8(g, n.inputs[2], false);
+  if (g.at(n.inputs[2]).dtype == DType::kFloat)
+    n.inputs[2] = quantize_weight_int8(g, n.inputs[2], false);
   const Tensor& w = g.at(n.inputs[2]);
   // A constant row source (the exporter's value bias): int16 codes.
   for (size_t i : {size_t{3}, size_t{5}, size_t{7}, size_t{9}}) {
-    if (n.inputs[i] >= 0 && g.at(n.inputs[i]).is_constant() && g.at(n.inputs[i]).dtype == DType::kFloat)
+    if (n.inputs[i] >= 0 && g.at(n.inputs[i]).is_constant() &&
+        g.at(n.inputs[i]).dtype == DType::kFloat)
       n.inputs[i] = quantize_constant_int16(g, n.inputs[i]);
   }
   // Two key (or value) sources of int8 and int16: the int8 one widened
   // (a Cast: the same codes, the same scale), as the kernel takes one type.
   for (size_t first : {size_t{3}, size_t{7}}) {
     const size_t second = first + 2;
-    if (n.inputs[second] < 0 || g.at(n.inputs[first]).dtype == g.at(n.inputs[second]).dtype) continue;
+    if (n.inputs[second] < 0 || g.at(n.inputs[first]).dtype == g.at(n.inputs[second]).dtype)
+      continue;
     const size_t narrow = g.at(n.inputs[first]).dtype == DType::kInt8 ? first : second;
     Tensor wide = g.at(n.inputs[narrow]);
     wide.name += "/int16";
@@ -538,10 +541,15 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
     ops += fmt::format("}}, {}}}", r.values.size());
     const auto& bs = r.bias_view.stride;
     const std::string shape =
-        masked ? fmt::format("i2x::kernels::QGatv2Shape{{{}, {}, {}, {{{}, {}}}, {{{}, {}, {}}}, {{0, 0, 0, 0}}}}",
-                             b, q, e, r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2])
-               : fmt::format("i2x::kernels::QGatv2Shape{{{}, {}, {}, {{{}, {}}}, {{0, 0, 0}}, {{{}, {}, {}, {}}}}}",
-                             b, q, e, r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2], bs[3]);
+        masked ? fmt::format(
+                     "i2x::kernels::QGatv2Shape{{{}, {}, {}, {{{}, {}}}, {{{}, {}, {}}}, {{0, 0, "
+                     "0, 0}}}}",
+                     b, q, e, r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2])
+               : fmt::format(
+                     "i2x::kernels::QGatv2Shape{{{}, {}, {}, {{{}, {}}}, {{0, 0, 0}}, {{{}, {}, "
+                     "{}, {}}}}}",
+                     b, q, e, r.query_view.stride[0], r.query_view.stride[1], bs[0], bs[1], bs[2],
+                     bs[3]);
     return fmt::format(
         "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kScore[] = {{{}}};\n"
         "  index_errors_ += i2x::kernels::q_gatv2_attention<{}, {}, {}, {}, {}, {}>(\n    {},\n    "
@@ -549,10 +557,9 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
         "kScore, i2x::kernels::QSoftmax{{{}}}, {{{}, {}}}}},\n    {});\n}}",
         score_requant, d, r.heads, cq, ck, cv, co, shape, in[0], ops, in[2],
         masked ? fmt::format("reinterpret_cast<const std::uint8_t*>({})", in[1]) : "nullptr",
-        has_bias ? in[1] : "nullptr",
-        qm_literal(q_to_wide), qm_literal(k_to_wide[0]), qm_literal(k_to_wide[1]),
-        qm_literal(alpha), qm_literal(softmax), qm_literal(v_to_wide[0]), qm_literal(v_to_wide[1]),
-        out_ptr[0]);
+        has_bias ? in[1] : "nullptr", qm_literal(q_to_wide), qm_literal(k_to_wide[0]),
+        qm_literal(k_to_wide[1]), qm_literal(alpha), qm_literal(softmax), qm_literal(v_to_wide[0]),
+        qm_literal(v_to_wide[1]), out_ptr[0]);
   };
 }
 
@@ -627,7 +634,9 @@ void fuse_gatv2_attention(Graph& g, PassStats* stats) {
           "{},\n    {}, {}, {});",
           d, r.heads, shape, in[0], ops, in[2], in[1].empty() ? "nullptr" : in[1], out_ptr[0]);
     };
-    f.lower_fixed = [r, b, q, e, d](Graph& gg, Node& node) { lower_gatv2_fixed(gg, node, r, b, q, e, d); };
+    f.lower_fixed = [r, b, q, e, d](Graph& gg, Node& node) {
+      lower_gatv2_fixed(gg, node, r, b, q, e, d);
+    };
     n = std::move(f);
     ++stats->fused;
   }

@@ -4,11 +4,11 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "i2x/codegen/generate.h"
@@ -270,10 +270,12 @@ int main(int argc, char** argv) {
                             {"scratch_bytes", f.plan.scratch_bytes},
                             {"weights_blob_bytes", f.code.blob.size()},
                             {"weight_bytes", f.code.weight_bytes}};
-        r["fixed_vs_float"] = {
-            {"arena", static_cast<double>(m.plan.arena_bytes) / static_cast<double>(f.plan.arena_bytes)},
-            {"scratch", static_cast<double>(m.plan.scratch_bytes) / static_cast<double>(f.plan.scratch_bytes)},
-            {"weights", static_cast<double>(m.code.weight_bytes) / static_cast<double>(f.code.weight_bytes)}};
+        r["fixed_vs_float"] = {{"arena", static_cast<double>(m.plan.arena_bytes) /
+                                             static_cast<double>(f.plan.arena_bytes)},
+                               {"scratch", static_cast<double>(m.plan.scratch_bytes) /
+                                               static_cast<double>(f.plan.scratch_bytes)},
+                               {"weights", static_cast<double>(m.code.weight_bytes) /
+                                               static_cast<double>(f.code.weight_bytes)}};
         text = r.dump(2);
       }
       write_if_changed(report, text + "\n");

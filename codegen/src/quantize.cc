@@ -123,7 +123,7 @@ int uint8_mask_constant(Graph& g, int id) {
 }
 
 bool is_view_op(const std::string& op) {
-  static const std::set<std::string> v = {"Reshape", "Flatten",   "Squeeze", "Unsqueeze",
+  static const std::set<std::string> v = {"Reshape",  "Flatten",   "Squeeze", "Unsqueeze",
                                           "Identity", "Transpose", "Slice",   "Gather",
                                           "TopK",     "ReduceMax", "Clip",    "Expand"};
   return v.count(op) != 0;
@@ -157,7 +157,8 @@ class Quantizer {
       for (int id : n.outputs) {
         if (id >= 0) types += (types.empty() ? "" : ", ") + dtype_name(g_.at(id).dtype);
       }
-      stats_->lines.push_back(fmt::format("{} ({}{}): {}", n.name, n.op, n.in_init ? ", init" : "", types));
+      stats_->lines.push_back(
+          fmt::format("{} ({}{}): {}", n.name, n.op, n.in_init ? ", init" : "", types));
     }
   }
 
@@ -304,8 +305,8 @@ class Quantizer {
         return;
       }
     }
-    if ((n.op == "MatMul" || n.op == "I2xMatMul") && a != nullptr && has_q(*a) && n.inputs.size() >= 2 &&
-        g_.at(n.inputs[1]).dtype == DType::kInt8) {
+    if ((n.op == "MatMul" || n.op == "I2xMatMul") && a != nullptr && has_q(*a) &&
+        n.inputs.size() >= 2 && g_.at(n.inputs[1]).dtype == DType::kInt8) {
       // An int32 product the file calls an accumulator whose bias Add a fusion
       // absorbed (the attention's values + bias): int16 at the bound
       // max_j sum_k |w[k, j]| * s_w[j] * max|a| (it cannot saturate).
@@ -416,12 +417,13 @@ QuantFile load_quant_params(const std::string& path, const std::string& onnx_pat
     throw GenerationError(fmt::format("quantization parameters {}: {}", path, e.what()));
   }
   if (j.value("format", "") != "i2x-quant-params/1")
-    throw GenerationError(path + ": not a quantization-parameter file of format i2x-quant-params/1");
+    throw GenerationError(path +
+                          ": not a quantization-parameter file of format i2x-quant-params/1");
   const std::string want = j.value("onnx_sha256", "");
   if (want != onnx_sha256) {
     throw GenerationError(fmt::format(
-        "quantization parameters {} do not match {}: onnx_sha256 is {}, the file's is {} "
-        "(calibrate again: python3 -m quant.calibrate)",
+        "quantization parameters {} do not match {}: their onnx_sha256 is {}, the ONNX file's "
+        "SHA-256 is {} (calibrate again: python3 -m quant.calibrate)",
         path, onnx_path, want, onnx_sha256));
   }
   QuantFile q;

@@ -30,6 +30,17 @@ if(TARGET i2x_codegen)
   add_dependencies(codegen_generate_test codegen_test_models)
 endif()
 
+# The command line refuses a quantization-parameter file of another ONNX file:
+# the committed model's parameters with the attention test graph.
+if(TARGET i2x-codegen)
+  add_test(NAME codegen_quant_refuses_another_onnx
+           COMMAND i2x-codegen --onnx "${models}/attention.onnx" --card "${models}/attention.json"
+                   --quant "${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/quant_params.json"
+                   --out-dir "${CMAKE_CURRENT_BINARY_DIR}/quant_refused" --name refused)
+  set_tests_properties(codegen_quant_refuses_another_onnx PROPERTIES LABELS unit TIMEOUT 60
+    PASS_REGULAR_EXPRESSION "quantization parameters .* do not match .*attention.onnx: their onnx_sha256")
+endif()
+
 # The committed model at 16 agents and at the card's 256 (--dim): same outputs
 # for the present agents, one weights blob.
 foreach(n 16 256)

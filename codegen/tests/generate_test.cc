@@ -215,6 +215,34 @@ TEST(Generate, CardMustMatchTheOnnxFile) {
             std::string::npos);
 }
 
+// The fixed-point path refuses a parameter file of another ONNX file (its
+// onnx_sha256) or of another format, naming both.
+TEST(Generate, QuantParamsMustMatchTheOnnxFile) {
+  const std::string params = std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/quant_params.json";
+  auto edited = [&](const std::string& name, const std::function<void(nlohmann::json&)>& edit) {
+    nlohmann::json q = nlohmann::json::parse(std::ifstream(params));
+    edit(q);
+    const std::string path =
+        (std::filesystem::temp_directory_path() / ("i2x_codegen_quant_" + name + ".json")).string();
+    std::ofstream(path) << q.dump();
+    return path;
+  };
+  ImportOptions import;
+  import.quant_params = edited("hash", [](nlohmann::json& q) { q["onnx_sha256"] = std::string(64, 'a');
+});
+const std::string e = error_of(kRealOnnx, kRealCard, import);
+EXPECT_NE(e.find("do not match"), std::string::npos) << e;
+EXPECT_NE(e.find(std::string(64, 'a')), std::string::npos) << e;
+  import.quant_params = edited("format", [](nlohmann::json& q) { q["format"] = "i2x-quant-params/0";
+  }  // namespace
+);
+EXPECT_NE(error_of(kRealOnnx, kRealCard, import).find("i2x-quant-params/1"), std::string::npos);
+// The committed file itself matches the committed model (generation goes on
+// past the check, to the emitter's want of a blob path here).
+import.quant_params = params;
+EXPECT_EQ(error_of(kRealOnnx, kRealCard, import).find("do not match"), std::string::npos);
+}  // namespace i2x::codegen
+
 TEST(Generate, ResizesTheAgentDimension) {
   ImportOptions import;
   import.dims["N_max"] = 64;

@@ -20,4 +20,9 @@ if(TARGET i2xtraj_rt_fixed_taps AND TARGET i2xtraj_rt_taps)
                         i2xtraj_rt_fixed_taps i2x_golden_tensors)
   target_compile_definitions(i2xtraj_rt_fixed_layer_report PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(i2xtraj_rt_fixed_layer_report)
+  # The report's bounds (see the tool's header): every tensor and the outputs.
+  add_test(NAME i2xtraj_rt_fixed_layer_report
+           COMMAND i2xtraj_rt_fixed_layer_report --check
+                   --out "${CMAKE_CURRENT_BINARY_DIR}/i2xtraj_rt_fixed_layers.md")
+  set_tests_properties(i2xtraj_rt_fixed_layer_report PROPERTIES LABELS "golden;tests" TIMEOUT 300)
 endif()

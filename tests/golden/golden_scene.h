@@ -80,19 +80,27 @@ struct Result {
 // init() then run() on one scene; `Around` wraps run() (an allocation counter).
 template <class Model, class Around>
 Result run(Model& model, unsigned char* scratch, const Scene& s, Around around) {
-  model.init({.lane_attr = s.lane_attr.data(), .lane_nbr_index = s.lane_nbr_index.data(),
-              .lane_nbr_edge = s.lane_nbr_edge.data(), .lane_nbr_mask = s.lane_nbr_mask.data(),
-              .light_dir = s.light_dir.data(), .mode_bounds = s.mode_bounds.data()},
+  model.init({.lane_attr = s.lane_attr.data(),
+              .lane_nbr_index = s.lane_nbr_index.data(),
+              .lane_nbr_edge = s.lane_nbr_edge.data(),
+              .lane_nbr_mask = s.lane_nbr_mask.data(),
+              .light_dir = s.light_dir.data(),
+              .mode_bounds = s.mode_bounds.data()},
              scratch);
   Result r;
-  const typename Model::Inputs in{
-      .agent_feat = s.agent_feat.data(), .agent_mask = s.agent_mask.data(),
-      .hist_edge = s.hist_edge.data(), .agent_nbr_index = s.agent_nbr_index.data(),
-      .agent_nbr_edge = s.agent_nbr_edge.data(), .agent_nbr_mask = s.agent_nbr_mask.data(),
-      .lane_index = s.lane_index.data(), .lane_edge = s.lane_edge.data(),
-      .lane_edge_mask = s.lane_edge_mask.data(), .light_edge = s.light_edge.data(),
-      .light_time = s.light_time.data(), .light_mask = s.light_mask.data(),
-      .agent_pose = s.agent_pose.data()};
+  const typename Model::Inputs in{.agent_feat = s.agent_feat.data(),
+                                  .agent_mask = s.agent_mask.data(),
+                                  .hist_edge = s.hist_edge.data(),
+                                  .agent_nbr_index = s.agent_nbr_index.data(),
+                                  .agent_nbr_edge = s.agent_nbr_edge.data(),
+                                  .agent_nbr_mask = s.agent_nbr_mask.data(),
+                                  .lane_index = s.lane_index.data(),
+                                  .lane_edge = s.lane_edge.data(),
+                                  .lane_edge_mask = s.lane_edge_mask.data(),
+                                  .light_edge = s.light_edge.data(),
+                                  .light_time = s.light_time.data(),
+                                  .light_mask = s.light_mask.data(),
+                                  .agent_pose = s.agent_pose.data()};
   const typename Model::Outputs out{.traj_map = r.traj_map.data(),
                                     .traj_local = r.traj_local.data(),
                                     .agent_probs = r.agent_probs.data(),
@@ -102,25 +110,41 @@ Result run(Model& model, unsigned char* scratch, const Scene& s, Around around) 
   return r;
 }
 
+// The column of maneuver interval `interval` in the sorted mode order
+// (mode_order[k] is the interval of column k).
+inline size_t column(const Result& r, int64_t interval) {
+  for (size_t k = 0; k < r.mode_order.size(); ++k) {
+    if (r.mode_order[k] == interval) return k;
+  }
+  return r.mode_order.size();
+}
+
 // traj_map of one agent in maneuver-interval order (the Gather by mode_order
 // undone), so a swap of two nearly equal scene probabilities is not metres.
 inline float at(const Result& r, size_t agent, int64_t interval, size_t step, int xy) {
   constexpr size_t kSteps = static_cast<size_t>(Float::kT_f);
   constexpr size_t kModes = static_cast<size_t>(Float::kK);
-  for (size_t k = 0; k < kModes; ++k) {
-    if (r.mode_order[k] == interval) {
-      return r.traj_map[((agent * kModes + k) * kSteps + step) * 2 + static_cast<size_t>(xy)];
-    }
-  }
-  return std::numeric_limits<float>::quiet_NaN();
+  const size_t k = column(r, interval);
+  if (k >= kModes) return std::numeric_limits<float>::quiet_NaN();
+  return r.traj_map[((agent * kModes + k) * kSteps + step) * 2 + static_cast<size_t>(xy)];
 }
 
-// Fixed vs float outputs over the present agents: position error in metres
-// (every mode and step, interval order), at the last step, and the worst
-// difference of an agent's mode probability.
+// An agent's probability of one interval (agent_probs is in the sorted order too).
+inline float prob(const Result& r, size_t agent, int64_t interval) {
+  constexpr size_t kModes = static_cast<size_t>(Float::kK);
+  const size_t k = column(r, interval);
+  return k >= kModes ? std::numeric_limits<float>::quiet_NaN() : r.agent_probs[agent * kModes + k];
+}
+
+// Fixed vs float outputs over the present agents, as quant/ measures its
+// fake quantization (quant/README.md, "Output error"): position error in
+// metres over every mode and step in interval order, at the last step, the
+// worst difference of a mode probability (agent_probs, scene_probs), and the
+// scenes whose mode order differs, with the largest float gap between two
+// scene probabilities the fixed model ordered the other way.
 struct OutputError {
-  double sum = 0.0, last_sum = 0.0, worst = 0.0, worst_prob = 0.0;
-  size_t count = 0, last_count = 0;
+  double sum = 0.0, last_sum = 0.0, worst = 0.0, worst_prob = 0.0, swap_gap = 0.0;
+  size_t count = 0, last_count = 0, reordered = 0;
   void add(const Result& q, const Result& f, int agents) {
     constexpr size_t kSteps = static_cast<size_t>(Float::kT_f);
     for (size_t a = 0; a < static_cast<size_t>(agents); ++a) {
@@ -136,8 +160,23 @@ struct OutputError {
             ++last_count;
           }
         }
-        const size_t p = a * static_cast<size_t>(Float::kK) + static_cast<size_t>(k);
-        worst_prob = std::max(worst_prob, std::fabs(double{q.agent_probs[p]} - f.agent_probs[p]));
+        worst_prob = std::max(worst_prob, std::fabs(double{prob(q, a, k)} - prob(f, a, k)));
+      }
+    }
+    // scene_probs is sorted too (descending, TopK's values): per interval.
+    auto scene = [](const Result& r, int64_t interval) {
+      const size_t k = column(r, interval);
+      return k < r.scene_probs.size() ? double{r.scene_probs[k]} : std::nan("");
+    };
+    for (int64_t k = 0; k < Float::kK; ++k)
+      worst_prob = std::max(worst_prob, std::fabs(scene(q, k) - scene(f, k)));
+    if (q.mode_order != f.mode_order) ++reordered;
+    // A pair the fixed model ordered the other way: its float gap.
+    for (size_t i = 0; i < q.mode_order.size(); ++i) {
+      for (size_t j = i + 1; j < q.mode_order.size(); ++j) {
+        const double a = scene(f, q.mode_order[i]);
+        const double b = scene(f, q.mode_order[j]);
+        if (a < b) swap_gap = std::max(swap_gap, b - a);
       }
     }
   }

@@ -11,7 +11,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -19,116 +18,29 @@
 #include <string>
 #include <vector>
 
+#include "golden_scene.h"
 #include "i2x/testing/allocation_counter.h"
-#include "i2x/testing/golden_tensors.h"
-#include "i2xtraj_rt.h"
 #include "i2xtraj_rt_fixed.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-using Float = i2x::models::I2xTrajRt;
+using namespace i2x::golden;
 using Fixed = i2x::models::I2xTrajRtFixed;
-const fs::path kGolden = fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden";
 const fs::path kHash = fs::path(I2X_SOURCE_DIR) / "tests/golden/i2xtraj_rt_fixed_golden.txt";
-
-template <typename T>
-std::vector<T> load(const fs::path& dir, const std::string& name, size_t elements, int* rows = nullptr) {
-  return i2x::testing::load_golden_tensor<T>(dir, "inputs.json", name, elements, rows);
-}
-
-std::vector<fs::path> scenes() {
-  std::vector<fs::path> out;
-  for (const auto& e : fs::directory_iterator(kGolden)) {
-    if (e.is_directory()) out.push_back(e.path());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-struct Scene {
-  std::vector<float> lane_attr, lane_nbr_edge, lane_nbr_mask, light_dir, mode_bounds, agent_feat,
-      agent_mask, hist_edge, agent_nbr_edge, agent_nbr_mask, lane_edge, lane_edge_mask, light_edge,
-      light_time, light_mask, agent_pose;
-  std::vector<int64_t> lane_nbr_index, agent_nbr_index, lane_index;
-  int agents = 0;
-};
-
-Scene read_scene(const fs::path& d) {
-  Scene s;
-  s.lane_attr = load<float>(d, "lane_attr", Float::k_lane_attr_elements);
-  s.lane_nbr_index = load<int64_t>(d, "lane_nbr_index", Float::k_lane_nbr_index_elements);
-  s.lane_nbr_edge = load<float>(d, "lane_nbr_edge", Float::k_lane_nbr_edge_elements);
-  s.lane_nbr_mask = load<float>(d, "lane_nbr_mask", Float::k_lane_nbr_mask_elements);
-  s.light_dir = load<float>(d, "light_dir", Float::k_light_dir_elements);
-  s.mode_bounds = load<float>(d, "mode_bounds", Float::k_mode_bounds_elements);
-  s.agent_feat = load<float>(d, "agent_feat", Float::k_agent_feat_elements);
-  s.agent_mask = load<float>(d, "agent_mask", Float::k_agent_mask_elements);
-  s.hist_edge = load<float>(d, "hist_edge", Float::k_hist_edge_elements);
-  s.agent_nbr_index = load<int64_t>(d, "agent_nbr_index", Float::k_agent_nbr_index_elements);
-  s.agent_nbr_edge = load<float>(d, "agent_nbr_edge", Float::k_agent_nbr_edge_elements);
-  s.agent_nbr_mask = load<float>(d, "agent_nbr_mask", Float::k_agent_nbr_mask_elements);
-  s.lane_index = load<int64_t>(d, "lane_index", Float::k_lane_index_elements);
-  s.lane_edge = load<float>(d, "lane_edge", Float::k_lane_edge_elements);
-  s.lane_edge_mask = load<float>(d, "lane_edge_mask", Float::k_lane_edge_mask_elements);
-  s.light_edge = load<float>(d, "light_edge", Float::k_light_edge_elements);
-  s.light_time = load<float>(d, "light_time", Float::k_light_time_elements);
-  s.light_mask = load<float>(d, "light_mask", Float::k_light_mask_elements);
-  s.agent_pose = load<float>(d, "agent_pose", Float::k_agent_pose_elements, &s.agents);
-  return s;
-}
-
-struct Result {
-  std::vector<float> traj_map = std::vector<float>(Float::k_traj_map_elements);
-  std::vector<float> traj_local = std::vector<float>(Float::k_traj_local_elements);
-  std::vector<float> agent_probs = std::vector<float>(Float::k_agent_probs_elements);
-  std::vector<float> scene_probs = std::vector<float>(Float::k_scene_probs_elements);
-  std::vector<int64_t> mode_order = std::vector<int64_t>(Float::k_mode_order_elements);
-  uint64_t allocations = 0;
-};
 
 template <class Model>
 Result run(Model& model, typename Model::Workspace& scratch, const Scene& s) {
-  model.init({.lane_attr = s.lane_attr.data(), .lane_nbr_index = s.lane_nbr_index.data(),
-              .lane_nbr_edge = s.lane_nbr_edge.data(), .lane_nbr_mask = s.lane_nbr_mask.data(),
-              .light_dir = s.light_dir.data(), .mode_bounds = s.mode_bounds.data()},
-             scratch.bytes);
-  Result r;
-  const typename Model::Inputs in{
-      .agent_feat = s.agent_feat.data(), .agent_mask = s.agent_mask.data(),
-      .hist_edge = s.hist_edge.data(), .agent_nbr_index = s.agent_nbr_index.data(),
-      .agent_nbr_edge = s.agent_nbr_edge.data(), .agent_nbr_mask = s.agent_nbr_mask.data(),
-      .lane_index = s.lane_index.data(), .lane_edge = s.lane_edge.data(),
-      .lane_edge_mask = s.lane_edge_mask.data(), .light_edge = s.light_edge.data(),
-      .light_time = s.light_time.data(), .light_mask = s.light_mask.data(),
-      .agent_pose = s.agent_pose.data()};
-  const typename Model::Outputs out{.traj_map = r.traj_map.data(),
-                                    .traj_local = r.traj_local.data(),
-                                    .agent_probs = r.agent_probs.data(),
-                                    .scene_probs = r.scene_probs.data(),
-                                    .mode_order = r.mode_order.data()};
-  i2x::testing::CountAllocations scope;
-  model.run(in, out, scratch.bytes);
-  r.allocations = scope.count();
-  return r;
+  return i2x::golden::run(model, scratch.bytes, s, [](auto&& f) {
+    i2x::testing::CountAllocations scope;
+    f();
+    return scope.count();
+  });
 }
 
 void fnv1a(uint64_t* h, const void* data, size_t bytes) {
   const auto* p = static_cast<const unsigned char*>(data);
   for (size_t i = 0; i < bytes; ++i) *h = (*h ^ p[i]) * 1099511628211ull;
-}
-
-// traj_map of one agent in maneuver-interval order (the Gather by mode_order
-// undone), so a swap of two nearly equal scene probabilities is not metres.
-float at(const Result& r, size_t agent, int64_t interval, size_t step, int xy) {
-  constexpr size_t kSteps = static_cast<size_t>(Float::kT_f);
-  for (int64_t k = 0; k < Float::kK; ++k) {
-    if (r.mode_order[static_cast<size_t>(k)] == interval) {
-      return r.traj_map[((agent * static_cast<size_t>(Float::kK) + static_cast<size_t>(k)) * kSteps + step) * 2 +
-                        static_cast<size_t>(xy)];
-    }
-  }
-  return std::numeric_limits<float>::quiet_NaN();
 }
 
 TEST(I2xTrajRtFixedGolden, SameBytesEverywhereWithinBoundsOfFloatNoAllocation) {
@@ -139,8 +51,7 @@ TEST(I2xTrajRtFixedGolden, SameBytesEverywhereWithinBoundsOfFloatNoAllocation) {
   auto flt = std::make_unique<Float>();
   auto float_scratch = std::make_unique<Float::Workspace>();
   uint64_t hash = 1469598103934665603ull;
-  double sum = 0.0, last_sum = 0.0, worst = 0.0, worst_prob = 0.0;
-  size_t count = 0, last_count = 0;
+  OutputError error;
   for (const fs::path& dir : dirs) {
     SCOPED_TRACE(dir.filename().string());
     const Scene s = read_scene(dir);
@@ -154,40 +65,21 @@ TEST(I2xTrajRtFixedGolden, SameBytesEverywhereWithinBoundsOfFloatNoAllocation) {
     fnv1a(&hash, q.agent_probs.data(), q.agent_probs.size() * sizeof(float));
     fnv1a(&hash, q.scene_probs.data(), q.scene_probs.size() * sizeof(float));
     fnv1a(&hash, q.mode_order.data(), q.mode_order.size() * sizeof(int64_t));
-    constexpr size_t kSteps = static_cast<size_t>(Float::kT_f);
-    for (size_t a = 0; a < static_cast<size_t>(s.agents); ++a) {
-      for (int64_t k = 0; k < Float::kK; ++k) {
-        for (size_t t = 0; t < kSteps; ++t) {
-          const double e = std::hypot(at(q, a, k, t, 0) - at(f, a, k, t, 0), at(q, a, k, t, 1) - at(f, a, k, t, 1));
-          sum += e;
-          ++count;
-          worst = std::max(worst, e);
-          if (t + 1 == kSteps) {
-            last_sum += e;
-            ++last_count;
-          }
-        }
-        const size_t p = a * static_cast<size_t>(Float::kK) + static_cast<size_t>(k);
-        worst_prob = std::max(worst_prob, std::fabs(double{q.agent_probs[p]} - f.agent_probs[p]));
-      }
-    }
+    error.add(q, f, s.agents);
   }
-  const double mean = sum / static_cast<double>(count);
-  const double last = last_sum / static_cast<double>(last_count);
-  std::printf("fixed vs float on %zu golden scenes: mean %.4f m, last step %.4f m, worst %.3f m, "
-              "worst agent probability %.4f; output hash %016llx\n",
-              dirs.size(), mean, last, worst, worst_prob, static_cast<unsigned long long>(hash));
+  std::printf(
+      "fixed vs float on %zu golden scenes: mean %.4f m, last step %.4f m, worst %.3f m, "
+      "worst mode probability %.4f (mode order differs in %zu scenes, float gap <= %.4f); "
+      "output hash %016llx\n",
+      dirs.size(), error.mean(), error.last(), error.worst, error.worst_prob, error.reordered,
+      error.swap_gap, static_cast<unsigned long long>(hash));
   // Bounds: twice the fake-quantized model's golden numbers of
   // quant_report.md (2.8 cm mean, 5.4 cm last step) and the calibration's
-  // probability budget (0.05). KNOWN FAILING (issue 19 item 3, open): the
-  // generated integer model measures 4.06 m mean, 8.22 m last step, 0.998
-  // probability here, a lowering bug still to find; I2X_FIXED_ACCURACY=1 turns
-  // the check on (ctest -R i2xtraj_rt_fixed_accuracy).
-  if (std::getenv("I2X_FIXED_ACCURACY") != nullptr) {
-    EXPECT_LE(mean, 0.056);
-    EXPECT_LE(last, 0.108);
-    EXPECT_LE(worst_prob, 0.05);
-  }
+  // probability budget (0.05); measured 2.85 cm, 5.49 cm, 0.023
+  // (tests/golden/i2xtraj_rt_fixed_layers.md).
+  EXPECT_LE(error.mean(), 0.056);
+  EXPECT_LE(error.last(), 0.108);
+  EXPECT_LE(error.worst_prob, 0.05);
   std::ifstream want_file(kHash);
   std::string want;
   want_file >> want;
