@@ -16,6 +16,11 @@ if(TARGET i2xtraj_rt_sizes)
                         i2xtraj_rt_sizes)
   target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   i2x_warnings(i2xtraj_rt_bench)
+  # The fixed-point model at the same sizes, beside the float one (issue 19).
+  if(TARGET i2xtraj_rt_fixed_sizes)
+    target_link_libraries(i2xtraj_rt_bench PRIVATE i2xtraj_rt_fixed_sizes)
+    target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_BENCH_FIXED=1)
+  endif()
 
   # The N = 256 source built once more, with the per-op timing hook.
   set(gen "${CMAKE_BINARY_DIR}/models/i2xtraj_rt_generated")

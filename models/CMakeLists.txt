@@ -42,6 +42,7 @@ set(I2X_MODEL_SIZE_TARGETS ${targets} CACHE INTERNAL "")
 # init()/run() API, its own kScratchBytes (smaller: a workspace for the float
 # sizes serves it too).
 set(fixed_targets "")
+set(fixed_classes "")
 foreach(n ${I2X_MODEL_SIZES})
   if(n EQUAL I2X_MODEL_CARD_N_MAX)
     set(t i2xtraj_rt_fixed)
@@ -58,6 +59,7 @@ foreach(n ${I2X_MODEL_SIZES})
     QUANT ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/quant_params.json
     NAMESPACE i2x::models CLASS ${c} ${dims})
   list(APPEND fixed_targets ${t})
+  list(APPEND fixed_classes ${c})
 endforeach()
 set(I2X_MODEL_FIXED_TARGETS ${fixed_targets} CACHE INTERNAL "")
 
@@ -73,6 +75,20 @@ if(TARGET i2xtraj_rt)
   add_library(i2xtraj_rt_sizes INTERFACE)
   target_include_directories(i2xtraj_rt_sizes INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
   target_link_libraries(i2xtraj_rt_sizes INTERFACE ${targets})
+endif()
+# i2xtraj_rt_fixed_sizes.h: the same for the fixed-point model (benchmarks).
+if(TARGET i2xtraj_rt_fixed)
+  set(I2X_MODEL_FIXED_INCLUDES "")
+  foreach(t ${fixed_targets})
+    string(APPEND I2X_MODEL_FIXED_INCLUDES "#include \"${t}.h\"\n")
+  endforeach()
+  list(JOIN fixed_classes ", " I2X_MODEL_FIXED_CLASSES)
+  list(JOIN I2X_MODEL_SIZES ", " I2X_MODEL_SIZE_LIST)
+  configure_file(i2xtraj_rt_fixed_sizes.h.in
+                 "${CMAKE_CURRENT_BINARY_DIR}/include/i2xtraj_rt_fixed_sizes.h")
+  add_library(i2xtraj_rt_fixed_sizes INTERFACE)
+  target_include_directories(i2xtraj_rt_fixed_sizes INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
+  target_link_libraries(i2xtraj_rt_fixed_sizes INTERFACE ${fixed_targets})
 endif()
 
 # The layer-by-layer float-vs-fixed report (tests/golden/): both models at the
