@@ -32,6 +32,21 @@ if(TARGET i2xtraj_rt_sizes)
   target_compile_definitions(i2xtraj_rt_profile PRIVATE I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(i2xtraj_rt_profile i2xtraj_rt)
   i2x_warnings(i2xtraj_rt_profile)
+
+  # The same for the fixed-point model at N = 256.
+  if(TARGET i2xtraj_rt_fixed)
+    set(fgen "${CMAKE_BINARY_DIR}/models/i2xtraj_rt_fixed_generated")
+    add_executable(i2xtraj_rt_fixed_profile i2xtraj_rt_profile.cc "${fgen}/i2xtraj_rt_fixed.cc")
+    target_include_directories(i2xtraj_rt_fixed_profile PRIVATE "${fgen}" "${gen}"
+                               "${CMAKE_CURRENT_SOURCE_DIR}")
+    target_compile_options(i2xtraj_rt_fixed_profile PRIVATE
+                           -include "${CMAKE_CURRENT_SOURCE_DIR}/op_profile.h")
+    target_link_libraries(i2xtraj_rt_fixed_profile PRIVATE i2x_kernels i2x_golden_tensors)
+    target_compile_definitions(i2xtraj_rt_fixed_profile PRIVATE
+                               I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}" I2X_PROFILE_FIXED=1)
+    add_dependencies(i2xtraj_rt_fixed_profile i2xtraj_rt_fixed i2xtraj_rt)
+    i2x_warnings(i2xtraj_rt_fixed_profile)
+  endif()
 endif()
 
 # The runtime's cycle stage by stage (track ingest, scene build, model, encode).

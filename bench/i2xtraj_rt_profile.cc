@@ -13,12 +13,20 @@
 #include <string>
 #include <vector>
 
+#if I2X_PROFILE_FIXED  // i2xtraj_rt_fixed_profile: the fixed-point model's source
+#include "i2xtraj_rt_fixed.h"
+#else
 #include "i2xtraj_rt.h"
+#endif
 #include "i2xtraj_scene.h"
 #include "op_profile.h"
 
 int main(int argc, char** argv) {
+#if I2X_PROFILE_FIXED
+  using Model = i2x::models::I2xTrajRtFixed;
+#else
   using Model = i2x::models::I2xTrajRt;
+#endif
   int runs = 20;
   std::string json_path;
   for (int i = 1; i < argc; ++i) {
