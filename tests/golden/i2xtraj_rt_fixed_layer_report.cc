@@ -5,10 +5,11 @@
 // storage, scale, range (max |float|), the max and mean absolute error in
 // real units and relative to the range, and the mean error in steps of its
 // own scale (LSB). The first tensor whose error leaves quantization noise
-// (max error beyond kDivergedFraction of its range) is named: the lowering to
-// look at.
+// (max error beyond kDivergedFraction or mean error beyond kMeanFraction of
+// its range) is named: the lowering to look at.
 //
-//   i2xtraj_rt_fixed_layer_report --out report.md [--check]
+//   i2xtraj_rt_fixed_layer_report --out tests/golden/i2xtraj_rt_fixed_layers.md [--check]
+// (the committed report; regenerate it when the model or its parameters change)
 // --check: exit 1 when the outputs or any tensor exceed the bounds below.
 #include <cinttypes>
 #include <cmath>
