@@ -147,5 +147,26 @@ TEST(QGemm, ExtremeSumsAtTheLargestKSaturateAtBothEnds) {
   c.check();
 }
 
+// Beyond kQGemmMaxK the sums leave int32 (the reference accumulates in int64
+// then saturates); N across several column blocks and a tail.
+TEST(QGemm, SumsBeyondTheLargestKAndWideRowsMatchTheReference) {
+  const int64_t k = 2 * kQGemmMaxK<int16_t> + 3;
+  const int64_t n = 2 * kQGemmColumnBlock + 5;
+  GemmCase<int16_t, int16_t> c;
+  c.p = {3, n, k, k, n, n + 1};
+  std::mt19937 rng(25);
+  std::uniform_int_distribution<int> a16(-32767, 32767), b8(-127, 127);
+  c.a.resize(static_cast<size_t>(3 * k));
+  for (size_t q = 0; q < c.a.size(); ++q)
+    c.a[q] = static_cast<int16_t>(q < static_cast<size_t>(k) ? 32767 : a16(rng));
+  c.b.resize(static_cast<size_t>(k * n));
+  for (size_t q = 0; q < c.b.size(); ++q)
+    c.b[q] = static_cast<int8_t>(q % static_cast<size_t>(n) == 0 ? 127 : b8(rng));
+  c.requant.assign(static_cast<size_t>(n), quantize_multiplier(1.0 / 65536));
+  c.e.requant = c.requant.data();
+  c.e.requant_stride = 1;
+  c.check();  // row 0, column 0: 32767 * 127 * k > INT32_MAX, saturated as the reference
+}
+
 }  // namespace
 }  // namespace i2x::kernels

@@ -54,17 +54,40 @@ inline TC q_gemm_epilogue(int64_t sum, int64_t i, int64_t j, const QGemmEpilogue
   return saturate_symmetric<TC>(y);
 }
 
-// C = act(A * B + bias) requantized, as above; every sum is exact (int64
-// here, and within int32 for k <= kQGemmMaxK<TA>), so any summation order,
-// blocking or SIMD split of K gives the same bits. M, N or K may be 0.
+// Columns of C per accumulator block (a stack array of that many sums).
+inline constexpr int64_t kQGemmColumnBlock = 64;
+
+// One row of C over columns [j0, j0 + nb), nb <= kQGemmColumnBlock: the sums accumulated along K
+// with B's rows read contiguously (the compiler vectorises the inner loop), in Acc (int32 where k
+// <= kQGemmMaxK<TA>: exact; int64 beyond).
+template <class Acc, class TA, class TC>
+void q_gemm_row_block(int64_t i, int64_t j0, int64_t nb, int64_t k, const TA* a_row,
+                      const int8_t* b, int64_t ldb, TC* c_row, const QGemmEpilogue& e) {
+  Acc acc[kQGemmColumnBlock] = {};
+  for (int64_t p = 0; p < k; ++p) {
+    const Acc av = a_row[p];
+    const int8_t* b_row = b + p * ldb + j0;
+    for (int64_t jj = 0; jj < nb; ++jj) acc[jj] += av * Acc{b_row[jj]};
+  }
+  for (int64_t jj = 0; jj < nb; ++jj)
+    c_row[j0 + jj] = q_gemm_epilogue<TC>(int64_t{acc[jj]}, i, j0 + jj, e);
+}
+
+// C = act(A * B + bias) requantized, as above; every sum is exact (int32 for
+// k <= kQGemmMaxK<TA>, int64 beyond), so any summation order, blocking or
+// SIMD split of K gives the same bits. M, N or K may be 0.
 template <class TA, class TC>
 void q_gemm(int64_t m, int64_t n, int64_t k, const TA* a, int64_t lda, const int8_t* b, int64_t ldb,
             TC* c, int64_t ldc, const QGemmEpilogue& e) {
+  constexpr int64_t kBlock = kQGemmColumnBlock;
   for (int64_t i = 0; i < m; ++i) {
-    for (int64_t j = 0; j < n; ++j) {
-      int64_t sum = 0;
-      for (int64_t p = 0; p < k; ++p) sum += int32_t{a[i * lda + p]} * int32_t{b[p * ldb + j]};
-      c[i * ldc + j] = q_gemm_epilogue<TC>(sum, i, j, e);
+    for (int64_t j0 = 0; j0 < n; j0 += kBlock) {
+      const int64_t nb = n - j0 < kBlock ? n - j0 : kBlock;
+      if (k <= kQGemmMaxK<TA>) {
+        q_gemm_row_block<int32_t>(i, j0, nb, k, a + i * lda, b, ldb, c + i * ldc, e);
+      } else {
+        q_gemm_row_block<int64_t>(i, j0, nb, k, a + i * lda, b, ldb, c + i * ldc, e);
+      }
     }
   }
 }
