@@ -8,8 +8,8 @@ endif()
 # The fixed-point model (issue 19): the same output bytes on every target, within
 # bounds of the float model, no allocation in run(), bad input counted.
 if(TARGET i2xtraj_rt_fixed AND TARGET i2xtraj_rt)
-  # The scalar reference kernels at N = 256 under qemu: ~180 s wall on this
-  # shared host (qemu-aarch64), more under qemu-arm at load; 20 s natively.
+  # The scalar reference kernels at N = 256 under qemu: 110 s wall on this
+  # shared host (qemu-aarch64), more under qemu-arm at load; 5 s natively.
   i2x_test(i2xtraj_rt_fixed_golden_test SOURCES i2xtraj_rt_fixed_golden_test.cc
            DEPS i2xtraj_rt i2xtraj_rt_fixed i2x_allocation_counter i2x_golden_tensors LABELS golden
            TIMEOUT 900)
