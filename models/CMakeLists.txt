@@ -36,6 +36,33 @@ foreach(n ${I2X_MODEL_SIZES})
 endforeach()
 set(I2X_MODEL_SIZE_TARGETS ${targets} CACHE INTERNAL "")
 
+# The fixed-point model (issue 19) from the same ONNX file and quant/'s
+# parameter file, at every size the float one has: i2xtraj_rt_fixed
+# (I2xTrajRtFixed) at the card's N_max, i2xtraj_rt_fixed_n<N> otherwise. Same
+# init()/run() API, its own kScratchBytes (smaller: a workspace for the float
+# sizes serves it too).
+set(fixed_targets "")
+set(fixed_classes "")
+foreach(n ${I2X_MODEL_SIZES})
+  if(n EQUAL I2X_MODEL_CARD_N_MAX)
+    set(t i2xtraj_rt_fixed)
+    set(c I2xTrajRtFixed)
+    set(dims "")
+  else()
+    set(t i2xtraj_rt_fixed_n${n})
+    set(c I2xTrajRtFixedN${n})
+    set(dims DIMS N_max=${n})
+  endif()
+  i2x_generate_model(${t}
+    ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
+    QUANT ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/quant_params.json
+    NAMESPACE i2x::models CLASS ${c} ${dims})
+  list(APPEND fixed_targets ${t})
+  list(APPEND fixed_classes ${c})
+endforeach()
+set(I2X_MODEL_FIXED_TARGETS ${fixed_targets} CACHE INTERNAL "")
+
 # i2xtraj_rt_sizes.h: the board's sizes, ascending, for GeneratedModelPredictor<...>.
 if(TARGET i2xtraj_rt)
   set(I2X_MODEL_INCLUDES "")
@@ -48,4 +75,32 @@ if(TARGET i2xtraj_rt)
   add_library(i2xtraj_rt_sizes INTERFACE)
   target_include_directories(i2xtraj_rt_sizes INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
   target_link_libraries(i2xtraj_rt_sizes INTERFACE ${targets})
+endif()
+# i2xtraj_rt_fixed_sizes.h: the same for the fixed-point model (benchmarks).
+if(TARGET i2xtraj_rt_fixed)
+  set(I2X_MODEL_FIXED_INCLUDES "")
+  foreach(t ${fixed_targets})
+    string(APPEND I2X_MODEL_FIXED_INCLUDES "#include \"${t}.h\"\n")
+  endforeach()
+  list(JOIN fixed_classes ", " I2X_MODEL_FIXED_CLASSES)
+  list(JOIN I2X_MODEL_SIZES ", " I2X_MODEL_SIZE_LIST)
+  configure_file(i2xtraj_rt_fixed_sizes.h.in
+                 "${CMAKE_CURRENT_BINARY_DIR}/include/i2xtraj_rt_fixed_sizes.h")
+  add_library(i2xtraj_rt_fixed_sizes INTERFACE)
+  target_include_directories(i2xtraj_rt_fixed_sizes INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
+  target_link_libraries(i2xtraj_rt_fixed_sizes INTERFACE ${fixed_targets})
+endif()
+
+# The layer-by-layer float-vs-fixed report (tests/golden/): both models at the
+# card's N_max with --taps (a hook after every kernel call); nothing else links them.
+if(I2X_BUILD_TESTS)
+  i2x_generate_model(i2xtraj_rt_taps
+    ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
+    NAMESPACE i2x::models CLASS I2xTrajRtTaps EXTRA_ARGS --taps)
+  i2x_generate_model(i2xtraj_rt_fixed_taps
+    ONNX ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/i2xtraj_rt.onnx
+    CARD ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/model_card.json
+    QUANT ${CMAKE_CURRENT_SOURCE_DIR}/i2xtraj-rt/quant_params.json
+    NAMESPACE i2x::models CLASS I2xTrajRtFixedTaps EXTRA_ARGS --taps)
 endif()

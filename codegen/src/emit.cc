@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstring>
 #include <set>
@@ -56,6 +57,15 @@ std::string element_literal(DType t, const uint8_t* p) {
       return fmt::format("{}u", static_cast<unsigned long long>(value));
     }
   });
+}
+
+std::string escape_string(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out;
 }
 
 const OpRecord& op_record(const Node& n) {
@@ -239,9 +249,29 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   h += "  void run(const Inputs& in, const Outputs& out, unsigned char* scratch);\n";
   h += "  // Indices (Gather, GatherElements) found out of range so far; their slots read as "
        "zeros.\n";
-  h += "  std::int64_t index_errors() const { return index_errors_; }\n\n private:\n";
+  const bool saturations = std::any_of(g.nodes.begin(), g.nodes.end(),
+                                       [](const Node& n) { return n.call.counts_saturations; });
+  h += "  std::int64_t index_errors() const { return index_errors_; }\n";
+  if (saturations) {
+    h += "  // Fixed point: input values (NaN, inf, beyond the calibrated range, masks not 0/1)\n"
+         "  // saturated at the boundary so far.\n"
+         "  std::int64_t saturated_inputs() const { return saturated_inputs_; }\n";
+  }
+  if (o.taps) {
+    h += "  // Debug taps (i2x-codegen --taps): after every kernel call, each output tensor:\n"
+         "  // its graph name, onnx::TensorProto dtype, data, element count and scale\n"
+         "  // (real = scale x code for integer codes; 0 for float tensors).\n"
+         "  using Tap = void (*)(void* context, const char* tensor, int dtype, const void* data,\n"
+         "                       std::size_t elements, double scale);\n"
+         "  void set_tap(Tap tap, void* context) {\n    tap_ = tap;\n    tap_context_ = context;\n "
+         " }\n";
+  }
+  h += "\n private:\n";
+  if (o.taps) h += "  Tap tap_ = nullptr;\n  void* tap_context_ = nullptr;\n";
   h += "  alignas(64) unsigned char persistent_[kPersistentBytes > 0 ? kPersistentBytes : 1];\n"
-       "  std::int64_t index_errors_ = 0;\n};\n\n";
+       "  std::int64_t index_errors_ = 0;\n";
+  if (saturations) h += "  std::int64_t saturated_inputs_ = 0;\n";
+  h += "};\n\n";
   h += fmt::format("}}  // namespace {}\n", o.name_space);
 
   std::string s;
@@ -253,6 +283,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (const Node& n : g.nodes) {
     if (n.call.alias) continue;
     for (const std::string& k : op_record(n).headers) headers.insert(k);
+    for (const std::string& k : n.call.headers) headers.insert(k);
   }
   for (const std::string& k : headers) s += fmt::format("#include \"i2x/kernels/{}.h\"\n", k);
   s += "\n// A per-op timing hook: define both to time each kernel call.\n";
@@ -263,6 +294,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   for (const auto& [dtype, bytes] : pool.bytes)
     constant_bytes += static_cast<int64_t>(bytes.size());
   EmittedModel result;
+  result.weight_bytes = weight_bytes;
   if (constant_bytes > o.blob_threshold_bytes && !pool.bytes.empty()) {
     if (o.blob_path.empty())
       throw GenerationError("constants exceed the text threshold: give a blob path");
@@ -326,13 +358,28 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
 
   auto emit_node = [&](size_t index, const Node& n) {
     std::string code;
-    if (n.call.alias) return code;  // a view: no code, same bytes
+    auto taps = [&]() {
+      std::string t;
+      if (!o.taps) return t;
+      for (int id : n.outputs) {
+        if (id < 0 || plan.storage[static_cast<size_t>(id)] == Storage::kNone) continue;
+        const Tensor& x = g.at(id);
+        const bool coded = x.dtype != DType::kFloat && x.quant.scale.size() == 1;
+        t += fmt::format("  if (tap_ != nullptr) tap_(tap_context_, \"{}\", {}, {}, {}, {});\n",
+                         escape_string(x.name), static_cast<int>(x.dtype), pointer(id, false),
+                         x.elements(),
+                         coded ? fmt::format("{:a}", double{x.quant.scale[0]}) : "0.0");
+      }
+      return t;
+    };
+    if (n.call.alias) return taps();  // a view: no code, same bytes
     std::vector<std::string> in;
     std::vector<std::string> out;
     for (int id : n.inputs) in.push_back(id < 0 ? "" : pointer(id, false));
     for (int id : n.outputs) out.push_back(id < 0 ? "" : pointer(id, true));
     std::string call = n.call.emit(in, out);
     if (n.call.counts_index_errors) call = "index_errors_ += " + call + ";";
+    if (n.call.counts_saturations) call = "saturated_inputs_ += " + call + ";";
     code += fmt::format("  // {} ({}) -> {}\n", n.name, n.op, tensor_comment(g.at(n.outputs[0])));
     code += fmt::format("  I2X_OP_BEGIN({}, \"{}\", \"{}\");\n", index, n.name, n.op);
     size_t start = 0;
@@ -343,7 +390,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
       start = end + 1;
     }
     code += fmt::format("  I2X_OP_END({}, \"{}\", \"{}\");\n", index, n.name, n.op);
-    return code;
+    return code + taps();
   };
 
   s += fmt::format("void {}::init(const StaticInputs& in, unsigned char* scratch) {{\n",

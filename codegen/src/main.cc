@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "i2x/codegen/generate.h"
@@ -191,8 +192,13 @@ int main(int argc, char** argv) {
   bool no_fuse_attention = false;
   int64_t blob_threshold = 256 * 1024;
   bool list_ops = false;
+  bool taps = false;
   std::vector<std::string> dims;
   std::string write_onnx;
+  std::string quant;
+  app.add_option("--quant", quant,
+                 "quant/'s parameter file (quant_params.json): generate the fixed-point model; "
+                 "refused when its onnx_sha256 is not the ONNX file's");
   app.add_option("--onnx", onnx, "ONNX model");
   app.add_option("--card", card, "model card JSON (static inputs, shapes, sizes)");
   app.add_option("--out-dir", out_dir, "where <name>.h and <name>.cc go");
@@ -212,6 +218,9 @@ int main(int argc, char** argv) {
   app.add_option("--batch", batch, "file of lines 'name model.onnx [card.json]': generate all");
   app.add_option("--shards", shards, "batch: number of shard sources")->check(CLI::Range(1, 256));
   app.add_flag("--list-ops", list_ops, "print the supported operators");
+  app.add_flag("--taps", taps,
+               "debug: the class gets set_tap(), called after every kernel call with its "
+               "outputs (the layer-by-layer float-vs-fixed report)");
   CLI11_PARSE(app, argc, argv);
   try {
     if (list_ops) {
@@ -226,12 +235,14 @@ int main(int argc, char** argv) {
     emit.name_space = name_space;
     emit.header_include = name + ".h";
     emit.blob_threshold_bytes = blob_threshold;
+    emit.taps = taps;
     emit.blob_path = fs::absolute(fs::path(out_dir) / (name + "_weights.bin")).string();
     PassOptions passes;
     passes.fuse = !no_fuse;
     passes.fuse_attention = !no_fuse_attention;
     ImportOptions import;
     import.write_onnx = write_onnx;
+    import.quant_params = quant;
     for (const std::string& d : dims) {
       const size_t eq = d.find('=');
       if (eq == std::string::npos || eq == 0)
@@ -245,7 +256,30 @@ int main(int argc, char** argv) {
     if (!m.code.blob.empty()) {
       write_if_changed(emit.blob_path, std::string(m.code.blob.begin(), m.code.blob.end()));
     }
-    if (!report.empty()) write_if_changed(report, report_json(m) + "\n");
+    if (!report.empty()) {
+      std::string text = report_json(m);
+      if (m.fixed_point) {  // beside the float model of the same ONNX file and sizes
+        ImportOptions float_import = import;
+        float_import.quant_params.clear();
+        float_import.write_onnx.clear();
+        EmitOptions float_emit = emit;
+        const Generated f = generate(onnx, card, passes, float_emit, float_import);
+        auto r = nlohmann::json::parse(text);
+        r["float_model"] = {{"arena_bytes", f.plan.arena_bytes},
+                            {"persistent_bytes", f.plan.persistent_bytes},
+                            {"scratch_bytes", f.plan.scratch_bytes},
+                            {"weights_blob_bytes", f.code.blob.size()},
+                            {"weight_bytes", f.code.weight_bytes}};
+        r["fixed_vs_float"] = {{"arena", static_cast<double>(m.plan.arena_bytes) /
+                                             static_cast<double>(f.plan.arena_bytes)},
+                               {"scratch", static_cast<double>(m.plan.scratch_bytes) /
+                                               static_cast<double>(f.plan.scratch_bytes)},
+                               {"weights", static_cast<double>(m.code.weight_bytes) /
+                                               static_cast<double>(f.code.weight_bytes)}};
+        text = r.dump(2);
+      }
+      write_if_changed(report, text + "\n");
+    }
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::cout << fmt::format(
