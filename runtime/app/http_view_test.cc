@@ -59,6 +59,9 @@ TEST(TripleBuffer, ConcurrentReaderSeesCyclesInOrderAndWhole) {
   uint64_t last = 0, torn = 0, backwards = 0;
   while (last < kCycles) {
     const ViewFrame& f = buffer.read();
+    // The reader gives way between reads, as the endpoint's threads do (under
+    // qemu-user a reader that never yields can starve the writer for minutes).
+    std::this_thread::yield();
     if (!f.any) continue;
     torn += f.time_ms != f.cycle * 100;
     backwards += f.cycle < last;

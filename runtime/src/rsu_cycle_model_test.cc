@@ -107,6 +107,10 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
 // clock (1.5 ms a model run, the host's median): one 150 ms stall in cycle 300's
 // model run costs at most 3 of the demo's 601 model cycles.
 TEST(RsuCycleWithModel, OneStallOf150MsOnTheDemoCostsAtMostThreeModelCycles) {
+#ifdef I2X_CROSS_TEST_BUILD
+  GTEST_SKIP() << "the deadline policy is target-independent code on a manual clock; its 601 "
+                  "model runs take minutes under qemu, so the host build runs it";
+#endif
   std::string error;
   ModelCard card;
   ASSERT_TRUE(

@@ -59,7 +59,7 @@ cp "$rsu" "$payload/i2x-rsu"
 # OpenSSL and zlib) travels in the payload's lib/. A cross binary has none
 # (ldd cannot read it: nothing to copy).
 mkdir -p "$payload/lib"
-ldd "$rsu" 2>/dev/null | awk '$2 == "=>" && $3 ~ /^\// {print $3}' | while read -r lib; do
+{ ldd "$rsu" 2>/dev/null || true; } | awk '$2 == "=>" && $3 ~ /^\// {print $3}' | while read -r lib; do
   case "$(basename "$lib")" in
     libc.so*|libm.so*|libpthread.so*|libdl.so*|librt.so*|ld-linux*|libstdc++.so*|libgcc_s.so*) ;;
     *) cp -L "$lib" "$payload/lib/" ;;

@@ -37,6 +37,7 @@ UdpSocket::~UdpSocket() {
 UdpSocket::UdpSocket(UdpSocket&& other) noexcept
     : fd_(std::exchange(other.fd_, -1)),
       kernel_dropped_seen_(other.kernel_dropped_seen_),
+      counts_kernel_drops_(other.counts_kernel_drops_),
       counters_(other.counters_) {}
 
 UdpSocket& UdpSocket::operator=(UdpSocket&& other) noexcept {
@@ -44,6 +45,7 @@ UdpSocket& UdpSocket::operator=(UdpSocket&& other) noexcept {
     if (fd_ >= 0) ::close(fd_);
     fd_ = std::exchange(other.fd_, -1);
     kernel_dropped_seen_ = other.kernel_dropped_seen_;
+    counts_kernel_drops_ = other.counts_kernel_drops_;
     counters_ = other.counters_;
   }
   return *this;
@@ -65,12 +67,14 @@ bool UdpSocket::open(const std::string& host, uint16_t port, bool bind_here, std
   }
   const std::string where = host + ":" + std::to_string(port);
   kernel_dropped_seen_ = 0;
+  counts_kernel_drops_ = false;
   if (bind_here) {
     const int one = 1;
     ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
     // The kernel's count of datagrams dropped for a full receive buffer comes
     // with each datagram read: a flood that outruns us is counted, not silent.
-    ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one);
+    // Optional (qemu-user lacks it): without it the drops are not counted.
+    counts_kernel_drops_ = ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) == 0;
     // Room for what arrives between two cycles under a flood (the kernel caps
     // it at net.core.rmem_max, 208 KiB by default: raise that on an RSU).
     set_receive_buffer(kReceiveBufferBytes);

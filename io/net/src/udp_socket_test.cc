@@ -120,6 +120,7 @@ TEST(UdpSocket, AnEmptyDatagramIsCountedAndDoesNotHideTheNextOne) {
 
 TEST(UdpSocket, DatagramsTheKernelDroppedAreCounted) {
   Pair p = loopback_pair();
+  if (!p.rx.counts_kernel_drops()) GTEST_SKIP() << "no SO_RXQ_OVFL here (qemu-user lacks it)";
   ASSERT_TRUE(p.rx.set_receive_buffer(4096));  // room for a few datagrams only
   const std::vector<uint8_t> datagram(1000, 3);
   constexpr size_t kSent = 300;

@@ -23,6 +23,14 @@ bool set_option(int fd, int level, int name, const void* value, socklen_t size, 
   return false;
 }
 
+// SO_RXQ_OVFL is optional: a kernel (or an emulator: qemu-user) without it
+// still delivers every frame, only the kernel's drop count is then unknown
+// (counts_kernel_drops() says so), which is no reason to refuse the bus.
+bool enable_drop_counting(int fd) {
+  const int on = 1;
+  return setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on) == 0;
+}
+
 // Reading more than this many bad datagrams in one call would make read()
 // unbounded under a flood; the rest waits for the next call.
 constexpr int kMaxDatagramsPerRead = 64;
@@ -108,9 +116,9 @@ std::optional<SocketCanSource> SocketCanSource::open(const SocketCanConfig& conf
   if (!set_option(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &error_mask, sizeof error_mask,
                   "CAN_RAW_ERR_FILTER", error))
     return std::nullopt;
-  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error) ||
-      !set_option(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on, "SO_RXQ_OVFL", error))
+  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error))
     return std::nullopt;
+  source.counts_kernel_drops_ = enable_drop_counting(fd);
   sockaddr_can address{};
   address.can_family = AF_CAN;
   address.can_ifindex = static_cast<int>(index);
@@ -124,9 +132,9 @@ std::optional<SocketCanSource> SocketCanSource::open(const SocketCanConfig& conf
 std::optional<SocketCanSource> SocketCanSource::adopt(int fd, std::string* error) {
   SocketCanSource source(fd);
   const int on = 1;
-  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error) ||
-      !set_option(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on, "SO_RXQ_OVFL", error))
+  if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error))
     return std::nullopt;
+  source.counts_kernel_drops_ = enable_drop_counting(fd);
   return source;
 }
 
@@ -134,6 +142,7 @@ SocketCanSource::SocketCanSource(SocketCanSource&& other) noexcept
     : fd_(std::exchange(other.fd_, -1)),
       last_errno_(other.last_errno_),
       kernel_dropped_seen_(other.kernel_dropped_seen_),
+      counts_kernel_drops_(other.counts_kernel_drops_),
       errors_(other.errors_) {}
 
 SocketCanSource& SocketCanSource::operator=(SocketCanSource&& other) noexcept {
@@ -142,6 +151,7 @@ SocketCanSource& SocketCanSource::operator=(SocketCanSource&& other) noexcept {
     fd_ = std::exchange(other.fd_, -1);
     last_errno_ = other.last_errno_;
     kernel_dropped_seen_ = other.kernel_dropped_seen_;
+    counts_kernel_drops_ = other.counts_kernel_drops_;
     errors_ = other.errors_;
   }
   return *this;

@@ -136,6 +136,7 @@ TEST(SocketCanSource, FramesTheKernelDroppedAreCounted) {
   std::string error;
   auto source = SocketCanSource::adopt(rx, &error);
   ASSERT_TRUE(source) << error;
+  if (!source->counts_kernel_drops()) GTEST_SKIP() << "no SO_RXQ_OVFL here (qemu-user lacks it)";
   const int tx = socket(AF_INET, SOCK_DGRAM, 0);
   can_frame frame{};
   frame.can_id = 0x2FF;

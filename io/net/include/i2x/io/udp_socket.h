@@ -80,6 +80,8 @@ class UdpSocket {
   bool wait_readable(int timeout_ms) const;
 
   const UdpCounters& counters() const { return counters_; }
+  // Whether the kernel reports its drops (SO_RXQ_OVFL); false: kernel_dropped stays 0.
+  bool counts_kernel_drops() const { return counts_kernel_drops_; }
 
   static constexpr int kMaxSkippedPerReceive = 64;
   static constexpr int kReceiveBufferBytes = 4 << 20;  // asked for by open_receiver
@@ -91,6 +93,7 @@ class UdpSocket {
 
   int fd_ = -1;
   uint32_t kernel_dropped_seen_ = 0;  // SO_RXQ_OVFL's running total, as last read
+  bool counts_kernel_drops_ = false;
   UdpCounters counters_;
 };
 

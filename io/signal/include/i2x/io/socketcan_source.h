@@ -64,6 +64,8 @@ class SocketCanSource : public CanFrameSource {
   int fd() const { return fd_; }
   uint64_t count(SocketCanError error) const { return errors_[static_cast<size_t>(error)]; }
   int last_errno() const { return last_errno_; }
+  // Whether the kernel reports its drops (SO_RXQ_OVFL); false: kKernelDropped stays 0.
+  bool counts_kernel_drops() const { return counts_kernel_drops_; }
 
  private:
   explicit SocketCanSource(int fd) : fd_(fd) {}
@@ -73,6 +75,7 @@ class SocketCanSource : public CanFrameSource {
   int fd_ = -1;
   int last_errno_ = 0;
   uint32_t kernel_dropped_seen_ = 0;  // SO_RXQ_OVFL's running total, as last read
+  bool counts_kernel_drops_ = false;
   std::array<uint64_t, static_cast<size_t>(SocketCanError::kCount)> errors_{};
 };
 
