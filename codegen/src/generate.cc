@@ -1,8 +1,8 @@
 #include "i2x/codegen/generate.h"
 
 #include <map>
-#include <set>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "i2x/codegen/onnx_import.h"
 

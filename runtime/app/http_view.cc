@@ -2,7 +2,6 @@
 #include "http_view.h"
 
 #include <algorithm>
-
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>

@@ -84,7 +84,8 @@ void lower_q_matmul(Graph& g, Node& n) {
   need_q(n, a);
   if (!w.is_constant() || w.dtype != DType::kInt8 || w.shape.size() != 2)
     fail(n, "fixed point: B must be a constant int8 [K, N] weight");
-  if (a.dtype != DType::kInt8 && a.dtype != DType::kInt16) fail(n, "fixed point: A must be int8/int16");
+  if (a.dtype != DType::kInt8 && a.dtype != DType::kInt16)
+    fail(n, "fixed point: A must be int8/int16");
   if (n.attr_i("transA", 0) != 0 || n.attr_i("transB", 0) != 0)
     fail(n, "fixed point: transposes are resolved by quantize_graph");
   if (n.attr_f("alpha", 1.0f) != 1.0f || n.attr_f("beta", 1.0f) != 1.0f)
@@ -117,7 +118,8 @@ void lower_q_matmul(Graph& g, Node& n) {
     }
   }
   const auto act = static_cast<k::Activation>(n.attr_i("activation", 0));
-  if (act != k::Activation::kNone && act != k::Activation::kRelu && act != k::Activation::kLeakyRelu)
+  if (act != k::Activation::kNone && act != k::Activation::kRelu &&
+      act != k::Activation::kLeakyRelu)
     fail(n, "fixed point: only ReLU / LeakyReLU epilogues");
   const char* act_name = act == k::Activation::kRelu        ? "kRelu"
                          : act == k::Activation::kLeakyRelu ? "kLeakyRelu"
@@ -131,7 +133,8 @@ void lower_q_matmul(Graph& g, Node& n) {
     return fmt::format(
         "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kRequant[] = {{{}}};\n{}"
         "  i2x::kernels::q_gemm<{}, {}>({}, {}, {}, {}, {}, {}, {}, {}, {}, "
-        "i2x::kernels::QGemmEpilogue{{{}, 0, 1, kRequant, 1, i2x::kernels::Activation::{}, {}}});\n}}",
+        "i2x::kernels::QGemmEpilogue{{{}, 0, 1, kRequant, 1, i2x::kernels::Activation::{}, "
+        "{}}});\n}}",
         qm_array(requant),
         has_bias ? fmt::format("  static constexpr std::int32_t kBias[] = {{{}}};\n", bias_literal)
                  : "",
@@ -144,7 +147,8 @@ void lower_q_matmul(Graph& g, Node& n) {
 void lower_q_layer_norm(Graph& g, Node& n) {
   const Tensor& x = input(g, n, 0);
   need_q(n, x);
-  const int64_t axis = normalize_axis(n, n.attr_i("axis", -1), static_cast<int64_t>(x.shape.size()));
+  const int64_t axis =
+      normalize_axis(n, n.attr_i("axis", -1), static_cast<int64_t>(x.shape.size()));
   if (axis != static_cast<int64_t>(x.shape.size()) - 1) fail(n, "fixed point: the last axis only");
   const int64_t inner = x.shape.back();
   if (inner > k::kQLayerNormMaxInner) fail(n, "fixed point: row too long");
@@ -193,8 +197,9 @@ void lower_q_leaky_relu(Graph& g, Node& n) {
   n.call.in_place_ok = tx == ty;
   n.call.headers = q_headers({"q_leaky_relu"});
   n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format("i2x::kernels::q_leaky_relu<{}, {}>({}, {}, i2x::kernels::QLeakyRelu{{{}, {}}}, {});",
-                       t1(tx), t1(ty), count, in[0], qm(p.positive), qm(p.negative), out[0]);
+    return fmt::format(
+        "i2x::kernels::q_leaky_relu<{}, {}>({}, {}, i2x::kernels::QLeakyRelu{{{}, {}}}, {});",
+        t1(tx), t1(ty), count, in[0], qm(p.positive), qm(p.negative), out[0]);
   };
   no_host(n);
 }
@@ -213,10 +218,10 @@ void lower_q_binary(Graph& g, Node& n) {
   const double sa = qscale(n, a);
   const double sb = qscale(n, b);
   const double sy = qscale(n, o);
-  const k::BroadcastShape walk = make_walk(
-      n, out_shape,
-      {broadcast_strides(a.shape, out_shape), broadcast_strides(b.shape, out_shape),
-       contiguous_strides(out_shape)});
+  const k::BroadcastShape walk =
+      make_walk(n, out_shape,
+                {broadcast_strides(a.shape, out_shape), broadcast_strides(b.shape, out_shape),
+                 contiguous_strides(out_shape)});
   output(g, n, 0, ty, out_shape);
   const DType ta = a.dtype;
   const DType tb = b.dtype;
@@ -238,8 +243,9 @@ void lower_q_binary(Graph& g, Node& n) {
     if (ta == DType::kInt32 || tb == DType::kInt32) fail(n, "fixed point: Mul of int32");
     const k::QMul p = k::q_mul_params(sa, sb, sy);
     n.call.emit = [=](const Strings& in, const Strings& out) {
-      return fmt::format("i2x::kernels::q_mul<{}, {}, {}>({}, {}, {}, i2x::kernels::QMul{{{}}}, {});",
-                         t1(ta), t1(tb), t1(ty), w, in[0], in[1], qm(p.out), out[0]);
+      return fmt::format(
+          "i2x::kernels::q_mul<{}, {}, {}>({}, {}, {}, i2x::kernels::QMul{{{}}}, {});", t1(ta),
+          t1(tb), t1(ty), w, in[0], in[1], qm(p.out), out[0]);
     };
   } else if (n.op == "Div") {
     if (ta != DType::kInt32 || tb != DType::kInt32)
@@ -260,7 +266,8 @@ void lower_q_softmax(Graph& g, Node& n) {
   const Tensor& x = input(g, n, 0);
   need_q(n, x);
   const int64_t rank = static_cast<int64_t>(x.shape.size());
-  if (normalize_axis(n, n.attr_i("axis", -1), rank) != rank - 1) fail(n, "fixed point: last axis only");
+  if (normalize_axis(n, n.attr_i("axis", -1), rank) != rank - 1)
+    fail(n, "fixed point: last axis only");
   const int64_t axis = x.shape.back();
   if (axis > k::kQSoftmaxMaxAxis) fail(n, "fixed point: axis too long");
   const k::QSoftmax p = k::q_softmax_params(qscale(n, x));
@@ -385,30 +392,37 @@ void lower_q_dequantize(Graph& g, Node& n) {
 
 const std::map<std::string, Lowering>& fixed_point_lowerings() {
   static const std::map<std::string, Lowering> m = {
-      {"MatMul", lower_q_matmul},       {"Gemm", lower_q_matmul},
-      {"I2xMatMul", lower_q_matmul},    {"LayerNormalization", lower_q_layer_norm},
-      {"Relu", lower_q_leaky_relu},     {"LeakyRelu", lower_q_leaky_relu},
-      {"Add", lower_q_binary},          {"Sub", lower_q_binary},
-      {"Mul", lower_q_binary},          {"Div", lower_q_binary},
-      {"Softmax", lower_q_softmax},     {"Sin", lower_q_sin},
-      {"Concat", lower_q_concat},       {"I2xQuantize", lower_q_quantize},
+      {"MatMul", lower_q_matmul},
+      {"Gemm", lower_q_matmul},
+      {"I2xMatMul", lower_q_matmul},
+      {"LayerNormalization", lower_q_layer_norm},
+      {"Relu", lower_q_leaky_relu},
+      {"LeakyRelu", lower_q_leaky_relu},
+      {"Add", lower_q_binary},
+      {"Sub", lower_q_binary},
+      {"Mul", lower_q_binary},
+      {"Div", lower_q_binary},
+      {"Softmax", lower_q_softmax},
+      {"Sin", lower_q_sin},
+      {"Concat", lower_q_concat},
+      {"I2xQuantize", lower_q_quantize},
       {"I2xDequantize", lower_q_dequantize},
   };
   return m;
 }
 
 const std::set<std::string>& dtype_generic_ops() {
-  static const std::set<std::string> s = {"Reshape", "Flatten",   "Squeeze", "Unsqueeze",
-                                          "Identity", "Transpose", "Slice",   "Gather",
-                                          "TopK",     "ReduceMax", "ReduceSum", "Clip",
-                                          "Cast",     "Expand"};
+  static const std::set<std::string> s = {
+      "Reshape", "Flatten", "Squeeze",   "Unsqueeze", "Identity", "Transpose", "Slice",
+      "Gather",  "TopK",    "ReduceMax", "ReduceSum", "Clip",     "Cast",      "Expand"};
   return s;
 }
 
 std::vector<OpRecord> quantized_ops() {
   return {
       {.name = "I2xQuantize",  // the fixed-point path's input boundary (quantize.cc)
-       .lowerings = {{NumericPath::kInt8, lower_q_quantize}, {NumericPath::kInt16, lower_q_quantize}},
+       .lowerings = {{NumericPath::kInt8, lower_q_quantize},
+                     {NumericPath::kInt16, lower_q_quantize}},
        .headers = {},
        .runtime_inputs = reads_all_inputs(),
        .listing = OpListing::kInternal},

@@ -23,7 +23,8 @@ TEST(OpRecords, NamesAreUniqueAndSorted) {
 TEST(OpRecords, EveryOpReadFromOnnxLowersOnTheFloatPath) {
   for (const OpRecord& r : op_records()) {
     // A pass's own call, or the fixed-point path's boundary (quantize.cc).
-    if (r.listing == OpListing::kInternal && r.lowering_for(NumericPath::kFloat) == nullptr) continue;
+    if (r.listing == OpListing::kInternal && r.lowering_for(NumericPath::kFloat) == nullptr)
+      continue;
     EXPECT_NE(r.lowering_for(NumericPath::kFloat), nullptr) << r.name;
   }
 }
