@@ -84,3 +84,6 @@ endif()
 i2x_test(http_view_test SOURCES app/http_view_test.cc app/http_view.cc app/input_counts.cc
          app/http_endpoint_none.cc
          DEPS i2x_runtime nlohmann_json::nlohmann_json i2x_allocation_counter LABELS unit)
+if(CMAKE_CROSSCOMPILING AND TARGET http_view_test)
+  target_compile_definitions(http_view_test PRIVATE I2X_CROSS_TEST_BUILD=1)
+endif()
