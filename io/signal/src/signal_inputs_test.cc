@@ -56,7 +56,9 @@ TEST(CanSignalInput, ReplayedLogDrivesTheTrackerAndSilenceMakesItStale) {
   log += candump_line("1.030", codec.encode_state_fd(std::vector{green(2, 5.0f), green(3, 7.0f)}));
   CandumpReplaySource replay(log, ReplayPacing::kAsFastAsPossible);
   SignalTracker tracker;
-  CanSignalInput input(replay, codec, tracker);
+  // What the frames do to the tracker, not the 5 ms drain budget: under
+  // qemu-arm on a busy host the first poll's four frames can take longer.
+  CanSignalInput input(replay, codec, tracker, DrainBudget{.time_ns = 60'000'000'000});
   const PollResult r = input.poll(1000 * kMs);
   EXPECT_EQ(r.items, 4);
   EXPECT_EQ(r.groups, 3);
