@@ -35,6 +35,21 @@ struct ConstantPool {
 std::string array_name(DType t) { return "kConst_" + dtype_name(t); }
 std::string sized_array_name(DType t) { return "kSizedConst_" + dtype_name(t); }
 
+// A pool part no call reads (the fixed model keeps float constants only
+// generation read) is marked [[maybe_unused]], or clang's
+// -Wunused-const-variable stops the build; a part that is read is left as is.
+template <class Pool>
+void mark_unread_pool_parts(const Pool& pool, std::string* source) {
+  for (const auto& entry : pool.bytes) {
+    const std::string name = array_name(entry.first);
+    const size_t definition = source->find(name);
+    if (definition == std::string::npos) continue;
+    if (source->find(name, definition + name.size()) != std::string::npos) continue;
+    const size_t line = source->rfind('\n', definition);
+    source->insert(line == std::string::npos ? 0 : line + 1, "[[maybe_unused]] ");
+  }
+}
+
 std::string element_literal(DType t, const uint8_t* p) {
   return dispatch(t, [&](auto v) -> std::string {
     using T = decltype(v);
@@ -421,6 +436,7 @@ EmittedModel emit_model(const Graph& g, const MemoryPlan& plan, const PassStats&
   s += "}\n\n";
   s += fmt::format("}}  // namespace {}\n", o.name_space);
   result.header = h;
+  mark_unread_pool_parts(pool, &s);
   result.source = s;
   return result;
 }
