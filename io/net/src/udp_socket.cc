@@ -36,16 +36,14 @@ UdpSocket::~UdpSocket() {
 
 UdpSocket::UdpSocket(UdpSocket&& other) noexcept
     : fd_(std::exchange(other.fd_, -1)),
-      kernel_dropped_seen_(other.kernel_dropped_seen_),
-      counts_kernel_drops_(other.counts_kernel_drops_),
+      kernel_drops_(other.kernel_drops_),
       counters_(other.counters_) {}
 
 UdpSocket& UdpSocket::operator=(UdpSocket&& other) noexcept {
   if (this != &other) {
     if (fd_ >= 0) ::close(fd_);
     fd_ = std::exchange(other.fd_, -1);
-    kernel_dropped_seen_ = other.kernel_dropped_seen_;
-    counts_kernel_drops_ = other.counts_kernel_drops_;
+    kernel_drops_ = other.kernel_drops_;
     counters_ = other.counters_;
   }
   return *this;
@@ -66,15 +64,11 @@ bool UdpSocket::open(const std::string& host, uint16_t port, bool bind_here, std
     return false;
   }
   const std::string where = host + ":" + std::to_string(port);
-  kernel_dropped_seen_ = 0;
-  counts_kernel_drops_ = false;
+  kernel_drops_ = KernelDropCounter{};
   if (bind_here) {
     const int one = 1;
     ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-    // The kernel's count of datagrams dropped for a full receive buffer comes
-    // with each datagram read: a flood that outruns us is counted, not silent.
-    // Optional (qemu-user lacks it): without it the drops are not counted.
-    counts_kernel_drops_ = ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) == 0;
+    kernel_drops_.enable(fd_);
     // Room for what arrives between two cycles under a flood (the kernel caps
     // it at net.core.rmem_max, 208 KiB by default: raise that on an RSU).
     set_receive_buffer(kReceiveBufferBytes);
@@ -116,16 +110,10 @@ bool UdpSocket::send(std::span<const uint8_t> datagram) {
   return true;
 }
 
-void UdpSocket::note_kernel_drops(uint32_t dropped_since_open) {
-  // A running 32-bit total: the difference survives its wrap.
-  counters_.kernel_dropped += static_cast<uint32_t>(dropped_since_open - kernel_dropped_seen_);
-  kernel_dropped_seen_ = dropped_since_open;
-}
-
 UdpRead UdpSocket::read(std::span<uint8_t> buffer, size_t* size) {
   *size = 0;
   iovec iov{buffer.data(), buffer.size()};
-  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(uint32_t))];
+  alignas(cmsghdr) char control[KernelDropCounter::kControlBytes];
   msghdr msg{};
   msg.msg_iov = &iov;
   msg.msg_iovlen = 1;
@@ -139,13 +127,7 @@ UdpRead UdpSocket::read(std::span<uint8_t> buffer, size_t* size) {
     ++counters_.receive_failed;
     return UdpRead::kFailed;
   }
-  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
-    if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
-      uint32_t dropped = 0;
-      std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
-      note_kernel_drops(dropped);
-    }
-  }
+  counters_.kernel_dropped += kernel_drops_.take_new_drops(msg);
   if (static_cast<size_t>(n) > buffer.size()) {
     ++counters_.oversized;
     return UdpRead::kOversized;

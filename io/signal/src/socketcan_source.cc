@@ -23,14 +23,6 @@ bool set_option(int fd, int level, int name, const void* value, socklen_t size, 
   return false;
 }
 
-// SO_RXQ_OVFL is optional: a kernel (or an emulator: qemu-user) without it
-// still delivers every frame, only the kernel's drop count is then unknown
-// (counts_kernel_drops() says so), which is no reason to refuse the bus.
-bool enable_drop_counting(int fd) {
-  const int on = 1;
-  return setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on) == 0;
-}
-
 // Reading more than this many bad datagrams in one call would make read()
 // unbounded under a flood; the rest waits for the next call.
 constexpr int kMaxDatagramsPerRead = 64;
@@ -118,7 +110,7 @@ std::optional<SocketCanSource> SocketCanSource::open(const SocketCanConfig& conf
     return std::nullopt;
   if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error))
     return std::nullopt;
-  source.counts_kernel_drops_ = enable_drop_counting(fd);
+  source.kernel_drops_.enable(fd);
   sockaddr_can address{};
   address.can_family = AF_CAN;
   address.can_ifindex = static_cast<int>(index);
@@ -134,15 +126,14 @@ std::optional<SocketCanSource> SocketCanSource::adopt(int fd, std::string* error
   const int on = 1;
   if (!set_option(fd, SOL_SOCKET, SO_TIMESTAMP, &on, sizeof on, "SO_TIMESTAMP", error))
     return std::nullopt;
-  source.counts_kernel_drops_ = enable_drop_counting(fd);
+  source.kernel_drops_.enable(fd);
   return source;
 }
 
 SocketCanSource::SocketCanSource(SocketCanSource&& other) noexcept
     : fd_(std::exchange(other.fd_, -1)),
       last_errno_(other.last_errno_),
-      kernel_dropped_seen_(other.kernel_dropped_seen_),
-      counts_kernel_drops_(other.counts_kernel_drops_),
+      kernel_drops_(other.kernel_drops_),
       errors_(other.errors_) {}
 
 SocketCanSource& SocketCanSource::operator=(SocketCanSource&& other) noexcept {
@@ -150,8 +141,7 @@ SocketCanSource& SocketCanSource::operator=(SocketCanSource&& other) noexcept {
     if (fd_ >= 0) close(fd_);
     fd_ = std::exchange(other.fd_, -1);
     last_errno_ = other.last_errno_;
-    kernel_dropped_seen_ = other.kernel_dropped_seen_;
-    counts_kernel_drops_ = other.counts_kernel_drops_;
+    kernel_drops_ = other.kernel_drops_;
     errors_ = other.errors_;
   }
   return *this;
@@ -161,18 +151,12 @@ SocketCanSource::~SocketCanSource() {
   if (fd_ >= 0) close(fd_);
 }
 
-void SocketCanSource::note_kernel_drops(uint32_t dropped_since_open) {
-  // A running 32-bit total: the difference survives its wrap.
-  errors_[static_cast<size_t>(SocketCanError::kKernelDropped)] +=
-      static_cast<uint32_t>(dropped_since_open - kernel_dropped_seen_);
-  kernel_dropped_seen_ = dropped_since_open;
-}
-
 ReadStatus SocketCanSource::read(CanFrame* frame) {
   for (int attempt = 0; attempt < kMaxDatagramsPerRead; ++attempt) {
     alignas(canfd_frame) std::array<uint8_t, CANFD_MTU + 1> buffer{};  // +1 reveals oversize
-    alignas(cmsghdr) std::array<char, CMSG_SPACE(sizeof(timeval)) + CMSG_SPACE(sizeof(uint32_t))>
-        control{};
+    alignas(cmsghdr)
+        std::array<char, CMSG_SPACE(sizeof(timeval)) + KernelDropCounter::kControlBytes>
+            control{};
     iovec iov{buffer.data(), buffer.size()};
     msghdr msg{};
     msg.msg_iov = &iov;
@@ -186,13 +170,8 @@ ReadStatus SocketCanSource::read(CanFrame* frame) {
       ++errors_[static_cast<size_t>(SocketCanError::kReceive)];
       return ReadStatus::kFailed;
     }
-    for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
-      if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
-        uint32_t dropped = 0;
-        std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
-        note_kernel_drops(dropped);
-      }
-    }
+    errors_[static_cast<size_t>(SocketCanError::kKernelDropped)] +=
+        kernel_drops_.take_new_drops(msg);
     SocketCanError error = SocketCanError::kCount;
     const size_t size = (msg.msg_flags & MSG_TRUNC) ? buffer.size() : static_cast<size_t>(n);
     if (!from_kernel_frame({buffer.data(), size}, frame, &error)) {

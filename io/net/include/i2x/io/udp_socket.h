@@ -8,6 +8,8 @@
 #include <span>
 #include <string>
 
+#include "i2x/io/kernel_drops.h"
+
 namespace i2x::io {
 
 struct UdpCounters {
@@ -81,7 +83,7 @@ class UdpSocket {
 
   const UdpCounters& counters() const { return counters_; }
   // Whether the kernel reports its drops (SO_RXQ_OVFL); false: kernel_dropped stays 0.
-  bool counts_kernel_drops() const { return counts_kernel_drops_; }
+  bool counts_kernel_drops() const { return kernel_drops_.enabled(); }
 
   static constexpr int kMaxSkippedPerReceive = 64;
   static constexpr int kReceiveBufferBytes = 4 << 20;  // asked for by open_receiver
@@ -89,11 +91,8 @@ class UdpSocket {
  private:
   bool open(const std::string& host, uint16_t port, bool bind_here, std::string* error);
 
-  void note_kernel_drops(uint32_t dropped_since_open);
-
   int fd_ = -1;
-  uint32_t kernel_dropped_seen_ = 0;  // SO_RXQ_OVFL's running total, as last read
-  bool counts_kernel_drops_ = false;
+  KernelDropCounter kernel_drops_;
   UdpCounters counters_;
 };
 

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "i2x/io/can_frame.h"
+#include "i2x/io/kernel_drops.h"
 
 namespace i2x::io {
 
@@ -65,17 +66,14 @@ class SocketCanSource : public CanFrameSource {
   uint64_t count(SocketCanError error) const { return errors_[static_cast<size_t>(error)]; }
   int last_errno() const { return last_errno_; }
   // Whether the kernel reports its drops (SO_RXQ_OVFL); false: kKernelDropped stays 0.
-  bool counts_kernel_drops() const { return counts_kernel_drops_; }
+  bool counts_kernel_drops() const { return kernel_drops_.enabled(); }
 
  private:
   explicit SocketCanSource(int fd) : fd_(fd) {}
 
-  void note_kernel_drops(uint32_t dropped_since_open);
-
   int fd_ = -1;
   int last_errno_ = 0;
-  uint32_t kernel_dropped_seen_ = 0;  // SO_RXQ_OVFL's running total, as last read
-  bool counts_kernel_drops_ = false;
+  KernelDropCounter kernel_drops_;
   std::array<uint64_t, static_cast<size_t>(SocketCanError::kCount)> errors_{};
 };
 
