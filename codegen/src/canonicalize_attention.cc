@@ -35,35 +35,6 @@ using Shape = std::vector<int64_t>;
 
 int64_t normalize_axis(int64_t axis, int64_t rank) { return axis < 0 ? axis + rank : axis; }
 
-class Graphs {
- public:
-  explicit Graphs(const Graph& g)
-      : g_(g), producer_(g.tensors.size(), -1), uses_(g.tensors.size()) {
-    for (size_t i = 0; i < g.nodes.size(); ++i) {
-      for (int id : g.nodes[i].outputs) {
-        if (id >= 0) producer_[static_cast<size_t>(id)] = static_cast<int>(i);
-      }
-      for (int id : g.nodes[i].inputs) {
-        if (id >= 0) uses_[static_cast<size_t>(id)].push_back(static_cast<int>(i));
-      }
-    }
-    for (int id : g.outputs) uses_[static_cast<size_t>(id)].push_back(-1);
-  }
-  const Node* producer(int id) const {
-    const int p = producer_[static_cast<size_t>(id)];
-    return p < 0 ? nullptr : &g_.nodes[static_cast<size_t>(p)];
-  }
-  int sole_consumer(int id) const {
-    const auto& u = uses_[static_cast<size_t>(id)];
-    return u.size() == 1 ? u[0] : -1;
-  }
-
- private:
-  const Graph& g_;
-  std::vector<int> producer_;
-  std::vector<std::vector<int>> uses_;
-};
-
 // The axes input (opset 13+) or attribute of a reduction / Unsqueeze.
 std::vector<int64_t> axes_of(const Graph& g, const Node& n) {
   if (n.inputs.size() > 1 && n.inputs[1] >= 0 && g.at(n.inputs[1]).is_constant()) {
@@ -108,7 +79,7 @@ Found no(const std::string& why) {
   return f;
 }
 
-Found find(const Graph& g, const Graphs& m, size_t softmax_index) {
+Found find(const Graph& g, const GraphUses& m, size_t softmax_index) {
   const Node& softmax = g.nodes[softmax_index];
   if (g.opset < 13) return no("opset < 13");
   const int scores = softmax.inputs[0];
@@ -417,7 +388,7 @@ std::vector<Node> rewrite(Graph& g, const Found& f, const Node& softmax, int out
 void canonicalize_gatv2_attention(Graph& g, PassStats* stats) {
   std::vector<std::pair<size_t, std::vector<Node>>> rewrites;
   {
-    const Graphs m(g);
+    const GraphUses m(g);
     std::vector<std::pair<size_t, Found>> found;
     for (size_t i = 0; i < g.nodes.size(); ++i) {
       if (g.nodes[i].op != "Softmax") continue;

@@ -32,34 +32,6 @@ struct Sdpa {
   int64_t bias_stride[3] = {0, 0, 0};
 };
 
-class Uses {
- public:
-  explicit Uses(const Graph& g) : producer_(g.tensors.size(), -1), uses_(g.tensors.size()) {
-    for (size_t i = 0; i < g.nodes.size(); ++i) {
-      for (int id : g.nodes[i].outputs) {
-        if (id >= 0) producer_[static_cast<size_t>(id)] = static_cast<int>(i);
-      }
-      for (int id : g.nodes[i].inputs) {
-        if (id >= 0) uses_[static_cast<size_t>(id)].push_back(static_cast<int>(i));
-      }
-    }
-    for (int id : g.outputs) uses_[static_cast<size_t>(id)].push_back(-1);
-  }
-  int producer(int id) const { return producer_[static_cast<size_t>(id)]; }
-  int sole_consumer(int id) const {
-    const auto& u = uses_[static_cast<size_t>(id)];
-    return u.size() == 1 ? u[0] : -1;
-  }
-
- private:
-  std::vector<int> producer_;
-  std::vector<std::vector<int>> uses_;
-};
-
-const Node* node_at(const Graph& g, int i) {
-  return i < 0 ? nullptr : &g.nodes[static_cast<size_t>(i)];
-}
-
 float scalar(const Graph& g, int id) {
   const Tensor& t = g.at(id);
   if (!t.is_constant() || t.dtype != DType::kFloat || t.elements() != 1) {
@@ -70,16 +42,16 @@ float scalar(const Graph& g, int id) {
 
 // Throws NotMatched once the scores are known to be a MatMul of two
 // activations; returns false before (not dot-product attention at all).
-bool match(const Graph& g, const Uses& u, size_t softmax_index, Sdpa* r) {
+bool match(const Graph& g, const GraphUses& u, size_t softmax_index, Sdpa* r) {
   const Node& softmax = g.nodes[softmax_index];
   const Shape& ss = g.at(softmax.inputs[0]).shape;
   if (ss.size() != 3 || g.at(softmax.inputs[0]).dtype != DType::kFloat) return false;
   const int64_t axis = softmax.attr_i("axis", -1);
   int x = softmax.inputs[0];
   // Peel the bias, then the scale, down to the score MatMul.
-  const Node* p = node_at(g, u.producer(x));
+  const Node* p = u.producer(x);
   auto is_scores = [&](int id) {
-    const Node* n = node_at(g, u.producer(id));
+    const Node* n = u.producer(id);
     return n != nullptr && (n->op == "MatMul" || n->op == "Mul" || n->op == "Div");
   };
   if (p != nullptr && p->op == "Add" && p->inputs.size() == 2) {
@@ -88,7 +60,7 @@ bool match(const Graph& g, const Uses& u, size_t softmax_index, Sdpa* r) {
     x = p->inputs[static_cast<size_t>(i)];
     r->bias = p->inputs[static_cast<size_t>(1 - i)];
     if (u.sole_consumer(x) < 0) return false;
-    p = node_at(g, u.producer(x));
+    p = u.producer(x);
   }
   if (p != nullptr && (p->op == "Mul" || p->op == "Div") && p->inputs.size() == 2) {
     const bool first = g.at(p->inputs[0]).is_constant();
@@ -97,7 +69,7 @@ bool match(const Graph& g, const Uses& u, size_t softmax_index, Sdpa* r) {
     r->scale = p->op == "Div" ? 1.0f / c : c;
     x = p->inputs[first ? 1 : 0];
     if (u.sole_consumer(x) < 0) return false;
-    p = node_at(g, u.producer(x));
+    p = u.producer(x);
   }
   if (p == nullptr || p->op != "MatMul" || g.at(p->inputs[1]).is_constant()) return false;
   // Dot-product attention from here on: say why when it does not fuse.
@@ -129,7 +101,7 @@ bool match(const Graph& g, const Uses& u, size_t softmax_index, Sdpa* r) {
     }
   }
   const int next = u.sole_consumer(softmax.outputs[0]);
-  const Node* mm = node_at(g, next);
+  const Node* mm = u.node(next);
   if (mm == nullptr || mm->op != "MatMul" || mm->inputs[0] != softmax.outputs[0]) {
     throw NotMatched{"the weights are not only multiplied by the values (MatMul)"};
   }
@@ -147,7 +119,7 @@ bool match(const Graph& g, const Uses& u, size_t softmax_index, Sdpa* r) {
 void fuse_dot_product_attention(Graph& g, PassStats* stats) {
   std::vector<Sdpa> found;
   {
-    const Uses u(g);
+    const GraphUses u(g);
     for (size_t i = 0; i < g.nodes.size(); ++i) {
       if (g.nodes[i].op != "Softmax") continue;
       Sdpa r;

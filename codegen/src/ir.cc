@@ -127,4 +127,28 @@ std::string shape_string(const std::vector<int64_t>& shape) {
   return fmt::format("[{}]", fmt::join(shape, ", "));
 }
 
+GraphUses::GraphUses(const Graph& g)
+    : g_(g), producer_(g.tensors.size(), -1), readers_(g.tensors.size()) {
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    for (int id : g.nodes[i].outputs) {
+      if (id >= 0) producer_[static_cast<size_t>(id)] = static_cast<int>(i);
+    }
+    for (int id : g.nodes[i].inputs) {
+      if (id >= 0) readers_[static_cast<size_t>(id)].push_back(static_cast<int>(i));
+    }
+  }
+  for (int id : g.outputs) readers_[static_cast<size_t>(id)].push_back(-1);
+}
+
+const Node* GraphUses::producer(int id) const { return node(producer_index(id)); }
+
+int GraphUses::sole_consumer(int id) const {
+  const std::vector<int>& r = readers_[static_cast<size_t>(id)];
+  return r.size() == 1 ? r[0] : -1;
+}
+
+const Node* GraphUses::node(int index) const {
+  return index < 0 ? nullptr : &g_.nodes[static_cast<size_t>(index)];
+}
+
 }  // namespace i2x::codegen

@@ -188,4 +188,24 @@ struct Graph {
 
 std::string shape_string(const std::vector<int64_t>& shape);
 
+// Who writes and who reads each tensor of a graph, for the passes that match
+// patterns. A snapshot: rebuild it after a pass changes the graph.
+class GraphUses {
+ public:
+  explicit GraphUses(const Graph& g);
+  // The node that writes tensor `id`; null for graph inputs and constants.
+  const Node* producer(int id) const;
+  int producer_index(int id) const { return producer_[static_cast<size_t>(id)]; }
+  // The index of the one node that reads `id`, or -1 when none, several, or a
+  // graph output (which a fusion must not swallow) read it.
+  int sole_consumer(int id) const;
+  // The node at `index`, null for -1 (as sole_consumer and producer_index return).
+  const Node* node(int index) const;
+
+ private:
+  const Graph& g_;
+  std::vector<int> producer_;
+  std::vector<std::vector<int>> readers_;  // node indices; -1 stands for a graph output
+};
+
 }  // namespace i2x::codegen
