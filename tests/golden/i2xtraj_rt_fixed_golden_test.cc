@@ -18,8 +18,9 @@
 #include <string>
 #include <vector>
 
-#include "golden_scene.h"
 #include "i2x/testing/allocation_counter.h"
+#include "i2x/testing/golden_scene.h"
+#include "i2xtraj_rt.h"
 #include "i2xtraj_rt_fixed.h"
 
 namespace {
@@ -27,6 +28,7 @@ namespace {
 namespace fs = std::filesystem;
 using namespace i2x::golden;
 using Fixed = i2x::models::I2xTrajRtFixed;
+using Float = i2x::models::I2xTrajRt;
 const fs::path kHash = fs::path(I2X_SOURCE_DIR) / "tests/golden/i2xtraj_rt_fixed_golden.txt";
 
 template <class Model>
@@ -54,7 +56,7 @@ TEST(I2xTrajRtFixedGolden, SameBytesEverywhereWithinBoundsOfFloatNoAllocation) {
   OutputError error;
   for (const fs::path& dir : dirs) {
     SCOPED_TRACE(dir.filename().string());
-    const Scene s = read_scene(dir);
+    const Scene s = read_scene<Float>(dir);
     const Result q = run(*fixed, *fixed_scratch, s);
     const Result f = run(*flt, *float_scratch, s);
     EXPECT_EQ(q.allocations, 0u);
@@ -91,7 +93,7 @@ TEST(I2xTrajRtFixedGolden, SameBytesEverywhereWithinBoundsOfFloatNoAllocation) {
 // Bad input: NaN, inf and values far beyond the calibrated ranges saturate at
 // the boundary, are counted, and nothing traps (UBSan in host-debug-asan).
 TEST(I2xTrajRtFixedGolden, BadInputsSaturateAndAreCounted) {
-  Scene s = read_scene(scenes().at(0));
+  Scene s = read_scene<Fixed>(scenes().at(0));
   s.agent_feat[0] = std::numeric_limits<float>::quiet_NaN();
   s.agent_feat[1] = std::numeric_limits<float>::infinity();
   s.hist_edge[0] = -1e30f;

@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "golden_scene.h"
+#include "i2x/testing/golden_scene.h"
 #include "i2xtraj_rt_fixed_taps.h"
 #include "i2xtraj_rt_taps.h"
 
@@ -164,17 +164,13 @@ int main(int argc, char** argv) {
   std::vector<std::string> order;
   i2x::golden::OutputError outputs;
   const auto dirs = i2x::golden::scenes();
-  auto plain = [](auto&& f) -> uint64_t {
-    f();
-    return 0;
-  };
   for (const auto& dir : dirs) {
-    const i2x::golden::Scene s = i2x::golden::read_scene(dir);
+    const i2x::golden::Scene s = i2x::golden::read_scene<FloatTaps>(dir);
     Capture cf, cq;
     flt->set_tap(&Capture::tap, &cf);
     fixed->set_tap(&Capture::tap, &cq);
-    const auto rf = i2x::golden::run(*flt, float_scratch->bytes, s, plain);
-    const auto rq = i2x::golden::run(*fixed, fixed_scratch->bytes, s, plain);
+    const auto rf = i2x::golden::run(*flt, float_scratch->bytes, s, i2x::golden::run_plainly);
+    const auto rq = i2x::golden::run(*fixed, fixed_scratch->bytes, s, i2x::golden::run_plainly);
     outputs.add(rq, rf, s.agents);
     // The graph inputs as the float model reads them (the fixed model's x/q
     // is their boundary quantization).
