@@ -397,7 +397,10 @@ void hoist_static(Graph& g, PassStats* stats) {
       if (id >= 0) is_static[static_cast<size_t>(id)] = true;
     }
   }
-  // init() runs first: keep the schedule's order within each part.
+  schedule_init_first(g);
+}
+
+void schedule_init_first(Graph& g) {
   std::stable_partition(g.nodes.begin(), g.nodes.end(), [](const Node& n) { return n.in_init; });
 }
 

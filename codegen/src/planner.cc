@@ -78,6 +78,13 @@ MemoryPlan plan_memory(const Graph& g) {
   const int end = steps;  // a pseudo-step after run(): graph outputs are copied out there
   int init_end = 0;
   while (init_end < steps && g.nodes[static_cast<size_t>(init_end)].in_init) ++init_end;
+  // An init() node after a run() node would be planned as run()'s scratch
+  // and overwritten between init() and run() (schedule_init_first).
+  for (int s = init_end; s < steps; ++s) {
+    if (g.nodes[static_cast<size_t>(s)].in_init)
+      throw GenerationError("planner: init() node '" + g.nodes[static_cast<size_t>(s)].name +
+                            "' is scheduled after run()'s first node");
+  }
 
   std::vector<int> first(count, -1);
   std::vector<int> last(count, -1);

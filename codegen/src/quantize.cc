@@ -143,6 +143,8 @@ class Quantizer {
     boundary_outputs();
     PassStats dead;
     eliminate_dead_nodes(g_, &dead);
+    // The boundary quantizations of the cycle's inputs came first.
+    schedule_init_first(g_);
     // The exporter's additive mask bias (mask - 1) * c has no uint8 value
     // ((mask - 1) is negative): only the fused attention may read it, as its
     // 0/1 mask (fuse_attention.cc's mask_of_bias), and it must be dead now.

@@ -9,6 +9,7 @@
 //    scenes; NaN / inf / out-of-range inputs saturate and are counted.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -107,6 +108,22 @@ TEST(I2xTrajRtFixedGolden, BadInputsSaturateAndAreCounted) {
   EXPECT_EQ(fixed->saturated_inputs(), 6);
   for (float v : q.traj_map) ASSERT_TRUE(std::isfinite(v));
   for (float v : q.scene_probs) ASSERT_TRUE(std::isfinite(v));
+}
+
+// What init() computes for run() (the map encoder) lives in the model's
+// persistent part: a scratch workspace overwritten between init() and run()
+// (another model, or another size, ran in it) gives the same bits.
+TEST(I2xTrajRtFixedGolden, RunNeedsNothingFromInitInTheScratch) {
+  const Scene s = read_scene<Fixed>(scenes().at(0));
+  auto fixed = std::make_unique<Fixed>();
+  auto scratch = std::make_unique<Fixed::Workspace>();
+  const Result alone = i2x::golden::run(*fixed, scratch->bytes, s, run_plainly);
+  std::fill(std::begin(scratch->bytes), std::end(scratch->bytes), 0xa5);
+  const Result again = run_only(*fixed, scratch->bytes, s, run_plainly);
+  EXPECT_EQ(again.traj_map, alone.traj_map);
+  EXPECT_EQ(again.agent_probs, alone.agent_probs);
+  EXPECT_EQ(again.scene_probs, alone.scene_probs);
+  EXPECT_EQ(again.mode_order, alone.mode_order);
 }
 
 }  // namespace

@@ -54,6 +54,11 @@ void fuse_dot_product_attention(Graph& g, PassStats* stats);
 void eliminate_dead_nodes(Graph& g, PassStats* stats);
 // Marks every node that depends only on static inputs and constants.
 void hoist_static(Graph& g, PassStats* stats);
+// Moves the init() nodes ahead of run()'s, keeping the order within each:
+// the planner keeps what init() computes for run() in the persistent part
+// only when init() is a prefix of the schedule. Every pass that adds nodes
+// calls it last.
+void schedule_init_first(Graph& g);
 
 PassStats run_passes(Graph& g, const PassOptions& options);
 
