@@ -46,3 +46,9 @@ if(I2X_BUILD_TESTS)
   add_subdirectory(conformance)
   add_subdirectory(golden)
 endif()
+
+# The generated float and fixed-point models scored by `python3 -m i2xtraj
+# evaluate --cpp` (tests/eval/).
+if(I2X_BUILD_TESTS AND TARGET i2xtraj_rt_sizes AND TARGET i2xtraj_rt_fixed_sizes)
+  add_subdirectory(eval)
+endif()

@@ -13,6 +13,13 @@ predictor and of the ground truth, the ablation, and the robustness to history
 loss (10/30/50 % of past steps dropped) and latency (100..500 ms stale input).
 The ratios of the model's minFDE to each CV carry a bootstrap interval over tracks.
 
+With --cpp the generated C++ models the runtime runs (float and fixed point, every generated
+size; cpp_models.py, tests/eval/i2xtraj_eval_runner) are scored on the same windows beside
+PyTorch, fed exactly the card's inputs at the size that holds each window's agents, after a
+check that the float model gives PyTorch's outputs on a few windows; report.md then opens with
+the PyTorch / generated float / generated fixed table and the fixed-vs-float differences
+against issue 19's target (within 2 % relative, MR within 1 point).
+
 The checkpoint says what it was trained on (loader, scale, velocity rule,
 task T_h/T_f, train fraction); data that differs is an error (check_loader),
 as is a split of the training recording that overlaps its training steps.
@@ -29,7 +36,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from . import baselines, data, datasets, physics
+from . import baselines, cpp_models, data, datasets, physics
 from . import preprocess as pp
 from . import scene_types as st
 from .losses import to_map_frame
@@ -39,6 +46,8 @@ from .train import load_checkpoint
 # A predictor returns map-frame paths [N, K, T_f, 2], or (paths, probabilities [N, K]).
 Predictor = Callable[[data.Sample, Dict[str, np.ndarray]], object]
 GROUND_TRUTH = "ground truth"
+CPP_FLOAT, CPP_FIXED = "generated float (C++)", "generated fixed (C++)"
+CPP_NAMES = (CPP_FLOAT, CPP_FIXED)
 
 
 def model_predictor(net) -> Predictor:
@@ -253,6 +262,13 @@ def add_arguments(p) -> None:
     p.add_argument("--bootstrap", type=int, default=1000, help="resamples of tracks for the ratio intervals")
     p.add_argument("--no-robustness", action="store_true")
     p.add_argument("--robustness-every", type=int, default=2, help="robustness runs on every N-th scored sample")
+    p.add_argument("--cpp", action="store_true",
+                   help="also score the generated C++ float and fixed-point models (target i2xtraj_eval_runner "
+                        "of the host-release build)")
+    p.add_argument("--cpp-runner", default="", help="the runner's path (default: $I2X_EVAL_RUNNER, else "
+                                                    "build/host-release/tests/eval/i2xtraj_eval_runner)")
+    p.add_argument("--cpp-parity-windows", type=int, default=4,
+                   help="windows on which the generated float model is first checked against PyTorch")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -307,8 +323,14 @@ def run(args) -> dict:
         samples = samples[: args.limit]
     recorded = any("meta_recorded_vel" in s.frame for s in samples)
     predictors = {"I2XTraj-RT": model_predictor(net), **baseline_predictors(sizes.t_f, geo.dt_s, recorded)}
+    cpp = cpp_setup(args, net, samples) if args.cpp else None
+    if cpp is not None:
+        predictors.update(cpp["predictors"])
     results = evaluate_set(samples, predictors, "evaluate", args.quiet, with_physics=True)
-    per_track = {name: r["all"].pop("fde_by_track") for name, r in results.items() if "fde_by_track" in r.get("all", {})}
+    per_track = {name: r["all"].pop("fde_by_track") for name, r in results.items()
+                 if "fde_by_track" in r.get("all", {}) and name not in CPP_NAMES}
+    for name in CPP_NAMES:
+        results.get(name, {}).get("all", {}).pop("fde_by_track", None)
     split_windows = (len(scenes) * max(args.every, 1) if spec.kind in ("sind", "vtp")
                      else datasets.split_size(args.data, args.split))
     report = {"data": args.data, "split": args.split, "samples": len(samples), "scenes": len(scenes),
@@ -321,6 +343,9 @@ def run(args) -> dict:
                                                     "world", "data", "init_from", "budget", "train_fraction")},
               "results": results}
     report["ratios"] = ratio_intervals(per_track, args.bootstrap)
+    if cpp is not None:
+        cpp["models"].close()
+        report["cpp"] = cpp_summary(cpp, results)
     ablation = {"full": results["I2XTraj-RT"]["all"]}
     for spec_text in args.ablation:
         name, path = spec_text.split("=", 1)
@@ -344,6 +369,77 @@ def run(args) -> dict:
     (out / "report.json").write_text(json.dumps(report, indent=1))
     (out / "report.md").write_text(markdown(report))
     return report["summary"]
+
+
+def cpp_setup(args, net, samples) -> dict:
+    """The runner, the float-vs-PyTorch check (ValueError past the exporter's parity bound: the
+    table must compare models, not plumbing) and the two predictors."""
+    models = cpp_models.CppModels(args.cpp_runner or None)
+    parity = cpp_models.torch_parity(models, net, samples, max(args.cpp_parity_windows, 1))
+    if parity["excess_over_bound"] > 0:
+        models.close()
+        raise ValueError(f"the generated float model differs from PyTorch beyond the parity bound "
+                         f"({parity['bound']}) on the check windows: {parity}")
+    models.counters = {k: type(v)() for k, v in models.counters.items()}  # the scoring run's own counts
+    return {"models": models, "parity": parity,
+            "predictors": {CPP_FLOAT: cpp_models.predictor(models, "float"),
+                           CPP_FIXED: cpp_models.predictor(models, "fixed")}}
+
+
+CPP_RELATIVE = ("minADE", "minFDE", "minJointADE", "minJointFDE")
+
+
+def cpp_summary(cpp: dict, results: Dict[str, dict]) -> dict:
+    """Fixed vs float per group: relative differences of the four displacement metrics, MR in
+    points, and issue 19's target (each within 2 %, MR within 1 point) on the whole set."""
+    groups = {}
+    for key, fl in results[CPP_FLOAT].items():
+        fx = results[CPP_FIXED].get(key)
+        if fx is None:
+            continue
+        rel = {m: _ratio(fx[m] - fl[m], fl[m]) for m in CPP_RELATIVE if not math.isnan(fl.get(m, math.nan))}
+        groups[key] = {"relative": rel, "MR_points": 100.0 * (fx["MR"] - fl["MR"])}
+    whole = groups.get("all", {"relative": {}, "MR_points": math.nan})
+    met = all(abs(v) <= 0.02 for v in whole["relative"].values()) and abs(whole["MR_points"]) <= 1.0
+    return {"runner": str(cpp["models"].path), "sizes": cpp["models"].sizes, "parity": cpp["parity"],
+            "counters": {k: dict(v) for k, v in cpp["models"].counters.items()},
+            "fixed_vs_float": groups, "target_met": bool(met)}
+
+
+def cpp_markdown(rep: dict) -> List[str]:
+    c = rep.get("cpp")
+    if not c:
+        return []
+    p = c["parity"]
+    names = ["I2XTraj-RT", CPP_FLOAT, CPP_FIXED]
+    labels = {"I2XTraj-RT": "PyTorch", CPP_FLOAT: "generated float (C++)", CPP_FIXED: "generated fixed (C++)"}
+    whole = c["fixed_vs_float"]["all"]
+    rel = ", ".join(f"{m} {100 * v:+.2f} %" for m, v in whole["relative"].items())
+    lines = ["", "## PyTorch vs the generated C++ models (issue 19 item 5)", "",
+             f"The same windows through PyTorch and through the generated C++ the runtime runs "
+             f"(`{Path(c['runner']).name}`: the float and fixed-point classes at N = "
+             f"{', '.join(map(str, c['sizes']))}, each window at the smallest size that holds its agents, "
+             "fed the card's inputs). Check first: the generated float model vs PyTorch on "
+             f"{p['windows']} windows (N = {', '.join(map(str, p['sizes']))}): max |diff| "
+             f"{p['traj_map']:.2g} m on traj_map, {p['agent_probs']:.2g} on agent_probs, mode order "
+             f"differs in {p['mode_order_mismatch']}; excess over the exporter's parity bound "
+             f"({p['bound']}) {p['excess_over_bound']:.2g} (<= 0 passes).",
+             "", f"Fixed vs float on the whole set: {rel}, MR {whole['MR_points']:+.2f} points; issue 19's "
+             f"target (each within 2 % relative, MR within 1 point): **{'met' if c['target_met'] else 'NOT met'}**.",
+             f" Fixed-point runs: {c['counters'].get('fixed', {})}.", "", HEADER]
+    for name in names:
+        lines.append(_row(labels[name], rep["results"][name]["all"]))
+    keys = sorted(k for k in rep["results"][CPP_FLOAT] if k != "all")
+    for key in keys:
+        lines += ["", f"### {key}", "", HEADER]
+        for name in names:
+            if key in rep["results"][name]:
+                lines.append(_row(labels[name], rep["results"][name][key]))
+        g = c["fixed_vs_float"].get(key)
+        if g:
+            rel = ", ".join(f"{m} {100 * v:+.2f} %" for m, v in g["relative"].items() if not math.isnan(v))
+            lines += ["", f"fixed vs float: {rel}, MR {g['MR_points']:+.2f} points"]
+    return lines
 
 
 def ratio_intervals(per_track: Dict[str, dict], rounds: int) -> Dict[str, dict]:
@@ -497,6 +593,10 @@ def markdown(rep: dict) -> str:
         f"{s['top_mode_accel_median']:.2f} m/s^2",
         f"- red stop-line crossings of modes (GT clean) {s['red_crossing_rate_gt_clean']:.4f} vs ground truth's "
         f"{s['gt_red_crossing_rate']:.4f}",
+        "",
+    ]
+    lines += cpp_markdown(rep)
+    lines += [
         "",
         "## Model vs baselines",
         "",
