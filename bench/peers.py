@@ -105,6 +105,31 @@ def time_ort(model, inputs, runs):
     return res["median_ms"], res["median_cpu_ms"]
 
 
+def time_ort_qdq(model, n, inputs, runs):
+    """ONNX Runtime on the QDQ export of the same quantization (quant/qdq_export.py: Q/DQ around
+    every MatMul/Gemm with quant_params.json's scales, int8 weights per channel; int16-activation
+    GEMMs float, which ORT has no int8 kernel for) of this N's ONNX file: (wall ms, CPU ms, summary)."""
+    sys.path.insert(0, str(REPO))
+    from quant import qdq_export
+    with tempfile.TemporaryDirectory(prefix="i2x-qdq-") as tmp:
+        qdq = Path(tmp) / f"i2xtraj_rt_n{n}_qdq.onnx"
+        summary = qdq_export.export(Path(model), qdq_export.DEFAULT_PARAMS, qdq)
+        wall, cpu = time_ort(qdq, inputs, runs)
+    return wall, cpu, summary
+
+
+def print_ort_qdq(results):
+    print("ONNX Runtime int8 (QDQ export of quant_params.json, quant/qdq_export.py) beside ORT float, "
+          "single thread:")
+    print(f"{'N':>6} {'ORT float':>10} {'ORT QDQ':>10} {'QDQ/float':>9} {'CPU: float':>11} {'QDQ':>8} "
+          f"{'QDQ/float':>9}  int8 x int8 GEMMs")
+    for r in results:
+        print(f"{r['N']:>6} {r['onnxruntime_ms']:>8.2f}ms {r['ort_qdq_ms']:>8.2f}ms "
+              f"{r['ort_qdq_ms'] / r['onnxruntime_ms']:>8.2f}x {r['onnxruntime_cpu_ms']:>9.2f}ms "
+              f"{r['ort_qdq_cpu_ms']:>6.2f}ms {r['ort_qdq_cpu_ms'] / r['onnxruntime_cpu_ms']:>8.2f}x  "
+              f"{r['ort_qdq_int8_gemms']} of {r['ort_qdq_gemms']}")
+
+
 def time_torch(net, inputs, runs):
     for _ in range(3):
         export.torch_outputs(net, inputs)
@@ -156,11 +181,14 @@ def main():
         whole, whole_cpu, _ = time_generated(build, a.runs, n, "InitAndRun")
         onnxruntime, ort_cpu = time_ort(model, inputs, a.runs)
         torch_ms, torch_cpu = time_torch(net, inputs, a.runs)
+        qdq_ms, qdq_cpu, qdq = time_ort_qdq(model, n, inputs, a.runs)
         results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu,
                         "generated_whole_graph_ms": whole, "generated_whole_graph_cpu_ms": whole_cpu,
                         "ort_over_generated_whole_graph": onnxruntime / whole,
                         "ort_over_generated_whole_graph_cpu": ort_cpu / whole_cpu, "onnxruntime_ms": onnxruntime,
                         "onnxruntime_cpu_ms": ort_cpu, "torch_ms": torch_ms, "torch_cpu_ms": torch_cpu,
+                        "ort_qdq_ms": qdq_ms, "ort_qdq_cpu_ms": qdq_cpu, "ort_qdq_int8_gemms": qdq["int8_x_int8"],
+                        "ort_qdq_gemms": qdq["gemms"],
                         "matmul_gflop": flops / 1e9, "cycle_matmul_gflop": cycle_flops / 1e9,
                         "achieved_gflops": cycle_flops / (wall * 1e-3) / 1e9,
                         "achieved_gflops_cpu": cycle_flops / (cpu * 1e-3) / 1e9,
@@ -186,6 +214,7 @@ def main():
                   f"{ort_rate:>6.1f} {100 * ort_rate / ceiling:>3.0f}%")
     print("generated = run(), the runtime's cycle (the map's part of the graph runs once, in init()); "
           "whole graph = init() + run(), the work ONNX Runtime and PyTorch do in every call")
+    print_ort_qdq(results)
     print("memory of the generated model:")
     for r in results:
         total = r["arena_MB"] + r["weights_MB"]
