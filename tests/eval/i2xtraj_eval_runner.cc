@@ -28,32 +28,32 @@ namespace {
 
 // Every graph input and output in the order of the card (and of StaticInputs,
 // Inputs, Outputs): X(name, C++ type, "dtype").
-#define I2X_STATIC_INPUTS(X)                 \
-  X(lane_attr, float, "float32")             \
-  X(lane_nbr_index, std::int64_t, "int64")   \
-  X(lane_nbr_edge, float, "float32")         \
-  X(lane_nbr_mask, float, "float32")         \
-  X(light_dir, float, "float32")             \
+#define I2X_STATIC_INPUTS(X)               \
+  X(lane_attr, float, "float32")           \
+  X(lane_nbr_index, std::int64_t, "int64") \
+  X(lane_nbr_edge, float, "float32")       \
+  X(lane_nbr_mask, float, "float32")       \
+  X(light_dir, float, "float32")           \
   X(mode_bounds, float, "float32")
-#define I2X_FRAME_INPUTS(X)                  \
-  X(agent_feat, float, "float32")            \
-  X(agent_mask, float, "float32")            \
-  X(hist_edge, float, "float32")             \
-  X(agent_nbr_index, std::int64_t, "int64")  \
-  X(agent_nbr_edge, float, "float32")        \
-  X(agent_nbr_mask, float, "float32")        \
-  X(lane_index, std::int64_t, "int64")       \
-  X(lane_edge, float, "float32")             \
-  X(lane_edge_mask, float, "float32")        \
-  X(light_edge, float, "float32")            \
-  X(light_time, float, "float32")            \
-  X(light_mask, float, "float32")            \
+#define I2X_FRAME_INPUTS(X)                 \
+  X(agent_feat, float, "float32")           \
+  X(agent_mask, float, "float32")           \
+  X(hist_edge, float, "float32")            \
+  X(agent_nbr_index, std::int64_t, "int64") \
+  X(agent_nbr_edge, float, "float32")       \
+  X(agent_nbr_mask, float, "float32")       \
+  X(lane_index, std::int64_t, "int64")      \
+  X(lane_edge, float, "float32")            \
+  X(lane_edge_mask, float, "float32")       \
+  X(light_edge, float, "float32")           \
+  X(light_time, float, "float32")           \
+  X(light_mask, float, "float32")           \
   X(agent_pose, float, "float32")
-#define I2X_OUTPUTS(X)                       \
-  X(traj_map, float, "float32")              \
-  X(traj_local, float, "float32")            \
-  X(agent_probs, float, "float32")           \
-  X(scene_probs, float, "float32")           \
+#define I2X_OUTPUTS(X)             \
+  X(traj_map, float, "float32")    \
+  X(traj_local, float, "float32")  \
+  X(agent_probs, float, "float32") \
+  X(scene_probs, float, "float32") \
   X(mode_order, std::int64_t, "int64")
 
 bool read_all(void* p, size_t bytes) { return std::fread(p, 1, bytes, stdin) == bytes; }
@@ -82,9 +82,9 @@ struct Slot {
   static void describe(bool first) {
     std::printf("%s\"%lld\":[", first ? "" : ",", static_cast<long long>(M::kN_max));
     const char* sep = "";
-#define I2X_DESCRIBE(name, type, dtype)                                            \
+#define I2X_DESCRIBE(name, type, dtype)                                                   \
   std::printf("%s{\"name\":\"" #name "\",\"dtype\":\"" dtype "\",\"elements\":%zu}", sep, \
-              M::k_##name##_elements);                                             \
+              M::k_##name##_elements);                                                    \
   sep = ",";
     I2X_STATIC_INPUTS(I2X_DESCRIBE)
     I2X_FRAME_INPUTS(I2X_DESCRIBE)
@@ -154,8 +154,9 @@ struct Family {
   template <class One>
   int serve_one(std::uint64_t payload, std::string* error) {
     if (payload != Slot<One>::input_bytes()) {
-      *error = "payload of " + std::to_string(payload) + " bytes, N = " +
-               std::to_string(One::kN_max) + " takes " + std::to_string(Slot<One>::input_bytes());
+      *error = "payload of " + std::to_string(payload) +
+               " bytes, N = " + std::to_string(One::kN_max) + " takes " +
+               std::to_string(Slot<One>::input_bytes());
       return 2;
     }
     return std::get<Slot<One>>(slots).serve() ? 1 : 0;
