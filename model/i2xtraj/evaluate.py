@@ -426,7 +426,7 @@ def cpp_markdown(rep: dict) -> List[str]:
              f"({p['bound']}) {p['excess_over_bound']:.2g} (<= 0 passes).",
              "", f"Fixed vs float on the whole set: {rel}, MR {whole['MR_points']:+.2f} points; issue 19's "
              f"target (each within 2 % relative, MR within 1 point): **{'met' if c['target_met'] else 'NOT met'}**.",
-             f" Fixed-point runs: {c['counters'].get('fixed', {})}.", "", HEADER]
+             _runs_text(c["counters"].get("fixed", {})), "", HEADER]
     for name in names:
         lines.append(_row(labels[name], rep["results"][name]["all"]))
     keys = sorted(k for k in rep["results"][CPP_FLOAT] if k != "all")
@@ -440,6 +440,14 @@ def cpp_markdown(rep: dict) -> List[str]:
             rel = ", ".join(f"{m} {100 * v:+.2f} %" for m, v in g["relative"].items() if not math.isnan(v))
             lines += ["", f"fixed vs float: {rel}, MR {g['MR_points']:+.2f} points"]
     return lines
+
+
+def _runs_text(counts: dict) -> str:
+    sizes = sorted((int(k[2:]), v) for k, v in counts.items() if k.startswith("N="))
+    return (f"Fixed-point runs: {counts.get('windows', 0)} windows (by size: "
+            f"{', '.join(f'N = {n}: {v}' for n, v in sizes)}); inputs saturated at the boundary (beyond their "
+            f"calibrated range, counted by `saturated_inputs()`): {counts.get('saturated_inputs', 0)}; index "
+            f"errors: {counts.get('index_errors', 0)}.")
 
 
 def ratio_intervals(per_track: Dict[str, dict], rounds: int) -> Dict[str, dict]:
