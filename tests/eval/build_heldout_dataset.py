@@ -9,7 +9,7 @@ that revision's sim/ and io/signal_controller.dbc (git archive), plans the full 
 every recording keeps its SUMO seed), and simulates only the last variant of each geometry: the 15
 held-out recordings (test split, 4365 windows of 50+50). It then checks that the model card's
 golden scenes (models/i2xtraj-rt/golden, cut from the same recordings) come out identical, state
-for state and lane for lane; a mismatch is an error. About 6 min wall with 2 jobs on this host.
+for state and lane for lane; a mismatch is an error. 11 min wall with 2 jobs on this shared host (load 10).
 """
 from __future__ import annotations
 

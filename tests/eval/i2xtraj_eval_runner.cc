@@ -10,8 +10,8 @@
 // (a generated size), u64 payload bytes, then every input of the card in the
 // --describe order, raw, exactly k_<name>_elements each. The runner calls
 // init() with the static inputs, then run(). The reply: u32 status (0 ok),
-// i64 saturated inputs (fixed point; 0 for float), i64 index errors of this
-// request, then every output raw; or a status of 1 and u32 length + message.
+// i64 saturated inputs (fixed point, init() and run(); 0 for float), i64 index
+// errors of this request, then every output raw; or a status of 1 and u32 length + message.
 // A malformed request gets that error reply; a broken stream ends the runner.
 #include <cstdint>
 #include <cstdio>
@@ -109,13 +109,14 @@ struct Slot {
     I2X_STATIC_INPUTS(I2X_READ)
     I2X_FRAME_INPUTS(I2X_READ)
 #undef I2X_READ
-#define I2X_FIELD(name, type, dtype) .name = name.data(),
-    model->init({I2X_STATIC_INPUTS(I2X_FIELD)}, scratch->bytes);
+    // Counted over init() and run(): the map's inputs are quantized at the boundary too.
     const std::int64_t errors_before = model->index_errors();
     std::int64_t saturated_before = 0;
     if constexpr (requires { model->saturated_inputs(); }) {
       saturated_before = model->saturated_inputs();
     }
+#define I2X_FIELD(name, type, dtype) .name = name.data(),
+    model->init({I2X_STATIC_INPUTS(I2X_FIELD)}, scratch->bytes);
     model->run({I2X_FRAME_INPUTS(I2X_FIELD)}, {I2X_OUTPUTS(I2X_FIELD)}, scratch->bytes);
 #undef I2X_FIELD
     std::int64_t saturated = 0;
