@@ -83,3 +83,39 @@ def test_parameters_of_another_onnx_are_refused(tmp_path):
     (tmp_path / "p.json").write_text(json.dumps(bad))
     with pytest.raises(params.ParamsError, match="SHA-256|sha256"):
         qdq_export.export(ONNX, tmp_path / "p.json", tmp_path / "out.onnx")
+
+
+def test_onnx_runtime_runs_it_within_the_fixed_models_golden_bounds_of_float(tmp_path):
+    """The export is the quantization, not something else: ORT on the QDQ file stays within the
+    fixed-point golden test's bounds of ORT on the float file (5.6 cm mean position error over the
+    present agents, modes in interval order; probabilities 0.05) on two golden scenes, and a wrong
+    scale (every activation scale x 8) does not."""
+    sys.path.insert(0, str(REPO / "model"))
+    from i2xtraj import export, ort
+
+    if not ort.available():
+        export.ensure_ort()
+    out = tmp_path / "qdq.onnx"
+    qdq_export.export(ONNX, PARAMS, out)
+    bad = json.loads(PARAMS.read_text())
+    for e in bad["tensors"].values():
+        if e["kind"] in ("activation", "view") and e.get("dtype") == "int8":
+            e["scale"] *= 8
+    (tmp_path / "i2xtraj_rt.onnx").write_bytes(ONNX.read_bytes())
+    (tmp_path / params.PARAMS_FILE).write_text(json.dumps(bad))
+    qdq_export.export(tmp_path / "i2xtraj_rt.onnx", tmp_path / params.PARAMS_FILE, tmp_path / "bad.onnx")
+
+    def errors(path, scene):
+        inputs = export.load_golden_inputs(MODEL / "golden" / scene, 256)
+        rows = int(inputs["agent_mask"][:, -1].sum())
+        ref, got = ort.run(ONNX, inputs), ort.run(path, inputs)
+        order = lambda o: o["traj_map"][:rows][:, np.argsort(o["mode_order"])]  # noqa: E731
+        probs = lambda o: o["agent_probs"][:rows][:, np.argsort(o["mode_order"])]  # noqa: E731
+        return (float(np.linalg.norm(order(got) - order(ref), axis=-1).mean()),
+                float(np.abs(probs(got) - probs(ref)).max()))
+
+    for scene in ("scene_00", "scene_01"):
+        mean, prob = errors(out, scene)
+        print(f"QDQ vs float, {scene}: mean {mean:.4f} m, worst probability {prob:.4f}")
+        assert mean <= 0.056 and prob <= 0.05, (scene, mean, prob)
+    assert errors(tmp_path / "bad.onnx", "scene_00")[0] > 0.056
