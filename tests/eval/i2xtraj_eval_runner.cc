@@ -148,7 +148,10 @@ struct Family {
   // -1: no such size; otherwise whether the stream is still good.
   int serve(std::int64_t n, std::uint64_t payload, std::string* error) {
     int result = -1;
-    ((M::kN_max == n ? (result = serve_one<M>(payload, error)) : 0), ...);
+    auto try_size = [&]<class One>() {
+      if (One::kN_max == n) result = serve_one<One>(payload, error);
+    };
+    (try_size.template operator()<M>(), ...);
     return result;
   }
 
