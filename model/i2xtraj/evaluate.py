@@ -306,6 +306,8 @@ def check_loader(ckpt: dict, spec: datasets.LoaderSpec, split: str, train_fracti
 
 
 def run(args) -> dict:
+    if args.cpp:  # before any data is read: a missing runner says how to build it
+        cpp_models.find_runner(args.cpp_runner or None)
     torch.set_num_threads(1)
     t0 = time.time()
     net, ckpt = load_checkpoint(Path(args.checkpoint))
