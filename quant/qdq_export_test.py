@@ -46,7 +46,8 @@ def test_every_gemm_reads_int8_weights_per_channel_and_its_int8_activations_quan
         a = producer.get(n.input[0])
         original = n.input[0].removesuffix("__dq")
         if TENSORS[original]["dtype"] == "int8":
-            assert a is not None and a.op_type == "DequantizeLinear" and producer[a.input[0]].op_type == "QuantizeLinear"
+            assert a is not None and a.op_type == "DequantizeLinear"
+            assert producer[a.input[0]].op_type == "QuantizeLinear"
             assert float(inits[a.input[1]]) == pytest.approx(TENSORS[original]["scale"], rel=1e-7)
             int8_pairs += TENSORS[n.input[1].removesuffix("__dq")]["dtype"] == "int8"
         else:  # int16: ORT has no int8 kernel for it; the activation stays float

@@ -106,8 +106,8 @@ def test_generated_fixed_within_bounds_of_float(models, windows):
 def test_a_missing_runner_says_how_to_build_it(tmp_path):
     with pytest.raises(ValueError, match="cmake --build --preset host-release.*i2xtraj_eval_runner"):
         cpp_models.find_runner(tmp_path / "nope")
-    proc = subprocess.run([sys.executable, "-m", "i2xtraj", "evaluate", "--checkpoint", str(MODEL_DIR / export.WEIGHTS_FILE),
-                           "--data", str(REPO / "sim" / "sample"), "--out", str(tmp_path / "out"), "--cpp",
+    proc = subprocess.run([sys.executable, "-m", "i2xtraj", "evaluate",
+                           "--checkpoint", str(MODEL_DIR / export.WEIGHTS_FILE), "--data", str(REPO / "sim" / "sample"), "--out", str(tmp_path / "out"), "--cpp",
                            "--cpp-runner", str(tmp_path / "nope")], capture_output=True, text=True, timeout=120,
                           cwd=REPO / "model")
     assert proc.returncode == 1 and "i2xtraj evaluate: the generated-model runner" in proc.stderr, proc.stderr
