@@ -27,6 +27,32 @@ foreach(kernel q_fixedpoint q_requantize q_leaky_relu q_gemm q_softmax q_layer_n
                q_elementwise q_gatv2)
   i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
 endforeach()
+# The SIMD integer GEMMs on the packed layout (q_gemm_packed.h): the scalar one
+# and q_gemm_simd (this build's variant) everywhere; each x86 variant in a test
+# compiled with its ISA flags that skips where the CPU lacks them (this host
+# has both), the NEON ones on aarch64 (the dot product under qemu -cpu max).
+i2x_test(kernel_q_gemm_packed_test SOURCES src/q_gemm_packed_test.cc DEPS i2x_kernels LABELS unit)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  i2x_test(kernel_qs8_qc8w_gemm_2x16c4_avx2_test SOURCES src/qs8_qc8w_gemm_2x16c4_avx2_test.cc
+           DEPS i2x_kernels LABELS unit)
+  target_compile_options(kernel_qs8_qc8w_gemm_2x16c4_avx2_test PRIVATE -mavx2)
+  i2x_test(kernel_qs8_qc8w_gemm_4x64c4_avx512vnni_test
+           SOURCES src/qs8_qc8w_gemm_4x64c4_avx512vnni_test.cc DEPS i2x_kernels LABELS unit)
+  target_compile_options(kernel_qs8_qc8w_gemm_4x64c4_avx512vnni_test PRIVATE
+                         -mavx2 -mavx512f -mavx512bw -mavx512vnni)
+endif()
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64")
+  i2x_test(kernel_qs8_qc8w_gemm_2x16c4_neon_test SOURCES src/qs8_qc8w_gemm_2x16c4_neon_test.cc
+           DEPS i2x_kernels LABELS unit)
+  i2x_test(kernel_qs8_qc8w_gemm_4x16c4_neondot_test
+           SOURCES src/qs8_qc8w_gemm_4x16c4_neondot_test.cc DEPS i2x_kernels LABELS unit)
+  target_compile_options(kernel_qs8_qc8w_gemm_4x16c4_neondot_test PRIVATE -march=armv8.2-a+dotprod)
+  # qemu's default CPU has no SDOT: this one runs on -cpu max.
+  if(CMAKE_CROSSCOMPILING_EMULATOR)
+    set_property(TARGET kernel_qs8_qc8w_gemm_4x16c4_neondot_test PROPERTY
+                 CROSSCOMPILING_EMULATOR ${CMAKE_CROSSCOMPILING_EMULATOR} -cpu max)
+  endif()
+endif()
 # Every test of this folder is also labelled by the component: ctest -L kernels.
 set_property(DIRECTORY APPEND PROPERTY LABELS kernels)
 # The kernels' golden bits, the same on the host and under qemu-aarch64 / qemu-arm.

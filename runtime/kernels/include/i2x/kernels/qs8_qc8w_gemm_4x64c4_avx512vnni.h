@@ -1,0 +1,148 @@
+// The integer GEMM on AVX-512 VNNI: qs8_qc8w_gemm_4x64c4_avx512vnni (int8
+// activations, VPDPBUSD) and qs16_qc8w_gemm_4x32c4_avx512vnni (int16,
+// VPDPWSSD on B sign-extended to int16), q_gemm's arguments with B packed
+// (q_gemm_packed.h) and q_gemm's bits.
+//
+// VPDPBUSD multiplies unsigned by signed bytes, so A goes in as a + 128
+// (a XOR 0x80: [-128, 127] -> [0, 255]) and 128 * sum_k B[k][j] is taken off
+// afterwards (made once per chunk, q_gemm_prepare_columns). The intermediate
+// sums may wrap in int32, but they are congruent to the true sum modulo 2^32
+// and the true sum fits in int32 for k <= kQGemmMaxK: exact. VPDPWSSD's
+// int16 x int16 pair sums cannot overflow either; neither uses a saturating
+// form. The epilogue is the AVX2 one (8 lanes, x86::finish_row).
+#pragma once
+
+#if defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512VNNI__)
+
+#include <immintrin.h>
+
+#include <cstdint>
+#include <cstring>
+
+#include "i2x/kernels/q_gemm_packed.h"
+#include "i2x/kernels/qs8_qc8w_gemm_2x16c4_avx2.h"
+
+namespace i2x::kernels {
+
+// 4 rows x up to 4 blocks of 16 columns: 16 accumulators, 4 words of B.
+inline void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int blocks, int64_t k,
+                                                    const int8_t* const* rows,
+                                                    const int8_t* packed, int32_t* sums,
+                                                    const int32_t* correction) {
+  constexpr int MR = 4;
+  const int64_t groups = q_gemm_packed_groups(k);
+  const int64_t block_bytes = groups * 64;
+  const __m512i flip = _mm512_set1_epi32(static_cast<int32_t>(0x80808080u));
+  __m512i acc[MR][4];
+  for (auto& r : acc)
+    for (auto& v : r) v = _mm512_setzero_si512();
+  const int64_t full = k / 4;
+  auto step = [&](int64_t g, const int32_t* words) {
+    __m512i bv[4];
+    for (int jb = 0; jb < 4; ++jb) {
+      if (jb < blocks) bv[jb] = _mm512_loadu_si512(packed + jb * block_bytes + g * 64);
+    }
+    for (int r = 0; r < MR; ++r) {
+      const __m512i av = _mm512_xor_si512(_mm512_set1_epi32(words[r]), flip);
+      for (int jb = 0; jb < 4; ++jb) {
+        if (jb < blocks) acc[r][jb] = _mm512_dpbusd_epi32(acc[r][jb], av, bv[jb]);
+      }
+    }
+  };
+  for (int64_t g = 0; g < full; ++g) {
+    int32_t words[MR];
+    for (int r = 0; r < MR; ++r) std::memcpy(&words[r], rows[r] + g * 4, 4);
+    step(g, words);
+  }
+  if (full < groups) {  // the K tail: zeros past k (times B's zero rows)
+    int32_t words[MR];
+    for (int r = 0; r < MR; ++r) {
+      int8_t w[4];
+      q_gemm_load_group(rows[r], full * 4, k, w);
+      std::memcpy(&words[r], w, 4);
+    }
+    step(full, words);
+  }
+  for (int jb = 0; jb < blocks; ++jb) {
+    const __m512i corr = _mm512_load_si512(correction + jb * 16);
+    for (int r = 0; r < MR; ++r) {
+      _mm512_store_si512(sums + r * kQGemmChunk + jb * 16, _mm512_sub_epi32(acc[r][jb], corr));
+    }
+  }
+}
+
+template <class TC>
+void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8_t* a,
+                                     int64_t lda, const int8_t* packed, TC* c, int64_t ldc,
+                                     const QGemmEpilogue& e) {
+  q_gemm_packed_walk<4, 4>(
+      m, n, k, a, lda, packed, c, ldc, e, true,
+      [](int blocks, int64_t kk, const int8_t* const* rows, const int8_t* block, int32_t* sums,
+         const QGemmColumns& p) {
+        qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(blocks, kk, rows, block, sums, p.correction);
+      },
+      [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
+          TC* c_row) { x86::finish_row<TC>(sums, cols, i, j0, p, e, c_row); });
+}
+
+// 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
+// (column, k pair) as VPDPWSSD leaves them, 16 in all.
+inline void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int blocks, int64_t k,
+                                                     const int16_t* const* rows,
+                                                     const int8_t* packed, int32_t* sums) {
+  constexpr int MR = 4;
+  const int64_t groups = q_gemm_packed_groups(k);
+  const int64_t block_bytes = groups * 64;
+  __m512i acc[MR][4];
+  for (auto& r : acc)
+    for (auto& v : r) v = _mm512_setzero_si512();
+  for (int64_t g = 0; g < groups; ++g) {
+    __m512i bv[4];
+    for (int h = 0; h < 4; ++h) {
+      if (h / 2 < blocks) {
+        bv[h] = _mm512_cvtepi8_epi16(_mm256_loadu_si256(
+            reinterpret_cast<const __m256i*>(packed + h / 2 * block_bytes + g * 64 + h % 2 * 32)));
+      }
+    }
+    for (int r = 0; r < MR; ++r) {
+      int16_t w[4];
+      q_gemm_load_group(rows[r], g * 4, k, w);
+      int64_t bits;
+      std::memcpy(&bits, w, sizeof(bits));
+      const __m512i av = _mm512_set1_epi64(bits);
+      for (int h = 0; h < 4; ++h) {
+        if (h / 2 < blocks) acc[r][h] = _mm512_dpwssd_epi32(acc[r][h], av, bv[h]);
+      }
+    }
+  }
+  // Lanes (c, k0 k1), (c, k2 k3) of columns 0-7 and 8-15 -> 16 column sums.
+  const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+  const __m512i odd = _mm512_set_epi32(31, 29, 27, 25, 23, 21, 19, 17, 15, 13, 11, 9, 7, 5, 3, 1);
+  for (int jb = 0; jb < blocks; ++jb) {
+    for (int r = 0; r < MR; ++r) {
+      const __m512i lo = acc[r][2 * jb];
+      const __m512i hi = acc[r][2 * jb + 1];
+      _mm512_store_si512(sums + r * kQGemmChunk + jb * 16,
+                         _mm512_add_epi32(_mm512_permutex2var_epi32(lo, even, hi),
+                                          _mm512_permutex2var_epi32(lo, odd, hi)));
+    }
+  }
+}
+
+template <class TC>
+void qs16_qc8w_gemm_4x32c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int16_t* a,
+                                      int64_t lda, const int8_t* packed, TC* c, int64_t ldc,
+                                      const QGemmEpilogue& e) {
+  q_gemm_packed_walk<4, 2>(
+      m, n, k, a, lda, packed, c, ldc, e, false,
+      [](int blocks, int64_t kk, const int16_t* const* rows, const int8_t* block, int32_t* sums,
+         const QGemmColumns&) {
+        qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(blocks, kk, rows, block, sums);
+      },
+      [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
+          TC* c_row) { x86::finish_row<TC>(sums, cols, i, j0, p, e, c_row); });
+}
+
+}  // namespace i2x::kernels
+
+#endif  // AVX-512 VNNI
