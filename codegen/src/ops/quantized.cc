@@ -15,6 +15,7 @@
 #include "i2x/kernels/q_elementwise.h"
 #include "i2x/kernels/q_fixedpoint.h"
 #include "i2x/kernels/q_gemm.h"
+#include "i2x/kernels/q_gemm_packed.h"
 #include "i2x/kernels/q_layer_norm.h"
 #include "i2x/kernels/q_leaky_relu.h"
 #include "i2x/kernels/q_sincos.h"
@@ -76,8 +77,11 @@ void no_host(Node& n) {
 }
 
 // MatMul / Gemm / I2xMatMul with a constant int8 weight [K, N] (quantize_graph
-// converted it, per output channel) into q_gemm with bias, requantization and
-// ReLU / LeakyReLU in the epilogue.
+// converted it, per output channel) into q_gemm_simd with bias,
+// requantization and ReLU / LeakyReLU in the epilogue. The weight is packed
+// here, at generation time, into the 16c4 layout every SIMD variant reads
+// (q_gemm_packed.h): a new constant replaces B as the node's input, so the
+// unpacked one is no longer emitted. The build's ISA flags pick the variant.
 void lower_q_matmul(Graph& g, Node& n) {
   const Tensor& a = input(g, n, 0);
   const Tensor& w = input(g, n, 1);
@@ -128,17 +132,29 @@ void lower_q_matmul(Graph& g, Node& n) {
       k::quantize_multiplier(static_cast<double>(n.attr_f("activation_alpha", 0.01f)));
   output(g, n, 0, tc, out_shape);
   const DType ta = a.dtype;
-  n.call.headers = q_headers({"q_gemm"});
+  {
+    Tensor packed;
+    packed.name = w.name + "/packed16c4";
+    packed.dtype = DType::kInt8;
+    packed.kind = TensorKind::kConstant;
+    packed.shape = {k::q_gemm_packed_size(kk, cols)};
+    packed.shape_known = true;
+    packed.quant = w.quant;
+    packed.data.resize(static_cast<size_t>(packed.shape[0]));
+    k::q_gemm_pack_b(kk, cols, w.as<int8_t>(), cols, reinterpret_cast<int8_t*>(packed.data.data()));
+    n.inputs[1] = g.add_tensor(std::move(packed));  // w is not used after this
+  }
+  n.call.headers = q_headers({"q_gemm_simd"});
   n.call.emit = [=](const Strings& in, const Strings& out) {
     return fmt::format(
         "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kRequant[] = {{{}}};\n{}"
-        "  i2x::kernels::q_gemm<{}, {}>({}, {}, {}, {}, {}, {}, {}, {}, {}, "
+        "  i2x::kernels::q_gemm_simd<{}, {}>({}, {}, {}, {}, {}, {}, {}, {}, "
         "i2x::kernels::QGemmEpilogue{{{}, 0, 1, kRequant, 1, i2x::kernels::Activation::{}, "
         "{}}});\n}}",
         qm_array(requant),
         has_bias ? fmt::format("  static constexpr std::int32_t kBias[] = {{{}}};\n", bias_literal)
                  : "",
-        t1(ta), t1(tc), rows, cols, kk, in[0], kk, in[1], cols, out[0], cols,
+        t1(ta), t1(tc), rows, cols, kk, in[0], kk, in[1], out[0], cols,
         has_bias ? "kBias" : "nullptr", act_name, qm(alpha));
   };
   no_host(n);
