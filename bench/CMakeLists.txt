@@ -9,6 +9,10 @@ i2x_test_paths_library()
 add_executable(matmul_ceiling_bench matmul_ceiling_bench.cc)
 target_link_libraries(matmul_ceiling_bench PRIVATE benchmark::benchmark Eigen3::Eigen i2x_kernels)
 i2x_warnings(matmul_ceiling_bench)
+# The int8 GEMM ceiling (q_gemm_simd at the fixed-point model's shapes), issue 15.
+add_executable(qgemm_ceiling_bench qgemm_ceiling_bench.cc)
+target_link_libraries(qgemm_ceiling_bench PRIVATE benchmark::benchmark i2x_kernels)
+i2x_warnings(qgemm_ceiling_bench)
 
 # The committed model at every size the board profile builds (models/).
 if(TARGET i2xtraj_rt_sizes)

@@ -133,6 +133,60 @@ def matmul_ceiling(build):
     return medians[best], best, peak
 
 
+# --- The fixed-point model and the int8 GEMM ceiling (issue 15); kept apart from the
+# float peers so other columns (ONNX Runtime QDQ) merge beside them.
+def time_fixed(build, runs, n):
+    """Median wall and CPU ms of the fixed-point model's run() at N = n (the same bench binary and
+    inputs as the float column)."""
+    res = run_json([str(build / "bench/i2xtraj_rt_bench"), "--benchmark_format=json",
+                    f"--benchmark_filter=BM_I2xTrajRtFixed_Run<I2xTrajRtFixedN{n}>",
+                    f"--benchmark_repetitions={runs}", "--benchmark_min_time=0.05"])
+    its = [b for b in res["benchmarks"] if b.get("run_type") == "iteration"]
+    if not its:
+        return None, None
+    return statistics.median(b["real_time"] for b in its), statistics.median(b["cpu_time"] for b in its)
+
+
+def qgemm_ceiling(build):
+    """The best integer GEMM rate of bench/qgemm_ceiling_bench (q_gemm_simd at the fixed model's
+    shapes, median of 3), in GOP/s: {activation dtype: (rate, shape, variant)} for s8 and s16."""
+    binary = build / "bench/qgemm_ceiling_bench"
+    if not binary.exists():
+        return {}
+    res = run_json([str(binary), "--benchmark_format=json", "--benchmark_filter=BM_QGemmSimd",
+                    "--benchmark_repetitions=3"])
+    rates, labels = {}, {}
+    for b in res["benchmarks"]:
+        if b.get("run_type") == "iteration":
+            rates.setdefault(b["run_name"], []).append(b["GOPS"])
+            labels[b["run_name"]] = b.get("label", "")
+    best = {}
+    for name, r in rates.items():
+        dtype = "s8" if "_s8/" in name else "s16"
+        med = statistics.median(r)
+        if dtype not in best or med > best[dtype][0]:
+            best[dtype] = (med, name.split("/", 1)[1], labels[name])
+    return best
+
+
+def print_fixed(results, ceiling):
+    """The fixed-point column beside float (run(), same run), and the int8 ceiling."""
+    rows = [r for r in results if r.get("fixed_ms")]
+    if not rows:
+        print("fixed-point model: not in this build (i2xtraj_rt_bench without I2X_BENCH_FIXED)")
+        return
+    print("fixed-point model run() beside float run() (same run, single thread):")
+    print(f"{'N':>6} {'float wall':>10} {'fixed wall':>10} {'fixed/float':>11} "
+          f"{'float CPU':>10} {'fixed CPU':>10} {'fixed/float':>11}")
+    for r in rows:
+        print(f"{r['N']:>6} {r['generated_ms']:>8.2f}ms {r['fixed_ms']:>8.2f}ms "
+              f"{r['fixed_ms'] / r['generated_ms']:>10.2f}x {r['generated_cpu_ms']:>8.2f}ms "
+              f"{r['fixed_cpu_ms']:>8.2f}ms {r['fixed_cpu_ms'] / r['generated_cpu_ms']:>10.2f}x")
+    for dtype, (rate, shape, variant) in sorted(ceiling.items()):
+        print(f"int GEMM ceiling, {dtype} activations: {rate:.0f} GOP/s ({variant} at {shape}; "
+              f"the fixed model's GEMM time against it: bench/i2xtraj_rt_fixed_profile)")
+
+
 def main():
     import torch
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -156,7 +210,8 @@ def main():
         whole, whole_cpu, _ = time_generated(build, a.runs, n, "InitAndRun")
         onnxruntime, ort_cpu = time_ort(model, inputs, a.runs)
         torch_ms, torch_cpu = time_torch(net, inputs, a.runs)
-        results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu,
+        fixed_ms, fixed_cpu = time_fixed(build, a.runs, n)
+        results.append({"N": n, "fixed_ms": fixed_ms, "fixed_cpu_ms": fixed_cpu} | {"N": n, "generated_ms": wall, "generated_cpu_ms": cpu,
                         "generated_whole_graph_ms": whole, "generated_whole_graph_cpu_ms": whole_cpu,
                         "ort_over_generated_whole_graph": onnxruntime / whole,
                         "ort_over_generated_whole_graph_cpu": ort_cpu / whole_cpu, "onnxruntime_ms": onnxruntime,
@@ -168,6 +223,7 @@ def main():
                         "ort_gflops_cpu": flops / (ort_cpu * 1e-3) / 1e9,
                         "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall,
                         "ort_over_generated_cpu": ort_cpu / cpu, "torch_over_generated_cpu": torch_cpu / cpu, **mem})
+    qceiling = qgemm_ceiling(build)
     print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {SCENE.name}; "
           f"matmul ceiling {ceiling:.0f} GFLOP/s (the best GEMM measured, {ceiling_name}; "
           f"FMA peak with operands in registers {fma_peak:.0f} GFLOP/s)")
@@ -186,6 +242,7 @@ def main():
                   f"{ort_rate:>6.1f} {100 * ort_rate / ceiling:>3.0f}%")
     print("generated = run(), the runtime's cycle (the map's part of the graph runs once, in init()); "
           "whole graph = init() + run(), the work ONNX Runtime and PyTorch do in every call")
+    print_fixed(results, qceiling)
     print("memory of the generated model:")
     for r in results:
         total = r["arena_MB"] + r["weights_MB"]
@@ -193,7 +250,9 @@ def main():
               f"+ weights {r['weights_MB']:.2f} MB = {total:.2f} MB; peak stack of run() {r['stack_KB']:.1f} KB")
     if a.json:
         Path(a.json).write_text(json.dumps({"ceiling_gflops": ceiling, "ceiling_benchmark": ceiling_name,
-                                            "fma_peak_gflops": fma_peak, "scene": SCENE.name, "runs": a.runs,
+                                            "fma_peak_gflops": fma_peak,
+                                            "int_gemm_ceiling_gops": {d: v[0] for d, v in qceiling.items()},
+                                            "scene": SCENE.name, "runs": a.runs,
                                             "sizes": results}, indent=1) + "\n")
 
 
