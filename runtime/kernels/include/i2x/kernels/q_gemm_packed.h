@@ -78,26 +78,44 @@ struct QGemmColumns {
   alignas(64) int32_t correction[kQGemmChunk];
   bool has_bias = false;
   bool bias_per_row = false;  // bias_row_stride != 0: the rows fill their own
+  // Steps a chunk may skip because they cannot change a value there (x86,
+  // where each is several instructions): the saturation of sum + bias when
+  // |sum| <= sum_bound and |bias| leave int32 no way to overflow (nor reach
+  // INT32_MIN); the saturating left shift when every shift is <= 0; the
+  // INT32_MIN * INT32_MIN case of SRDHM when no multiplier is INT32_MIN.
+  bool bias_exact = false;
+  bool any_left = false;
+  bool any_min_multiplier = false;
 };
 
+// sum_bound: the largest |sum| of k products (k * 128 * (kQMax<TA> + 1)).
 inline void q_gemm_prepare_columns(int64_t j0, int64_t cols, int64_t k, const int8_t* packed,
-                                   bool correction, const QGemmEpilogue& e, QGemmColumns* p) {
+                                   bool correction, int64_t sum_bound, const QGemmEpilogue& e,
+                                   QGemmColumns* p) {
   std::memset(static_cast<void*>(p), 0, sizeof(QGemmColumns));
   p->has_bias = e.bias != nullptr;
   p->bias_per_row = p->has_bias && e.bias_row_stride != 0;
+  int64_t max_bias = 0;
   for (int64_t jj = 0; jj < cols; ++jj) {
     const int64_t j = j0 + jj;
     const QuantizedMultiplier m = e.requant[j * e.requant_stride];
     p->multiplier[jj] = m.multiplier;
     p->left[jj] = m.shift > 0 ? m.shift : 0;
     p->right[jj] = m.shift > 0 ? 0 : -m.shift;
-    if (p->has_bias && !p->bias_per_row) p->bias[jj] = e.bias[j * e.bias_column_stride];
+    p->any_left = p->any_left || p->left[jj] > 0;
+    p->any_min_multiplier = p->any_min_multiplier || m.multiplier == INT32_MIN;
+    if (p->has_bias && !p->bias_per_row) {
+      p->bias[jj] = e.bias[j * e.bias_column_stride];
+      const int64_t b = p->bias[jj] < 0 ? -int64_t{p->bias[jj]} : p->bias[jj];
+      max_bias = b > max_bias ? b : max_bias;
+    }
     if (correction) {
       uint32_t s = 0;  // mod 2^32, as the kernel's sums wrap
       for (int64_t q = 0; q < k; ++q) s += static_cast<uint32_t>(q_gemm_packed_at(packed, k, q, j));
       p->correction[jj] = static_cast<int32_t>(s * 128u);
     }
   }
+  p->bias_exact = !p->bias_per_row && sum_bound + max_bias < INT32_MAX;
 }
 
 // The bias of row i over the chunk's columns where it has a row stride.
@@ -126,7 +144,8 @@ void q_gemm_packed_walk(int64_t m, int64_t n, int64_t k, const TA* a, int64_t ld
     const int64_t cols = n - j0 < NB * 16 ? n - j0 : NB * 16;
     const int blocks = static_cast<int>((cols + 15) / 16);
     const int8_t* block = packed + j0 / 16 * groups * 64;
-    q_gemm_prepare_columns(j0, cols, k, packed, correction, e, &columns);
+    q_gemm_prepare_columns(j0, cols, k, packed, correction, k * 128 * (int64_t{kQMax<TA>} + 1), e,
+                           &columns);
     for (int64_t i0 = 0; i0 < m; i0 += MR) {
       const TA* rows[MR];
       for (int r = 0; r < MR; ++r) rows[r] = a + (i0 + r < m ? i0 + r : m - 1) * lda;

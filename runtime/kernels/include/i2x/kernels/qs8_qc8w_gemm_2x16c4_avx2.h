@@ -51,6 +51,15 @@ inline __m256i rounding_doubling_high_mul(__m256i a, __m256i b) {
   return _mm256_xor_si256(r, both);  // 0x80000000 ^ ~0 = INT32_MAX
 }
 
+// The same where b is never INT32_MIN (so no product saturates).
+inline __m256i rounding_doubling_high_mul_no_min(__m256i a, __m256i b) {
+  const __m256i round = _mm256_set1_epi64x(int64_t{1} << 30);
+  const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(a, b), round);
+  const __m256i odd = _mm256_add_epi64(
+      _mm256_mul_epi32(_mm256_srli_epi64(a, 32), _mm256_srli_epi64(b, 32)), round);
+  return _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
+}
+
 // rounding_divide_by_pot(x, e), e in [0, 31] per lane (VRSHL by -e):
 // (x >> e) + bit e - 1 of x (none for e = 0).
 inline __m256i rounding_divide_by_pot(__m256i x, __m256i e) {
@@ -76,8 +85,12 @@ inline __m256i epilogue8(__m256i acc, const int32_t* bias, int64_t jj, const QGe
   const auto at = [&](const int32_t* v) {
     return _mm256_load_si256(reinterpret_cast<const __m256i*>(v + jj));
   };
-  if (p.has_bias) acc = saturating_add(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
-  acc = _mm256_max_epi32(acc, _mm256_set1_epi32(-INT32_MAX));
+  if (p.bias_exact) {  // no overflow and no INT32_MIN possible: saturate32 is the identity
+    if (p.has_bias) acc = _mm256_add_epi32(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
+  } else {
+    if (p.has_bias) acc = saturating_add(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
+    acc = _mm256_max_epi32(acc, _mm256_set1_epi32(-INT32_MAX));
+  }
   if (e.activation == Activation::kLeakyRelu) {
     const QuantizedMultiplier a = e.alpha;
     const __m256i neg = multiply_by_quantized_multiplier(
@@ -85,7 +98,10 @@ inline __m256i epilogue8(__m256i acc, const int32_t* bias, int64_t jj, const QGe
         _mm256_set1_epi32(a.shift > 0 ? 0 : -a.shift));
     acc = _mm256_blendv_epi8(acc, neg, _mm256_cmpgt_epi32(_mm256_setzero_si256(), acc));
   }
-  __m256i y = multiply_by_quantized_multiplier(acc, at(p.multiplier), at(p.left), at(p.right));
+  __m256i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
+  y = p.any_min_multiplier ? rounding_doubling_high_mul(y, at(p.multiplier))
+                           : rounding_doubling_high_mul_no_min(y, at(p.multiplier));
+  y = rounding_divide_by_pot(y, at(p.right));
   if (e.activation == Activation::kRelu) y = _mm256_max_epi32(y, _mm256_setzero_si256());
   y = _mm256_min_epi32(y, _mm256_set1_epi32(kQMax<TC>));
   return _mm256_max_epi32(y, _mm256_set1_epi32(-kQMax<TC>));

@@ -9,7 +9,8 @@
 // sums may wrap in int32, but they are congruent to the true sum modulo 2^32
 // and the true sum fits in int32 for k <= kQGemmMaxK: exact. VPDPWSSD's
 // int16 x int16 pair sums cannot overflow either; neither uses a saturating
-// form. The epilogue is the AVX2 one (8 lanes, x86::finish_row).
+// form. The epilogue is the x86 one on 16 lanes with AVX-512 masks
+// (x86::finish_row16: the same steps as x86::epilogue8).
 #pragma once
 
 #if defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512VNNI__)
@@ -23,6 +24,100 @@
 #include "i2x/kernels/qs8_qc8w_gemm_2x16c4_avx2.h"
 
 namespace i2x::kernels {
+namespace x86 {
+
+// saturate32(a + b) (VQADD) on 16 lanes.
+inline __m512i saturating_add(__m512i a, __m512i b) {
+  const __m512i r = _mm512_add_epi32(a, b);
+  const __mmask16 overflow = _mm512_cmplt_epi32_mask(
+      _mm512_and_si512(_mm512_xor_si512(a, r), _mm512_xor_si512(b, r)), _mm512_setzero_si512());
+  const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(a, 31), _mm512_set1_epi32(INT32_MAX));
+  return _mm512_mask_mov_epi32(r, overflow, sat);
+}
+
+// saturating_left_shift(x, s) (VQSHL) on 16 lanes, s in [0, 31].
+inline __m512i saturating_left_shift(__m512i x, __m512i s) {
+  const __m512i y = _mm512_sllv_epi32(x, s);
+  const __mmask16 ok = _mm512_cmpeq_epi32_mask(_mm512_srav_epi32(y, s), x);
+  const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(x, 31), _mm512_set1_epi32(INT32_MAX));
+  return _mm512_mask_mov_epi32(sat, ok, y);
+}
+
+// saturating_rounding_doubling_high_mul (VQRDMULH) on 16 lanes; `check_min`:
+// INT32_MIN * INT32_MIN may occur (gives INT32_MAX).
+inline __m512i rounding_doubling_high_mul(__m512i a, __m512i b, bool check_min) {
+  const __m512i round = _mm512_set1_epi64(int64_t{1} << 30);
+  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(a, b), round);
+  const __m512i odd = _mm512_add_epi64(
+      _mm512_mul_epi32(_mm512_srli_epi64(a, 32), _mm512_srli_epi64(b, 32)), round);
+  __m512i r = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+  if (check_min) {
+    const __m512i min = _mm512_set1_epi32(INT32_MIN);
+    const __mmask16 both = _mm512_cmpeq_epi32_mask(a, min) & _mm512_cmpeq_epi32_mask(b, min);
+    r = _mm512_mask_mov_epi32(r, both, _mm512_set1_epi32(INT32_MAX));
+  }
+  return r;
+}
+
+// rounding_divide_by_pot(x, e) (VRSHL by -e) on 16 lanes, e in [0, 31].
+inline __m512i rounding_divide_by_pot(__m512i x, __m512i e) {
+  const __m512i one = _mm512_set1_epi32(1);
+  const __mmask16 positive = _mm512_cmpgt_epi32_mask(e, _mm512_setzero_si512());
+  const __m512i e1 = _mm512_max_epi32(_mm512_sub_epi32(e, one), _mm512_setzero_si512());
+  const __m512i bit = _mm512_maskz_and_epi32(positive, _mm512_srav_epi32(x, e1), one);
+  return _mm512_add_epi32(_mm512_srav_epi32(x, e), bit);
+}
+
+// q_gemm_epilogue of 16 sums (columns jj .. jj + 15 of the chunk), in TC's range.
+template <class TC>
+inline __m512i epilogue16(__m512i acc, const int32_t* bias, int64_t jj, const QGemmColumns& p,
+                          const QGemmEpilogue& e) {
+  const auto at = [&](const int32_t* v) { return _mm512_load_si512(v + jj); };
+  if (p.bias_exact) {
+    if (p.has_bias) acc = _mm512_add_epi32(acc, _mm512_loadu_si512(bias + jj));
+  } else {
+    if (p.has_bias) acc = saturating_add(acc, _mm512_loadu_si512(bias + jj));
+    acc = _mm512_max_epi32(acc, _mm512_set1_epi32(-INT32_MAX));
+  }
+  if (e.activation == Activation::kLeakyRelu) {
+    const QuantizedMultiplier a = e.alpha;
+    const __mmask16 negative = _mm512_cmplt_epi32_mask(acc, _mm512_setzero_si512());
+    __m512i t = saturating_left_shift(acc, _mm512_set1_epi32(a.shift > 0 ? a.shift : 0));
+    t = rounding_doubling_high_mul(t, _mm512_set1_epi32(a.multiplier), true);
+    t = rounding_divide_by_pot(t, _mm512_set1_epi32(a.shift > 0 ? 0 : -a.shift));
+    acc = _mm512_mask_mov_epi32(acc, negative, t);
+  }
+  __m512i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
+  y = rounding_doubling_high_mul(y, at(p.multiplier), p.any_min_multiplier);
+  y = rounding_divide_by_pot(y, at(p.right));
+  if (e.activation == Activation::kRelu) y = _mm512_max_epi32(y, _mm512_setzero_si512());
+  y = _mm512_min_epi32(y, _mm512_set1_epi32(kQMax<TC>));
+  return _mm512_max_epi32(y, _mm512_set1_epi32(-kQMax<TC>));
+}
+
+// The epilogue of one row of a chunk, 16 columns at a time, the tail masked.
+template <class TC>
+inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j0,
+                         const QGemmColumns& p, const QGemmEpilogue& e, TC* c_row) {
+  alignas(64) int32_t row_bias[kQGemmChunk];
+  const int32_t* bias = p.bias;
+  if (p.bias_per_row) {
+    q_gemm_row_bias(i, j0, cols, e, row_bias);
+    bias = row_bias;
+  }
+  for (int64_t jj = 0; jj < cols; jj += 16) {
+    const __m512i y = epilogue16<TC>(_mm512_load_si512(sums + jj), bias, jj, p, e);
+    const int64_t left = cols - jj;
+    const __mmask16 mask = left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
+    if constexpr (sizeof(TC) == 1) {
+      _mm512_mask_cvtsepi32_storeu_epi8(c_row + jj, mask, y);  // exact: in range already
+    } else {
+      _mm512_mask_cvtsepi32_storeu_epi16(c_row + jj, mask, y);
+    }
+  }
+}
+
+}  // namespace x86
 
 // 4 rows x up to 4 blocks of 16 columns: 16 accumulators, 4 words of B.
 inline void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int blocks, int64_t k,
@@ -82,7 +177,7 @@ void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8
         qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(blocks, kk, rows, block, sums, p.correction);
       },
       [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
-          TC* c_row) { x86::finish_row<TC>(sums, cols, i, j0, p, e, c_row); });
+          TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
 }
 
 // 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
@@ -140,7 +235,7 @@ void qs16_qc8w_gemm_4x32c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int
         qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(blocks, kk, rows, block, sums);
       },
       [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
-          TC* c_row) { x86::finish_row<TC>(sums, cols, i, j0, p, e, c_row); });
+          TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
 }
 
 }  // namespace i2x::kernels
