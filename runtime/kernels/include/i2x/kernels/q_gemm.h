@@ -5,7 +5,8 @@
 // Strides as f32_gemm takes them (row-major A, B, C with lda, ldb, ldc; the
 // bias element (i, j) at bias[i * row_stride + j * column_stride]). A SIMD
 // variant (qs8_qc8w_gemm_<tile>_<isa>, see README.md) takes the same
-// arguments and gives the same bits.
+// arguments except that B comes packed at generation time (q_gemm_packed.h;
+// q_gemm_simd.h picks the variant at build time) and gives the same bits.
 #pragma once
 
 #include <cstdint>
