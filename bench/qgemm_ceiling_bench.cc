@@ -52,9 +52,13 @@ void BM_QGemm(benchmark::State& state) {
 
 // The model's GEMM shapes at N = 256 (M = rows, N = 64 columns, K = 64 mostly).
 void Shapes(benchmark::internal::Benchmark* b) {
-  for (const auto& s : std::vector<std::vector<int64_t>>{
-           {1536, 64, 64}, {4096, 64, 64}, {5120, 64, 64}, {512, 64, 64}, {4096, 64, 6},
-           {1536, 128, 64}, {1536, 100, 128}}) {
+  for (const auto& s : std::vector<std::vector<int64_t>>{{1536, 64, 64},
+                                                         {4096, 64, 64},
+                                                         {5120, 64, 64},
+                                                         {512, 64, 64},
+                                                         {4096, 64, 6},
+                                                         {1536, 128, 64},
+                                                         {1536, 100, 128}}) {
     b->Args(s);
   }
   b->ArgNames({"M", "N", "K"});

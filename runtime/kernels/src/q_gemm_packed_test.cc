@@ -54,7 +54,8 @@ I2X_QGEMM_VARIANT_TESTS(QGemmSimd, I2X_NO_SKIP, simd8, simd16)
 TEST(QGemmSimd, SaysWhichVariantThisBuildRuns) {
   RecordProperty("qs8", q_gemm_simd_variant<int8_t>());
   RecordProperty("qs16", q_gemm_simd_variant<int16_t>());
-  std::printf("q_gemm_simd: %s, %s\n", q_gemm_simd_variant<int8_t>(), q_gemm_simd_variant<int16_t>());
+  std::printf("q_gemm_simd: %s, %s\n", q_gemm_simd_variant<int8_t>(),
+              q_gemm_simd_variant<int16_t>());
 }
 
 }  // namespace

@@ -63,18 +63,26 @@ Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values 
   std::uniform_int_distribution<int32_t> coin(0, 1);
   auto a_value = [&] {
     switch (values) {
-      case Values::kExtremeHigh: return kQMax<TA>;
-      case Values::kExtremeLow: return -kQMax<TA> - 1;  // -128 / -32768 are exact too
-      case Values::kExtremeMixed: return coin(*rng) ? kQMax<TA> : -kQMax<TA>;
-      default: return av(*rng);
+      case Values::kExtremeHigh:
+        return kQMax<TA>;
+      case Values::kExtremeLow:
+        return -kQMax<TA> - 1;  // -128 / -32768 are exact too
+      case Values::kExtremeMixed:
+        return coin(*rng) ? kQMax<TA> : -kQMax<TA>;
+      default:
+        return av(*rng);
     }
   };
   auto b_value = [&] {
     switch (values) {
-      case Values::kExtremeHigh: return 127;
-      case Values::kExtremeLow: return -128;
-      case Values::kExtremeMixed: return coin(*rng) ? 127 : -127;
-      default: return wv(*rng);
+      case Values::kExtremeHigh:
+        return 127;
+      case Values::kExtremeLow:
+        return -128;
+      case Values::kExtremeMixed:
+        return coin(*rng) ? 127 : -127;
+      default:
+        return wv(*rng);
     }
   };
   c.a.resize(static_cast<size_t>(std::max<int64_t>(p.m * p.lda, 1)));
@@ -106,7 +114,8 @@ Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values 
     c.e.bias_row_stride = 0;
     c.e.bias_column_stride = 0;
   }
-  for (int32_t& x : c.bias) x = values == Values::kRandom ? bv(*rng) : (coin(*rng) ? INT32_MAX : INT32_MIN);
+  for (int32_t& x : c.bias)
+    x = values == Values::kRandom ? bv(*rng) : (coin(*rng) ? INT32_MAX : INT32_MIN);
   c.e.bias = c.bias.empty() ? nullptr : c.bias.data();
   const Activation kinds[] = {Activation::kNone, Activation::kRelu, Activation::kLeakyRelu};
   c.e.activation = kinds[(variant / 4) % 3];
@@ -121,17 +130,19 @@ void check_random_shapes(uint32_t seed, Kernel kernel) {
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int64_t> dim(1, 40);
   std::vector<Problem> problems = {
-      {0, 5, 3, 3, 5, 5},       {4, 0, 3, 3, 1, 1},       {3, 4, 0, 1, 4, 4},
-      {1, 1, 1, 1, 1, 1},       {7, 17, 64, 64, 17, 17},  {6, 64, 64, 70, 80, 66},
-      {9, 64, 6, 6, 64, 64},    {5, 100, 128, 128, 100, 100}, {3, 1, 64, 64, 1, 1},
-      {5, 3, 192, 200, 3, 3},   {13, 130, 9, 9, 130, 131}};
+      {0, 5, 3, 3, 5, 5},     {4, 0, 3, 3, 1, 1},           {3, 4, 0, 1, 4, 4},
+      {1, 1, 1, 1, 1, 1},     {7, 17, 64, 64, 17, 17},      {6, 64, 64, 70, 80, 66},
+      {9, 64, 6, 6, 64, 64},  {5, 100, 128, 128, 100, 100}, {3, 1, 64, 64, 1, 1},
+      {5, 3, 192, 200, 3, 3}, {13, 130, 9, 9, 130, 131}};
   for (int i = 0; i < 60; ++i) {
-    const int64_t m = dim(rng), n = dim(rng) * (i % 4 == 0 ? 3 : 1), k = dim(rng) * (i % 5 == 0 ? 5 : 1);
+    const int64_t m = dim(rng), n = dim(rng) * (i % 4 == 0 ? 3 : 1),
+                  k = dim(rng) * (i % 5 == 0 ? 5 : 1);
     problems.push_back({m, n, k, k + i % 3, n + i % 4, n + i % 2});
   }
   int variant = 0;
   for (const Problem& p : problems) {
-    for (int v = 0; v < 6; ++v) make_case<TA, TC>(&rng, p, variant++, Values::kRandom).check(kernel);
+    for (int v = 0; v < 6; ++v)
+      make_case<TA, TC>(&rng, p, variant++, Values::kRandom).check(kernel);
   }
 }
 
@@ -155,28 +166,28 @@ void check_extremes(uint32_t seed, Kernel kernel) {
 }
 
 // All four dtype combinations of one variant family.
-#define I2X_QGEMM_VARIANT_TESTS(Suite, Skip, Qs8, Qs16)                                        \
-  TEST(Suite, Int8ToInt8MatchesQGemm) {                                                      \
-    Skip;                                                                                    \
-    qgemm_test::check_random_shapes<int8_t, int8_t>(31, Qs8<int8_t>);                        \
-  }                                                                                          \
-  TEST(Suite, Int8ToInt16MatchesQGemm) {                                                     \
-    Skip;                                                                                    \
-    qgemm_test::check_random_shapes<int8_t, int16_t>(32, Qs8<int16_t>);                      \
-  }                                                                                          \
-  TEST(Suite, Int16ToInt16MatchesQGemm) {                                                    \
-    Skip;                                                                                    \
-    qgemm_test::check_random_shapes<int16_t, int16_t>(33, Qs16<int16_t>);                    \
-  }                                                                                          \
-  TEST(Suite, Int16ToInt8MatchesQGemm) {                                                     \
-    Skip;                                                                                    \
-    qgemm_test::check_random_shapes<int16_t, int8_t>(34, Qs16<int8_t>);                      \
-  }                                                                                          \
-  TEST(Suite, ExtremeValuesAtTheLargestKMatchQGemm) {                                        \
-    Skip;                                                                                    \
-    qgemm_test::check_extremes<int8_t, int8_t>(35, Qs8<int8_t>);                             \
-    qgemm_test::check_extremes<int16_t, int16_t>(36, Qs16<int16_t>);                         \
-    qgemm_test::check_extremes<int16_t, int8_t>(37, Qs16<int8_t>);                           \
+#define I2X_QGEMM_VARIANT_TESTS(Suite, Skip, Qs8, Qs16)                   \
+  TEST(Suite, Int8ToInt8MatchesQGemm) {                                   \
+    Skip;                                                                 \
+    qgemm_test::check_random_shapes<int8_t, int8_t>(31, Qs8<int8_t>);     \
+  }                                                                       \
+  TEST(Suite, Int8ToInt16MatchesQGemm) {                                  \
+    Skip;                                                                 \
+    qgemm_test::check_random_shapes<int8_t, int16_t>(32, Qs8<int16_t>);   \
+  }                                                                       \
+  TEST(Suite, Int16ToInt16MatchesQGemm) {                                 \
+    Skip;                                                                 \
+    qgemm_test::check_random_shapes<int16_t, int16_t>(33, Qs16<int16_t>); \
+  }                                                                       \
+  TEST(Suite, Int16ToInt8MatchesQGemm) {                                  \
+    Skip;                                                                 \
+    qgemm_test::check_random_shapes<int16_t, int8_t>(34, Qs16<int8_t>);   \
+  }                                                                       \
+  TEST(Suite, ExtremeValuesAtTheLargestKMatchQGemm) {                     \
+    Skip;                                                                 \
+    qgemm_test::check_extremes<int8_t, int8_t>(35, Qs8<int8_t>);          \
+    qgemm_test::check_extremes<int16_t, int16_t>(36, Qs16<int16_t>);      \
+    qgemm_test::check_extremes<int16_t, int8_t>(37, Qs16<int8_t>);        \
   }
 
 }  // namespace i2x::kernels::qgemm_test

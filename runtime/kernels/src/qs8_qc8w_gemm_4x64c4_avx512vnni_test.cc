@@ -9,7 +9,7 @@ namespace i2x::kernels {
 namespace {
 
 #if defined(__AVX512VNNI__)
-#define I2X_SKIP_WITHOUT_VNNI                                                          \
+#define I2X_SKIP_WITHOUT_VNNI                                                       \
   if (!__builtin_cpu_supports("avx512bw") || !__builtin_cpu_supports("avx512vnni")) \
   GTEST_SKIP() << "this CPU has no AVX-512 VNNI"
 I2X_QGEMM_VARIANT_TESTS(Qs8Qc8wGemmAvx512Vnni, I2X_SKIP_WITHOUT_VNNI,

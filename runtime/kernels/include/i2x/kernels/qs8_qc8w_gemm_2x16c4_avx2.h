@@ -43,9 +43,10 @@ inline __m256i saturating_left_shift(__m256i x, __m256i s) {
 inline __m256i rounding_doubling_high_mul(__m256i a, __m256i b) {
   const __m256i round = _mm256_set1_epi64x(int64_t{1} << 30);
   const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(a, b), round);
-  const __m256i odd = _mm256_add_epi64(
-      _mm256_mul_epi32(_mm256_srli_epi64(a, 32), _mm256_srli_epi64(b, 32)), round);
-  const __m256i r = _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
+  const __m256i odd =
+      _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(a, 32), _mm256_srli_epi64(b, 32)), round);
+  const __m256i r =
+      _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
   const __m256i min = _mm256_set1_epi32(INT32_MIN);
   const __m256i both = _mm256_and_si256(_mm256_cmpeq_epi32(a, min), _mm256_cmpeq_epi32(b, min));
   return _mm256_xor_si256(r, both);  // 0x80000000 ^ ~0 = INT32_MAX
@@ -55,8 +56,8 @@ inline __m256i rounding_doubling_high_mul(__m256i a, __m256i b) {
 inline __m256i rounding_doubling_high_mul_no_min(__m256i a, __m256i b) {
   const __m256i round = _mm256_set1_epi64x(int64_t{1} << 30);
   const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(a, b), round);
-  const __m256i odd = _mm256_add_epi64(
-      _mm256_mul_epi32(_mm256_srli_epi64(a, 32), _mm256_srli_epi64(b, 32)), round);
+  const __m256i odd =
+      _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(a, 32), _mm256_srli_epi64(b, 32)), round);
   return _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
 }
 
@@ -65,8 +66,9 @@ inline __m256i rounding_doubling_high_mul_no_min(__m256i a, __m256i b) {
 inline __m256i rounding_divide_by_pot(__m256i x, __m256i e) {
   const __m256i one = _mm256_set1_epi32(1);
   const __m256i e1 = _mm256_max_epi32(_mm256_sub_epi32(e, one), _mm256_setzero_si256());
-  const __m256i bit = _mm256_and_si256(_mm256_srav_epi32(x, e1),
-                                       _mm256_and_si256(_mm256_cmpgt_epi32(e, _mm256_setzero_si256()), one));
+  const __m256i bit =
+      _mm256_and_si256(_mm256_srav_epi32(x, e1),
+                       _mm256_and_si256(_mm256_cmpgt_epi32(e, _mm256_setzero_si256()), one));
   return _mm256_add_epi32(_mm256_srav_epi32(x, e), bit);
 }
 
@@ -86,9 +88,11 @@ inline __m256i epilogue8(__m256i acc, const int32_t* bias, int64_t jj, const QGe
     return _mm256_load_si256(reinterpret_cast<const __m256i*>(v + jj));
   };
   if (p.bias_exact) {  // no overflow and no INT32_MIN possible: saturate32 is the identity
-    if (p.has_bias) acc = _mm256_add_epi32(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
+    if (p.has_bias)
+      acc = _mm256_add_epi32(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
   } else {
-    if (p.has_bias) acc = saturating_add(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
+    if (p.has_bias)
+      acc = saturating_add(acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bias + jj)));
     acc = _mm256_max_epi32(acc, _mm256_set1_epi32(-INT32_MAX));
   }
   if (e.activation == Activation::kLeakyRelu) {
@@ -173,7 +177,8 @@ inline void q_gemm_2x16c4_avx2_ukernel(int blocks, int64_t k, const TA* const* r
       }
       for (int r = 0; r < 2; ++r) {
         const __m256i av = x86::broadcast_group(rows[r], g * 4, k);
-        for (int q = 0; q < 4; ++q) acc[r][q] = _mm256_add_epi32(acc[r][q], _mm256_madd_epi16(av, bv[q]));
+        for (int q = 0; q < 4; ++q)
+          acc[r][q] = _mm256_add_epi32(acc[r][q], _mm256_madd_epi16(av, bv[q]));
       }
     }
     // (c, k0 k1), (c, k2 k3) lane pairs -> one sum per column, in order.

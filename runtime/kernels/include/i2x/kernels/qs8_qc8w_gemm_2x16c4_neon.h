@@ -28,15 +28,15 @@ inline int32x4_t epilogue4(int32x4_t acc, const int32_t* bias, int64_t jj, const
   acc = vmaxq_s32(acc, vdupq_n_s32(-INT32_MAX));
   if (e.activation == Activation::kLeakyRelu) {
     const QuantizedMultiplier a = e.alpha;
-    const int32x4_t neg = vrshlq_s32(
-        vqrdmulhq_s32(vqshlq_s32(acc, vdupq_n_s32(a.shift > 0 ? a.shift : 0)),
-                      vdupq_n_s32(a.multiplier)),
-        vdupq_n_s32(a.shift > 0 ? 0 : a.shift));
+    const int32x4_t neg =
+        vrshlq_s32(vqrdmulhq_s32(vqshlq_s32(acc, vdupq_n_s32(a.shift > 0 ? a.shift : 0)),
+                                 vdupq_n_s32(a.multiplier)),
+                   vdupq_n_s32(a.shift > 0 ? 0 : a.shift));
     acc = vbslq_s32(vcltzq_s32(acc), neg, acc);
   }
-  int32x4_t y = vrshlq_s32(vqrdmulhq_s32(vqshlq_s32(acc, vld1q_s32(p.left + jj)),
-                                         vld1q_s32(p.multiplier + jj)),
-                           vnegq_s32(vld1q_s32(p.right + jj)));
+  int32x4_t y = vrshlq_s32(
+      vqrdmulhq_s32(vqshlq_s32(acc, vld1q_s32(p.left + jj)), vld1q_s32(p.multiplier + jj)),
+      vnegq_s32(vld1q_s32(p.right + jj)));
   if (e.activation == Activation::kRelu) y = vmaxq_s32(y, vdupq_n_s32(0));
   y = vminq_s32(y, vdupq_n_s32(kQMax<TC>));
   return vmaxq_s32(y, vdupq_n_s32(-kQMax<TC>));
@@ -132,9 +132,8 @@ inline void qs16_qc8w_gemm_1x16c4_neon_ukernel(int blocks, int64_t k, const int1
       }
     }
     for (int q = 0; q < 4; ++q) {
-      vst1q_s32(sums + jb * 16 + q * 4,
-                vpaddq_s32(vpaddq_s32(acc[4 * q], acc[4 * q + 1]),
-                           vpaddq_s32(acc[4 * q + 2], acc[4 * q + 3])));
+      vst1q_s32(sums + jb * 16 + q * 4, vpaddq_s32(vpaddq_s32(acc[4 * q], acc[4 * q + 1]),
+                                                   vpaddq_s32(acc[4 * q + 2], acc[4 * q + 3])));
     }
   }
 }

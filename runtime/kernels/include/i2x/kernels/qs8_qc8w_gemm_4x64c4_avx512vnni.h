@@ -48,9 +48,10 @@ inline __m512i saturating_left_shift(__m512i x, __m512i s) {
 inline __m512i rounding_doubling_high_mul(__m512i a, __m512i b, bool check_min) {
   const __m512i round = _mm512_set1_epi64(int64_t{1} << 30);
   const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(a, b), round);
-  const __m512i odd = _mm512_add_epi64(
-      _mm512_mul_epi32(_mm512_srli_epi64(a, 32), _mm512_srli_epi64(b, 32)), round);
-  __m512i r = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+  const __m512i odd =
+      _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(a, 32), _mm512_srli_epi64(b, 32)), round);
+  __m512i r =
+      _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
   if (check_min) {
     const __m512i min = _mm512_set1_epi32(INT32_MIN);
     const __mmask16 both = _mm512_cmpeq_epi32_mask(a, min) & _mm512_cmpeq_epi32_mask(b, min);
@@ -108,7 +109,8 @@ inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j
   for (int64_t jj = 0; jj < cols; jj += 16) {
     const __m512i y = epilogue16<TC>(_mm512_load_si512(sums + jj), bias, jj, p, e);
     const int64_t left = cols - jj;
-    const __mmask16 mask = left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
+    const __mmask16 mask =
+        left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
     if constexpr (sizeof(TC) == 1) {
       _mm512_mask_cvtsepi32_storeu_epi8(c_row + jj, mask, y);  // exact: in range already
     } else {
@@ -119,11 +121,11 @@ inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j
 
 }  // namespace x86
 
-// 4 rows x up to 4 blocks of 16 columns: 16 accumulators, 4 words of B.
-inline void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int blocks, int64_t k,
-                                                    const int8_t* const* rows,
-                                                    const int8_t* packed, int32_t* sums,
-                                                    const int32_t* correction) {
+// 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 words of B.
+template <int blocks>
+void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* rows,
+                                             const int8_t* packed, int32_t* sums,
+                                             const int32_t* correction) {
   constexpr int MR = 4;
   const int64_t groups = q_gemm_packed_groups(k);
   const int64_t block_bytes = groups * 64;
@@ -167,14 +169,23 @@ inline void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int blocks, int64_t k,
 }
 
 template <class TC>
-void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8_t* a,
-                                     int64_t lda, const int8_t* packed, TC* c, int64_t ldc,
+void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8_t* a, int64_t lda,
+                                     const int8_t* packed, TC* c, int64_t ldc,
                                      const QGemmEpilogue& e) {
   q_gemm_packed_walk<4, 4>(
       m, n, k, a, lda, packed, c, ldc, e, true,
       [](int blocks, int64_t kk, const int8_t* const* rows, const int8_t* block, int32_t* sums,
          const QGemmColumns& p) {
-        qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(blocks, kk, rows, block, sums, p.correction);
+        switch (blocks) {
+          case 1:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<1>(kk, rows, block, sums, p.correction);
+          case 2:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<2>(kk, rows, block, sums, p.correction);
+          case 3:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<3>(kk, rows, block, sums, p.correction);
+          default:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<4>(kk, rows, block, sums, p.correction);
+        }
       },
       [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
           TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
@@ -182,9 +193,9 @@ void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8
 
 // 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
 // (column, k pair) as VPDPWSSD leaves them, 16 in all.
-inline void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int blocks, int64_t k,
-                                                     const int16_t* const* rows,
-                                                     const int8_t* packed, int32_t* sums) {
+template <int blocks>
+void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* rows,
+                                              const int8_t* packed, int32_t* sums) {
   constexpr int MR = 4;
   const int64_t groups = q_gemm_packed_groups(k);
   const int64_t block_bytes = groups * 64;
@@ -232,7 +243,8 @@ void qs16_qc8w_gemm_4x32c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int
       m, n, k, a, lda, packed, c, ldc, e, false,
       [](int blocks, int64_t kk, const int16_t* const* rows, const int8_t* block, int32_t* sums,
          const QGemmColumns&) {
-        qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(blocks, kk, rows, block, sums);
+        if (blocks == 1) return qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel<1>(kk, rows, block, sums);
+        qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel<2>(kk, rows, block, sums);
       },
       [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
           TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
