@@ -169,6 +169,38 @@ def qgemm_ceiling(build):
     return best
 
 
+GEMM_OPS = ("MatMul", "I2xMatMul", "Gemm")
+
+
+def fixed_gemm_work(build, ceiling, runs=10):
+    """The fixed-point model's GEMM work at N = 256 against the int GEMM ceiling: the ops of every
+    q_gemm_simd call in the generated run() (2 * M * N * K, by activation dtype), the CPU time of
+    the GEMM operators in bench/i2xtraj_rt_fixed_profile, and the fraction of the int8 ceiling (the
+    time the ceiling rate would take over the time taken; also with each dtype at its own ceiling)."""
+    import re
+    source = build / "models/i2xtraj_rt_fixed_generated/i2xtraj_rt_fixed.cc"
+    profile = build / "bench/i2xtraj_rt_fixed_profile"
+    if not source.exists() or not profile.exists() or "s8" not in ceiling:
+        return None
+    text = source.read_text()
+    run_part = text[text.index("::run("):]
+    ops = {"s8": 0, "s16": 0}
+    for ta, m, n, k in re.findall(r"q_gemm_simd<std::int(8|16)_t, std::int\d+_t>\((\d+), (\d+), (\d+),", run_part):
+        ops["s" + ta] += 2 * int(m) * int(n) * int(k)
+    with tempfile.TemporaryDirectory(prefix="i2x-peers-") as tmp:
+        subprocess.run([str(profile), str(runs), "--json", f"{tmp}/p.json"], check=True, capture_output=True)
+        report = json.loads(Path(f"{tmp}/p.json").read_text())
+    gemm_ms = sum(o["ms"] for o in report["ops"] if o["op"] in GEMM_OPS)
+    total = ops["s8"] + ops["s16"]
+    at_int8 = total / (ceiling["s8"][0] * 1e9) * 1e3
+    at_own = sum(ops[d] / (ceiling.get(d, ceiling["s8"])[0] * 1e9) * 1e3 for d in ops)
+    return {"gemm_gop": total / 1e9, "gemm_gop_s8": ops["s8"] / 1e9, "gemm_gop_s16": ops["s16"] / 1e9,
+            "gemm_cpu_ms": gemm_ms, "run_cpu_ms": report["cycle_cpu_ms"],
+            "int8_ceiling_ms": at_int8, "fraction_of_int8_ceiling": at_int8 / gemm_ms,
+            "fraction_of_dtype_ceilings": at_own / gemm_ms,
+            "per_op_ms": {o["op"]: o["ms"] for o in report["ops"]}}
+
+
 def print_fixed(results, ceiling):
     """The fixed-point column beside float (run(), same run), and the int8 ceiling."""
     rows = [r for r in results if r.get("fixed_ms")]
@@ -183,8 +215,18 @@ def print_fixed(results, ceiling):
               f"{r['fixed_ms'] / r['generated_ms']:>10.2f}x {r['generated_cpu_ms']:>8.2f}ms "
               f"{r['fixed_cpu_ms']:>8.2f}ms {r['fixed_cpu_ms'] / r['generated_cpu_ms']:>10.2f}x")
     for dtype, (rate, shape, variant) in sorted(ceiling.items()):
-        print(f"int GEMM ceiling, {dtype} activations: {rate:.0f} GOP/s ({variant} at {shape}; "
-              f"the fixed model's GEMM time against it: bench/i2xtraj_rt_fixed_profile)")
+        print(f"int GEMM ceiling, {dtype} activations: {rate:.0f} GOP/s ({variant} at {shape})")
+
+
+def print_fixed_gemm_work(w):
+    if w is None:
+        print("fixed-point GEMM work: needs bench/i2xtraj_rt_fixed_profile and qgemm_ceiling_bench")
+        return
+    print(f"fixed-point GEMM work in run() at N = 256: {w['gemm_gop']:.3f} GOP ({w['gemm_gop_s8']:.3f} int8 x int8, "
+          f"{w['gemm_gop_s16']:.3f} int16 x int8) in {w['gemm_cpu_ms']:.2f} ms CPU of {w['run_cpu_ms']:.2f} "
+          f"(i2xtraj_rt_fixed_profile); at the int8 ceiling {w['int8_ceiling_ms']:.2f} ms: "
+          f"{100 * w['fraction_of_int8_ceiling']:.0f} % of the int8 ceiling "
+          f"({100 * w['fraction_of_dtype_ceilings']:.0f} % with int16 GEMMs at the int16 ceiling)")
 
 
 def main():
@@ -243,6 +285,8 @@ def main():
     print("generated = run(), the runtime's cycle (the map's part of the graph runs once, in init()); "
           "whole graph = init() + run(), the work ONNX Runtime and PyTorch do in every call")
     print_fixed(results, qceiling)
+    gemm_work = fixed_gemm_work(build, qceiling)
+    print_fixed_gemm_work(gemm_work)
     print("memory of the generated model:")
     for r in results:
         total = r["arena_MB"] + r["weights_MB"]
@@ -252,6 +296,7 @@ def main():
         Path(a.json).write_text(json.dumps({"ceiling_gflops": ceiling, "ceiling_benchmark": ceiling_name,
                                             "fma_peak_gflops": fma_peak,
                                             "int_gemm_ceiling_gops": {d: v[0] for d, v in qceiling.items()},
+                                            "fixed_gemm_work": gemm_work,
                                             "scene": SCENE.name, "runs": a.runs,
                                             "sizes": results}, indent=1) + "\n")
 
