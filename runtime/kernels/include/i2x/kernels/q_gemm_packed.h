@@ -75,6 +75,10 @@ struct QGemmColumns {
   alignas(64) int32_t multiplier[kQGemmChunk];
   alignas(64) int32_t left[kQGemmChunk];   // max(shift, 0)
   alignas(64) int32_t right[kQGemmChunk];  // max(-shift, 0)
+  // For x86's rounding shift (x >> right) + (x >> right1 & round_bit): right1 =
+  // max(right - 1, 0), round_bit = right > 0 ? 1 : 0.
+  alignas(64) int32_t right1[kQGemmChunk];
+  alignas(64) int32_t round_bit[kQGemmChunk];
   alignas(64) int32_t correction[kQGemmChunk];
   bool has_bias = false;
   bool bias_per_row = false;  // bias_row_stride != 0: the rows fill their own
@@ -102,6 +106,8 @@ inline void q_gemm_prepare_columns(int64_t j0, int64_t cols, int64_t k, const in
     p->multiplier[jj] = m.multiplier;
     p->left[jj] = m.shift > 0 ? m.shift : 0;
     p->right[jj] = m.shift > 0 ? 0 : -m.shift;
+    p->right1[jj] = p->right[jj] > 0 ? p->right[jj] - 1 : 0;
+    p->round_bit[jj] = p->right[jj] > 0 ? 1 : 0;
     p->any_left = p->any_left || p->left[jj] > 0;
     p->any_min_multiplier = p->any_min_multiplier || m.multiplier == INT32_MIN;
     if (p->has_bias && !p->bias_per_row) {

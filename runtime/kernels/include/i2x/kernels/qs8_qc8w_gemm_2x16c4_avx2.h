@@ -105,7 +105,9 @@ inline __m256i epilogue8(__m256i acc, const int32_t* bias, int64_t jj, const QGe
   __m256i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
   y = p.any_min_multiplier ? rounding_doubling_high_mul(y, at(p.multiplier))
                            : rounding_doubling_high_mul_no_min(y, at(p.multiplier));
-  y = rounding_divide_by_pot(y, at(p.right));
+  // rounding_divide_by_pot(y, right) with its shift terms made per chunk.
+  y = _mm256_add_epi32(_mm256_srav_epi32(y, at(p.right)),
+                       _mm256_and_si256(_mm256_srav_epi32(y, at(p.right1)), at(p.round_bit)));
   if (e.activation == Activation::kRelu) y = _mm256_max_epi32(y, _mm256_setzero_si256());
   y = _mm256_min_epi32(y, _mm256_set1_epi32(kQMax<TC>));
   return _mm256_max_epi32(y, _mm256_set1_epi32(-kQMax<TC>));

@@ -90,7 +90,9 @@ inline __m512i epilogue16(__m512i acc, const int32_t* bias, int64_t jj, const QG
   }
   __m512i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
   y = rounding_doubling_high_mul(y, at(p.multiplier), p.any_min_multiplier);
-  y = rounding_divide_by_pot(y, at(p.right));
+  // rounding_divide_by_pot(y, right) with its shift terms made per chunk.
+  y = _mm512_add_epi32(_mm512_srav_epi32(y, at(p.right)),
+                       _mm512_and_si512(_mm512_srav_epi32(y, at(p.right1)), at(p.round_bit)));
   if (e.activation == Activation::kRelu) y = _mm512_max_epi32(y, _mm512_setzero_si512());
   y = _mm512_min_epi32(y, _mm512_set1_epi32(kQMax<TC>));
   return _mm512_max_epi32(y, _mm512_set1_epi32(-kQMax<TC>));
