@@ -23,6 +23,12 @@
 #include "i2x/kernels/q_gemm_packed.h"
 #include "i2x/kernels/qs8_qc8w_gemm_2x16c4_avx2.h"
 
+// GCC 12's AVX-512 intrinsics start from _mm512_undefined_epi32() (a
+// self-initialised variable), which -Wuninitialized reports once they are
+// inlined at -O3 (GCC PR 105593, fixed in GCC 13): not a bug of this code.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
 namespace i2x::kernels {
 namespace x86 {
 
@@ -253,5 +259,7 @@ void qs16_qc8w_gemm_4x32c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int
 }
 
 }  // namespace i2x::kernels
+
+#pragma GCC diagnostic pop
 
 #endif  // AVX-512 VNNI
