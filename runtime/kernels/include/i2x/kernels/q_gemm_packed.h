@@ -49,17 +49,44 @@ inline int8_t q_gemm_packed_at(const int8_t* packed, int64_t k, int64_t p, int64
 
 // q_gemm on a packed B, scalar: the same sums (exact, int32 up to
 // kQGemmMaxK<TA>, int64 beyond) and q_gemm_epilogue, so the same bits. What
-// q_gemm_simd calls where the build has no SIMD variant (armv7, generic).
+// q_gemm_simd calls where the build has no SIMD variant (armv7, generic
+// x86-64). Up to kQGemmPackedTileK, each 16-column block is unpacked into a
+// [K, 16] tile on the stack once per call, and every row then sums along it
+// as q_gemm_row_block does (contiguous columns: the compiler vectorises it).
+inline constexpr int64_t kQGemmPackedTileK = 512;
+
 template <class TA, class TC>
 void q_gemm_packed(int64_t m, int64_t n, int64_t k, const TA* a, int64_t lda, const int8_t* packed,
                    TC* c, int64_t ldc, const QGemmEpilogue& e) {
   const int64_t groups = q_gemm_packed_groups(k);
-  for (int64_t i = 0; i < m; ++i) {
-    for (int64_t j = 0; j < n; ++j) {
-      const int8_t* col = packed + (j / 16 * groups * 16 + j % 16) * 4;
-      int64_t sum = 0;
-      for (int64_t p = 0; p < k; ++p) sum += int64_t{a[i * lda + p]} * col[p / 4 * 64 + p % 4];
-      c[i * ldc + j] = q_gemm_epilogue<TC>(sum, i, j, e);
+  if (k > kQGemmPackedTileK || k > kQGemmMaxK<TA>) {
+    for (int64_t i = 0; i < m; ++i) {
+      for (int64_t j = 0; j < n; ++j) {
+        const int8_t* col = packed + (j / 16 * groups * 16 + j % 16) * 4;
+        int64_t sum = 0;
+        for (int64_t p = 0; p < k; ++p) sum += int64_t{a[i * lda + p]} * col[p / 4 * 64 + p % 4];
+        c[i * ldc + j] = q_gemm_epilogue<TC>(sum, i, j, e);
+      }
+    }
+    return;
+  }
+  int8_t tile[kQGemmPackedTileK * 16];
+  for (int64_t j0 = 0; j0 < n; j0 += 16) {
+    const int8_t* block = packed + j0 / 16 * groups * 64;
+    for (int64_t p = 0; p < k; ++p) {
+      for (int64_t jj = 0; jj < 16; ++jj) tile[p * 16 + jj] = block[(p / 4 * 16 + jj) * 4 + p % 4];
+    }
+    const int64_t nb = n - j0 < 16 ? n - j0 : 16;
+    for (int64_t i = 0; i < m; ++i) {
+      int32_t acc[16] = {};
+      const TA* row = a + i * lda;
+      for (int64_t p = 0; p < k; ++p) {
+        const int32_t av = row[p];
+        for (int64_t jj = 0; jj < 16; ++jj) acc[jj] += av * int32_t{tile[p * 16 + jj]};
+      }
+      for (int64_t jj = 0; jj < nb; ++jj) {
+        c[i * ldc + j0 + jj] = q_gemm_epilogue<TC>(int64_t{acc[jj]}, i, j0 + jj, e);
+      }
     }
   }
 }
