@@ -12,6 +12,15 @@ i2x_warnings(matmul_ceiling_bench)
 # The int8 GEMM ceiling (q_gemm_simd at the fixed-point model's shapes), issue 15.
 add_executable(qgemm_ceiling_bench qgemm_ceiling_bench.cc)
 target_link_libraries(qgemm_ceiling_bench PRIVATE benchmark::benchmark i2x_kernels)
+# oneDNN's int8 matmul as a peer in the ceiling where it is installed (libdnnl-dev, host only).
+# (Found by hand: Debian's dnnl-config.cmake also wants the OpenCL headers.)
+find_library(I2X_DNNL_LIBRARY dnnl)
+find_path(I2X_DNNL_INCLUDE dnnl.hpp)
+if(I2X_DNNL_LIBRARY AND I2X_DNNL_INCLUDE AND NOT CMAKE_CROSSCOMPILING)
+  target_include_directories(qgemm_ceiling_bench SYSTEM PRIVATE "${I2X_DNNL_INCLUDE}")
+  target_link_libraries(qgemm_ceiling_bench PRIVATE "${I2X_DNNL_LIBRARY}")
+  target_compile_definitions(qgemm_ceiling_bench PRIVATE I2X_BENCH_DNNL=1)
+endif()
 i2x_warnings(qgemm_ceiling_bench)
 
 # The committed model at every size the board profile builds (models/).

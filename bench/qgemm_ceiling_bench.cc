@@ -1,18 +1,25 @@
 // The int8 GEMM ceiling: q_gemm_simd (the variant this build's ISA flags
 // choose, see q_gemm_simd.h) at the fixed-point model's GEMM shapes, int8 and
 // int16 activations, with the model's epilogue (per-column bias and
-// requantization), single thread; and the scalar reference q_gemm beside it.
-// bench/peers.py takes the best rate as the ceiling (GOP/s, 2 * M * N * K per
-// GEMM) and the model's GEMM work against it.
+// requantization), single thread; the scalar reference q_gemm beside it; and,
+// where oneDNN is installed (libdnnl-dev), its int8 matmul at the same shapes
+// (s8 x s8 -> s8 with per-channel output scales and a bias, weights in its
+// own packed format made once outside the loop; OMP_NUM_THREADS=1 keeps it on
+// one thread). bench/peers.py takes the best rate as the ceiling (GOP/s, 2 *
+// M * N * K per GEMM) and the model's GEMM work against it.
 #include <benchmark/benchmark.h>
 
 #include <cstdint>
 #include <random>
+#include <unordered_map>
 #include <vector>
 
 #include "i2x/kernels/q_gemm.h"
 #include "i2x/kernels/q_gemm_packed.h"
 #include "i2x/kernels/q_gemm_simd.h"
+#if I2X_BENCH_DNNL
+#include <dnnl.hpp>
+#endif
 
 namespace {
 
@@ -45,8 +52,7 @@ void BM_QGemm(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   const double ops = 2.0 * static_cast<double>(m * n * k);
-  state.counters["GOPS"] = benchmark::Counter(ops, benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["GOPS"].value /= 1e9;
+  state.counters["GOPS"] = benchmark::Counter(ops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
   state.SetLabel(kSimd ? i2x::kernels::q_gemm_simd_variant<TA>() : "q_gemm (scalar reference)");
 }
 
@@ -63,6 +69,42 @@ void Shapes(benchmark::internal::Benchmark* b) {
   }
   b->ArgNames({"M", "N", "K"});
 }
+
+#if I2X_BENCH_DNNL
+void BM_DnnlInt8(benchmark::State& state) {
+  using dnnl::memory;
+  const int64_t m = state.range(0), n = state.range(1), k = state.range(2);
+  dnnl::engine eng(dnnl::engine::kind::cpu, 0);
+  dnnl::stream strm(eng);
+  const memory::desc a_md({m, k}, memory::data_type::s8, memory::format_tag::ab);
+  const memory::desc b_any({k, n}, memory::data_type::s8, memory::format_tag::any);
+  const memory::desc b_md({k, n}, memory::data_type::s8, memory::format_tag::ab);
+  const memory::desc bias_md({1, n}, memory::data_type::s32, memory::format_tag::ab);
+  const memory::desc c_md({m, n}, memory::data_type::s8, memory::format_tag::ab);
+  dnnl::primitive_attr attr;
+  attr.set_output_scales(1 << 1, std::vector<float>(static_cast<size_t>(n), 1.0f / 3000.0f));
+  const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(a_md, b_any, bias_md, c_md), attr, eng);
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> v(-127, 127);
+  memory a(a_md, eng), b_plain(b_md, eng), b(pd.weights_desc(), eng), bias(bias_md, eng), c(c_md, eng);
+  for (int64_t q = 0; q < m * k; ++q) static_cast<int8_t*>(a.get_data_handle())[q] = static_cast<int8_t>(v(rng));
+  for (int64_t q = 0; q < k * n; ++q)
+    static_cast<int8_t*>(b_plain.get_data_handle())[q] = static_cast<int8_t>(v(rng));
+  for (int64_t q = 0; q < n; ++q) static_cast<int32_t*>(bias.get_data_handle())[q] = 1000;
+  dnnl::reorder(b_plain, b).execute(strm, b_plain, b);  // its packing, once
+  const dnnl::matmul mm(pd);
+  const std::unordered_map<int, memory> args = {
+      {DNNL_ARG_SRC, a}, {DNNL_ARG_WEIGHTS, b}, {DNNL_ARG_BIAS, bias}, {DNNL_ARG_DST, c}};
+  for (auto _ : state) {
+    mm.execute(strm, args);
+    strm.wait();
+  }
+  const double ops = 2.0 * static_cast<double>(m * n * k);
+  state.counters["GOPS"] = benchmark::Counter(ops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
+  state.SetLabel("oneDNN matmul s8");
+}
+BENCHMARK(BM_DnnlInt8)->Apply(Shapes)->Name("BM_QGemmDnnl_s8");
+#endif
 
 BENCHMARK(BM_QGemm<int8_t, true>)->Apply(Shapes)->Name("BM_QGemmSimd_s8");
 BENCHMARK(BM_QGemm<int16_t, true>)->Apply(Shapes)->Name("BM_QGemmSimd_s16");
