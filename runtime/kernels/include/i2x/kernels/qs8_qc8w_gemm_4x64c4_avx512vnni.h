@@ -129,47 +129,62 @@ inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j
 
 }  // namespace x86
 
-// 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 words of B.
+// One group of 4 k: acc[r][jb] += (a_r + 128) . B (VPDPBUSD); a_r's 4 bytes
+// are one 32-bit word, broadcast and flipped by one VPXORD {1to16}.
+template <int blocks>
+inline void qs8_vnni_group(__m512i (&acc)[4][4], const int32_t (&words)[4], const int8_t* b,
+                           int64_t block_bytes) {
+  const __m512i flip = _mm512_set1_epi32(static_cast<int32_t>(0x80808080u));
+  __m512i bv[blocks];
+#pragma GCC unroll 4
+  for (int jb = 0; jb < blocks; ++jb) bv[jb] = _mm512_loadu_si512(b + jb * block_bytes);
+#pragma GCC unroll 4
+  for (int r = 0; r < 4; ++r) {
+    const __m512i av = _mm512_xor_si512(_mm512_set1_epi32(words[r]), flip);
+#pragma GCC unroll 4
+    for (int jb = 0; jb < blocks; ++jb) acc[r][jb] = _mm512_dpbusd_epi32(acc[r][jb], av, bv[jb]);
+  }
+}
+
+// 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 of B.
 template <int blocks>
 void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* rows,
                                              const int8_t* packed, int32_t* sums,
                                              const int32_t* correction) {
   constexpr int MR = 4;
-  const int64_t groups = q_gemm_packed_groups(k);
-  const int64_t block_bytes = groups * 64;
-  const __m512i flip = _mm512_set1_epi32(static_cast<int32_t>(0x80808080u));
+  const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
   __m512i acc[MR][4];
-  for (auto& r : acc)
-    for (auto& v : r) v = _mm512_setzero_si512();
+#pragma GCC unroll 4
+  for (int r = 0; r < MR; ++r) {
+#pragma GCC unroll 4
+    for (int jb = 0; jb < 4; ++jb) acc[r][jb] = _mm512_setzero_si512();
+  }
   const int64_t full = k / 4;
-  auto step = [&](int64_t g, const int32_t* words) {
-    __m512i bv[4];
-    for (int jb = 0; jb < 4; ++jb) {
-      if (jb < blocks) bv[jb] = _mm512_loadu_si512(packed + jb * block_bytes + g * 64);
-    }
-    for (int r = 0; r < MR; ++r) {
-      const __m512i av = _mm512_xor_si512(_mm512_set1_epi32(words[r]), flip);
-      for (int jb = 0; jb < 4; ++jb) {
-        if (jb < blocks) acc[r][jb] = _mm512_dpbusd_epi32(acc[r][jb], av, bv[jb]);
-      }
-    }
-  };
+  const int8_t* r0 = rows[0];
+  const int8_t* r1 = rows[1];
+  const int8_t* r2 = rows[2];
+  const int8_t* r3 = rows[3];
   for (int64_t g = 0; g < full; ++g) {
     int32_t words[MR];
-    for (int r = 0; r < MR; ++r) std::memcpy(&words[r], rows[r] + g * 4, 4);
-    step(g, words);
+    std::memcpy(&words[0], r0 + g * 4, 4);
+    std::memcpy(&words[1], r1 + g * 4, 4);
+    std::memcpy(&words[2], r2 + g * 4, 4);
+    std::memcpy(&words[3], r3 + g * 4, 4);
+    qs8_vnni_group<blocks>(acc, words, packed + g * 64, block_bytes);
   }
-  if (full < groups) {  // the K tail: zeros past k (times B's zero rows)
+  if (full * 4 < k) {  // the K tail: zeros past k (times B's zero rows)
     int32_t words[MR];
     for (int r = 0; r < MR; ++r) {
       int8_t w[4];
       q_gemm_load_group(rows[r], full * 4, k, w);
       std::memcpy(&words[r], w, 4);
     }
-    step(full, words);
+    qs8_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
   }
+#pragma GCC unroll 4
   for (int jb = 0; jb < blocks; ++jb) {
     const __m512i corr = _mm512_load_si512(correction + jb * 16);
+#pragma GCC unroll 4
     for (int r = 0; r < MR; ++r) {
       _mm512_store_si512(sums + r * kQGemmChunk + jb * 16, _mm512_sub_epi32(acc[r][jb], corr));
     }
@@ -199,35 +214,60 @@ void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8
           TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
 }
 
+// One group of 4 k for int16 rows: B's 16 columns x 4 k widened to int16 (two
+// registers per block), each row's 4 activations broadcast as one 64-bit word,
+// VPDPWSSD into lanes (column, k pair).
+template <int blocks>
+inline void qs16_vnni_group(__m512i (&acc)[4][4], const int64_t (&words)[4], const int8_t* b,
+                            int64_t block_bytes) {
+  __m512i bv[2 * blocks];
+#pragma GCC unroll 4
+  for (int h = 0; h < 2 * blocks; ++h) {
+    bv[h] = _mm512_cvtepi8_epi16(
+        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + h / 2 * block_bytes + h % 2 * 32)));
+  }
+#pragma GCC unroll 4
+  for (int r = 0; r < 4; ++r) {
+    const __m512i av = _mm512_set1_epi64(words[r]);
+#pragma GCC unroll 4
+    for (int h = 0; h < 2 * blocks; ++h) acc[r][h] = _mm512_dpwssd_epi32(acc[r][h], av, bv[h]);
+  }
+}
+
 // 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
 // (column, k pair) as VPDPWSSD leaves them, 16 in all.
 template <int blocks>
 void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* rows,
                                               const int8_t* packed, int32_t* sums) {
   constexpr int MR = 4;
-  const int64_t groups = q_gemm_packed_groups(k);
-  const int64_t block_bytes = groups * 64;
+  const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
   __m512i acc[MR][4];
-  for (auto& r : acc)
-    for (auto& v : r) v = _mm512_setzero_si512();
-  for (int64_t g = 0; g < groups; ++g) {
-    __m512i bv[4];
-    for (int h = 0; h < 4; ++h) {
-      if (h / 2 < blocks) {
-        bv[h] = _mm512_cvtepi8_epi16(_mm256_loadu_si256(
-            reinterpret_cast<const __m256i*>(packed + h / 2 * block_bytes + g * 64 + h % 2 * 32)));
-      }
-    }
+#pragma GCC unroll 4
+  for (int r = 0; r < MR; ++r) {
+#pragma GCC unroll 4
+    for (int h = 0; h < 4; ++h) acc[r][h] = _mm512_setzero_si512();
+  }
+  const int64_t full = k / 4;
+  const int16_t* r0 = rows[0];
+  const int16_t* r1 = rows[1];
+  const int16_t* r2 = rows[2];
+  const int16_t* r3 = rows[3];
+  for (int64_t g = 0; g < full; ++g) {
+    int64_t words[MR];
+    std::memcpy(&words[0], r0 + g * 4, 8);
+    std::memcpy(&words[1], r1 + g * 4, 8);
+    std::memcpy(&words[2], r2 + g * 4, 8);
+    std::memcpy(&words[3], r3 + g * 4, 8);
+    qs16_vnni_group<blocks>(acc, words, packed + g * 64, block_bytes);
+  }
+  if (full * 4 < k) {  // the K tail: zeros past k
+    int64_t words[MR];
     for (int r = 0; r < MR; ++r) {
       int16_t w[4];
-      q_gemm_load_group(rows[r], g * 4, k, w);
-      int64_t bits;
-      std::memcpy(&bits, w, sizeof(bits));
-      const __m512i av = _mm512_set1_epi64(bits);
-      for (int h = 0; h < 4; ++h) {
-        if (h / 2 < blocks) acc[r][h] = _mm512_dpwssd_epi32(acc[r][h], av, bv[h]);
-      }
+      q_gemm_load_group(rows[r], full * 4, k, w);
+      std::memcpy(&words[r], w, 8);
     }
+    qs16_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
   }
   // Lanes (c, k0 k1), (c, k2 k3) of columns 0-7 and 8-15 -> 16 column sums.
   const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
