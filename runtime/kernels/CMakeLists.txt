@@ -44,14 +44,16 @@ endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64")
   i2x_test(kernel_qs8_qc8w_gemm_2x16c4_neon_test SOURCES src/qs8_qc8w_gemm_2x16c4_neon_test.cc
            DEPS i2x_kernels LABELS unit)
+  # Run on qemu's -cpu max (SDOT); the target takes its emulator from this
+  # variable when it is made, and gtest discovery reads it from the target then.
+  set(i2x_saved_emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
+  if(CMAKE_CROSSCOMPILING_EMULATOR)
+    list(APPEND CMAKE_CROSSCOMPILING_EMULATOR -cpu max)
+  endif()
   i2x_test(kernel_qs8_qc8w_gemm_4x16c4_neondot_test
            SOURCES src/qs8_qc8w_gemm_4x16c4_neondot_test.cc DEPS i2x_kernels LABELS unit)
+  set(CMAKE_CROSSCOMPILING_EMULATOR "${i2x_saved_emulator}")
   target_compile_options(kernel_qs8_qc8w_gemm_4x16c4_neondot_test PRIVATE -march=armv8.2-a+dotprod)
-  # qemu's default CPU has no SDOT: this one runs on -cpu max.
-  if(CMAKE_CROSSCOMPILING_EMULATOR)
-    set_property(TARGET kernel_qs8_qc8w_gemm_4x16c4_neondot_test PROPERTY
-                 CROSSCOMPILING_EMULATOR ${CMAKE_CROSSCOMPILING_EMULATOR} -cpu max)
-  endif()
 endif()
 # Every test of this folder is also labelled by the component: ctest -L kernels.
 set_property(DIRECTORY APPEND PROPERTY LABELS kernels)
