@@ -148,12 +148,13 @@ def time_fixed(build, runs, n):
 
 
 def qgemm_ceiling(build):
-    """The best integer GEMM rate of bench/qgemm_ceiling_bench (q_gemm_simd at the fixed model's
-    shapes, median of 3), in GOP/s: {activation dtype: (rate, shape, variant)} for s8 and s16."""
+    """The best integer GEMM rate of bench/qgemm_ceiling_bench at the fixed model's shapes (median of
+    3; q_gemm_simd, and oneDNN's s8 matmul where the bench has it), in GOP/s: {activation dtype:
+    (rate, shape, variant)} for s8 and s16."""
     binary = build / "bench/qgemm_ceiling_bench"
     if not binary.exists():
         return {}
-    res = run_json([str(binary), "--benchmark_format=json", "--benchmark_filter=BM_QGemmSimd",
+    res = run_json([str(binary), "--benchmark_format=json", "--benchmark_filter=BM_QGemm(Simd|Dnnl)",
                     "--benchmark_repetitions=3"])
     rates, labels = {}, {}
     for b in res["benchmarks"]:
