@@ -106,6 +106,13 @@ struct QGemmColumns {
   // max(right - 1, 0), round_bit = right > 0 ? 1 : 0.
   alignas(64) int32_t right1[kQGemmChunk];
   alignas(64) int32_t round_bit[kQGemmChunk];
+  // SRDHM and the rounding shift fused (AVX-512, no INT32_MIN multiplier):
+  // floor((floor((p + 2^30) / 2^31) + 2^(e-1)) / 2^e) = (p + 2^30 + [e > 0]
+  // 2^(30+e)) >> (31 + e) for the 64-bit product p (nested floor divisions
+  // by powers of 2 compose; |p| < 2^62, so the sum cannot overflow). Per
+  // column, even and odd columns apart, as 64-bit lanes: the addend, the shift.
+  alignas(64) int64_t fused_add[2][kQGemmChunk / 2];
+  alignas(64) int64_t fused_shift[2][kQGemmChunk / 2];
   alignas(64) int32_t correction[kQGemmChunk];
   bool has_bias = false;
   bool bias_per_row = false;  // bias_row_stride != 0: the rows fill their own
@@ -133,6 +140,11 @@ inline void q_gemm_prepare_columns(int64_t j0, int64_t cols, int64_t k, const in
     p->multiplier[jj] = m.multiplier;
     p->left[jj] = m.shift > 0 ? m.shift : 0;
     p->right[jj] = m.shift > 0 ? 0 : -m.shift;
+    const int32_t right =
+        p->right[jj] > 31 ? 31 : p->right[jj];  // as rounding_divide_by_pot clamps
+    p->fused_add[jj % 2][jj / 2] =
+        (int64_t{1} << 30) + (right > 0 ? int64_t{1} << (30 + right) : 0);
+    p->fused_shift[jj % 2][jj / 2] = 31 + right;
     p->right1[jj] = p->right[jj] > 0 ? p->right[jj] - 1 : 0;
     p->round_bit[jj] = p->right[jj] > 0 ? 1 : 0;
     p->any_left = p->any_left || p->left[jj] > 0;

@@ -95,10 +95,22 @@ inline __m512i epilogue16(__m512i acc, const int32_t* bias, int64_t jj, const QG
     acc = _mm512_mask_mov_epi32(acc, negative, t);
   }
   __m512i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
-  y = rounding_doubling_high_mul(y, at(p.multiplier), p.any_min_multiplier);
-  // rounding_divide_by_pot(y, right) with its shift terms made per chunk.
-  y = _mm512_add_epi32(_mm512_srav_epi32(y, at(p.right)),
-                       _mm512_and_si512(_mm512_srav_epi32(y, at(p.right1)), at(p.round_bit)));
+  if (p.any_min_multiplier) {
+    y = rounding_doubling_high_mul(y, at(p.multiplier), true);
+    // rounding_divide_by_pot(y, right) with its shift terms made per chunk.
+    y = _mm512_add_epi32(_mm512_srav_epi32(y, at(p.right)),
+                         _mm512_and_si512(_mm512_srav_epi32(y, at(p.right1)), at(p.round_bit)));
+  } else {  // both roundings in one 64-bit shift (QGemmColumns::fused_add)
+    const __m512i m = at(p.multiplier);
+    const __m512i even = _mm512_mul_epi32(y, m);
+    const __m512i odd = _mm512_mul_epi32(_mm512_srli_epi64(y, 32), _mm512_srli_epi64(m, 32));
+    const auto at64 = [&](const int64_t* v) { return _mm512_load_si512(v + jj / 2); };
+    const __m512i re =
+        _mm512_srav_epi64(_mm512_add_epi64(even, at64(p.fused_add[0])), at64(p.fused_shift[0]));
+    const __m512i ro =
+        _mm512_srav_epi64(_mm512_add_epi64(odd, at64(p.fused_add[1])), at64(p.fused_shift[1]));
+    y = _mm512_mask_blend_epi32(0xAAAA, re, _mm512_slli_epi64(ro, 32));
+  }
   if (e.activation == Activation::kRelu) y = _mm512_max_epi32(y, _mm512_setzero_si512());
   y = _mm512_min_epi32(y, _mm512_set1_epi32(kQMax<TC>));
   return _mm512_max_epi32(y, _mm512_set1_epi32(-kQMax<TC>));
@@ -129,6 +141,16 @@ inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j
 
 }  // namespace x86
 
+// acc += VPDPBUSD(u, s) / VPDPWSSD(a, b) in place. Inline assembly: GCC 12's
+// intrinsics for these (the accumulator is an input and the output) make it
+// copy every accumulator twice per step and spill some (3x slower here).
+inline void dpbusd(__m512i& acc, __m512i u, __m512i s) {
+  asm("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(u), "v"(s));
+}
+inline void dpwssd(__m512i& acc, __m512i a, __m512i b) {
+  asm("vpdpwssd %2, %1, %0" : "+v"(acc) : "v"(a), "v"(b));
+}
+
 // One group of 4 k: acc[r][jb] += (a_r + 128) . B (VPDPBUSD); a_r's 4 bytes
 // are one 32-bit word, broadcast and flipped by one VPXORD {1to16}.
 template <int blocks>
@@ -142,7 +164,7 @@ inline void qs8_vnni_group(__m512i (&acc)[4][4], const int32_t (&words)[4], cons
   for (int r = 0; r < 4; ++r) {
     const __m512i av = _mm512_xor_si512(_mm512_set1_epi32(words[r]), flip);
 #pragma GCC unroll 4
-    for (int jb = 0; jb < blocks; ++jb) acc[r][jb] = _mm512_dpbusd_epi32(acc[r][jb], av, bv[jb]);
+    for (int jb = 0; jb < blocks; ++jb) dpbusd(acc[r][jb], av, bv[jb]);
   }
 }
 
@@ -230,7 +252,7 @@ inline void qs16_vnni_group(__m512i (&acc)[4][4], const int64_t (&words)[4], con
   for (int r = 0; r < 4; ++r) {
     const __m512i av = _mm512_set1_epi64(words[r]);
 #pragma GCC unroll 4
-    for (int h = 0; h < 2 * blocks; ++h) acc[r][h] = _mm512_dpwssd_epi32(acc[r][h], av, bv[h]);
+    for (int h = 0; h < 2 * blocks; ++h) dpwssd(acc[r][h], av, bv[h]);
   }
 }
 
