@@ -21,6 +21,8 @@ host_packages=(
   libonnx-dev libprotobuf-dev protobuf-compiler libssl-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev libfmt-dev libboost-dev
   libcpp-httplib-dev
+  # oneDNN's int8 matmul: the peer in bench/qgemm_ceiling_bench's int GEMM ceiling (optional there)
+  libdnnl-dev
   # Python: model, data, plots (always run as /usr/bin/python3)
   python3 python3-numpy python3-torch python3-onnx python3-matplotlib
   python3-tqdm python3-can python3-scipy python3-pytest libopenblas0-pthread
