@@ -52,7 +52,8 @@ void BM_QGemm(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   const double ops = 2.0 * static_cast<double>(m * n * k);
-  state.counters["GOPS"] = benchmark::Counter(ops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GOPS"] =
+      benchmark::Counter(ops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
   state.SetLabel(kSimd ? i2x::kernels::q_gemm_simd_variant<TA>() : "q_gemm (scalar reference)");
 }
 
@@ -86,8 +87,10 @@ void BM_DnnlInt8(benchmark::State& state) {
   const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(a_md, b_any, bias_md, c_md), attr, eng);
   std::mt19937 rng(7);
   std::uniform_int_distribution<int> v(-127, 127);
-  memory a(a_md, eng), b_plain(b_md, eng), b(pd.weights_desc(), eng), bias(bias_md, eng), c(c_md, eng);
-  for (int64_t q = 0; q < m * k; ++q) static_cast<int8_t*>(a.get_data_handle())[q] = static_cast<int8_t>(v(rng));
+  memory a(a_md, eng), b_plain(b_md, eng), b(pd.weights_desc(), eng), bias(bias_md, eng),
+      c(c_md, eng);
+  for (int64_t q = 0; q < m * k; ++q)
+    static_cast<int8_t*>(a.get_data_handle())[q] = static_cast<int8_t>(v(rng));
   for (int64_t q = 0; q < k * n; ++q)
     static_cast<int8_t*>(b_plain.get_data_handle())[q] = static_cast<int8_t>(v(rng));
   for (int64_t q = 0; q < n; ++q) static_cast<int32_t*>(bias.get_data_handle())[q] = 1000;
@@ -100,7 +103,8 @@ void BM_DnnlInt8(benchmark::State& state) {
     strm.wait();
   }
   const double ops = 2.0 * static_cast<double>(m * n * k);
-  state.counters["GOPS"] = benchmark::Counter(ops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GOPS"] =
+      benchmark::Counter(ops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
   state.SetLabel("oneDNN matmul s8");
 }
 BENCHMARK(BM_DnnlInt8)->Apply(Shapes)->Name("BM_QGemmDnnl_s8");
