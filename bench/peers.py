@@ -122,11 +122,12 @@ def print_ort_qdq(results):
     print("ONNX Runtime int8 (QDQ export of quant_params.json, quant/qdq_export.py) beside ORT float, "
           "single thread:")
     print(f"{'N':>6} {'ORT float':>10} {'ORT QDQ':>10} {'QDQ/float':>9} {'CPU: float':>11} {'QDQ':>8} "
-          f"{'QDQ/float':>9}  int8 x int8 GEMMs")
+          f"{'QDQ/float':>9} {'QDQ/fixed run()':>15} {'CPU':>6}  int8 x int8 GEMMs")
     for r in results:
         print(f"{r['N']:>6} {r['onnxruntime_ms']:>8.2f}ms {r['ort_qdq_ms']:>8.2f}ms "
               f"{r['ort_qdq_ms'] / r['onnxruntime_ms']:>8.2f}x {r['onnxruntime_cpu_ms']:>9.2f}ms "
-              f"{r['ort_qdq_cpu_ms']:>6.2f}ms {r['ort_qdq_cpu_ms'] / r['onnxruntime_cpu_ms']:>8.2f}x  "
+              f"{r['ort_qdq_cpu_ms']:>6.2f}ms {r['ort_qdq_cpu_ms'] / r['onnxruntime_cpu_ms']:>8.2f}x "
+              f"{r['ort_qdq_ms'] / r['fixed_ms']:>14.2f}x {r['ort_qdq_cpu_ms'] / r['fixed_cpu_ms']:>5.2f}x  "
               f"{r['ort_qdq_int8_gemms']} of {r['ort_qdq_gemms']}")
 
 
@@ -158,6 +159,103 @@ def matmul_ceiling(build):
     return medians[best], best, peak
 
 
+# --- The fixed-point model and the int8 GEMM ceiling (issue 15); kept apart from the
+# float peers so other columns (ONNX Runtime QDQ) merge beside them.
+def time_fixed(build, runs, n):
+    """Median wall and CPU ms of the fixed-point model's run() at N = n (the same bench binary and
+    inputs as the float column)."""
+    res = run_json([str(build / "bench/i2xtraj_rt_bench"), "--benchmark_format=json",
+                    f"--benchmark_filter=BM_I2xTrajRtFixed_Run<I2xTrajRtFixedN{n}>",
+                    f"--benchmark_repetitions={runs}", "--benchmark_min_time=0.05"])
+    its = [b for b in res["benchmarks"] if b.get("run_type") == "iteration"]
+    if not its:
+        return None, None
+    return statistics.median(b["real_time"] for b in its), statistics.median(b["cpu_time"] for b in its)
+
+
+def qgemm_ceiling(build):
+    """The best integer GEMM rate of bench/qgemm_ceiling_bench at the fixed model's shapes (median of
+    3; q_gemm_simd, and oneDNN's s8 matmul where the bench has it), in GOP/s: {activation dtype:
+    (rate, shape, variant)} for s8 and s16."""
+    binary = build / "bench/qgemm_ceiling_bench"
+    if not binary.exists():
+        return {}
+    res = run_json([str(binary), "--benchmark_format=json", "--benchmark_filter=BM_QGemm(Simd|Dnnl)",
+                    "--benchmark_repetitions=3"])
+    rates, labels = {}, {}
+    for b in res["benchmarks"]:
+        if b.get("run_type") == "iteration":
+            rates.setdefault(b["run_name"], []).append(b["GOPS"])
+            labels[b["run_name"]] = b.get("label", "")
+    best = {}
+    for name, r in rates.items():
+        dtype = "s8" if "_s8/" in name else "s16"
+        med = statistics.median(r)
+        if dtype not in best or med > best[dtype][0]:
+            best[dtype] = (med, name.split("/", 1)[1], labels[name])
+    return best
+
+
+GEMM_OPS = ("MatMul", "I2xMatMul", "Gemm")
+
+
+def fixed_gemm_work(build, ceiling, runs=10):
+    """The fixed-point model's GEMM work at N = 256 against the int GEMM ceiling: the ops of every
+    q_gemm_simd call in the generated run() (2 * M * N * K, by activation dtype), the CPU time of
+    the GEMM operators in bench/i2xtraj_rt_fixed_profile, and the fraction of the int8 ceiling (the
+    time the ceiling rate would take over the time taken; also with each dtype at its own ceiling)."""
+    import re
+    source = build / "models/i2xtraj_rt_fixed_generated/i2xtraj_rt_fixed.cc"
+    profile = build / "bench/i2xtraj_rt_fixed_profile"
+    if not source.exists() or not profile.exists() or "s8" not in ceiling:
+        return None
+    text = source.read_text()
+    run_part = text[text.index("::run("):]
+    ops = {"s8": 0, "s16": 0}
+    for ta, m, n, k in re.findall(r"q_gemm_simd<std::int(8|16)_t, std::int\d+_t>\((\d+), (\d+), (\d+),", run_part):
+        ops["s" + ta] += 2 * int(m) * int(n) * int(k)
+    with tempfile.TemporaryDirectory(prefix="i2x-peers-") as tmp:
+        subprocess.run([str(profile), str(runs), "--json", f"{tmp}/p.json"], check=True, capture_output=True)
+        report = json.loads(Path(f"{tmp}/p.json").read_text())
+    gemm_ms = sum(o["ms"] for o in report["ops"] if o["op"] in GEMM_OPS)
+    total = ops["s8"] + ops["s16"]
+    at_int8 = total / (ceiling["s8"][0] * 1e9) * 1e3
+    at_own = sum(ops[d] / (ceiling.get(d, ceiling["s8"])[0] * 1e9) * 1e3 for d in ops)
+    return {"gemm_gop": total / 1e9, "gemm_gop_s8": ops["s8"] / 1e9, "gemm_gop_s16": ops["s16"] / 1e9,
+            "gemm_cpu_ms": gemm_ms, "run_cpu_ms": report["cycle_cpu_ms"],
+            "int8_ceiling_ms": at_int8, "fraction_of_int8_ceiling": at_int8 / gemm_ms,
+            "fraction_of_dtype_ceilings": at_own / gemm_ms,
+            "per_op_ms": {o["op"]: o["ms"] for o in report["ops"]}}
+
+
+def print_fixed(results, ceiling):
+    """The fixed-point column beside float (run(), same run), and the int8 ceiling."""
+    rows = [r for r in results if r.get("fixed_ms")]
+    if not rows:
+        print("fixed-point model: not in this build (i2xtraj_rt_bench without I2X_BENCH_FIXED)")
+        return
+    print("fixed-point model run() beside float run() (same run, single thread):")
+    print(f"{'N':>6} {'float wall':>10} {'fixed wall':>10} {'fixed/float':>11} "
+          f"{'float CPU':>10} {'fixed CPU':>10} {'fixed/float':>11}")
+    for r in rows:
+        print(f"{r['N']:>6} {r['generated_ms']:>8.2f}ms {r['fixed_ms']:>8.2f}ms "
+              f"{r['fixed_ms'] / r['generated_ms']:>10.2f}x {r['generated_cpu_ms']:>8.2f}ms "
+              f"{r['fixed_cpu_ms']:>8.2f}ms {r['fixed_cpu_ms'] / r['generated_cpu_ms']:>10.2f}x")
+    for dtype, (rate, shape, variant) in sorted(ceiling.items()):
+        print(f"int GEMM ceiling, {dtype} activations: {rate:.0f} GOP/s ({variant} at {shape})")
+
+
+def print_fixed_gemm_work(w):
+    if w is None:
+        print("fixed-point GEMM work: needs bench/i2xtraj_rt_fixed_profile and qgemm_ceiling_bench")
+        return
+    print(f"fixed-point GEMM work in run() at N = 256: {w['gemm_gop']:.3f} GOP ({w['gemm_gop_s8']:.3f} int8 x int8, "
+          f"{w['gemm_gop_s16']:.3f} int16 x int8) in {w['gemm_cpu_ms']:.2f} ms CPU of {w['run_cpu_ms']:.2f} "
+          f"(i2xtraj_rt_fixed_profile); at the int8 ceiling {w['int8_ceiling_ms']:.2f} ms: "
+          f"{100 * w['fraction_of_int8_ceiling']:.0f} % of the int8 ceiling "
+          f"({100 * w['fraction_of_dtype_ceilings']:.0f} % with int16 GEMMs at the int16 ceiling)")
+
+
 def main():
     import torch
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -182,7 +280,9 @@ def main():
         onnxruntime, ort_cpu = time_ort(model, inputs, a.runs)
         torch_ms, torch_cpu = time_torch(net, inputs, a.runs)
         qdq_ms, qdq_cpu, qdq = time_ort_qdq(model, n, inputs, a.runs)
-        results.append({"N": n, "generated_ms": wall, "generated_cpu_ms": cpu,
+        fixed_ms, fixed_cpu = time_fixed(build, a.runs, n)
+        results.append({"N": n, "fixed_ms": fixed_ms, "fixed_cpu_ms": fixed_cpu,
+                        "generated_ms": wall, "generated_cpu_ms": cpu,
                         "generated_whole_graph_ms": whole, "generated_whole_graph_cpu_ms": whole_cpu,
                         "ort_over_generated_whole_graph": onnxruntime / whole,
                         "ort_over_generated_whole_graph_cpu": ort_cpu / whole_cpu, "onnxruntime_ms": onnxruntime,
@@ -196,6 +296,7 @@ def main():
                         "ort_gflops_cpu": flops / (ort_cpu * 1e-3) / 1e9,
                         "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall,
                         "ort_over_generated_cpu": ort_cpu / cpu, "torch_over_generated_cpu": torch_cpu / cpu, **mem})
+    qceiling = qgemm_ceiling(build)
     print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {SCENE.name}; "
           f"matmul ceiling {ceiling:.0f} GFLOP/s (the best GEMM measured, {ceiling_name}; "
           f"FMA peak with operands in registers {fma_peak:.0f} GFLOP/s)")
@@ -214,6 +315,9 @@ def main():
                   f"{ort_rate:>6.1f} {100 * ort_rate / ceiling:>3.0f}%")
     print("generated = run(), the runtime's cycle (the map's part of the graph runs once, in init()); "
           "whole graph = init() + run(), the work ONNX Runtime and PyTorch do in every call")
+    print_fixed(results, qceiling)
+    gemm_work = fixed_gemm_work(build, qceiling)
+    print_fixed_gemm_work(gemm_work)
     print_ort_qdq(results)
     print("memory of the generated model:")
     for r in results:
@@ -222,7 +326,10 @@ def main():
               f"+ weights {r['weights_MB']:.2f} MB = {total:.2f} MB; peak stack of run() {r['stack_KB']:.1f} KB")
     if a.json:
         Path(a.json).write_text(json.dumps({"ceiling_gflops": ceiling, "ceiling_benchmark": ceiling_name,
-                                            "fma_peak_gflops": fma_peak, "scene": SCENE.name, "runs": a.runs,
+                                            "fma_peak_gflops": fma_peak,
+                                            "int_gemm_ceiling_gops": {d: v[0] for d, v in qceiling.items()},
+                                            "fixed_gemm_work": gemm_work,
+                                            "scene": SCENE.name, "runs": a.runs,
                                             "sizes": results}, indent=1) + "\n")
 
 

@@ -1,0 +1,327 @@
+// The integer GEMM on AVX-512 VNNI: qs8_qc8w_gemm_4x64c4_avx512vnni (int8
+// activations, VPDPBUSD) and qs16_qc8w_gemm_4x32c4_avx512vnni (int16,
+// VPDPWSSD on B sign-extended to int16), q_gemm's arguments with B packed
+// (q_gemm_packed.h) and q_gemm's bits.
+//
+// VPDPBUSD multiplies unsigned by signed bytes, so A goes in as a + 128
+// (a XOR 0x80: [-128, 127] -> [0, 255]) and 128 * sum_k B[k][j] is taken off
+// afterwards (made once per chunk, q_gemm_prepare_columns). The intermediate
+// sums may wrap in int32, but they are congruent to the true sum modulo 2^32
+// and the true sum fits in int32 for k <= kQGemmMaxK: exact. VPDPWSSD's
+// int16 x int16 pair sums cannot overflow either; neither uses a saturating
+// form. The epilogue is the x86 one on 16 lanes with AVX-512 masks
+// (x86::finish_row16: the same steps as x86::epilogue8).
+#pragma once
+
+#if defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512VNNI__)
+
+#include <immintrin.h>
+
+#include <cstdint>
+#include <cstring>
+
+#include "i2x/kernels/q_gemm_packed.h"
+#include "i2x/kernels/qs8_qc8w_gemm_2x16c4_avx2.h"
+
+// GCC 12's AVX-512 intrinsics start from _mm512_undefined_epi32() (a
+// self-initialised variable), which -Wuninitialized reports once they are
+// inlined at -O3 (GCC PR 105593, fixed in GCC 13): not a bug of this code.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+namespace i2x::kernels {
+namespace x86 {
+
+// saturate32(a + b) (VQADD) on 16 lanes.
+inline __m512i saturating_add(__m512i a, __m512i b) {
+  const __m512i r = _mm512_add_epi32(a, b);
+  const __mmask16 overflow = _mm512_cmplt_epi32_mask(
+      _mm512_and_si512(_mm512_xor_si512(a, r), _mm512_xor_si512(b, r)), _mm512_setzero_si512());
+  const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(a, 31), _mm512_set1_epi32(INT32_MAX));
+  return _mm512_mask_mov_epi32(r, overflow, sat);
+}
+
+// saturating_left_shift(x, s) (VQSHL) on 16 lanes, s in [0, 31].
+inline __m512i saturating_left_shift(__m512i x, __m512i s) {
+  const __m512i y = _mm512_sllv_epi32(x, s);
+  const __mmask16 ok = _mm512_cmpeq_epi32_mask(_mm512_srav_epi32(y, s), x);
+  const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(x, 31), _mm512_set1_epi32(INT32_MAX));
+  return _mm512_mask_mov_epi32(sat, ok, y);
+}
+
+// saturating_rounding_doubling_high_mul (VQRDMULH) on 16 lanes; `check_min`:
+// INT32_MIN * INT32_MIN may occur (gives INT32_MAX).
+inline __m512i rounding_doubling_high_mul(__m512i a, __m512i b, bool check_min) {
+  const __m512i round = _mm512_set1_epi64(int64_t{1} << 30);
+  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(a, b), round);
+  const __m512i odd =
+      _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(a, 32), _mm512_srli_epi64(b, 32)), round);
+  __m512i r =
+      _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+  if (check_min) {
+    const __m512i min = _mm512_set1_epi32(INT32_MIN);
+    const __mmask16 both = _mm512_cmpeq_epi32_mask(a, min) & _mm512_cmpeq_epi32_mask(b, min);
+    r = _mm512_mask_mov_epi32(r, both, _mm512_set1_epi32(INT32_MAX));
+  }
+  return r;
+}
+
+// rounding_divide_by_pot(x, e) (VRSHL by -e) on 16 lanes, e in [0, 31].
+inline __m512i rounding_divide_by_pot(__m512i x, __m512i e) {
+  const __m512i one = _mm512_set1_epi32(1);
+  const __mmask16 positive = _mm512_cmpgt_epi32_mask(e, _mm512_setzero_si512());
+  const __m512i e1 = _mm512_max_epi32(_mm512_sub_epi32(e, one), _mm512_setzero_si512());
+  const __m512i bit = _mm512_maskz_and_epi32(positive, _mm512_srav_epi32(x, e1), one);
+  return _mm512_add_epi32(_mm512_srav_epi32(x, e), bit);
+}
+
+// q_gemm_epilogue of 16 sums (columns jj .. jj + 15 of the chunk), in TC's range.
+template <class TC>
+inline __m512i epilogue16(__m512i acc, const int32_t* bias, int64_t jj, const QGemmColumns& p,
+                          const QGemmEpilogue& e) {
+  const auto at = [&](const int32_t* v) { return _mm512_load_si512(v + jj); };
+  if (p.bias_exact) {
+    if (p.has_bias) acc = _mm512_add_epi32(acc, _mm512_loadu_si512(bias + jj));
+  } else {
+    if (p.has_bias) acc = saturating_add(acc, _mm512_loadu_si512(bias + jj));
+    acc = _mm512_max_epi32(acc, _mm512_set1_epi32(-INT32_MAX));
+  }
+  if (e.activation == Activation::kLeakyRelu) {
+    const QuantizedMultiplier a = e.alpha;
+    const __mmask16 negative = _mm512_cmplt_epi32_mask(acc, _mm512_setzero_si512());
+    __m512i t = saturating_left_shift(acc, _mm512_set1_epi32(a.shift > 0 ? a.shift : 0));
+    t = rounding_doubling_high_mul(t, _mm512_set1_epi32(a.multiplier), true);
+    t = rounding_divide_by_pot(t, _mm512_set1_epi32(a.shift > 0 ? 0 : -a.shift));
+    acc = _mm512_mask_mov_epi32(acc, negative, t);
+  }
+  __m512i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
+  if (p.any_min_multiplier) {
+    y = rounding_doubling_high_mul(y, at(p.multiplier), true);
+    // rounding_divide_by_pot(y, right) with its shift terms made per chunk.
+    y = _mm512_add_epi32(_mm512_srav_epi32(y, at(p.right)),
+                         _mm512_and_si512(_mm512_srav_epi32(y, at(p.right1)), at(p.round_bit)));
+  } else {  // both roundings in one 64-bit shift (QGemmColumns::fused_add)
+    const __m512i m = at(p.multiplier);
+    const __m512i even = _mm512_mul_epi32(y, m);
+    const __m512i odd = _mm512_mul_epi32(_mm512_srli_epi64(y, 32), _mm512_srli_epi64(m, 32));
+    const auto at64 = [&](const int64_t* v) { return _mm512_load_si512(v + jj / 2); };
+    const __m512i re =
+        _mm512_srav_epi64(_mm512_add_epi64(even, at64(p.fused_add[0])), at64(p.fused_shift[0]));
+    const __m512i ro =
+        _mm512_srav_epi64(_mm512_add_epi64(odd, at64(p.fused_add[1])), at64(p.fused_shift[1]));
+    y = _mm512_mask_blend_epi32(0xAAAA, re, _mm512_slli_epi64(ro, 32));
+  }
+  if (e.activation == Activation::kRelu) y = _mm512_max_epi32(y, _mm512_setzero_si512());
+  y = _mm512_min_epi32(y, _mm512_set1_epi32(kQMax<TC>));
+  return _mm512_max_epi32(y, _mm512_set1_epi32(-kQMax<TC>));
+}
+
+// The epilogue of one row of a chunk, 16 columns at a time, the tail masked.
+template <class TC>
+inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j0,
+                         const QGemmColumns& p, const QGemmEpilogue& e, TC* c_row) {
+  alignas(64) int32_t row_bias[kQGemmChunk];
+  const int32_t* bias = p.bias;
+  if (p.bias_per_row) {
+    q_gemm_row_bias(i, j0, cols, e, row_bias);
+    bias = row_bias;
+  }
+  for (int64_t jj = 0; jj < cols; jj += 16) {
+    const __m512i y = epilogue16<TC>(_mm512_load_si512(sums + jj), bias, jj, p, e);
+    const int64_t left = cols - jj;
+    const __mmask16 mask =
+        left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
+    if constexpr (sizeof(TC) == 1) {
+      _mm512_mask_cvtsepi32_storeu_epi8(c_row + jj, mask, y);  // exact: in range already
+    } else {
+      _mm512_mask_cvtsepi32_storeu_epi16(c_row + jj, mask, y);
+    }
+  }
+}
+
+}  // namespace x86
+
+// acc += VPDPBUSD(u, s) / VPDPWSSD(a, b) in place. Inline assembly: GCC 12's
+// intrinsics for these (the accumulator is an input and the output) make it
+// copy every accumulator twice per step and spill some (3x slower here).
+inline void dpbusd(__m512i& acc, __m512i u, __m512i s) {
+  asm("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(u), "v"(s));
+}
+inline void dpwssd(__m512i& acc, __m512i a, __m512i b) {
+  asm("vpdpwssd %2, %1, %0" : "+v"(acc) : "v"(a), "v"(b));
+}
+
+// One group of 4 k: acc[r][jb] += (a_r + 128) . B (VPDPBUSD); a_r's 4 bytes
+// are one 32-bit word, broadcast and flipped by one VPXORD {1to16}.
+template <int blocks>
+inline void qs8_vnni_group(__m512i (&acc)[4][4], const int32_t (&words)[4], const int8_t* b,
+                           int64_t block_bytes) {
+  const __m512i flip = _mm512_set1_epi32(static_cast<int32_t>(0x80808080u));
+  __m512i bv[blocks];
+#pragma GCC unroll 4
+  for (int jb = 0; jb < blocks; ++jb) bv[jb] = _mm512_loadu_si512(b + jb * block_bytes);
+#pragma GCC unroll 4
+  for (int r = 0; r < 4; ++r) {
+    const __m512i av = _mm512_xor_si512(_mm512_set1_epi32(words[r]), flip);
+#pragma GCC unroll 4
+    for (int jb = 0; jb < blocks; ++jb) dpbusd(acc[r][jb], av, bv[jb]);
+  }
+}
+
+// 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 of B.
+template <int blocks>
+void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* rows,
+                                             const int8_t* packed, int32_t* sums,
+                                             const int32_t* correction) {
+  constexpr int MR = 4;
+  const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
+  __m512i acc[MR][4];
+#pragma GCC unroll 4
+  for (int r = 0; r < MR; ++r) {
+#pragma GCC unroll 4
+    for (int jb = 0; jb < 4; ++jb) acc[r][jb] = _mm512_setzero_si512();
+  }
+  const int64_t full = k / 4;
+  const int8_t* r0 = rows[0];
+  const int8_t* r1 = rows[1];
+  const int8_t* r2 = rows[2];
+  const int8_t* r3 = rows[3];
+  for (int64_t g = 0; g < full; ++g) {
+    int32_t words[MR];
+    std::memcpy(&words[0], r0 + g * 4, 4);
+    std::memcpy(&words[1], r1 + g * 4, 4);
+    std::memcpy(&words[2], r2 + g * 4, 4);
+    std::memcpy(&words[3], r3 + g * 4, 4);
+    qs8_vnni_group<blocks>(acc, words, packed + g * 64, block_bytes);
+  }
+  if (full * 4 < k) {  // the K tail: zeros past k (times B's zero rows)
+    int32_t words[MR];
+    for (int r = 0; r < MR; ++r) {
+      int8_t w[4];
+      q_gemm_load_group(rows[r], full * 4, k, w);
+      std::memcpy(&words[r], w, 4);
+    }
+    qs8_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
+  }
+#pragma GCC unroll 4
+  for (int jb = 0; jb < blocks; ++jb) {
+    const __m512i corr = _mm512_load_si512(correction + jb * 16);
+#pragma GCC unroll 4
+    for (int r = 0; r < MR; ++r) {
+      _mm512_store_si512(sums + r * kQGemmChunk + jb * 16, _mm512_sub_epi32(acc[r][jb], corr));
+    }
+  }
+}
+
+template <class TC>
+void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8_t* a, int64_t lda,
+                                     const int8_t* packed, TC* c, int64_t ldc,
+                                     const QGemmEpilogue& e) {
+  q_gemm_packed_walk<4, 4>(
+      m, n, k, a, lda, packed, c, ldc, e, true,
+      [](int blocks, int64_t kk, const int8_t* const* rows, const int8_t* block, int32_t* sums,
+         const QGemmColumns& p) {
+        switch (blocks) {
+          case 1:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<1>(kk, rows, block, sums, p.correction);
+          case 2:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<2>(kk, rows, block, sums, p.correction);
+          case 3:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<3>(kk, rows, block, sums, p.correction);
+          default:
+            return qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel<4>(kk, rows, block, sums, p.correction);
+        }
+      },
+      [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
+          TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
+}
+
+// One group of 4 k for int16 rows: B's 16 columns x 4 k widened to int16 (two
+// registers per block), each row's 4 activations broadcast as one 64-bit word,
+// VPDPWSSD into lanes (column, k pair).
+template <int blocks>
+inline void qs16_vnni_group(__m512i (&acc)[4][4], const int64_t (&words)[4], const int8_t* b,
+                            int64_t block_bytes) {
+  __m512i bv[2 * blocks];
+#pragma GCC unroll 4
+  for (int h = 0; h < 2 * blocks; ++h) {
+    bv[h] = _mm512_cvtepi8_epi16(
+        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + h / 2 * block_bytes + h % 2 * 32)));
+  }
+#pragma GCC unroll 4
+  for (int r = 0; r < 4; ++r) {
+    const __m512i av = _mm512_set1_epi64(words[r]);
+#pragma GCC unroll 4
+    for (int h = 0; h < 2 * blocks; ++h) dpwssd(acc[r][h], av, bv[h]);
+  }
+}
+
+// 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
+// (column, k pair) as VPDPWSSD leaves them, 16 in all.
+template <int blocks>
+void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* rows,
+                                              const int8_t* packed, int32_t* sums) {
+  constexpr int MR = 4;
+  const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
+  __m512i acc[MR][4];
+#pragma GCC unroll 4
+  for (int r = 0; r < MR; ++r) {
+#pragma GCC unroll 4
+    for (int h = 0; h < 4; ++h) acc[r][h] = _mm512_setzero_si512();
+  }
+  const int64_t full = k / 4;
+  const int16_t* r0 = rows[0];
+  const int16_t* r1 = rows[1];
+  const int16_t* r2 = rows[2];
+  const int16_t* r3 = rows[3];
+  for (int64_t g = 0; g < full; ++g) {
+    int64_t words[MR];
+    std::memcpy(&words[0], r0 + g * 4, 8);
+    std::memcpy(&words[1], r1 + g * 4, 8);
+    std::memcpy(&words[2], r2 + g * 4, 8);
+    std::memcpy(&words[3], r3 + g * 4, 8);
+    qs16_vnni_group<blocks>(acc, words, packed + g * 64, block_bytes);
+  }
+  if (full * 4 < k) {  // the K tail: zeros past k
+    int64_t words[MR];
+    for (int r = 0; r < MR; ++r) {
+      int16_t w[4];
+      q_gemm_load_group(rows[r], full * 4, k, w);
+      std::memcpy(&words[r], w, 8);
+    }
+    qs16_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
+  }
+  // Lanes (c, k0 k1), (c, k2 k3) of columns 0-7 and 8-15 -> 16 column sums.
+  const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+  const __m512i odd = _mm512_set_epi32(31, 29, 27, 25, 23, 21, 19, 17, 15, 13, 11, 9, 7, 5, 3, 1);
+  for (int jb = 0; jb < blocks; ++jb) {
+    for (int r = 0; r < MR; ++r) {
+      const __m512i lo = acc[r][2 * jb];
+      const __m512i hi = acc[r][2 * jb + 1];
+      _mm512_store_si512(sums + r * kQGemmChunk + jb * 16,
+                         _mm512_add_epi32(_mm512_permutex2var_epi32(lo, even, hi),
+                                          _mm512_permutex2var_epi32(lo, odd, hi)));
+    }
+  }
+}
+
+template <class TC>
+void qs16_qc8w_gemm_4x32c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int16_t* a,
+                                      int64_t lda, const int8_t* packed, TC* c, int64_t ldc,
+                                      const QGemmEpilogue& e) {
+  q_gemm_packed_walk<4, 2>(
+      m, n, k, a, lda, packed, c, ldc, e, false,
+      [](int blocks, int64_t kk, const int16_t* const* rows, const int8_t* block, int32_t* sums,
+         const QGemmColumns&) {
+        if (blocks == 1) return qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel<1>(kk, rows, block, sums);
+        qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel<2>(kk, rows, block, sums);
+      },
+      [&](const int32_t* sums, int64_t cols, int64_t i, int64_t j0, const QGemmColumns& p,
+          TC* c_row) { x86::finish_row16<TC>(sums, cols, i, j0, p, e, c_row); });
+}
+
+}  // namespace i2x::kernels
+
+#pragma GCC diagnostic pop
+
+#endif  // AVX-512 VNNI
