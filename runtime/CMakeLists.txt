@@ -78,6 +78,17 @@ if(TARGET i2xtraj_rt)
   endif()
   target_link_libraries(i2x-rsu PRIVATE i2xtraj_rt_sizes)
   target_compile_definitions(i2x-rsu PRIVATE I2X_HAVE_I2XTRAJ_RT=1)
+  # The fixed-point model beside it (issue 19): `numeric = "fixed"` in the
+  # board profile or --numeric fixed selects it; only the selected one's arena
+  # is allocated, both models' weights are in the executable.
+  if(TARGET i2xtraj_rt_fixed_sizes)
+    target_link_libraries(i2x-rsu PRIVATE i2xtraj_rt_fixed_sizes)
+    target_compile_definitions(i2x-rsu PRIVATE I2X_HAVE_I2XTRAJ_RT_FIXED=1)
+    if(TARGET rsu_cycle_model_test)
+      target_link_libraries(rsu_cycle_model_test PRIVATE i2xtraj_rt_fixed_sizes)
+      target_compile_definitions(rsu_cycle_model_test PRIVATE I2X_HAVE_I2XTRAJ_RT_FIXED=1)
+    endif()
+  endif()
 endif()
 
 # The endpoint's frame hand-off and renderings, without a server.

@@ -105,6 +105,8 @@ void latency_families(Exposition* e, const ViewFrame& f) {
 void model_families(Exposition* e, const ViewFrame& f, const ViewStatic& site) {
   const ViewCounters& c = f.counters;
   if (!c.has_model) return;
+  e->family("i2x_model_info", "gauge", "The model that runs: its numeric path (float or fixed)");
+  e->sample("i2x_model_info", 1, label("numeric", site.numeric));
   e->family("i2x_model_runs_total", "counter", "Model runs, by the generated size that ran");
   for (size_t v = 0; v < site.model_sizes.size() && v < c.model.runs_per_variant.size(); ++v) {
     e->sample("i2x_model_runs_total", c.model.runs_per_variant[v],
@@ -118,6 +120,10 @@ void model_families(Exposition* e, const ViewFrame& f, const ViewStatic& site) {
              c.model.agents_coasting);
   e->counter("i2x_model_index_errors_total", "Bounds checks the generated code failed",
              c.model.index_errors);
+  e->counter("i2x_model_saturated_inputs_total",
+             "Fixed point: input values saturated at the model's boundary (NaN, inf, beyond "
+             "the calibrated range)",
+             c.model.saturated_inputs);
   e->counter("i2x_model_head_cycles_unknown_total",
              "Signal head-cycles masked (stale, unknown colour or no group)",
              c.heads.heads_unknown);
@@ -226,6 +232,7 @@ std::string render_metrics(const ViewFrame& f, const ViewStatic& site) {
 std::string render_snapshot(const ViewFrame& f, const ViewStatic& site) {
   nlohmann::json j;
   j["board"] = site.board;
+  j["numeric"] = site.numeric.empty() ? nlohmann::json() : nlohmann::json(site.numeric);
   j["published"] = f.any;
   j["cycle"] = f.cycle;
   j["time_ms"] = f.time_ms;

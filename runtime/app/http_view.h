@@ -150,6 +150,7 @@ struct ViewStatic {
   int deadline_ms = 100;
   std::string board;
   std::vector<int> model_sizes;  // N_max of each generated variant, runs_per_n_max's labels
+  std::string numeric;           // the model's numeric path, "float" or "fixed" (empty: no model)
   std::string map_json;          // /map: lanes and signal heads
   std::vector<int> head_groups;  // signal group of each head
 };

@@ -38,6 +38,10 @@ void log_event(const char* what, const std::string& detail) {
   std::fprintf(stderr, "i2x-rsu: %s: %s\n", what, detail.c_str());
 }
 
+const char* numeric_name(runtime::NumericPath numeric) {
+  return numeric == runtime::NumericPath::kFixed ? "fixed" : "float";
+}
+
 bool split_host_port(const std::string& text, std::string* host, uint16_t* port) {
   const auto colon = text.rfind(':');
   if (colon == std::string::npos || colon + 1 == text.size()) return false;
@@ -73,6 +77,10 @@ void add_common_options(CLI::App* app, CommonOptions* o) {
   app->add_option("--predictor", o->predictor,
                   "model (the generated I2XTraj-RT; default) or cv (constant velocity only)")
       ->check(CLI::IsMember({"model", "cv"}));
+  app->add_option("--numeric", o->numeric,
+                  "Numeric path of the model: float or fixed (the fixed-point model, issue 19); "
+                  "default: the board profile's [model] numeric")
+      ->check(CLI::IsMember({"float", "fixed"}));
   app->add_option("--deadline-ms", o->deadline_ms,
                   "Cycle deadline, overriding the board profile's (a slow or shared host; an "
                   "offline check of the model's numbers)")
@@ -151,8 +159,13 @@ bool Service::setup(const CommonOptions& o) {
     stalls.push_back(s);
   }
   if (!runtime::load_board_profile(profile_path, &board, &error)) return fail(error);
-  if (board.numeric == runtime::NumericPath::kFixed) {
-    return fail(board.name + ": the fixed-point path is not built yet; use a float profile");
+  numeric = board.numeric;
+  if (o.numeric == "float") {
+    numeric = runtime::NumericPath::kFloat;
+  } else if (o.numeric == "fixed") {
+    numeric = runtime::NumericPath::kFixed;
+  } else if (!o.numeric.empty()) {  // CLI11 checks it; a caller filling the options may not
+    return fail("--numeric: '" + o.numeric + "' is neither float nor fixed");
   }
   if (!o.capture.empty()) {
     fs::create_directories(fs::absolute(o.capture).parent_path());
@@ -220,6 +233,23 @@ bool Service::setup(const CommonOptions& o) {
   return start_http(o);
 }
 
+// Constructs predictor P (and only P: the other numeric path's arena is never
+// allocated) over the map and the head table, and makes it the active model.
+template <class P>
+bool Service::start_model(const runtime::SceneMap& map, runtime::ModelPredictorParts<P>* parts) {
+  std::string error;
+  if (!runtime::make_model_predictor(card, map, head_table, board.n_max, parts, &error)) {
+    return fail(error);
+  }
+  model.predictor = parts->predictor.get();
+  model.core = parts->predictor.get();
+  model.heads = parts->heads.get();
+  model.numeric = P::kFixedPoint ? runtime::NumericPath::kFixed : runtime::NumericPath::kFloat;
+  model.scratch_bytes = parts->predictor->scratch().size();
+  model.persistent_bytes = P::kPersistentBytes;
+  return true;
+}
+
 bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
                           runtime::Predictor** predictor) {
 #ifdef I2X_HAVE_I2XTRAJ_RT
@@ -240,16 +270,30 @@ bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* confi
                             std::to_string(head_table.heads.size()) +
                             " signal heads have no signal group in the map: masked");
   }
-  if (!runtime::make_model_predictor(card, map, head_table, board.n_max, &model, &error)) {
-    return fail(error);
+  if (numeric == runtime::NumericPath::kFixed) {
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+    if (!start_model(map, &fixed_model_)) return false;
+#else
+    return fail(board.name +
+                ": numeric fixed, but this build has no fixed-point model (models/: no "
+                "quant_params.json); use --numeric float");
+#endif
+  } else if (!start_model(map, &float_model_)) {
+    return false;
   }
-  const runtime::MapStats& ms = model.builder->map_stats();
-  log_event("model", card.name + ": " + std::to_string(ms.segments) + " lane segments (" +
-                         std::to_string(ms.segments_cut) + " cut), " + std::to_string(ms.heads) +
-                         " signal heads (" + std::to_string(ms.heads_cut) +
-                         " cut), generated for N_max " +
-                         join_sizes(model.predictor->variant_sizes()));
-  *predictor = model.predictor.get();
+  const runtime::MapStats& ms = model.core->builder().map_stats();
+  char arena[96];
+  std::snprintf(arena, sizeof arena, "; arena %.2f MB (%.2f MB scratch + %.2f MB persistent)",
+                static_cast<double>(model.scratch_bytes + model.persistent_bytes) * 1e-6,
+                static_cast<double>(model.scratch_bytes) * 1e-6,
+                static_cast<double>(model.persistent_bytes) * 1e-6);
+  log_event("model",
+            card.name + " (" + (numeric == runtime::NumericPath::kFixed ? "fixed point" : "float") +
+                "): " + std::to_string(ms.segments) + " lane segments (" +
+                std::to_string(ms.segments_cut) + " cut), " + std::to_string(ms.heads) +
+                " signal heads (" + std::to_string(ms.heads_cut) + " cut), generated for N_max " +
+                join_sizes(model.predictor->sizes()) + arena);
+  *predictor = model.predictor;
   return true;
 #else
   (void)o;
@@ -263,9 +307,9 @@ bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* confi
 
 bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
 #ifdef I2X_HAVE_I2XTRAJ_RT
-  if (!model.predictor) return false;
-  const runtime::SceneBuilder& builder = *model.builder;
-  const ModelPredictor& predictor = *model.predictor;
+  if (!model.core) return false;
+  const runtime::SceneBuilder& builder = model.core->builder();
+  const runtime::ModelPredictorCore& predictor = *model.core;
   const fs::path out = dir / ("cycle_" + std::to_string(cycle_index));
   fs::create_directories(out);
   // The exporter's golden layout: inputs.json / outputs.json manifests of raw files.
@@ -318,35 +362,34 @@ bool Service::dump_inputs(const fs::path& dir, size_t cycle_index) {
 }
 
 uint64_t Service::declined_no_agents() const {
-#ifdef I2X_HAVE_I2XTRAJ_RT
-  if (model.predictor) return model.predictor->counters().declined_no_agents;
-#endif
-  return 0;
+  return model.core ? model.core->counters().declined_no_agents : 0;
 }
 
 nlohmann::json Service::model_json() const {
   nlohmann::json j = nullptr;
-#ifdef I2X_HAVE_I2XTRAJ_RT
-  if (!model.predictor) return j;
-  const runtime::ModelPredictorCounters& m = model.predictor->counters();
+  if (!model.core) return j;
+  const runtime::ModelPredictorCounters& m = model.core->counters();
   const runtime::SignalHeadCounters& h = model.heads->counters();
   nlohmann::json variants = nlohmann::json::object();
-  const auto sizes = model.predictor->variant_sizes();
+  const auto sizes = model.predictor->sizes();
   for (size_t v = 0; v < sizes.size(); ++v) {
     variants[std::to_string(sizes[v])] = m.runs_per_variant[v];
   }
   j = {{"card", card.name},
+       {"numeric", numeric_name(model.numeric)},
+       {"scratch_bytes", model.scratch_bytes},
+       {"persistent_bytes", model.persistent_bytes},
        {"runs", m.runs},
        {"runs_per_n_max", variants},
        {"declined_no_agents", m.declined_no_agents},
        {"agents_cut", m.agents_cut},
        {"agents_coasting", m.agents_coasting},
        {"index_errors", m.index_errors},
+       {"saturated_inputs", m.saturated_inputs},
        {"signal_heads", head_table.heads.size()},
        {"head_cycles_unknown", h.heads_unknown},
        {"head_cycles_next_duration_unknown", h.next_duration_unknown},
        {"durations_learned", h.durations_learned}};
-#endif
   return j;
 }
 
@@ -376,13 +419,10 @@ void Service::note_deadline(size_t i, const runtime::CycleResult& r) {
   const runtime::DeadlineMonitor& d = cycle->deadline();
   // Step s of the monitor holds the model to its s-th size (see deadline_monitor.h).
   std::string held = "size " + std::to_string(d.step());
-#ifdef I2X_HAVE_I2XTRAJ_RT
   if (model.predictor && d.step() >= 1 &&
-      static_cast<size_t>(d.step()) <= model.predictor->variant_sizes().size()) {
-    held = "N_max " +
-           std::to_string(model.predictor->variant_sizes()[static_cast<size_t>(d.step() - 1)]);
+      static_cast<size_t>(d.step()) <= model.predictor->sizes().size()) {
+    held = "N_max " + std::to_string(model.predictor->sizes()[static_cast<size_t>(d.step() - 1)]);
   }
-#endif
   const std::string at = "cycle " + std::to_string(i) + ": ";
   char slow[32];
   std::snprintf(slow, sizeof slow, "%.1f", static_cast<double>(d.last_slow_ns()) * 1e-6);
@@ -446,6 +486,8 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
   nlohmann::json stats = {
       {"board", board.name},
       {"predictor", cycle->last_predictor()},
+      // The model's numeric path (null without a model: --predictor cv).
+      {"numeric", model.core ? nlohmann::json(numeric_name(model.numeric)) : nlohmann::json()},
       {"deadline_ms", board.deadline_ms},
       {"cycles", c.cycles},
       {"model_cycles", c.model_cycles},
@@ -514,12 +556,17 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
   }
   std::printf("  signal   %s\n", inputs["signal_summary"].get<std::string>().c_str());
   if (const nlohmann::json m = stats["model"]; !m.is_null()) {
+    const bool fixed = model.numeric == runtime::NumericPath::kFixed;
+    const std::string saturated =
+        fixed ? ", " + std::to_string(m["saturated_inputs"].get<uint64_t>()) + " inputs saturated"
+              : "";
     std::printf(
-        "  model    %s: %llu runs, %llu agents coasting (not seen this cycle), %llu cut, "
-        "%llu head-cycles masked\n",
-        m["card"].get<std::string>().c_str(), m["runs"].get<unsigned long long>(),
-        m["agents_coasting"].get<unsigned long long>(), m["agents_cut"].get<unsigned long long>(),
-        m["head_cycles_unknown"].get<unsigned long long>());
+        "  model    %s (%s): %llu runs, %llu agents coasting (not seen this cycle), %llu cut, "
+        "%llu head-cycles masked%s\n",
+        m["card"].get<std::string>().c_str(), fixed ? "fixed point" : "float",
+        m["runs"].get<unsigned long long>(), m["agents_coasting"].get<unsigned long long>(),
+        m["agents_cut"].get<unsigned long long>(),
+        m["head_cycles_unknown"].get<unsigned long long>(), saturated.c_str());
   }
   std::printf(
       "  fallback %llu cycles to constant velocity (deadline %llu, no agents %llu, model failed "

@@ -30,6 +30,9 @@
 #ifdef I2X_HAVE_I2XTRAJ_RT
 #include "i2xtraj_rt_sizes.h"
 #endif
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+#include "i2xtraj_rt_fixed_sizes.h"
+#endif
 
 namespace i2x::rsu_app {
 
@@ -55,6 +58,7 @@ struct CommonOptions {
   std::string payload_coding;     // empty: the board profile's [v2x] coding
   int payload_resolution_mm = 0;  // 0: the board profile's [v2x] resolution_mm
   std::string predictor = "model";
+  std::string numeric;  // "float" or "fixed"; empty: the board profile's [model] numeric
   int deadline_ms = 0;  // 0: the board profile's
   std::string model_card;
   std::string map;
@@ -112,6 +116,24 @@ SignalCounts can_feed_signal_counts(const io::CanFeedCounters& c);
 // each cycle runs the smallest that holds the agents present.
 using ModelPredictor = models::WithI2xTrajRtSizes<runtime::GeneratedModelPredictor>;
 #endif
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+// The same model in fixed point (issue 19), at the same sizes.
+using FixedModelPredictor = models::WithI2xTrajRtFixedSizes<runtime::GeneratedModelPredictor>;
+#endif
+
+const char* numeric_name(runtime::NumericPath numeric);  // "float" or "fixed"
+
+// The model this process runs: the float or the fixed-point predictor,
+// whichever the numeric path selected; the other is never constructed, so
+// its arena (scratch workspace and persistent part) is never allocated.
+struct ActiveModel {
+  runtime::Predictor* predictor = nullptr;  // null: no model (--predictor cv)
+  runtime::ModelPredictorCore* core = nullptr;
+  const runtime::SignalHeadStates* heads = nullptr;
+  runtime::NumericPath numeric = runtime::NumericPath::kFloat;
+  size_t scratch_bytes = 0;     // its workspace, allocated once at start-up
+  size_t persistent_bytes = 0;  // its generated objects' init() results
+};
 
 // What the radio hand-off did with the fragments it was given.
 struct RadioCounters {
@@ -180,14 +202,16 @@ class Service {
   runtime::BoardProfile board;
   runtime::ModelCard card;
   runtime::SignalHeadTable head_table;
-#ifdef I2X_HAVE_I2XTRAJ_RT
-  runtime::ModelPredictorParts<ModelPredictor> model;
-#endif
+  ActiveModel model;
+  // The numeric path of the model: --numeric, else the board profile's.
+  runtime::NumericPath numeric = runtime::NumericPath::kFloat;
   std::unique_ptr<runtime::RsuCycle> cycle;
 
  private:
   bool setup_model(const CommonOptions& o, runtime::RsuCycleConfig* config,
                    runtime::Predictor** predictor);
+  template <class P>
+  bool start_model(const runtime::SceneMap& map, runtime::ModelPredictorParts<P>* parts);
   nlohmann::json model_json() const;
   bool setup_radio(const std::string& where);
   void note_deadline(size_t i, const runtime::CycleResult& r);
@@ -198,6 +222,12 @@ class Service {
   void publish_heads(const io::SignalSnapshot& s, ViewFrame* f);
   void publish_counters(ViewFrame* f);
 
+#ifdef I2X_HAVE_I2XTRAJ_RT
+  runtime::ModelPredictorParts<ModelPredictor> float_model_;
+#endif
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+  runtime::ModelPredictorParts<FixedModelPredictor> fixed_model_;
+#endif
   FragmentSinks sinks_;
   std::unique_ptr<runtime::SlowedPredictor> slowed_;
   bool quiet_ = false, tty_ = false, was_stale_ = true;

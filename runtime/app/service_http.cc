@@ -46,12 +46,11 @@ bool Service::start_http(const CommonOptions& o) {
   site.period_ms = board.period_ms;
   site.deadline_ms = board.deadline_ms;
   site.board = board.name;
-#ifdef I2X_HAVE_I2XTRAJ_RT
   if (model.predictor) {
-    const auto sizes = model.predictor->variant_sizes();
+    const auto sizes = model.predictor->sizes();
     site.model_sizes.assign(sizes.begin(), sizes.end());
+    site.numeric = numeric_name(model.numeric);
   }
-#endif
   site.map_json = map_view_json(map, heads);
   for (const runtime::SignalHead& h : heads.heads) site.head_groups.push_back(h.signal_group);
   ViewLimits limits;
@@ -150,13 +149,11 @@ void Service::publish_counters(ViewFrame* f) {
   c.latency = http->latency();
   c.publish_last_ns = http->publish_last_ns();
   c.publish_max_ns = http->publish_max_ns();
-#ifdef I2X_HAVE_I2XTRAJ_RT
-  c.has_model = model.predictor != nullptr;
+  c.has_model = model.core != nullptr;
   if (c.has_model) {
-    c.model = model.predictor->counters();
+    c.model = model.core->counters();
     c.heads = model.heads->counters();
   }
-#endif
   if (http->count_inputs) http->count_inputs(&c.inputs);
 }
 

@@ -15,7 +15,10 @@
 // Memory: each generated object holds only its persistent part (what its
 // init() computed from the map); init() and run() work in one scratch
 // workspace of the largest variant's kScratchBytes, allocated once at
-// start-up and handed to every variant (they never run at once).
+// start-up and handed to every variant (they never run at once). The float
+// and the fixed-point model are two such predictors: a process constructs
+// the one its numeric path selects, so it allocates that one's arena only
+// (their weights are const data in the executable, paged in when read).
 //
 // Decoding: rows are the agents present now (sorted by track id). Modes are
 // put in descending scene_probs order (the graph already sorts them; the
@@ -55,6 +58,9 @@ struct ModelPredictorCounters {
   uint64_t agents_cut = 0;       // present beyond the largest variant's N
   uint64_t agents_coasting = 0;  // asked for but not present now
   uint64_t index_errors = 0;     // the generated code's own bounds checks
+  // Fixed point only: input values the model's boundary saturated (NaN, inf,
+  // beyond the calibrated range, a mask not 0 / 1); the cycle goes on.
+  uint64_t saturated_inputs = 0;
   std::array<uint64_t, kMaxModelVariants> runs_per_variant{};
 };
 
@@ -99,6 +105,7 @@ class ModelPredictorCore {
   }
 
   SceneBuilder& builder() { return *builder_; }
+  const SceneBuilder& builder() const { return *builder_; }
   const FrameStats& last_frame() const { return frame_; }
   const ModelPredictorCounters& counters() const { return counters_; }
   // Raw outputs of the last run (largest variant's layout).
@@ -128,6 +135,12 @@ class ModelPredictorCore {
   bool use_fixed_lights_ = false;
 };
 
+// A generated fixed-point class: its boundary counts the inputs it saturated.
+template <class M>
+concept CountsSaturatedInputs = requires(const M& m) {
+  m.saturated_inputs();
+};
+
 template <class... Models>
 class GeneratedModelPredictor final : public Predictor, public ModelPredictorCore {
   static_assert(sizeof...(Models) >= 1 && sizeof...(Models) <= kMaxModelVariants);
@@ -143,6 +156,8 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   static constexpr size_t kScratchBytes = std::max({size_t{1}, Models::kScratchBytes...});
   static constexpr size_t kScratchAlignment = std::max({Models::kScratchAlignment...});
   static constexpr size_t kPersistentBytes = (Models::kPersistentBytes + ...);
+  // The fixed-point model's classes count saturated inputs; the float ones do not.
+  static constexpr bool kFixedPoint = (CountsSaturatedInputs<Models> && ...);
 
   GeneratedModelPredictor(SceneBuilder* builder, SignalHeadStates* heads, int table_capacity,
                           float dt_s)
@@ -161,7 +176,9 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
     return ok;
   }
 
-  const char* name() const override { return "i2xtraj-rt (generated)"; }
+  const char* name() const override {
+    return kFixedPoint ? "i2xtraj-rt (generated, fixed point)" : "i2xtraj-rt (generated)";
+  }
   int num_modes() const override { return k_; }
   int future_steps() const override { return t_f_; }
   std::span<const int> variant_sizes() const { return kSizes; }
@@ -237,7 +254,13 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
                                 .scene_probs = scene_probs_.data(),
                                 .mode_order = mode_order_.data()};
     const int64_t errors_before = m.index_errors();
-    m.run(in, o, scratch_.data());
+    if constexpr (kFixedPoint) {
+      const int64_t saturated_before = m.saturated_inputs();
+      m.run(in, o, scratch_.data());
+      counters_.saturated_inputs += static_cast<uint64_t>(m.saturated_inputs() - saturated_before);
+    } else {
+      m.run(in, o, scratch_.data());
+    }
     counters_.index_errors += static_cast<uint64_t>(m.index_errors() - errors_before);
   }
 
