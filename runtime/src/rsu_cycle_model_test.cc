@@ -1,12 +1,18 @@
-// The whole 10 Hz cycle with the generated model, on the committed demo
-// recording's real inputs (perception CSV, the controller's CAN log, map JSON,
-// traffic-light CSV): after the first cycle nothing allocates, and every
-// cycle runs the model.
+// The whole 10 Hz cycle with the generated model (float and fixed point), on
+// the committed demo recording's real inputs (perception CSV, the controller's
+// CAN log, map JSON, traffic-light CSV): after the first cycle nothing
+// allocates, and every cycle runs the model; bad track values saturate at
+// the fixed-point model's boundary and are counted.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
 
 #include "i2x/io/can_log_time_input.h"
 #include "i2x/io/candump.h"
@@ -18,6 +24,9 @@
 #include "i2x/testing/allocation_counter.h"
 #include "i2x/tracks/tracks_csv.h"
 #include "i2xtraj_rt_sizes.h"
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+#include "i2xtraj_rt_fixed_sizes.h"
+#endif
 
 namespace i2x::runtime {
 namespace {
@@ -37,58 +46,89 @@ class CountingSink : public PayloadSink {
   size_t largest = 0;
 };
 
-TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
-  std::string error;
-  ModelCard card;
-  ASSERT_TRUE(
-      load_model_card((kSource / "models/i2xtraj-rt/model_card.json").string(), &card, &error))
-      << error;
-  SceneMap map;
-  ASSERT_TRUE(load_map_json((kDemo / "map.json").string(), &map, &error)) << error;
-  SignalHeadTable heads;
-  ASSERT_TRUE(load_signal_heads_csv((kDemo / "traffic_lights.csv").string(), map, &heads, &error))
-      << error;
-  ModelPredictorParts<models::WithI2xTrajRtSizes<GeneratedModelPredictor>> parts;
-  ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &parts, &error)) << error;
-  auto* model = parts.predictor.get();
+using FloatModel = models::WithI2xTrajRtSizes<GeneratedModelPredictor>;
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+using FixedModel = models::WithI2xTrajRtFixedSizes<GeneratedModelPredictor>;
+using BothModels = ::testing::Types<FloatModel, FixedModel>;
+#else
+using BothModels = ::testing::Types<FloatModel>;
+#endif
+struct NumericName {
+  template <class P>
+  static std::string GetName(int) {
+    return P::kFixedPoint ? "Fixed" : "Float";
+  }
+};
 
-  RsuCycleConfig config;
-  config.tracks.capacity = 256;
-  config.tracks.history_steps = card.sizes.t_h;
-  config.tracks.max_missing_steps = card.sizes.t_h - 1;
-  config.tracks.center = {map.center[0], map.center[1]};
-  config.future_steps = card.sizes.t_f;
-  config.deadline_ns = 3'600'000'000'000;  // the numbers, not this shared host's timing
-  CountingSink sink;
-  RsuCycle cycle(config, model, &sink);
+// The demo recording's inputs through the whole cycle with model P (the float
+// or the fixed-point predictor over every generated size).
+template <class P>
+class RsuCycleWithModel : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string error;
+    ASSERT_TRUE(
+        load_model_card((kSource / "models/i2xtraj-rt/model_card.json").string(), &card, &error))
+        << error;
+    SceneMap map;
+    ASSERT_TRUE(load_map_json((kDemo / "map.json").string(), &map, &error)) << error;
+    SignalHeadTable heads;
+    ASSERT_TRUE(load_signal_heads_csv((kDemo / "traffic_lights.csv").string(), map, &heads, &error))
+        << error;
+    ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &parts, &error)) << error;
+    model = parts.predictor.get();
 
-  tracks::TracksCsvReplay replay;
-  ASSERT_TRUE(replay.load((kDemo / "tracks_observed.csv").string(), &error)) << error;
-  auto can = io::CandumpReplaySource::open((kDemo / "can.log").string(),
-                                           io::ReplayPacing::kAsFastAsPossible, &error);
-  ASSERT_TRUE(can) << error;
-  const io::DbcParseResult dbc = io::load_dbc((kSource / "io/signal_controller.dbc").string());
-  ASSERT_TRUE(dbc.dbc) << dbc.error;
-  auto codec = io::SignalCanCodec::create(*dbc.dbc, &error);
-  ASSERT_TRUE(codec) << error;
-  io::CanLogTimeInput signals(&*can, std::move(*codec));
+    RsuCycleConfig config;
+    config.tracks.capacity = 256;
+    config.tracks.history_steps = card.sizes.t_h;
+    config.tracks.max_missing_steps = card.sizes.t_h - 1;
+    config.tracks.center = {map.center[0], map.center[1]};
+    config.future_steps = card.sizes.t_f;
+    config.deadline_ns = 3'600'000'000'000;  // the numbers, not this shared host's timing
+    cycle = std::make_unique<RsuCycle>(config, model, &sink);
 
-  io::SignalSnapshot snapshot;
-  const auto step = [&](size_t i) {
-    const tracks::TrackFrame& frame = replay.frame(i);
+    ASSERT_TRUE(replay.load((kDemo / "tracks_observed.csv").string(), &error)) << error;
+    can = io::CandumpReplaySource::open((kDemo / "can.log").string(),
+                                        io::ReplayPacing::kAsFastAsPossible, &error);
+    ASSERT_TRUE(can) << error;
+    const io::DbcParseResult dbc = io::load_dbc((kSource / "io/signal_controller.dbc").string());
+    ASSERT_TRUE(dbc.dbc) << dbc.error;
+    auto codec = io::SignalCanCodec::create(*dbc.dbc, &error);
+    ASSERT_TRUE(codec) << error;
+    signals = std::make_unique<io::CanLogTimeInput>(&*can, std::move(*codec));
+  }
+
+  // One cycle on `frame` (the recording's frame i, or a changed copy of it).
+  CycleResult step(const tracks::TrackFrame& frame) {
     const auto t_ns = static_cast<int64_t>(std::llround(frame.timestamp_s * 1e9));
-    signals.poll_until(t_ns);
-    signals.snapshot(t_ns, &snapshot);
-    return cycle.run(frame, snapshot, static_cast<uint64_t>(t_ns / 1'000'000));
-  };
-  ASSERT_GE(replay.frame_count(), 40u);
-  step(0);  // the first cycle: first use of every buffer
+    signals->poll_until(t_ns);
+    signals->snapshot(t_ns, &snapshot);
+    return cycle->run(frame, snapshot, static_cast<uint64_t>(t_ns / 1'000'000));
+  }
+  CycleResult step(size_t i) { return step(replay.frame(i)); }
+
+  ModelCard card;
+  ModelPredictorParts<P> parts;
+  P* model = nullptr;
+  CountingSink sink;
+  std::unique_ptr<RsuCycle> cycle;
+  tracks::TracksCsvReplay replay;
+  std::optional<io::CandumpReplaySource> can;
+  std::unique_ptr<io::CanLogTimeInput> signals;
+  io::SignalSnapshot snapshot;
+};
+TYPED_TEST_SUITE(RsuCycleWithModel, BothModels, NumericName);
+
+TYPED_TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
+  auto& cycle = *this->cycle;
+  ASSERT_GE(this->replay.frame_count(), 40u);
+  this->step(0);  // the first cycle: first use of every buffer
   uint64_t allocations = 0;
   int agents = 0;
   {
     testing::CountAllocations scope;
     for (size_t i = 1; i < 40; ++i) {
-      const CycleResult r = step(i);
+      const CycleResult r = this->step(i);
       EXPECT_TRUE(r.used_model) << "cycle " << i;
       agents = std::max(agents, r.agents);
     }
@@ -98,10 +138,75 @@ TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   EXPECT_EQ(cycle.counters().model_cycles, 40u);
   EXPECT_EQ(cycle.counters().encode_errors, 0u);
   EXPECT_GT(agents, 3);
-  EXPECT_LE(sink.largest, 1200u);
-  EXPECT_EQ(model->counters().index_errors, 0u);
-  EXPECT_GT(model->last_frame().lights_on, 0) << "the CAN log's groups reach the light slots";
+  EXPECT_LE(this->sink.largest, 1200u);
+  EXPECT_EQ(this->model->counters().index_errors, 0u);
+  EXPECT_GT(this->model->last_frame().lights_on, 0) << "the CAN log's groups reach the light slots";
+  if (!TypeParam::kFixedPoint) {
+    EXPECT_EQ(this->model->counters().saturated_inputs, 0u);
+  }
 }
+
+// Untrusted track values through the whole cycle: a NaN or infinite track is
+// refused by the track table (counted); finite values far beyond anything the
+// model was calibrated on (a 1 km long car at 10 km/s, a speed near FLT_MAX,
+// whose features overflow to inf in the scene builder) reach the model, whose
+// fixed-point boundary saturates and counts them. Nothing traps (UBSan in
+// host-debug-asan), nothing allocates, the outputs stay finite.
+#ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+using RsuCycleWithFixedModel = RsuCycleWithModel<FixedModel>;
+TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
+  auto& cycle = *this->cycle;
+  constexpr size_t kClean = 12, kBad = 4;
+  for (size_t i = 0; i < kClean; ++i) ASSERT_TRUE(this->step(i).used_model);
+  const uint64_t saturated_clean = this->model->counters().saturated_inputs;
+  const uint64_t rejected_clean = cycle.tracks().counters().rejected_non_finite;
+  const float inf = std::numeric_limits<float>::infinity();
+  tracks::TrackFrame bad;
+  uint64_t allocations = 0;
+  for (size_t i = kClean; i < kClean + kBad; ++i) {
+    bad = this->replay.frame(i);
+    ASSERT_GE(bad.num_tracks, 6);
+    bad.tracks[0].x = std::numeric_limits<float>::quiet_NaN();
+    bad.tracks[1].theta = inf;
+    bad.tracks[2].v_y = -inf;
+    bad.tracks[3].length = 1000.0f;
+    bad.tracks[3].width = -500.0f;
+    bad.tracks[4].v_x = 1e4f;
+    bad.tracks[5].v_x = 3e38f;
+    bad.tracks[5].v_y = -3e38f;
+    testing::CountAllocations scope;
+    const CycleResult r = this->step(bad);
+    allocations += scope.count();
+    EXPECT_TRUE(r.used_model) << "cycle " << i;
+    const int rows = this->model->last_frame().agents;
+    ASSERT_GT(rows, 0);
+    const size_t k = static_cast<size_t>(this->card.sizes.k);
+    const size_t tf = static_cast<size_t>(this->card.sizes.t_f);
+    for (const float v : this->model->traj_map().first(static_cast<size_t>(rows) * k * tf * 2)) {
+      ASSERT_TRUE(std::isfinite(v)) << "cycle " << i;
+    }
+    for (const float v : this->model->agent_probs().first(static_cast<size_t>(rows) * k)) {
+      ASSERT_TRUE(std::isfinite(v)) << "cycle " << i;
+    }
+    for (const float v : this->model->scene_probs()) ASSERT_TRUE(std::isfinite(v));
+  }
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_EQ(cycle.tracks().counters().rejected_non_finite - rejected_clean, 3 * kBad);
+  EXPECT_GT(this->model->counters().saturated_inputs, saturated_clean)
+      << "the out-of-range tracks reach the model's boundary and saturate there";
+  EXPECT_EQ(this->model->counters().index_errors, 0u);
+  // And the cycle goes on: clean frames run the model again.
+  for (size_t i = kClean + kBad; i < kClean + kBad + 4; ++i) {
+    EXPECT_TRUE(this->step(i).used_model) << "cycle " << i;
+  }
+  EXPECT_EQ(cycle.counters().model_cycles, kClean + kBad + 4);
+  std::printf(
+      "saturated inputs: %llu in %zu clean cycles, %llu more in %zu bad ones\n",
+      static_cast<unsigned long long>(saturated_clean), kClean,
+      static_cast<unsigned long long>(this->model->counters().saturated_inputs - saturated_clean),
+      kBad);
+}
+#endif
 
 // The demo target of issue 18 with the real model and inputs, on a manual
 // clock (1.5 ms a model run, the host's median): one 150 ms stall in cycle 300's
