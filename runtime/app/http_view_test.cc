@@ -163,6 +163,32 @@ TEST(RenderMetrics, TextExpositionFormatWithCumulativeHistograms) {
   EXPECT_NE(text.find("i2x_controller_stale 0\n"), std::string::npos);
 }
 
+// The model's families say which numeric path runs and count the inputs the
+// fixed-point boundary saturated.
+TEST(RenderMetrics, ModelFamiliesNameTheNumericPathAndCountSaturatedInputs) {
+  ViewFrame f = healthy_frame(0);
+  ViewStatic site;
+  site.model_sizes = {16, 64};
+  site.numeric = "fixed";
+  EXPECT_EQ(render_metrics(f, site).find("i2x_model_info"), std::string::npos)
+      << "no model, no model families";
+  f.counters.has_model = true;
+  f.counters.model.runs_per_variant[1] = 5;
+  f.counters.model.saturated_inputs = 94;
+  const std::string text = render_metrics(f, site);
+  EXPECT_NE(text.find("# TYPE i2x_model_info gauge\ni2x_model_info{numeric=\"fixed\"} 1\n"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("i2x_model_runs_total{n_max=\"64\"} 5\n"), std::string::npos);
+  EXPECT_NE(text.find("# TYPE i2x_model_saturated_inputs_total counter\n"
+                      "i2x_model_saturated_inputs_total 94\n"),
+            std::string::npos);
+  site.numeric = "float";
+  EXPECT_NE(render_metrics(f, site).find("i2x_model_info{numeric=\"float\"} 1\n"),
+            std::string::npos);
+  EXPECT_EQ(nlohmann::json::parse(render_snapshot(f, site))["numeric"], "float");
+}
+
 TEST(RenderSnapshot, AgentsModesAndHeadsOfTheFrame) {
   ViewFrame f = healthy_frame(0);
   f.modes = 2;

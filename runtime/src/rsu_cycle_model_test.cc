@@ -63,9 +63,8 @@ struct NumericName {
 // The demo recording's inputs through the whole cycle with model P (the float
 // or the fixed-point predictor over every generated size).
 template <class P>
-class RsuCycleWithModel : public ::testing::Test {
- protected:
-  void SetUp() override {
+struct DemoCycle {
+  void open() {
     std::string error;
     ASSERT_TRUE(
         load_model_card((kSource / "models/i2xtraj-rt/model_card.json").string(), &card, &error))
@@ -107,6 +106,12 @@ class RsuCycleWithModel : public ::testing::Test {
   }
   CycleResult step(size_t i) { return step(replay.frame(i)); }
 
+  // The predictions of the last cycle, rows x K x T_f x 2 (the model's rows).
+  std::span<const float> traj() const {
+    return model->traj_map().first(static_cast<size_t>(model->last_frame().agents) *
+                                   static_cast<size_t>(card.sizes.k * card.sizes.t_f * 2));
+  }
+
   ModelCard card;
   ModelPredictorParts<P> parts;
   P* model = nullptr;
@@ -116,6 +121,12 @@ class RsuCycleWithModel : public ::testing::Test {
   std::optional<io::CandumpReplaySource> can;
   std::unique_ptr<io::CanLogTimeInput> signals;
   io::SignalSnapshot snapshot;
+};
+
+template <class P>
+class RsuCycleWithModel : public ::testing::Test, public DemoCycle<P> {
+ protected:
+  void SetUp() override { this->open(); }
 };
 TYPED_TEST_SUITE(RsuCycleWithModel, BothModels, NumericName);
 
@@ -153,6 +164,63 @@ TYPED_TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
 // fixed-point boundary saturates and counts them. Nothing traps (UBSan in
 // host-debug-asan), nothing allocates, the outputs stay finite.
 #ifdef I2X_HAVE_I2XTRAJ_RT_FIXED
+// The fixed-point model in the cycle, cycle after cycle, against the float
+// one on the same inputs: each of its outputs must stay near the float's on
+// every cycle, not only on the first run after init() (which the golden test
+// checks). Per agent and mode, the nearest float mode (two close scene
+// probabilities may swap between the paths); bounds: twice the golden
+// bounds of I2xTrajRtFixedGolden (mean 5.6 cm over all points), measured
+// here: see the printed line.
+TEST(RsuCycleFixedVsFloat, EveryCycleStaysNearTheFloatModel) {
+  DemoCycle<FloatModel> flt;
+  DemoCycle<FixedModel> fixed;
+  flt.open();
+  fixed.open();
+  ASSERT_FALSE(::testing::Test::HasFatalFailure());
+  const size_t k = static_cast<size_t>(flt.card.sizes.k);
+  const size_t points = static_cast<size_t>(flt.card.sizes.t_f);
+  double sum = 0.0, worst_cycle = 0.0, worst_prob = 0.0;
+  int counted = 0;
+  constexpr size_t kCycles = 30;
+  for (size_t i = 0; i < kCycles; ++i) {
+    ASSERT_TRUE(flt.step(i).used_model);
+    ASSERT_TRUE(fixed.step(i).used_model);
+    const auto a = fixed.traj(), b = flt.traj();
+    ASSERT_EQ(a.size(), b.size()) << "cycle " << i;
+    const size_t rows = a.size() / (k * points * 2);
+    double cycle_sum = 0.0;
+    for (size_t r = 0; r < rows; ++r) {
+      for (size_t m = 0; m < k; ++m) {
+        double best = 1e30;
+        for (size_t j = 0; j < k; ++j) {
+          double e = 0.0;
+          for (size_t t = 0; t < points; ++t) {
+            const size_t p = ((r * k + m) * points + t) * 2, q = ((r * k + j) * points + t) * 2;
+            e += std::hypot(a[p] - b[q], a[p + 1] - b[q + 1]);
+          }
+          best = std::min(best, e / static_cast<double>(points));
+        }
+        cycle_sum += best;
+      }
+    }
+    const double cycle_mean = cycle_sum / static_cast<double>(rows * k);
+    worst_cycle = std::max(worst_cycle, cycle_mean);
+    sum += cycle_mean;
+    ++counted;
+    for (size_t m = 0; m < k; ++m) {
+      worst_prob = std::max(worst_prob, static_cast<double>(std::abs(fixed.model->scene_probs()[m] -
+                                                                     flt.model->scene_probs()[m])));
+    }
+  }
+  std::printf(
+      "fixed vs float over %d demo cycles: mean %.4f m, worst cycle %.4f m, worst scene "
+      "probability %.4f\n",
+      counted, sum / counted, worst_cycle, worst_prob);
+  EXPECT_LE(sum / counted, 2 * 0.056);
+  EXPECT_LE(worst_cycle, 2 * 0.108);
+  EXPECT_LE(worst_prob, 0.1);
+}
+
 using RsuCycleWithFixedModel = RsuCycleWithModel<FixedModel>;
 TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
   auto& cycle = *this->cycle;

@@ -158,6 +158,17 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   static constexpr size_t kPersistentBytes = (Models::kPersistentBytes + ...);
   // The fixed-point model's classes count saturated inputs; the float ones do not.
   static constexpr bool kFixedPoint = (CountsSaturatedInputs<Models> && ...);
+  // WORKAROUND (issue 19, codegen): the generated fixed-point classes keep
+  // part of what init() computes (the hoisted map-stage products, e.g.
+  // prop_lane's keys and values) in the scratch workspace instead of their
+  // persistent part, and run() reuses those bytes; so only the first run()
+  // after an init() is right (measured on the demo: 1.3 m mean error from the
+  // second run on, all scene probabilities equal once another variant used
+  // the workspace). Until the generator keeps init()'s results persistent,
+  // each fixed-point run() is preceded by its init() (the map stage again:
+  // about 17 ms at N = 16 on this host, no allocation). Set to false when
+  // codegen is fixed; RsuCycleWithModel and e2e_numeric check either way.
+  static constexpr bool kInitBeforeEveryRun = kFixedPoint;
 
   GeneratedModelPredictor(SceneBuilder* builder, SignalHeadStates* heads, int table_capacity,
                           float dt_s)
@@ -216,6 +227,13 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
       *error = "the generated model's sizes differ from the model card " + builder_->card().name;
       return false;
     }
+    init_static(m);
+    return true;
+  }
+
+  // The map stage: the builder's static tensors through m's init().
+  template <class M>
+  void init_static(M& m) {
     const SceneBuilder& b = *builder_;
     m.init({.lane_attr = b.lane_attr(),
             .lane_nbr_index = b.lane_nbr_index(),
@@ -224,7 +242,6 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
             .light_dir = b.light_dir(),
             .mode_bounds = b.mode_bounds()},
            scratch_.data());
-    return true;
   }
 
   template <size_t... I>
@@ -253,6 +270,7 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
                                 .agent_probs = agent_probs_.data(),
                                 .scene_probs = scene_probs_.data(),
                                 .mode_order = mode_order_.data()};
+    if constexpr (kInitBeforeEveryRun) init_static(m);
     const int64_t errors_before = m.index_errors();
     if constexpr (kFixedPoint) {
       const int64_t saturated_before = m.saturated_inputs();
