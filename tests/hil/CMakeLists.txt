@@ -22,13 +22,22 @@ if(TARGET i2x_io_signal)
 endif()
 
 # i2x-rsu live in the VM against host replay: a clean run and one with faults.
+# The clean run's model is the fixed-point one on aarch64 (the numeric path of
+# the small ARM boards) and the float one on x86_64, so each path has a live
+# run in CI without another VM boot (the fault run predicts constant velocity).
+if(arch STREQUAL "aarch64")
+  set(hil_numeric fixed)
+else()
+  set(hil_numeric float)
+endif()
 if(TARGET i2x-rsu AND TARGET i2x-inspect)
   foreach(mode normal faults)
     add_test(NAME hil_live_${mode}_${arch}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/hil_live.sh ${arch} ${CMAKE_BINARY_DIR}/hil
                      ${mode} $<TARGET_FILE:i2x-rsu> ${I2X_SIGNAL_DBC}
                      ${CMAKE_SOURCE_DIR}/sim/sample/recordings/demo_medium_0_sparse_r0 1700018020.0
-                     "${emulator} $<TARGET_FILE:i2x-rsu>" "${emulator} $<TARGET_FILE:i2x-inspect>")
+                     "${emulator} $<TARGET_FILE:i2x-rsu>" "${emulator} $<TARGET_FILE:i2x-inspect>"
+                     ${hil_numeric})
     set_tests_properties(hil_live_${mode}_${arch} PROPERTIES
       LABELS "hil;tests" TIMEOUT 900 RESOURCE_LOCK hil_vm)
   endforeach()

@@ -9,10 +9,13 @@
 # counters), reports how far it is from replay of the log's own times, and in
 # faults mode that the silence was flagged stale, every corrupt frame counted
 # and the controller recovered.
-#   tests/hil/hil_live.sh ARCH WORK_DIR MODE RSU DBC RECORDING START_S HOST_RSU_CMD HOST_INSPECT_CMD
+#   tests/hil/hil_live.sh ARCH WORK_DIR MODE RSU DBC RECORDING START_S HOST_RSU_CMD HOST_INSPECT_CMD [NUMERIC]
 # (the host commands may carry an emulator prefix, e.g. "qemu-aarch64 -L ... i2x-rsu")
+# NUMERIC (float, the default, or fixed): the model's numeric path in the clean
+# run, `--numeric NUMERIC` on the VM's live run and the host's replays alike.
 set -euo pipefail
 arch=$1 root=$(realpath -m "$2") mode=$3 rsu=$4 dbc=$5 recording=$6 start=$7 host_rsu=$8 host_inspect=$9
+numeric=${10:-float}
 here=$(cd "$(dirname "$0")" && pwd)
 work="$root/live-$mode-$arch"
 export I2X_HIL_CACHE="$root/debs-$arch"
@@ -36,6 +39,8 @@ if grep -q -- '--predictor' <<<"$help"; then
   if [ "$mode" = faults ]; then args="--predictor cv --model-card model_card.json"; else
     args="--predictor model --model-card model_card.json --map map.json"
     args+=" --signal-heads traffic_lights.csv"
+    # An i2x-rsu without --numeric has the float model only.
+    if grep -q -- '--numeric' <<<"$help"; then args+=" --numeric $numeric"; fi
     profile=hil-vm-model seconds=1.5
   fi
 fi

@@ -226,6 +226,16 @@ def cmd_compare(a):
     if live_stats["predictor"] != same_stats["predictor"]:
         problems.append(f"predictor: live {live_stats['predictor']}, replay "
                         f"{same_stats['predictor']}")
+    # The numeric path asked for (hil_live.sh NUMERIC) is the one that ran.
+    args = (work / "payload/rsu_args").read_text().split()
+    if "--numeric" in args:
+        want = args[args.index("--numeric") + 1]
+        if live_stats.get("numeric") != want or same_stats.get("numeric") != want:
+            problems.append(f"numeric: asked {want}, live {live_stats.get('numeric')}, replay "
+                            f"{same_stats.get('numeric')}")
+        if live_stats["model_cycles"] != live_stats["cycles"]:
+            problems.append(f"live: {live_stats['model_cycles']} of {live_stats['cycles']} "
+                            "cycles ran the model")
 
     # 3. Beside replay of the recording's own log (its times, not the VM's).
     rec_cap, rec_stats = replay(work, rsu, sent_log, "replay_recording")
@@ -300,7 +310,8 @@ def cmd_compare(a):
                         f"{ticks['p50']:.1f} ms, last {ticks['last']:.1f} ms")
 
     timing = json.loads((res / "timing.json").read_text())
-    print(f"hil_live: {live_stats['cycles']} cycles ({live_stats['predictor']}), {len(live)} "
+    print(f"hil_live: {live_stats['cycles']} cycles ({live_stats['predictor']}, numeric "
+          f"{live_stats.get('numeric')}), {len(live)} "
           f"fragments, {len(received)} frames over vcan0 (arrival vs log {min(jitter)}..{max(jitter)}"
           f" us), live == replay of what arrived; beside the recording's log: max point "
           f"difference {worst:.2e} m over {compared} cycles, signal state differs in "
