@@ -130,7 +130,7 @@ def expected_counters(stats):
         for n_max, n in model["runs_per_n_max"].items():
             put("i2x_model_runs_total", n, n_max=n_max)
         for key in ("declined_no_agents", "agents_cut", "agents_coasting", "index_errors",
-                    "head_cycles_unknown", "head_cycles_next_duration_unknown",
+                    "saturated_inputs", "head_cycles_unknown", "head_cycles_next_duration_unknown",
                     "durations_learned"):
             put(f"i2x_model_{key}_total", model[key])
     for stage in stats["latency"]:
@@ -157,6 +157,9 @@ def check_metrics_equal_summary(samples, types, stats):
     if stats["model"] is not None:
         assert sum(v for (name, _), v in samples.items() if name == "i2x_model_runs_total") == \
             stats["model"]["runs"]
+        # The numeric path that ran, as the summary names it.
+        assert samples[("i2x_model_info", frozenset({("numeric", stats["numeric"])}))] == 1
+        assert stats["numeric"] == stats["model"]["numeric"]
 
 
 def test_metrics_equal_the_summary(tmp_path):
