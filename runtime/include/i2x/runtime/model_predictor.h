@@ -167,7 +167,7 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   // the workspace). Until the generator keeps init()'s results persistent,
   // each fixed-point run() is preceded by its init() (the map stage again:
   // about 17 ms at N = 16 on this host, no allocation). Set to false when
-  // codegen is fixed; RsuCycleWithModel and e2e_numeric check either way.
+  // codegen is fixed; RsuCycleFixedVsFloat and e2e_numeric check either way.
   static constexpr bool kInitBeforeEveryRun = kFixedPoint;
 
   GeneratedModelPredictor(SceneBuilder* builder, SignalHeadStates* heads, int table_capacity,
