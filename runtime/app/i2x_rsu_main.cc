@@ -9,14 +9,16 @@
 //                  (a recording against its controller log replayed onto CAN: HIL tests)
 //   common: [--board NAME | --profile FILE] [--capture FILE] [--udp HOST:PORT]
 //           [--stats-json FILE] [--rsu-id N] [--quiet]
-//           [--predictor model|cv] [--model-card FILE] [--map FILE] [--signal-heads CSV]
+//           [--predictor model|cv] [--numeric float|fixed] [--model-card FILE] [--map FILE]
+//           [--signal-heads CSV]
 //
 // The predictor is the committed I2XTraj-RT, generated at build time, unless
-// `--predictor cv`; the deadline monitor still falls back to constant velocity
-// for a cycle that would overrun, and counts it. The model needs the map JSON
-// and the intersection's traffic-light CSV (stop lines, see
-// runtime/include/i2x/runtime/signal_heads.h); replay takes both from the
-// recording folder.
+// `--predictor cv`, in float or fixed point as the board profile's [model]
+// numeric says (`--numeric` overrides it); the deadline monitor still falls
+// back to constant velocity for a cycle that would overrun, and counts it.
+// The model needs the map JSON and the intersection's traffic-light CSV (stop
+// lines, see runtime/include/i2x/runtime/signal_heads.h); replay takes both
+// from the recording folder.
 //
 // `replay` runs a recorded scene (a V2X-Seq tracks CSV and the controller's
 // candump log) through the same cycle the RSU runs live, in the log's time, at
