@@ -34,6 +34,13 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kSource(I2X_SOURCE_DIR);
 const fs::path kDemo = kSource / "sim/sample/recordings/demo_medium_0_sparse_r0";
+// The fixed-point model's scalar reference kernels are slow under qemu: the
+// cross builds compare fewer cycles (the same bits as the host's).
+#ifdef I2X_CROSS_TEST_BUILD
+constexpr size_t kFixedCycles = 10;
+#else
+constexpr size_t kFixedCycles = 30;
+#endif
 
 class CountingSink : public PayloadSink {
  public:
@@ -181,7 +188,7 @@ TEST(RsuCycleFixedVsFloat, EveryCycleStaysNearTheFloatModel) {
   const size_t points = static_cast<size_t>(flt.card.sizes.t_f);
   double sum = 0.0, worst_cycle = 0.0, worst_prob = 0.0;
   int counted = 0;
-  constexpr size_t kCycles = 30;
+  constexpr size_t kCycles = kFixedCycles;
   for (size_t i = 0; i < kCycles; ++i) {
     ASSERT_TRUE(flt.step(i).used_model);
     ASSERT_TRUE(fixed.step(i).used_model);
