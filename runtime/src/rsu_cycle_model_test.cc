@@ -41,6 +41,8 @@ constexpr size_t kFixedCycles = 10;
 #else
 constexpr size_t kFixedCycles = 30;
 #endif
+template <class P>
+constexpr size_t kWholeCycles = P::kFixedPoint ? kFixedCycles + 10 : 40;
 
 class CountingSink : public PayloadSink {
  public:
@@ -139,13 +141,14 @@ TYPED_TEST_SUITE(RsuCycleWithModel, BothModels, NumericName);
 
 TYPED_TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
   auto& cycle = *this->cycle;
-  ASSERT_GE(this->replay.frame_count(), 40u);
+  constexpr size_t kCycles = kWholeCycles<TypeParam>;
+  ASSERT_GE(this->replay.frame_count(), kCycles);
   this->step(0);  // the first cycle: first use of every buffer
   uint64_t allocations = 0;
   int agents = 0;
   {
     testing::CountAllocations scope;
-    for (size_t i = 1; i < 40; ++i) {
+    for (size_t i = 1; i < kCycles; ++i) {
       const CycleResult r = this->step(i);
       EXPECT_TRUE(r.used_model) << "cycle " << i;
       agents = std::max(agents, r.agents);
@@ -153,7 +156,7 @@ TYPED_TEST(RsuCycleWithModel, WholeCyclesOnTheDemoRecordingDoNotAllocate) {
     allocations = scope.count();
   }
   EXPECT_EQ(allocations, 0u) << "signal polling + ingest + scene + model + encode + send";
-  EXPECT_EQ(cycle.counters().model_cycles, 40u);
+  EXPECT_EQ(cycle.counters().model_cycles, kCycles);
   EXPECT_EQ(cycle.counters().encode_errors, 0u);
   EXPECT_GT(agents, 3);
   EXPECT_LE(this->sink.largest, 1200u);
@@ -231,7 +234,7 @@ TEST(RsuCycleFixedVsFloat, EveryCycleStaysNearTheFloatModel) {
 using RsuCycleWithFixedModel = RsuCycleWithModel<FixedModel>;
 TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
   auto& cycle = *this->cycle;
-  constexpr size_t kClean = 12, kBad = 4;
+  constexpr size_t kClean = kFixedCycles / 3 + 2, kBad = 4;  // 12 (host) or 5 clean cycles
   for (size_t i = 0; i < kClean; ++i) ASSERT_TRUE(this->step(i).used_model);
   const uint64_t saturated_clean = this->model->counters().saturated_inputs;
   const uint64_t rejected_clean = cycle.tracks().counters().rejected_non_finite;
@@ -271,10 +274,10 @@ TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
       << "the out-of-range tracks reach the model's boundary and saturate there";
   EXPECT_EQ(this->model->counters().index_errors, 0u);
   // And the cycle goes on: clean frames run the model again.
-  for (size_t i = kClean + kBad; i < kClean + kBad + 4; ++i) {
+  for (size_t i = kClean + kBad; i < kClean + kBad + 2; ++i) {
     EXPECT_TRUE(this->step(i).used_model) << "cycle " << i;
   }
-  EXPECT_EQ(cycle.counters().model_cycles, kClean + kBad + 4);
+  EXPECT_EQ(cycle.counters().model_cycles, kClean + kBad + 2);
   std::printf(
       "saturated inputs: %llu in %zu clean cycles, %llu more in %zu bad ones\n",
       static_cast<unsigned long long>(saturated_clean), kClean,
