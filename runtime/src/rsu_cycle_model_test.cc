@@ -279,7 +279,8 @@ TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
   }
   EXPECT_EQ(cycle.counters().model_cycles, kClean + kBad + 2);
   std::printf(
-      "saturated inputs: %llu in %zu clean cycles, %llu more in %zu bad ones\n",
+      "saturated inputs: %llu in %zu clean cycles, %llu more from %zu bad ones on (their "
+      "values stay in the history)\n",
       static_cast<unsigned long long>(saturated_clean), kClean,
       static_cast<unsigned long long>(this->model->counters().saturated_inputs - saturated_clean),
       kBad);
