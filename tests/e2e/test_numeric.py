@@ -62,10 +62,13 @@ def runs(tmp_path_factory):
 
 
 def profile_with(tmp_path, numeric):
+    """host-x86_64's profile with `numeric = "NUMERIC"` (None: no numeric key)."""
     text = open(PROFILE).read()
     assert 'numeric = "float"' in text
     path = tmp_path / f"board_{numeric}.toml"
-    path.write_text(text.replace('numeric = "float"', f'numeric = "{numeric}"'))
+    lines = [line for line in text.splitlines() if numeric is not None
+             or not line.startswith("numeric")]
+    path.write_text("\n".join(lines).replace('numeric = "float"', f'numeric = "{numeric}"') + "\n")
     return str(path)
 
 
@@ -161,6 +164,9 @@ def test_a_bad_numeric_value_is_refused_with_a_clear_error(tmp_path):
     assert r["done"].returncode != 0
     assert "model.numeric: 'int8' is neither \"float\" nor \"fixed\"" in r["done"].stderr, \
         r["done"].stderr
+    r = replay(tmp_path, "--profile", profile_with(tmp_path, None), cycles=2, capture=False)
+    assert r["done"].returncode != 0
+    assert "model.numeric: missing" in r["done"].stderr, r["done"].stderr
 
 
 def test_help_documents_numeric():
