@@ -1,0 +1,234 @@
+// Lane-wise forms of q_fixedpoint.h on the target's native int32 vector (GCC
+// vector extensions, like simd.h for floats): the same functions, bit for
+// bit, for SIMD kernels (ISA tag `vec`: AVX-512, AVX2, NEON, armv7 NEON or
+// plain lanes, chosen at build time). A multiplier that is the same for
+// every lane is "planned" once (shifts resolved and clamped, the one
+// saturating case of VQRDMULH known); q_vec_multiply then is compare /
+// select, the high half of a 32 x 32 -> 64-bit product (VQRDMULH on NEON,
+// VPMULDQ on the even and odd lanes on x86) and shifts. Every result equals
+// the scalar helper's for every int32 input (q_fixedpoint_lanes_test.cc).
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <limits>
+
+#include "i2x/kernels/q_fixedpoint.h"
+
+#if defined(__AVX2__) || defined(__AVX512F__)
+#include <immintrin.h>
+#elif defined(__ARM_NEON)
+#include <arm_neon.h>
+#endif
+
+namespace i2x::kernels {
+
+#if defined(__AVX512F__)
+inline constexpr int kQLanes = 16;
+#elif defined(__AVX2__)
+inline constexpr int kQLanes = 8;
+#else
+inline constexpr int kQLanes = 4;
+#endif
+
+using QI32Vec = int32_t __attribute__((vector_size(kQLanes * sizeof(int32_t))));
+
+// kQLanes values of T (int8, uint8, int16, int32) as one narrow vector
+// (an attribute on a dependent type would be ignored: one alias per type).
+namespace detail {
+template <class T>
+struct QVecOfT;
+template <>
+struct QVecOfT<int8_t> {
+  using type = int8_t __attribute__((vector_size(kQLanes)));
+};
+template <>
+struct QVecOfT<uint8_t> {
+  using type = uint8_t __attribute__((vector_size(kQLanes)));
+};
+template <>
+struct QVecOfT<int16_t> {
+  using type = int16_t __attribute__((vector_size(kQLanes * 2)));
+};
+template <>
+struct QVecOfT<int32_t> {
+  using type = QI32Vec;
+};
+}  // namespace detail
+template <class T>
+using QVecOf = typename detail::QVecOfT<T>::type;
+
+// Loads kQLanes values of T from p (unaligned) widened to int32 lanes.
+template <class T>
+inline QI32Vec q_vec_load(const T* p) {
+  QVecOf<T> v;
+  std::memcpy(&v, p, sizeof(v));
+  if constexpr (sizeof(T) == sizeof(int32_t)) {
+    return v;
+  } else {
+    return __builtin_convertvector(v, QI32Vec);
+  }
+}
+
+// Stores the int32 lanes of v narrowed to T (each lane must fit T).
+template <class T>
+inline void q_vec_store(T* p, QI32Vec v) {
+  if constexpr (sizeof(T) == sizeof(int32_t)) {
+    std::memcpy(p, &v, sizeof(v));
+  } else {
+    const QVecOf<T> n = __builtin_convertvector(v, QVecOf<T>);
+    std::memcpy(p, &n, sizeof(n));
+  }
+}
+
+inline QI32Vec q_vec_splat(int32_t x) { return QI32Vec{} + x; }
+
+// multiply_by_quantized_multiplier (or its small form) for one multiplier,
+// resolved: x -> rounding_divide_by_pot(SRDHM(saturating_left_shift(x,
+// left), multiplier), right) with left and right clamped to [0, 31].
+struct QLanePlan {
+  int32_t left = 0;
+  int32_t multiplier = 0;
+  int32_t right = 0;
+  int32_t above = 0;           // x > above saturates the left shift to INT32_MAX
+  int32_t below = 0;           // x < below saturates it to INT32_MIN
+  int32_t round_shift = 0;     // right - 1 (0 when right is 0)
+  int32_t round_mask = 0;      // 1 when right > 0: bit right - 1 rounds up
+  bool min_times_min = false;  // multiplier == INT32_MIN: SRDHM(INT32_MIN, .) saturates
+};
+
+inline QLanePlan q_lane_plan_shifts(int32_t left, int32_t multiplier, int32_t right) {
+  left = left < 0 ? 0 : (left > 31 ? 31 : left);
+  right = right < 0 ? 0 : (right > 31 ? 31 : right);
+  QLanePlan p;
+  p.left = left;
+  p.multiplier = multiplier;
+  p.right = right;
+  p.above = std::numeric_limits<int32_t>::max() >> left;
+  p.below = std::numeric_limits<int32_t>::min() >> left;
+  p.round_shift = right > 0 ? right - 1 : 0;
+  p.round_mask = right > 0 ? 1 : 0;
+  p.min_times_min = multiplier == std::numeric_limits<int32_t>::min();
+  return p;
+}
+
+// The plan of multiply_by_quantized_multiplier(., m).
+inline QLanePlan q_lane_plan(QuantizedMultiplier m) {
+  return q_lane_plan_shifts(m.shift > 0 ? m.shift : 0, m.multiplier, m.shift > 0 ? 0 : -m.shift);
+}
+
+// The plan of multiply_small_by_quantized_multiplier(., m).
+inline QLanePlan q_lane_plan_small(QuantizedMultiplier m) {
+  const int32_t h = small_multiplier_headroom(m);
+  return q_lane_plan_shifts((m.shift > 0 ? m.shift : 0) + h, m.multiplier,
+                            (m.shift > 0 ? 0 : -m.shift) + h);
+}
+
+// An upper bound of |result| of the plan over |x| <= x_max (x_max <= 2^31):
+// min(|x| 2^left, 2^31) |multiplier| 2^-31 2^-right, plus one unit for each
+// of the two roundings.
+inline int64_t q_lane_bound(const QLanePlan& p, int64_t x_max) {
+  const int64_t m = p.multiplier < 0 ? -int64_t{p.multiplier} : int64_t{p.multiplier};
+  const int64_t limit = int64_t{1} << 31;
+  const int64_t shifted = (x_max << p.left) > limit ? limit : (x_max << p.left);
+  return ((shifted * m) >> (31 + p.right)) + 2;
+}
+
+// saturating_left_shift(x, p.left), lane-wise (an unsigned shift is the
+// two's complement result wherever it does not saturate).
+inline QI32Vec q_vec_left_shift(QI32Vec x, const QLanePlan& p) {
+  using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
+  const QI32Vec shifted = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << p.left);
+  const QI32Vec low = x < p.below ? q_vec_splat(std::numeric_limits<int32_t>::min()) : shifted;
+  return x > p.above ? q_vec_splat(std::numeric_limits<int32_t>::max()) : low;
+}
+
+// saturating_rounding_doubling_high_mul(a, b) lane-wise for one b: bits
+// 31..62 of a * b + 2^30 (exact in 64 bits), INT32_MIN * INT32_MIN
+// saturated to INT32_MAX (VQRDMULH does that itself).
+inline QI32Vec q_vec_srdhm(QI32Vec a, int32_t b, bool min_times_min) {
+#if defined(__AVX512F__)
+  const __m512i va = reinterpret_cast<__m512i>(a);
+  const __m512i vb = _mm512_set1_epi32(b);
+  const __m512i half = _mm512_set1_epi64(int64_t{1} << 30);
+  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(va, vb), half);
+  const __m512i odd = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(va, 32), vb), half);
+  // even >> 31 leaves bits 31..62 in the low half; odd << 1 in the high half.
+  const __m512i r =
+      _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+  QI32Vec out = reinterpret_cast<QI32Vec>(r);
+#elif defined(__AVX2__)
+  const __m256i va = reinterpret_cast<__m256i>(a);
+  const __m256i vb = _mm256_set1_epi32(b);
+  const __m256i half = _mm256_set1_epi64x(int64_t{1} << 30);
+  const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(va, vb), half);
+  const __m256i odd = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(va, 32), vb), half);
+  const __m256i r =
+      _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
+  QI32Vec out = reinterpret_cast<QI32Vec>(r);
+#elif defined(__ARM_NEON)
+  static_cast<void>(min_times_min);  // VQRDMULH saturates that case itself
+  return reinterpret_cast<QI32Vec>(vqrdmulhq_s32(reinterpret_cast<int32x4_t>(a), vdupq_n_s32(b)));
+#else
+  QI32Vec out;
+  for (int i = 0; i < kQLanes; ++i) out[i] = saturating_rounding_doubling_high_mul(a[i], b);
+  return out;
+#endif
+#if defined(__AVX2__) || defined(__AVX512F__)
+  if (min_times_min) {
+    out = a == std::numeric_limits<int32_t>::min() ? q_vec_splat(std::numeric_limits<int32_t>::max())
+                                                   : out;
+  }
+  return out;
+#endif
+}
+
+// rounding_divide_by_pot(x, p.right): (x >> right) + bit right - 1 of x.
+inline QI32Vec q_vec_rounding_shift(QI32Vec x, const QLanePlan& p) {
+  return (x >> p.right) + ((x >> p.round_shift) & p.round_mask);
+}
+
+// rounding_divide_by_pot(x, E) for a constant E in [1, 31].
+template <int E>
+inline QI32Vec q_vec_rounding_shift_by(QI32Vec x) {
+  static_assert(E >= 1 && E <= 31);
+  return (x >> E) + ((x >> (E - 1)) & 1);
+}
+
+// multiply_by_quantized_multiplier(x, m) (or the small form, per the plan).
+inline QI32Vec q_vec_multiply(QI32Vec x, const QLanePlan& p) {
+  return q_vec_rounding_shift(q_vec_srdhm(q_vec_left_shift(x, p), p.multiplier, p.min_times_min),
+                              p);
+}
+
+// saturate_symmetric<T>(x) lane-wise (T int8, int16 or int32).
+template <class T>
+inline QI32Vec q_vec_saturate(QI32Vec x) {
+  constexpr int32_t kMax = kQMax<T>;
+  const QI32Vec high = x > kMax ? q_vec_splat(kMax) : x;
+  return x < -kMax ? q_vec_splat(-kMax) : high;
+}
+
+// saturate_symmetric<int32_t>(int64 a + b) without 64-bit lanes: the
+// wrapped sum, or +-INT32_MAX where it wrapped (both operands had the sign
+// the sum lost), INT32_MIN clamped to -INT32_MAX.
+inline QI32Vec q_vec_add_saturated(QI32Vec a, QI32Vec b) {
+  using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
+  const QI32Vec sum = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(a) + reinterpret_cast<U>(b));
+  // Overflow iff a and b share a sign the sum does not: (a ^ sum) & (b ^ sum) < 0.
+  const QI32Vec wrapped = ((a ^ sum) & (b ^ sum)) < 0;
+  constexpr int32_t kMax = std::numeric_limits<int32_t>::max();
+  const QI32Vec wrapped_value = a < 0 ? q_vec_splat(-kMax) : q_vec_splat(kMax);
+  return wrapped ? wrapped_value : q_vec_saturate<int32_t>(sum);
+}
+
+// The lanes of v summed (exact for int32 sums that do not overflow).
+inline int32_t q_vec_sum(QI32Vec v) {
+  using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
+  const U u = reinterpret_cast<U>(v);
+  uint32_t s = 0;
+  for (int i = 0; i < kQLanes; ++i) s += u[i];
+  return static_cast<int32_t>(s);
+}
+
+}  // namespace i2x::kernels
