@@ -418,7 +418,8 @@ std::string qm_literal(const kernels::QuantizedMultiplier& m) {
   return fmt::format("{{{}, {}}}", m.multiplier, m.shift);
 }
 
-// The fixed-point lowering: q_gatv2_attention with the multipliers of the
+// The fixed-point lowering: q_gatv2_attention_vec (the reference's bits at
+// the build's SIMD width, q_gatv2_attention_vec.h) with the multipliers of the
 // operands' scales, the score weight int8 per head, the mask from the bias.
 void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, int64_t e,
                        int64_t d) {
@@ -521,7 +522,7 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
   Tensor& o = g.at(n.outputs[0]);
   o.dtype = to;
   n.call = KernelCall{};
-  n.call.headers = {"q_gatv2"};
+  n.call.headers = {"q_gatv2_attention_vec"};
   const bool has_bias = bias >= 0;
   const std::string cq = dtype_cpp_type(tq);
   const std::string ck = dtype_cpp_type(tk);
@@ -552,7 +553,7 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
                      bs[3]);
     return fmt::format(
         "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kScore[] = {{{}}};\n"
-        "  index_errors_ += i2x::kernels::q_gatv2_attention<{}, {}, {}, {}, {}, {}>(\n    {},\n    "
+        "  index_errors_ += i2x::kernels::q_gatv2_attention_vec<{}, {}, {}, {}, {}, {}>(\n    {},\n    "
         "{},\n    {},\n    {}, {}, {},\n    i2x::kernels::QGatv2Params{{{}, {{{}, {}}}, {}, "
         "kScore, i2x::kernels::QSoftmax{{{}}}, {{{}, {}}}}},\n    {});\n}}",
         score_requant, d, r.heads, cq, ck, cv, co, shape, in[0], ops, in[2],

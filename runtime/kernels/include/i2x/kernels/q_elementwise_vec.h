@@ -1,0 +1,135 @@
+// SIMD variants (ISA tag `vec`, q_fixedpoint_lanes.h) of the elementwise
+// integer kernels: q_add_vec, q_mul_vec (q_elementwise.h), q_leaky_relu_vec
+// (q_leaky_relu.h) and q_rescale_vec (q_requantize.h). The same arguments
+// and exactly the reference's bits (q_elementwise_vec_test.cc): each
+// multiplier is fixed per call, so it is planned once and applied kQLanes
+// lanes at a time; rows whose inner strides are 0 or 1 take the vector loop,
+// any other walk (and the tail of each row) the reference's one-element
+// function.
+#pragma once
+
+#include <cstdint>
+
+#include "i2x/kernels/q_elementwise.h"
+#include "i2x/kernels/q_fixedpoint_lanes.h"
+#include "i2x/kernels/q_leaky_relu.h"
+#include "i2x/kernels/q_requantize.h"
+
+namespace i2x::kernels {
+
+namespace detail {
+
+template <class T>
+inline constexpr bool kQVecStorable =
+    std::is_same_v<T, int8_t> || std::is_same_v<T, int16_t> || std::is_same_v<T, int32_t>;
+
+// One row of n outputs y[i] = f(a[i * SA], b[i * SB]) with SA, SB in {0, 1}:
+// vf on kQLanes lanes at a time, f on the tail.
+template <int SA, int SB, class A, class B, class R, class VecFn, class OneFn>
+void q_row2_vec(int64_t n, const A* a, const B* b, R* y, const VecFn& vf, const OneFn& f) {
+  int64_t i = 0;
+  const QI32Vec ca = q_vec_splat(int32_t{a[0]}), cb = q_vec_splat(int32_t{b[0]});
+  for (; i + kQLanes <= n; i += kQLanes) {
+    const QI32Vec va = SA == 1 ? q_vec_load(a + i) : ca;
+    const QI32Vec vb = SB == 1 ? q_vec_load(b + i) : cb;
+    q_vec_store(y + i, vf(va, vb));
+  }
+  for (; i < n; ++i) y[i] = f(a[i * SA], b[i * SB]);
+}
+
+// broadcast2's walk (contiguous y) with the vector rows above.
+template <class A, class B, class R, class VecFn, class OneFn>
+void q_broadcast2_vec(const BroadcastShape& s, const A* a, const B* b, R* y, const VecFn& vf,
+                      const OneFn& f) {
+  const int64_t n = inner_dim(s);
+  const int64_t sa = inner_stride(s, 0);
+  const int64_t sb = inner_stride(s, 1);
+  R* out = y;
+  for_each_row<2>(s, [&](const int64_t* off) {
+    const A* pa = a + off[0];
+    const B* pb = b + off[1];
+    if (n <= 0) return;
+    if (sa == 1 && sb == 1) {
+      q_row2_vec<1, 1>(n, pa, pb, out, vf, f);
+    } else if (sa == 1 && sb == 0) {
+      q_row2_vec<1, 0>(n, pa, pb, out, vf, f);
+    } else if (sa == 0 && sb == 1) {
+      q_row2_vec<0, 1>(n, pa, pb, out, vf, f);
+    } else {
+      for (int64_t i = 0; i < n; ++i) out[i] = f(pa[i * sa], pb[i * sb]);
+    }
+    out += n;
+  });
+}
+
+}  // namespace detail
+
+// q_add, kQLanes lanes at a time.
+template <class TA, class TB, class TY>
+void q_add_vec(const BroadcastShape& s, const TA* a, const TB* b, const QAdd& p, TY* y) {
+  if constexpr (!detail::kQVecStorable<TY>) {
+    q_add(s, a, b, p, y);
+  } else {
+    const QLanePlan shift = q_lane_plan_shifts(p.left_shift, 0, 0);
+    const QLanePlan pa = q_lane_plan(p.a), pb = q_lane_plan(p.b), po = q_lane_plan(p.out);
+    auto vf = [&](QI32Vec x, QI32Vec z) {
+      const QI32Vec sa = q_vec_multiply(q_vec_left_shift(x, shift), pa);
+      const QI32Vec sb = q_vec_multiply(q_vec_left_shift(z, shift), pb);
+      return q_vec_saturate<TY>(q_vec_multiply(q_vec_add_saturated(sa, sb), po));
+    };
+    auto f = [&p](TA x, TB z) { return q_add_one<TY>(int32_t{x}, int32_t{z}, p); };
+    detail::q_broadcast2_vec(s, a, b, y, vf, f);
+  }
+}
+
+// q_mul, kQLanes lanes at a time (the int8 / int16 / uint8 product is exact in int32).
+template <class TA, class TB, class TY>
+void q_mul_vec(const BroadcastShape& s, const TA* a, const TB* b, const QMul& p, TY* y) {
+  if constexpr (!detail::kQVecStorable<TY> || sizeof(TA) > 2 || sizeof(TB) > 2) {
+    q_mul(s, a, b, p, y);
+  } else {
+    const QLanePlan po = q_lane_plan(p.out);
+    auto vf = [&](QI32Vec x, QI32Vec z) { return q_vec_saturate<TY>(q_vec_multiply(x * z, po)); };
+    auto f = [&p](TA x, TB z) {
+      return saturate_symmetric<TY>(
+          multiply_by_quantized_multiplier(int32_t{x} * int32_t{z}, p.out));
+    };
+    detail::q_broadcast2_vec(s, a, b, y, vf, f);
+  }
+}
+
+// q_leaky_relu, kQLanes lanes at a time (both sides computed, one selected).
+template <class TIn, class TOut>
+void q_leaky_relu_vec(int64_t n, const TIn* x, const QLeakyRelu& p, TOut* y) {
+  if constexpr (!detail::kQVecStorable<TOut> || sizeof(TIn) > 2) {
+    q_leaky_relu(n, x, p, y);
+  } else {
+    const QLanePlan pos = q_lane_plan_small(p.positive), neg = q_lane_plan_small(p.negative);
+    int64_t i = 0;
+    for (; i + kQLanes <= n; i += kQLanes) {
+      const QI32Vec v = q_vec_load(x + i);
+      const QI32Vec r = v >= 0 ? q_vec_multiply(v, pos) : q_vec_multiply(v, neg);
+      q_vec_store(y + i, q_vec_saturate<TOut>(r));
+    }
+    for (; i < n; ++i) y[i] = q_leaky_relu_one<TOut>(int32_t{x[i]}, p);
+  }
+}
+
+// q_rescale, kQLanes lanes at a time.
+template <class TIn, class TOut>
+void q_rescale_vec(int64_t n, const TIn* x, QuantizedMultiplier m, TOut* y) {
+  if constexpr (!detail::kQVecStorable<TOut> || sizeof(TIn) > 2) {
+    q_rescale(n, x, m, y);
+  } else {
+    const QLanePlan plan = q_lane_plan_small(m);
+    int64_t i = 0;
+    for (; i + kQLanes <= n; i += kQLanes) {
+      q_vec_store(y + i, q_vec_saturate<TOut>(q_vec_multiply(q_vec_load(x + i), plan)));
+    }
+    for (; i < n; ++i) {
+      y[i] = saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[i]}, m));
+    }
+  }
+}
+
+}  // namespace i2x::kernels

@@ -1,0 +1,112 @@
+// q_fixedpoint_lanes.h against q_fixedpoint.h, lane by lane: every lane-wise
+// helper gives the scalar helper's value on seeded random and extreme int32
+// inputs and on random multipliers (INT32_MIN, 0 and every shift included).
+#include "i2x/kernels/q_fixedpoint_lanes.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iterator>
+#include <random>
+
+namespace i2x::kernels {
+namespace {
+
+constexpr int32_t kExtremes[] = {0,       1,           -1,      INT32_MAX, INT32_MIN, INT32_MIN + 1,
+                                 1 << 30, -(1 << 30),  127,     -128,      32767,     -32768,
+                                 255,     (1 << 23),   -(1 << 23) - 1};
+
+QI32Vec random_lanes(std::mt19937* rng) {
+  QI32Vec v;
+  for (int i = 0; i < kQLanes; ++i) {
+    const uint32_t kind = (*rng)() % 4;
+    v[i] = kind == 0   ? kExtremes[(*rng)() % std::size(kExtremes)]
+           : kind == 1 ? static_cast<int16_t>((*rng)())
+                       : static_cast<int32_t>((*rng)());
+  }
+  return v;
+}
+
+QuantizedMultiplier random_multiplier(std::mt19937* rng, int i) {
+  QuantizedMultiplier m{static_cast<int32_t>((*rng)()), static_cast<int32_t>((*rng)() % 72) - 38};
+  if (i % 7 == 0) m.multiplier = INT32_MIN;
+  if (i % 11 == 0) m.multiplier = 0;
+  if (i % 13 == 0) m = quantize_multiplier(std::ldexp(1.0 + ((*rng)() % 1000) / 1000.0, i % 40 - 25));
+  return m;
+}
+
+TEST(QFixedpointLanes, MultiplyMatchesBothScalarForms) {
+  std::mt19937 rng(11);
+  for (int i = 0; i < 50000; ++i) {
+    const QuantizedMultiplier m = random_multiplier(&rng, i);
+    const QI32Vec x = random_lanes(&rng);
+    const QI32Vec plain = q_vec_multiply(x, q_lane_plan(m));
+    const QI32Vec small = q_vec_multiply(x, q_lane_plan_small(m));
+    for (int l = 0; l < kQLanes; ++l) {
+      ASSERT_EQ(plain[l], multiply_by_quantized_multiplier(x[l], m))
+          << x[l] << " * {" << m.multiplier << ", " << m.shift << "}";
+      ASSERT_EQ(small[l], multiply_small_by_quantized_multiplier(x[l], m))
+          << x[l] << " * {" << m.multiplier << ", " << m.shift << "}";
+    }
+  }
+}
+
+TEST(QFixedpointLanes, StepsMatchTheScalarSteps) {
+  std::mt19937 rng(12);
+  for (int i = 0; i < 20000; ++i) {
+    const QuantizedMultiplier m = random_multiplier(&rng, i);
+    const QLanePlan p = q_lane_plan(m);
+    const QI32Vec x = random_lanes(&rng), y = random_lanes(&rng);
+    const QI32Vec shifted = q_vec_left_shift(x, p);
+    const QI32Vec high = q_vec_srdhm(x, m.multiplier, p.min_times_min);
+    const QI32Vec rounded = q_vec_rounding_shift(x, p);
+    const QI32Vec by8 = q_vec_rounding_shift_by<8>(x);
+    const QI32Vec sum = q_vec_add_saturated(x, y);
+    const QI32Vec s16 = q_vec_saturate<int16_t>(x), s8 = q_vec_saturate<int8_t>(x);
+    for (int l = 0; l < kQLanes; ++l) {
+      ASSERT_EQ(shifted[l], saturating_left_shift(x[l], p.left)) << x[l] << " << " << p.left;
+      ASSERT_EQ(high[l], saturating_rounding_doubling_high_mul(x[l], m.multiplier)) << x[l];
+      ASSERT_EQ(rounded[l], rounding_divide_by_pot(x[l], p.right)) << x[l] << " >> " << p.right;
+      ASSERT_EQ(by8[l], rounding_divide_by_pot(x[l], 8)) << x[l];
+      ASSERT_EQ(sum[l], saturate_symmetric<int32_t>(int64_t{x[l]} + y[l])) << x[l] << " + " << y[l];
+      ASSERT_EQ(s16[l], saturate_symmetric<int16_t>(x[l]));
+      ASSERT_EQ(s8[l], saturate_symmetric<int8_t>(x[l]));
+    }
+  }
+}
+
+TEST(QFixedpointLanes, BoundHoldsOnTheExtremes) {
+  std::mt19937 rng(13);
+  for (int i = 0; i < 20000; ++i) {
+    const QuantizedMultiplier m = random_multiplier(&rng, i);
+    const QLanePlan p = q_lane_plan(m);
+    for (const int32_t x : {-32768, 32767, -128, 127, 1, -1}) {
+      const int64_t limit = x == -32768 || x == 32767 ? 32768 : 128;
+      const int64_t y = multiply_by_quantized_multiplier(x, m);
+      ASSERT_LE(y < 0 ? -y : y, q_lane_bound(p, limit)) << x;
+    }
+  }
+}
+
+TEST(QFixedpointLanes, LoadsAndStoresWidenAndNarrow) {
+  int8_t a[kQLanes];
+  int16_t b[kQLanes];
+  uint8_t c[kQLanes];
+  for (int i = 0; i < kQLanes; ++i) {
+    a[i] = static_cast<int8_t>(-128 + 17 * i);
+    b[i] = static_cast<int16_t>(-32768 + 4001 * i);
+    c[i] = static_cast<uint8_t>(255 - i);
+  }
+  const QI32Vec va = q_vec_load(a), vb = q_vec_load(b), vc = q_vec_load(c);
+  int16_t back[kQLanes];
+  q_vec_store(back, vb);
+  for (int i = 0; i < kQLanes; ++i) {
+    EXPECT_EQ(va[i], a[i]);
+    EXPECT_EQ(vb[i], b[i]);
+    EXPECT_EQ(vc[i], c[i]);
+    EXPECT_EQ(back[i], b[i]);
+  }
+}
+
+}  // namespace
+}  // namespace i2x::kernels

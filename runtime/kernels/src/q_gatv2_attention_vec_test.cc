@@ -1,0 +1,145 @@
+// q_gatv2_attention_vec against the scalar reference q_gatv2_attention: the
+// same output bytes and the same count of out-of-range indices on seeded
+// random shapes (keys 0 to past kQGatv2MaxKeys, heads whose width is not a
+// multiple of the lanes, D not a multiple of the lanes), strides, gathers
+// with out-of-range indices, masks all off / all on / random, with and
+// without bias, one or two key and value sources, extreme values (-128,
+// -32768) and multipliers both realistic and arbitrary (including those for
+// which the int32 sum cannot be proven and the reference runs).
+#include "i2x/kernels/q_gatv2_attention_vec.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+namespace i2x::kernels {
+namespace {
+
+template <class T>
+T random_value(std::mt19937* rng) {
+  std::uniform_int_distribution<int32_t> any(std::numeric_limits<T>::min(),
+                                             std::numeric_limits<T>::max());
+  const int32_t kind = static_cast<int32_t>((*rng)() % 8);
+  if (kind == 0) return std::numeric_limits<T>::min();
+  if (kind == 1) return static_cast<T>(kQMax<T>);
+  if (kind == 2) return static_cast<T>(-kQMax<T>);
+  return static_cast<T>(any(*rng));
+}
+
+template <class T>
+std::vector<T> random_values(std::mt19937* rng, int64_t n) {
+  std::vector<T> v(static_cast<size_t>(n));
+  for (auto& x : v) x = random_value<T>(rng);
+  return v;
+}
+
+// A multiplier of a real between 2^-12 and 2^12 (what quant/ makes), or at
+// random any multiplier and shift the struct can hold.
+QuantizedMultiplier random_multiplier(std::mt19937* rng, bool wild) {
+  if (wild && (*rng)() % 3 == 0) {
+    std::uniform_int_distribution<int32_t> shift(-31, 30);
+    return {static_cast<int32_t>((*rng)()), shift(*rng)};
+  }
+  std::uniform_real_distribution<double> exponent(-12.0, 12.0);
+  const double sign = (*rng)() % 5 == 0 ? -1.0 : 1.0;
+  return quantize_multiplier(sign * std::exp2(exponent(*rng)));
+}
+
+template <int D, int H, class TQ, class TK, class TV, class TO>
+void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
+  std::uniform_int_distribution<int64_t> small(1, 3);
+  const int64_t batch = small(*rng), queries = small(*rng), rows = 4;
+  const int64_t stored_keys = keys < 1 ? 1 : keys;
+  QGatv2Shape s;
+  s.batch = batch;
+  s.queries = queries;
+  s.keys = keys;
+  s.query_stride[0] = queries * D;
+  s.query_stride[1] = D;
+  const std::vector<TQ> query = random_values<TQ>(rng, batch * queries * D);
+
+  // Source 0 gathered by an index with out-of-range entries, source 1 by strides.
+  const std::vector<TK> key_table = random_values<TK>(rng, rows * D);
+  const std::vector<TK> key_edge = random_values<TK>(rng, batch * stored_keys * D);
+  const std::vector<TV> value_table = random_values<TV>(rng, rows * D);
+  const std::vector<TV> value_edge = random_values<TV>(rng, batch * stored_keys * D);
+  std::vector<int64_t> index(static_cast<size_t>(batch * stored_keys));
+  std::uniform_int_distribution<int64_t> pick(-rows - 2, rows + 2);
+  for (auto& i : index) i = pick(*rng);
+  QGatv2Operands<TK, TV> ops;
+  ops.key_count = static_cast<int>(small(*rng) % 2 + 1);
+  ops.value_count = static_cast<int>(small(*rng) % 2 + 1);
+  ops.key[0] = {key_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
+  ops.key[1] = {key_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
+  ops.value[0] = {value_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
+  if ((*rng)() % 3 == 0) ops.value[0] = {value_table.data(), nullptr, 0, 0, {0, 0, 0}, {0, 0, 0}};
+  ops.value[1] = {value_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
+
+  std::vector<uint8_t> mask(static_cast<size_t>(batch * stored_keys));
+  const uint32_t mask_kind = (*rng)() % 4;  // 0: all off, 1: all on, else random
+  for (auto& m : mask) m = mask_kind == 0 ? 0 : (mask_kind == 1 ? 1 : ((*rng)() % 3 != 0) * 7);
+  s.mask_stride[0] = stored_keys;
+  s.mask_stride[2] = 1;
+  const bool with_mask = (*rng)() % 4 != 0;
+  std::vector<int16_t> bias = random_values<int16_t>(rng, batch * stored_keys * H);
+  s.bias_stride[0] = stored_keys * H;
+  s.bias_stride[2] = H;
+  s.bias_stride[3] = 1;
+  const bool with_bias = (*rng)() % 2 == 0;
+
+  const std::vector<int8_t> weight = random_values<int8_t>(rng, D * H);
+  std::vector<QuantizedMultiplier> score(H);
+  for (auto& m : score) m = random_multiplier(rng, wild);
+  QGatv2Params p;
+  p.query_to_wide = random_multiplier(rng, wild);
+  p.key_to_wide[0] = random_multiplier(rng, wild);
+  p.key_to_wide[1] = random_multiplier(rng, wild);
+  p.alpha = (*rng)() % 2 == 0 ? quantize_multiplier(0.2) : random_multiplier(rng, wild);
+  p.score_requant = score.data();
+  p.softmax = q_softmax_params(std::exp2(std::uniform_real_distribution<double>(-14, 0)(*rng)));
+  p.value_to_wide[0] = random_multiplier(rng, wild);
+  p.value_to_wide[1] = random_multiplier(rng, wild);
+
+  const int64_t n = batch * queries * D;
+  std::vector<TO> want(static_cast<size_t>(n), TO{1}), got(static_cast<size_t>(n), TO{2});
+  const uint8_t* m = with_mask ? mask.data() : nullptr;
+  const int16_t* bb = with_bias ? bias.data() : nullptr;
+  const int64_t bad_want = q_gatv2_attention<D, H>(s, query.data(), ops, weight.data(), m, bb, p,
+                                                   want.data());
+  const int64_t bad_got = q_gatv2_attention_vec<D, H>(s, query.data(), ops, weight.data(), m, bb,
+                                                      p, got.data());
+  ASSERT_EQ(bad_got, bad_want);
+  ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
+                       << " queries " << queries << " wild " << wild;
+}
+
+template <int D, int H, class TQ, class TK, class TV, class TO>
+void check_many(uint32_t seed, int cases) {
+  std::mt19937 rng(seed);
+  for (int i = 0; i < cases; ++i) {
+    const int64_t keys = i == 0 ? 0 : (i == 1 ? kQGatv2MaxKeys + 3 : static_cast<int64_t>(rng() % 41));
+    check_random_case<D, H, TQ, TK, TV, TO>(&rng, keys, i % 2 == 1);
+  }
+}
+
+TEST(QGatv2AttentionVec, MatchesTheReferenceInt8) {
+  check_many<64, 4, int8_t, int8_t, int8_t, int8_t>(1, 60);
+  check_many<64, 4, int8_t, int8_t, int16_t, int16_t>(2, 60);
+}
+
+TEST(QGatv2AttentionVec, MatchesTheReferenceInt16) {
+  check_many<64, 4, int16_t, int16_t, int16_t, int16_t>(3, 60);
+  check_many<64, 4, int8_t, int16_t, int16_t, int8_t>(4, 60);
+}
+
+TEST(QGatv2AttentionVec, MatchesTheReferenceOtherWidths) {
+  check_many<32, 2, int16_t, int8_t, int8_t, int16_t>(5, 40);
+  check_many<16, 1, int8_t, int8_t, int16_t, int8_t>(6, 40);
+  check_many<48, 8, int16_t, int16_t, int8_t, int8_t>(7, 40);  // heads of 6: lane by lane
+  check_many<12, 3, int8_t, int16_t, int16_t, int16_t>(8, 40);  // D below the wide lanes
+}
+
+}  // namespace
+}  // namespace i2x::kernels
