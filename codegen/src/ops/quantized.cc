@@ -183,7 +183,8 @@ void lower_q_layer_norm(Graph& g, Node& n) {
   no_host(n);
 }
 
-// Relu (alpha 0) and LeakyRelu: q_leaky_relu, input and output scales may differ.
+// Relu (alpha 0) and LeakyRelu: q_leaky_relu (its SIMD variant
+// q_leaky_relu_vec, the same bits), input and output scales may differ.
 void lower_q_leaky_relu(Graph& g, Node& n) {
   const Tensor& x = input(g, n, 0);
   need_q(n, x);
@@ -195,17 +196,18 @@ void lower_q_leaky_relu(Graph& g, Node& n) {
   const DType tx = x.dtype;
   const int64_t count = x.elements();
   n.call.in_place_ok = tx == ty;
-  n.call.headers = q_headers({"q_leaky_relu"});
+  n.call.headers = q_headers({"q_elementwise_vec"});
   n.call.emit = [=](const Strings& in, const Strings& out) {
     return fmt::format(
-        "i2x::kernels::q_leaky_relu<{}, {}>({}, {}, i2x::kernels::QLeakyRelu{{{}, {}}}, {});",
+        "i2x::kernels::q_leaky_relu_vec<{}, {}>({}, {}, i2x::kernels::QLeakyRelu{{{}, {}}}, {});",
         t1(tx), t1(ty), count, in[0], qm(p.positive), qm(p.negative), out[0]);
   };
   no_host(n);
 }
 
 // Add / Sub (q_add), Mul (q_mul, also the 0/1 mask select: a uint8 mask at
-// scale 1), Div of an int32 sum by an int32 count (q_divide_rounded).
+// scale 1), each by its SIMD variant (q_elementwise_vec.h, the same bits),
+// Div of an int32 sum by an int32 count (q_divide_rounded).
 void lower_q_binary(Graph& g, Node& n) {
   if (n.inputs.size() != 2) fail(n, "wrong number of inputs");
   const Tensor& a = input(g, n, 0);
@@ -226,7 +228,7 @@ void lower_q_binary(Graph& g, Node& n) {
   const DType ta = a.dtype;
   const DType tb = b.dtype;
   n.call.in_place_ok = a.shape == out_shape && ta == ty;
-  n.call.headers = q_headers({"q_elementwise"});
+  n.call.headers = q_headers({"q_elementwise_vec"});
   const std::string w = walk_literal(walk);
   if (n.op == "Add" || n.op == "Sub") {
     if (ta == DType::kInt32 || tb == DType::kInt32) fail(n, "fixed point: Add of int32");
@@ -235,7 +237,8 @@ void lower_q_binary(Graph& g, Node& n) {
                           : k::q_add_params<int8_t, int8_t>(sa, sb, sy, n.op == "Sub");
     n.call.emit = [=](const Strings& in, const Strings& out) {
       return fmt::format(
-          "i2x::kernels::q_add<{}, {}, {}>({}, {}, {}, i2x::kernels::QAdd{{{}, {}, {}, {}}}, {});",
+          "i2x::kernels::q_add_vec<{}, {}, {}>({}, {}, {}, i2x::kernels::QAdd{{{}, {}, {}, {}}}, "
+          "{});",
           t1(ta), t1(tb), t1(ty), w, in[0], in[1], p.left_shift, qm(p.a), qm(p.b), qm(p.out),
           out[0]);
     };
@@ -244,7 +247,7 @@ void lower_q_binary(Graph& g, Node& n) {
     const k::QMul p = k::q_mul_params(sa, sb, sy);
     n.call.emit = [=](const Strings& in, const Strings& out) {
       return fmt::format(
-          "i2x::kernels::q_mul<{}, {}, {}>({}, {}, {}, i2x::kernels::QMul{{{}}}, {});", t1(ta),
+          "i2x::kernels::q_mul_vec<{}, {}, {}>({}, {}, {}, i2x::kernels::QMul{{{}}}, {});", t1(ta),
           t1(tb), t1(ty), w, in[0], in[1], qm(p.out), out[0]);
     };
   } else if (n.op == "Div") {

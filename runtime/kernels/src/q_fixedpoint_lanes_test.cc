@@ -51,6 +51,33 @@ TEST(QFixedpointLanes, MultiplyMatchesBothScalarForms) {
   }
 }
 
+TEST(QFixedpointLanes, UnsaturatedMultiplyMatchesWhereProven) {
+  std::mt19937 rng(14);
+  int proven = 0;
+  for (int i = 0; i < 50000; ++i) {
+    const QuantizedMultiplier m = random_multiplier(&rng, i);
+    const QLanePlan p = q_lane_plan(m);
+    // int8, int16 or an arbitrary int32 range, its ends included.
+    const int64_t kind = i % 3;
+    const int64_t hi = kind == 0 ? 127 : (kind == 1 ? 32767 : static_cast<int64_t>(rng() >> 1));
+    const int64_t lo = kind == 2 ? -hi - static_cast<int64_t>(rng() % 2) : -hi - 1;
+    if (!q_lane_unsaturated(p, lo, hi)) continue;
+    ++proven;
+    std::uniform_int_distribution<int64_t> in(lo, hi);
+    QI32Vec x;
+    for (int l = 0; l < kQLanes; ++l) {
+      const uint32_t end = rng() % 4;
+      x[l] = static_cast<int32_t>(end == 0 ? lo : (end == 1 ? hi : in(rng)));
+    }
+    const QI32Vec y = q_vec_multiply_unsaturated(x, p);
+    for (int l = 0; l < kQLanes; ++l) {
+      ASSERT_EQ(y[l], multiply_by_quantized_multiplier(x[l], m))
+          << x[l] << " * {" << m.multiplier << ", " << m.shift << "}";
+    }
+  }
+  EXPECT_GT(proven, 5000);
+}
+
 TEST(QFixedpointLanes, StepsMatchTheScalarSteps) {
   std::mt19937 rng(12);
   for (int i = 0; i < 20000; ++i) {

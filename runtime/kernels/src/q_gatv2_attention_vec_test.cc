@@ -62,7 +62,9 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
 
   // Source 0 gathered by an index with out-of-range entries, source 1 by strides.
   const std::vector<TK> key_table = random_values<TK>(rng, rows * D);
-  const std::vector<TK> key_edge = random_values<TK>(rng, batch * stored_keys * D);
+  // Edge keys per query (the key terms cannot be shared) or per batch row.
+  const bool per_query = (*rng)() % 3 == 0;
+  const std::vector<TK> key_edge = random_values<TK>(rng, batch * queries * stored_keys * D);
   const std::vector<TV> value_table = random_values<TV>(rng, rows * D);
   const std::vector<TV> value_edge = random_values<TV>(rng, batch * stored_keys * D);
   std::vector<int64_t> index(static_cast<size_t>(batch * stored_keys));
@@ -72,7 +74,8 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   ops.key_count = static_cast<int>(small(*rng) % 2 + 1);
   ops.value_count = static_cast<int>(small(*rng) % 2 + 1);
   ops.key[0] = {key_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
-  ops.key[1] = {key_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
+  ops.key[1] = {key_edge.data(), nullptr, 0, 0, {queries * stored_keys * D, 0, D}, {0, 0, 0}};
+  if (per_query) ops.key[1].stride[1] = stored_keys * D;
   ops.value[0] = {value_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
   if ((*rng)() % 3 == 0) ops.value[0] = {value_table.data(), nullptr, 0, 0, {0, 0, 0}, {0, 0, 0}};
   ops.value[1] = {value_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
@@ -112,7 +115,7 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
                                                       p, got.data());
   ASSERT_EQ(bad_got, bad_want);
   ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
-                       << " queries " << queries << " wild " << wild;
+                       << " queries " << queries << " wild " << wild << " per query " << per_query;
 }
 
 template <int D, int H, class TQ, class TK, class TV, class TO>

@@ -137,10 +137,16 @@ inline int64_t q_lane_bound(const QLanePlan& p, int64_t x_max) {
 // saturating_left_shift(x, p.left), lane-wise (an unsigned shift is the
 // two's complement result wherever it does not saturate).
 inline QI32Vec q_vec_left_shift(QI32Vec x, const QLanePlan& p) {
+#if defined(__ARM_NEON)
+  // VQSHL is saturating_left_shift itself.
+  return reinterpret_cast<QI32Vec>(
+      vqshlq_s32(reinterpret_cast<int32x4_t>(x), vdupq_n_s32(p.left)));
+#else
   using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
   const QI32Vec shifted = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << p.left);
   const QI32Vec low = x < p.below ? q_vec_splat(std::numeric_limits<int32_t>::min()) : shifted;
   return x > p.above ? q_vec_splat(std::numeric_limits<int32_t>::max()) : low;
+#endif
 }
 
 // saturating_rounding_doubling_high_mul(a, b) lane-wise for one b: bits
@@ -185,7 +191,13 @@ inline QI32Vec q_vec_srdhm(QI32Vec a, int32_t b, bool min_times_min) {
 
 // rounding_divide_by_pot(x, p.right): (x >> right) + bit right - 1 of x.
 inline QI32Vec q_vec_rounding_shift(QI32Vec x, const QLanePlan& p) {
+#if defined(__ARM_NEON)
+  // VRSHL by -right is rounding_divide_by_pot itself (no intermediate overflow).
+  return reinterpret_cast<QI32Vec>(
+      vrshlq_s32(reinterpret_cast<int32x4_t>(x), vdupq_n_s32(-p.right)));
+#else
   return (x >> p.right) + ((x >> p.round_shift) & p.round_mask);
+#endif
 }
 
 // rounding_divide_by_pot(x, E) for a constant E in [1, 31].
@@ -199,6 +211,54 @@ inline QI32Vec q_vec_rounding_shift_by(QI32Vec x) {
 inline QI32Vec q_vec_multiply(QI32Vec x, const QLanePlan& p) {
   return q_vec_rounding_shift(q_vec_srdhm(q_vec_left_shift(x, p), p.multiplier, p.min_times_min),
                               p);
+}
+
+// q_vec_multiply(x, p) where no lane of x saturates the left shift (the
+// caller proves |x| 2^left <= 2^31 with x * 2^left >= -2^31, and p.left <= 30):
+// on x86 the shift folds into the 64-bit product, SRDHM(x 2^l, m) = bits
+// 31 - l .. 62 - l of x m + 2^(30 - l) (the same integer, as x 2^l m + 2^30
+// = (x m + 2^(30 - l)) 2^l), saving the shift and its saturation selects.
+inline QI32Vec q_vec_multiply_unsaturated(QI32Vec x, const QLanePlan& p) {
+#if defined(__AVX512F__) || defined(__AVX2__)
+  if (p.left > 30) return q_vec_multiply(x, p);
+  const int shift = 31 - p.left;
+#if defined(__AVX512F__)
+  const __m512i vx = reinterpret_cast<__m512i>(x);
+  const __m512i vm = _mm512_set1_epi32(p.multiplier);
+  const __m512i half = _mm512_set1_epi64(int64_t{1} << (30 - p.left));
+  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(vx, vm), half);
+  const __m512i odd = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(vx, 32), vm), half);
+  QI32Vec high = reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, _mm512_srl_epi64(even, _mm_cvtsi32_si128(shift)),
+                              _mm512_sll_epi64(odd, _mm_cvtsi32_si128(32 - shift))));
+#else
+  const __m256i vx = reinterpret_cast<__m256i>(x);
+  const __m256i vm = _mm256_set1_epi32(p.multiplier);
+  const __m256i half = _mm256_set1_epi64x(int64_t{1} << (30 - p.left));
+  const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(vx, vm), half);
+  const __m256i odd = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(vx, 32), vm), half);
+  QI32Vec high = reinterpret_cast<QI32Vec>(
+      _mm256_blend_epi32(_mm256_srl_epi64(even, _mm_cvtsi32_si128(shift)),
+                         _mm256_sll_epi64(odd, _mm_cvtsi32_si128(32 - shift)), 0xAA));
+#endif
+  if (p.min_times_min) {
+    using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
+    const QI32Vec shifted = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << p.left);
+    high = shifted == std::numeric_limits<int32_t>::min()
+               ? q_vec_splat(std::numeric_limits<int32_t>::max())
+               : high;
+  }
+  return q_vec_rounding_shift(high, p);
+#else
+  return q_vec_multiply(x, p);
+#endif
+}
+
+// Whether q_vec_multiply_unsaturated may take every x in [lo, hi] (lo <= 0
+// <= hi, |lo|, hi <= 2^31): x 2^left stays within int32.
+inline bool q_lane_unsaturated(const QLanePlan& p, int64_t lo, int64_t hi) {
+  return p.left <= 30 && (hi << p.left) <= std::numeric_limits<int32_t>::max() &&
+         ((-lo) << p.left) <= (int64_t{1} << 31);
 }
 
 // saturate_symmetric<T>(x) lane-wise (T int8, int16 or int32).

@@ -3,9 +3,13 @@
 // (q_gatv2_attention_vec_test.cc). What makes the reference slow and what
 // this does instead, each step the same integers:
 // - the query term M_q(q_d) does not depend on the key: once per query, not
-//   once per (query, key);
+//   once per (query, key); the key terms, where the key rows do not depend on
+//   the query (every query of a batch row reads the same keys), once per
+//   batch row and key for all its queries;
 // - every multiply_by_quantized_multiplier is one of a few multipliers fixed
-//   per call: planned once, then applied kQLanes lanes at a time;
+//   per call: planned once, then applied kQLanes lanes at a time (with the
+//   left shift folded into the product where the inputs' range proves it
+//   cannot saturate);
 // - the three-term sum is saturated in int64 in the reference; here it is
 //   plain int32 because the call first proves from the multipliers that no
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
@@ -15,6 +19,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_gatv2.h"
@@ -27,17 +32,43 @@ namespace detail {
 template <class T>
 inline constexpr int64_t kQAbsMax = -int64_t{std::numeric_limits<T>::min()};
 
-// Whether the three-term sum of q_gatv2_attention stays exact in int32 for
-// every input, so its saturation is the identity.
+// A bound of |three-term sum| of q_gatv2_attention over every input; when it
+// is at most INT32_MAX the sum is exact in int32 and its saturation the identity.
 template <class TQ, class TK>
-bool q_gatv2_sum_fits(const QGatv2Params& p, int key_count) {
+int64_t q_gatv2_sum_bound(const QGatv2Params& p, int key_count) {
   int64_t bound = q_lane_bound(q_lane_plan(p.query_to_wide), kQAbsMax<TQ>) +
                   q_lane_bound(q_lane_plan(p.key_to_wide[0]), kQAbsMax<TK>);
   if (key_count > 1) bound += q_lane_bound(q_lane_plan(p.key_to_wide[1]), kQAbsMax<TK>);
-  return bound <= std::numeric_limits<int32_t>::max();
+  return bound;
+}
+
+// A planned multiplier and whether its inputs are proven not to saturate its
+// left shift (then the cheaper q_vec_multiply_unsaturated gives the same bits).
+struct QGatv2Lane {
+  QLanePlan plan;
+  bool unsaturated = false;
+  QGatv2Lane(QuantizedMultiplier m, int64_t lo, int64_t hi)
+      : plan(q_lane_plan(m)), unsaturated(q_lane_unsaturated(plan, lo, hi)) {}
+  QI32Vec operator()(QI32Vec x) const {
+    return unsaturated ? q_vec_multiply_unsaturated(x, plan) : q_vec_multiply(x, plan);
+  }
+};
+
+template <class T>
+QGatv2Lane q_gatv2_lane(QuantizedMultiplier m) {
+  return QGatv2Lane(m, std::numeric_limits<T>::min(), std::numeric_limits<T>::max());
+}
+
+// Whether source r's row for (b, q, e) is the same for every q.
+template <class T>
+bool q_gatv2_same_for_every_query(const QGatv2Rows<T>& r) {
+  return r.stride[1] == 0 && (r.index == nullptr || r.index_stride[1] == 0);
 }
 
 }  // namespace detail
+
+// The keys whose key terms one batch row caches when they do not depend on the query.
+inline constexpr int64_t kQGatv2VecCachedKeys = 32;
 
 template <int D, int H, class TQ, class TK, class TV, class TO>
 int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
@@ -50,14 +81,15 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     return q_gatv2_attention<D, H>(s, query, ops, score_weight, mask, bias, p, out);
   } else {
     const int64_t keys = s.keys < kQGatv2MaxKeys ? s.keys : kQGatv2MaxKeys;
-    if (keys <= 0 || !detail::q_gatv2_sum_fits<TQ, TK>(p, ops.key_count)) {
+    const int64_t sum_bound = detail::q_gatv2_sum_bound<TQ, TK>(p, ops.key_count);
+    if (keys <= 0 || sum_bound > std::numeric_limits<int32_t>::max()) {
       return q_gatv2_attention<D, H>(s, query, ops, score_weight, mask, bias, p, out);
     }
     static constexpr TK kKeyZeros[D] = {};
-    const QLanePlan plan_q = q_lane_plan(p.query_to_wide);
-    const QLanePlan plan_k0 = q_lane_plan(p.key_to_wide[0]);
-    const QLanePlan plan_k1 = q_lane_plan(p.key_to_wide[1]);
-    const QLanePlan plan_alpha = q_lane_plan(p.alpha);
+    const detail::QGatv2Lane lane_q = detail::q_gatv2_lane<TQ>(p.query_to_wide);
+    const detail::QGatv2Lane lane_k0 = detail::q_gatv2_lane<TK>(p.key_to_wide[0]);
+    const detail::QGatv2Lane lane_k1 = detail::q_gatv2_lane<TK>(p.key_to_wide[1]);
+    const detail::QGatv2Lane lane_alpha(p.alpha, -sum_bound, sum_bound);
     const QLanePlan plan_v0 = q_lane_plan(p.value_to_wide[0]);
     const QLanePlan plan_v1 = q_lane_plan(p.value_to_wide[1]);
     // The score weight per head as int32 lanes: weight[h][c] = W[c * kQLanes + i, h].
@@ -67,28 +99,45 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         for (int i = 0; i < kQLanes; ++i) weight[h][c][i] = score_weight[(c * kQLanes + i) * H + h];
       }
     }
+    // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
+    // out-of-range row, which is counted); the sum fits int32 (sum_bound).
+    auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
+      const TK* k0 = detail::q_gatv2_row(ops.key[0], b, q, e);
+      const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
+      const int64_t bad = (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
+      k0 = k0 != nullptr ? k0 : kKeyZeros;
+      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
+      if (ops.key_count > 1 && k1 != nullptr) {
+        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
+      }
+      return bad;
+    };
+    const bool cached = s.queries > 1 && keys <= kQGatv2VecCachedKeys &&
+                        detail::q_gatv2_same_for_every_query(ops.key[0]) &&
+                        (ops.key_count < 2 || detail::q_gatv2_same_for_every_query(ops.key[1]));
     int64_t bad = 0;
     int16_t weights[H][kQGatv2MaxKeys];
     uint8_t keep[kQGatv2MaxKeys];
+    QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
     for (int64_t b = 0; b < s.batch; ++b) {
+      if (cached) {
+        for (int64_t e = 0; e < keys; ++e) bad += s.queries * key_term(b, 0, e, cache[e]);
+      }
       for (int64_t q = 0; q < s.queries; ++q) {
         const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
         QI32Vec wide_q[kChunks];
-        for (int c = 0; c < kChunks; ++c) {
-          wide_q[c] = q_vec_multiply(q_vec_load(qrow + c * kQLanes), plan_q);
-        }
+        for (int c = 0; c < kChunks; ++c) wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
         for (int64_t e = 0; e < keys; ++e) {
-          const TK* k0 = detail::q_gatv2_row(ops.key[0], b, q, e);
-          const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
-          bad += (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
-          k0 = k0 != nullptr ? k0 : kKeyZeros;
-          k1 = k1 != nullptr ? k1 : kKeyZeros;
+          QI32Vec own[kChunks];
+          const QI32Vec* wide_k = cache[cached ? e : 0];
+          if (!cached) {
+            bad += key_term(b, q, e, own);
+            wide_k = own;
+          }
           QI32Vec acc[H] = {};
           for (int c = 0; c < kChunks; ++c) {
-            // The sum fits int32 (checked above); M(0) = 0 for an absent k1.
-            QI32Vec w = wide_q[c] + q_vec_multiply(q_vec_load(k0 + c * kQLanes), plan_k0);
-            if (ops.key_count > 1) w += q_vec_multiply(q_vec_load(k1 + c * kQLanes), plan_k1);
-            w = w < 0 ? q_vec_multiply(w, plan_alpha) : w;
+            QI32Vec w = wide_q[c] + wide_k[c];
+            w = w < 0 ? lane_alpha(w) : w;
             const QI32Vec z = q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
             for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];  // |z W| <= 2^22
           }
