@@ -171,13 +171,13 @@ void lower_q_layer_norm(Graph& g, Node& n) {
   const int64_t eps = k::q_layer_norm_epsilon(static_cast<double>(n.attr_f("epsilon", 1e-5f)), sx);
   output(g, n, 0, ty, x.shape);
   const DType tx = x.dtype;
-  n.call.headers = q_headers({"q_layer_norm"});
+  n.call.headers = q_headers({"q_layer_norm_vec"});  // the reference's bits, SIMD
   n.call.emit = [=](const Strings& in, const Strings& out) {
     return fmt::format(
         "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kGamma[] = {{{}}};\n"
         "  static constexpr std::int32_t kBeta[] = {{{}}};\n"
-        "  i2x::kernels::q_layer_norm<{}, {}>({}, {}, {}, i2x::kernels::QLayerNorm{{{}, kGamma, "
-        "kBeta}}, {});\n}}",
+        "  i2x::kernels::q_layer_norm_vec<{}, {}>({}, {}, {}, i2x::kernels::QLayerNorm{{{}, "
+        "kGamma, kBeta}}, {});\n}}",
         qm_array(gm), beta, t1(tx), t1(ty), outer, inner, in[0], eps, out[0]);
   };
   no_host(n);

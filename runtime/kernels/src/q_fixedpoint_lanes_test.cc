@@ -78,6 +78,20 @@ TEST(QFixedpointLanes, UnsaturatedMultiplyMatchesWhereProven) {
   EXPECT_GT(proven, 5000);
 }
 
+TEST(QFixedpointLanes, PerLaneMultipliersMatch) {
+  std::mt19937 rng(15);
+  for (int i = 0; i < 20000; ++i) {
+    QuantizedMultiplier m[kQLanes];
+    for (int l = 0; l < kQLanes; ++l) m[l] = random_multiplier(&rng, i * kQLanes + l);
+    const QI32Vec x = random_lanes(&rng);
+    const QI32Vec y = q_vec_multiply_lanes(x, q_lane_vec_plan(m, 1));
+    for (int l = 0; l < kQLanes; ++l) {
+      ASSERT_EQ(y[l], multiply_by_quantized_multiplier(x[l], m[l]))
+          << x[l] << " * {" << m[l].multiplier << ", " << m[l].shift << "}";
+    }
+  }
+}
+
 TEST(QFixedpointLanes, StepsMatchTheScalarSteps) {
   std::mt19937 rng(12);
   for (int i = 0; i < 20000; ++i) {

@@ -261,6 +261,70 @@ inline bool q_lane_unsaturated(const QLanePlan& p, int64_t lo, int64_t hi) {
          ((-lo) << p.left) <= (int64_t{1} << 31);
 }
 
+// Per-lane multipliers (one per channel): the plan of each lane's
+// multiplier as vectors, and the same three steps with per-lane shifts.
+struct QLaneVecPlan {
+  QI32Vec left, multiplier, right, above, below, round_shift, round_mask, min_times_min;
+};
+
+// Lane i follows m[i * m_stride] (q_lane_plan of it).
+inline QLaneVecPlan q_lane_vec_plan(const QuantizedMultiplier* m, int64_t m_stride) {
+  QLaneVecPlan v;
+  for (int i = 0; i < kQLanes; ++i) {
+    const QLanePlan p = q_lane_plan(m[i * m_stride]);
+    v.left[i] = p.left;
+    v.multiplier[i] = p.multiplier;
+    v.right[i] = p.right;
+    v.above[i] = p.above;
+    v.below[i] = p.below;
+    v.round_shift[i] = p.round_shift;
+    v.round_mask[i] = p.round_mask;
+    v.min_times_min[i] = p.min_times_min ? -1 : 0;
+  }
+  return v;
+}
+
+// multiply_by_quantized_multiplier(x[i], m[i]) for every lane i.
+inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
+#if defined(__ARM_NEON)
+  const int32x4_t shifted = vqshlq_s32(reinterpret_cast<int32x4_t>(x),
+                                       reinterpret_cast<int32x4_t>(p.left));
+  const int32x4_t high = vqrdmulhq_s32(shifted, reinterpret_cast<int32x4_t>(p.multiplier));
+  return reinterpret_cast<QI32Vec>(vrshlq_s32(high, reinterpret_cast<int32x4_t>(-p.right)));
+#else
+  using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
+  const QI32Vec raw = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << reinterpret_cast<U>(p.left));
+  const QI32Vec low = x < p.below ? q_vec_splat(std::numeric_limits<int32_t>::min()) : raw;
+  const QI32Vec a = x > p.above ? q_vec_splat(std::numeric_limits<int32_t>::max()) : low;
+#if defined(__AVX512F__) || defined(__AVX2__)
+#if defined(__AVX512F__)
+  const __m512i va = reinterpret_cast<__m512i>(a), vb = reinterpret_cast<__m512i>(p.multiplier);
+  const __m512i half = _mm512_set1_epi64(int64_t{1} << 30);
+  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(va, vb), half);
+  const __m512i odd = _mm512_add_epi64(
+      _mm512_mul_epi32(_mm512_srli_epi64(va, 32), _mm512_srli_epi64(vb, 32)), half);
+  QI32Vec high = reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1)));
+#else
+  const __m256i va = reinterpret_cast<__m256i>(a), vb = reinterpret_cast<__m256i>(p.multiplier);
+  const __m256i half = _mm256_set1_epi64x(int64_t{1} << 30);
+  const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(va, vb), half);
+  const __m256i odd = _mm256_add_epi64(
+      _mm256_mul_epi32(_mm256_srli_epi64(va, 32), _mm256_srli_epi64(vb, 32)), half);
+  QI32Vec high = reinterpret_cast<QI32Vec>(
+      _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA));
+#endif
+  high = (p.min_times_min & (a == std::numeric_limits<int32_t>::min()))
+             ? q_vec_splat(std::numeric_limits<int32_t>::max())
+             : high;
+#else
+  QI32Vec high;
+  for (int i = 0; i < kQLanes; ++i) high[i] = saturating_rounding_doubling_high_mul(a[i], p.multiplier[i]);
+#endif
+  return (high >> p.right) + ((high >> p.round_shift) & p.round_mask);
+#endif
+}
+
 // saturate_symmetric<T>(x) lane-wise (T int8, int16 or int32).
 template <class T>
 inline QI32Vec q_vec_saturate(QI32Vec x) {
