@@ -25,7 +25,7 @@ i2x_test(kernel_matmul_test SOURCES src/matmul_test.cc DEPS i2x_kernels i2x_allo
 # references, each tested bit for bit against an independent reference.
 foreach(kernel q_fixedpoint q_requantize q_leaky_relu q_gemm q_softmax q_layer_norm q_sincos
                q_elementwise q_gatv2 q_fixedpoint_lanes q_gatv2_attention_vec q_elementwise_vec
-               q_layer_norm_vec)
+               q_layer_norm_vec q_softmax_vec)
   i2x_test(kernel_${kernel}_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels LABELS unit)
 endforeach()
 # Every test of this folder is also labelled by the component: ctest -L kernels.

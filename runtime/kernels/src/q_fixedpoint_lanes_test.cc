@@ -92,6 +92,30 @@ TEST(QFixedpointLanes, PerLaneMultipliersMatch) {
   }
 }
 
+template <int N>
+void check_reduce_each(std::mt19937* rng) {
+  QI32Vec v[N];
+  for (auto& x : v) {
+    for (int l = 0; l < kQLanes; ++l) x[l] = static_cast<int32_t>((*rng)() % 2000001) - 1000000;
+  }
+  const QI32Vec r = q_vec_reduce_each<N>(v);
+  for (int i = 0; i < N; ++i) {
+    int32_t want = 0;
+    for (int l = 0; l < kQLanes; ++l) want += v[i][l];
+    ASSERT_EQ(r[i], want) << "N " << N << " vector " << i;
+  }
+}
+
+TEST(QFixedpointLanes, ReduceEachSumsEveryVector) {
+  std::mt19937 rng(16);
+  for (int i = 0; i < 100; ++i) {
+    check_reduce_each<1>(&rng);
+    check_reduce_each<2>(&rng);
+    check_reduce_each<4>(&rng);
+    if constexpr (kQLanes >= 8) check_reduce_each<8>(&rng);
+  }
+}
+
 TEST(QFixedpointLanes, StepsMatchTheScalarSteps) {
   std::mt19937 rng(12);
   for (int i = 0; i < 20000; ++i) {

@@ -77,7 +77,10 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   ops.key[1] = {key_edge.data(), nullptr, 0, 0, {queries * stored_keys * D, 0, D}, {0, 0, 0}};
   if (per_query) ops.key[1].stride[1] = stored_keys * D;
   ops.value[0] = {value_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
-  if ((*rng)() % 3 == 0) ops.value[0] = {value_table.data(), nullptr, 0, 0, {0, 0, 0}, {0, 0, 0}};
+  // Or one row for every key: a constant, or gathered once per batch row.
+  const uint32_t value_kind = (*rng)() % 4;
+  if (value_kind == 0) ops.value[0] = {value_table.data(), nullptr, 0, 0, {0, 0, 0}, {0, 0, 0}};
+  if (value_kind == 1) ops.value[0].index_stride[2] = 0;
   ops.value[1] = {value_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
 
   std::vector<uint8_t> mask(static_cast<size_t>(batch * stored_keys));

@@ -52,6 +52,18 @@ void check_many(uint32_t seed) {
   }
 }
 
+TEST(QLayerNormVec, BranchlessSquareRootIsTheReferences) {
+  std::mt19937_64 rng(5);
+  for (int i = 0; i < 100000; ++i) {
+    const uint64_t v = rng() >> (rng() % 64);
+    ASSERT_EQ(detail::q_isqrt_branchless(v), q_isqrt(v)) << v;
+  }
+  for (const uint64_t v : {uint64_t{0}, uint64_t{1}, uint64_t{1} << 60, (uint64_t{1} << 62) - 1,
+                           ~uint64_t{0}, uint64_t{4294967295} * 4294967295}) {
+    ASSERT_EQ(detail::q_isqrt_branchless(v), q_isqrt(v)) << v;
+  }
+}
+
 TEST(QLayerNormVec, MatchesTheReference) {
   check_many<int8_t, int8_t>(1);
   check_many<int16_t, int16_t>(2);

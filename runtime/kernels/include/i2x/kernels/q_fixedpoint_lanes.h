@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <utility>
 
 #include "i2x/kernels/q_fixedpoint.h"
 
@@ -218,6 +219,8 @@ inline QI32Vec q_vec_multiply(QI32Vec x, const QLanePlan& p) {
 // on x86 the shift folds into the 64-bit product, SRDHM(x 2^l, m) = bits
 // 31 - l .. 62 - l of x m + 2^(30 - l) (the same integer, as x 2^l m + 2^30
 // = (x m + 2^(30 - l)) 2^l), saving the shift and its saturation selects.
+// (kMinTimesMin false: the caller knows p.multiplier is not INT32_MIN.)
+template <bool kMinTimesMin = true>
 inline QI32Vec q_vec_multiply_unsaturated(QI32Vec x, const QLanePlan& p) {
 #if defined(__AVX512F__) || defined(__AVX2__)
   if (p.left > 30) return q_vec_multiply(x, p);
@@ -241,7 +244,7 @@ inline QI32Vec q_vec_multiply_unsaturated(QI32Vec x, const QLanePlan& p) {
       _mm256_blend_epi32(_mm256_srl_epi64(even, _mm_cvtsi32_si128(shift)),
                          _mm256_sll_epi64(odd, _mm_cvtsi32_si128(32 - shift)), 0xAA));
 #endif
-  if (p.min_times_min) {
+  if (kMinTimesMin && p.min_times_min) {
     using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
     const QI32Vec shifted = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << p.left);
     high = shifted == std::numeric_limits<int32_t>::min()
@@ -326,11 +329,41 @@ inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
 }
 
 // saturate_symmetric<T>(x) lane-wise (T int8, int16 or int32).
+// The lane-wise minimum and maximum (one instruction on every SIMD ISA; GCC
+// keeps a vector select as compare and blend).
+inline QI32Vec q_vec_min(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512F__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_min_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+#elif defined(__AVX2__)
+  return reinterpret_cast<QI32Vec>(
+      _mm256_min_epi32(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
+#elif defined(__ARM_NEON)
+  return reinterpret_cast<QI32Vec>(
+      vminq_s32(reinterpret_cast<int32x4_t>(a), reinterpret_cast<int32x4_t>(b)));
+#else
+  return a < b ? a : b;
+#endif
+}
+inline QI32Vec q_vec_max(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512F__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_max_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+#elif defined(__AVX2__)
+  return reinterpret_cast<QI32Vec>(
+      _mm256_max_epi32(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
+#elif defined(__ARM_NEON)
+  return reinterpret_cast<QI32Vec>(
+      vmaxq_s32(reinterpret_cast<int32x4_t>(a), reinterpret_cast<int32x4_t>(b)));
+#else
+  return a > b ? a : b;
+#endif
+}
+
 template <class T>
 inline QI32Vec q_vec_saturate(QI32Vec x) {
   constexpr int32_t kMax = kQMax<T>;
-  const QI32Vec high = x > kMax ? q_vec_splat(kMax) : x;
-  return x < -kMax ? q_vec_splat(-kMax) : high;
+  return q_vec_max(q_vec_min(x, q_vec_splat(kMax)), q_vec_splat(-kMax));
 }
 
 // saturate_symmetric<int32_t>(int64 a + b) without 64-bit lanes: the
@@ -353,6 +386,58 @@ inline int32_t q_vec_sum(QI32Vec v) {
   uint32_t s = 0;
   for (int i = 0; i < kQLanes; ++i) s += u[i];
   return static_cast<int32_t>(s);
+}
+
+namespace detail {
+
+// Lane i of q_vec_fold_pairs<Width>: the low (high) half of block i / (Width
+// / 2) of a and b laid side by side (simd.h's fold_index, for int lanes).
+constexpr int q_fold_index(int lane, int width, bool high) {
+  const int half = width / 2;
+  const int block = lane / half;
+  return block * width + (high ? half : 0) + lane % half;
+}
+
+template <int Width, bool High, size_t... Lane>
+inline QI32Vec q_fold_pick(QI32Vec a, QI32Vec b, std::index_sequence<Lane...>) {
+  return __builtin_shufflevector(a, b, q_fold_index(static_cast<int>(Lane), Width, High)...);
+}
+
+template <int Width>
+inline QI32Vec q_fold_pairs(QI32Vec a, QI32Vec b) {
+  using Lanes = std::make_index_sequence<kQLanes>;
+  return q_fold_pick<Width, false>(a, b, Lanes{}) + q_fold_pick<Width, true>(a, b, Lanes{});
+}
+
+template <int Width>
+inline QI32Vec q_fold_to_lanes(QI32Vec v) {
+  if constexpr (Width == 1) {
+    return v;
+  } else {
+    return q_fold_to_lanes<Width / 2>(q_fold_pairs<Width>(v, v));
+  }
+}
+
+template <int N, int Width>
+inline QI32Vec q_reduce_blocks(const QI32Vec* v) {
+  if constexpr (N == 1) {
+    return q_fold_to_lanes<Width>(v[0]);
+  } else {
+    QI32Vec folded[N / 2];
+    for (int i = 0; i < N / 2; ++i) folded[i] = q_fold_pairs<Width>(v[2 * i], v[2 * i + 1]);
+    return q_reduce_blocks<N / 2, Width / 2>(folded);
+  }
+}
+
+}  // namespace detail
+
+// Lane i of the result is the sum of the lanes of v[i] (lanes from N on are
+// unspecified), N a power of two up to kQLanes: about N shuffles and adds for
+// all N sums (exact int32 sums: the order does not matter).
+template <int N>
+inline QI32Vec q_vec_reduce_each(const QI32Vec (&v)[N]) {
+  static_assert(N >= 1 && N <= kQLanes && (N & (N - 1)) == 0, "N is a power of two");
+  return detail::q_reduce_blocks<N, kQLanes>(v);
 }
 
 }  // namespace i2x::kernels

@@ -15,7 +15,7 @@
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
 // - the score dot product and the value sums are int32 vector MACs (every
 //   sum exact, so the order does not matter);
-// - the softmax is q_softmax_row itself (H short rows per query).
+// - the softmax is q_softmax_row_once (each exp once; H short rows per query).
 #pragma once
 
 #include <cstdint>
@@ -23,6 +23,7 @@
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_gatv2.h"
+#include "i2x/kernels/q_softmax_vec.h"
 
 namespace i2x::kernels {
 
@@ -65,6 +66,42 @@ bool q_gatv2_same_for_every_query(const QGatv2Rows<T>& r) {
   return r.stride[1] == 0 && (r.index == nullptr || r.index_stride[1] == 0);
 }
 
+// The score dot product z . W[:, h] two chunks at a time where x86 has
+// VPMADDWD: z (int16 range) of chunks c and c + 1 packed to int16 (the
+// packing interleaves 128-bit blocks; W is packed the same way, and an
+// exact sum does not mind the order), one multiply-add of pairs per 2 chunks.
+#if defined(__AVX512BW__) || (defined(__AVX2__) && !defined(__AVX512F__))
+inline constexpr bool kQGatv2PairedDot = true;
+inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_packs_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+#else
+  return reinterpret_cast<QI32Vec>(
+      _mm256_packs_epi32(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
+#endif
+}
+inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_madd_epi16(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+#else
+  return reinterpret_cast<QI32Vec>(
+      _mm256_madd_epi16(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
+#endif
+}
+#else
+inline constexpr bool kQGatv2PairedDot = false;
+inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec) { return a; }
+inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
+#endif
+
+// Whether source r's row for (b, q, e) is the same for every e.
+template <class T>
+bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
+  return r.stride[2] == 0 && (r.index == nullptr || r.index_stride[2] == 0);
+}
+
 }  // namespace detail
 
 // The keys whose key terms one batch row caches when they do not depend on the query.
@@ -99,6 +136,13 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         for (int i = 0; i < kQLanes; ++i) weight[h][c][i] = score_weight[(c * kQLanes + i) * H + h];
       }
     }
+    constexpr bool kPaired = detail::kQGatv2PairedDot && kChunks % 2 == 0;
+    QI32Vec weight16[H][kChunks / 2 + 1];
+    for (int h = 0; h < H; ++h) {
+      for (int c = 0; c + 1 < kChunks; c += 2) {
+        weight16[h][c / 2] = detail::q_gatv2_pack16(weight[h][c], weight[h][c + 1]);
+      }
+    }
     // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
     // out-of-range row, which is counted); the sum fits int32 (sum_bound).
     auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
@@ -115,70 +159,123 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     const bool cached = s.queries > 1 && keys <= kQGatv2VecCachedKeys &&
                         detail::q_gatv2_same_for_every_query(ops.key[0]) &&
                         (ops.key_count < 2 || detail::q_gatv2_same_for_every_query(ops.key[1]));
+    // All H scores of a key in one vector where H is a power of two that fits.
+    constexpr bool kScoreLanes = H <= kQLanes && (H & (H - 1)) == 0;
+    QuantizedMultiplier score_m[kQLanes] = {};
+    for (int h = 0; h < H && h < kQLanes; ++h) score_m[h] = p.score_requant[h];
+    const QLaneVecPlan score_plan = q_lane_vec_plan(score_m, 1);
     int64_t bad = 0;
-    int16_t weights[H][kQGatv2MaxKeys];
+    // weights[e * H + h]: the scores, then (in place) the softmax weights;
+    // kQLanes of padding for the vector store of the last key's H scores.
+    int16_t weights[kQGatv2MaxKeys * H + kQLanes];
     uint8_t keep[kQGatv2MaxKeys];
     QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
-    for (int64_t b = 0; b < s.batch; ++b) {
-      if (cached) {
-        for (int64_t e = 0; e < keys; ++e) bad += s.queries * key_term(b, 0, e, cache[e]);
-      }
-      for (int64_t q = 0; q < s.queries; ++q) {
-        const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
-        QI32Vec wide_q[kChunks];
-        for (int c = 0; c < kChunks; ++c) wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
-        for (int64_t e = 0; e < keys; ++e) {
-          QI32Vec own[kChunks];
-          const QI32Vec* wide_k = cache[cached ? e : 0];
-          if (!cached) {
-            bad += key_term(b, q, e, own);
-            wide_k = own;
-          }
-          QI32Vec acc[H] = {};
-          for (int c = 0; c < kChunks; ++c) {
-            QI32Vec w = wide_q[c] + wide_k[c];
-            w = w < 0 ? lane_alpha(w) : w;
-            const QI32Vec z = q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
-            for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];  // |z W| <= 2^22
+    // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
+    // where the wide sums' range allows it; the same bits either way).
+    auto attend = [&](auto alpha) {
+      for (int64_t b = 0; b < s.batch; ++b) {
+        if (cached) {
+          for (int64_t e = 0; e < keys; ++e) bad += s.queries * key_term(b, 0, e, cache[e]);
+        }
+        for (int64_t q = 0; q < s.queries; ++q) {
+          const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
+          QI32Vec wide_q[kChunks];
+          for (int c = 0; c < kChunks; ++c) wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
+          for (int64_t e = 0; e < keys; ++e) {
+            QI32Vec own[kChunks];
+            const QI32Vec* wide_k = cache[cached ? e : 0];
+            if (!cached) {
+              bad += key_term(b, q, e, own);
+              wide_k = own;
+            }
+            auto z_of = [&](int c) {
+              QI32Vec w = wide_q[c] + wide_k[c];
+              w = w < 0 ? alpha(w) : w;
+              return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
+            };
+            QI32Vec acc[H] = {};  // |z W| <= 2^22 per product
+            if constexpr (kPaired) {
+              for (int c = 0; c < kChunks; c += 2) {
+                const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
+                for (int h = 0; h < H; ++h) {
+                  acc[h] += detail::q_gatv2_madd16(zz, weight16[h][c / 2]);
+                }
+              }
+            } else {
+              for (int c = 0; c < kChunks; ++c) {
+                const QI32Vec z = z_of(c);
+                for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];
+              }
+            }
+            const int64_t bias_at = b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            if constexpr (kScoreLanes) {
+              QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<H>(acc), score_plan);
+              if (bias != nullptr) {
+                QI32Vec add{};
+                for (int h = 0; h < H; ++h) add[h] = bias[bias_at + h * s.bias_stride[3]];
+                score = q_vec_add_saturated(score, add);
+              }
+              q_vec_store(weights + e * H, q_vec_saturate<int16_t>(score));
+            } else {
+              for (int h = 0; h < H; ++h) {
+                int64_t score =
+                    multiply_by_quantized_multiplier(q_vec_sum(acc[h]), p.score_requant[h]);
+                if (bias != nullptr) score += bias[bias_at + h * s.bias_stride[3]];
+                weights[e * H + h] = saturate_symmetric<int16_t>(score);
+              }
+            }
+            keep[e] = mask == nullptr ||
+                      mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
           }
           for (int h = 0; h < H; ++h) {
-            int64_t score = multiply_by_quantized_multiplier(q_vec_sum(acc[h]), p.score_requant[h]);
-            if (bias != nullptr) {
-              score += bias[b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2] +
-                            h * s.bias_stride[3]];
-            }
-            weights[h][e] = saturate_symmetric<int16_t>(score);
+            q_softmax_row_once(keys, weights + h, H, keep, 1, p.softmax, weights + h, H);
           }
-          keep[e] = mask == nullptr ||
-                    mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
-        }
-        for (int h = 0; h < H; ++h) {
-          q_softmax_row(keys, weights[h], 1, keep, 1, p.softmax, weights[h], 1);
-        }
-        // Value sums; an absent or out-of-range value row adds zeros (skipped).
-        QI32Vec u[2][kChunks] = {};
-        for (int v = 0; v < ops.value_count && v < 2; ++v) {
-          for (int64_t e = 0; e < keys; ++e) {
-            const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
-            if (row == nullptr) continue;
-            for (int c = 0; c < kChunks; ++c) {
-              QI32Vec a;
-              if constexpr (kHeadDim % kQLanes == 0) {
-                a = q_vec_splat(weights[c * kQLanes / kHeadDim][e]);
-              } else {
-                for (int i = 0; i < kQLanes; ++i) a[i] = weights[(c * kQLanes + i) / kHeadDim][e];
+          // Value sums; an absent or out-of-range value row adds zeros (skipped).
+          QI32Vec u[2][kChunks] = {};
+          for (int v = 0; v < ops.value_count && v < 2; ++v) {
+            if (detail::q_gatv2_same_for_every_key(ops.value[v])) {
+              // sum_e a_e row = row sum_e a_e (|sum_e a_e| <= 32767 + keys).
+              const TV* row = detail::q_gatv2_row(ops.value[v], b, q, 0);
+              if (row == nullptr) continue;
+              int32_t head_sum[H] = {};
+              for (int64_t e = 0; e < keys; ++e) {
+                for (int h = 0; h < H; ++h) head_sum[h] += weights[e * H + h];
               }
-              u[v][c] += a * q_vec_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
+              for (int c = 0; c < kChunks; ++c) {
+                QI32Vec a;
+                for (int i = 0; i < kQLanes; ++i) a[i] = head_sum[(c * kQLanes + i) / kHeadDim];
+                u[v][c] = a * q_vec_load(row + c * kQLanes);
+              }
+              continue;
+            }
+            for (int64_t e = 0; e < keys; ++e) {
+              const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
+              if (row == nullptr) continue;
+              for (int c = 0; c < kChunks; ++c) {
+                QI32Vec a;
+                if constexpr (kHeadDim % kQLanes == 0) {
+                  a = q_vec_splat(weights[e * H + c * kQLanes / kHeadDim]);
+                } else {
+                  for (int i = 0; i < kQLanes; ++i) a[i] = weights[e * H + (c * kQLanes + i) / kHeadDim];
+                }
+                u[v][c] += a * q_vec_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
+              }
             }
           }
-        }
-        TO* o = out + (b * s.queries + q) * D;
-        for (int c = 0; c < kChunks; ++c) {
-          const QI32Vec w = q_vec_add_saturated(q_vec_multiply(u[0][c], plan_v0),
-                                                q_vec_multiply(u[1][c], plan_v1));
-          q_vec_store(o + c * kQLanes, q_vec_saturate<TO>(q_vec_rounding_shift_by<8>(w)));
+          TO* o = out + (b * s.queries + q) * D;
+          for (int c = 0; c < kChunks; ++c) {
+            const QI32Vec w = q_vec_add_saturated(q_vec_multiply(u[0][c], plan_v0),
+                                                  q_vec_multiply(u[1][c], plan_v1));
+            q_vec_store(o + c * kQLanes, q_vec_saturate<TO>(q_vec_rounding_shift_by<8>(w)));
+          }
         }
       }
+    };
+    const QLanePlan alpha_plan = lane_alpha.plan;
+    if (lane_alpha.unsaturated && !alpha_plan.min_times_min) {
+      attend([alpha_plan](QI32Vec w) { return q_vec_multiply_unsaturated<false>(w, alpha_plan); });
+    } else {
+      attend([&lane_alpha](QI32Vec w) { return lane_alpha(w); });
     }
     return bad;
   }

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <type_traits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
@@ -23,6 +24,21 @@ namespace i2x::kernels {
 inline constexpr int64_t kQLayerNormVecMaxInner = 256;
 
 namespace detail {
+
+// q_isqrt(v) without data-dependent branches (the same digit-by-digit steps
+// as selects; 31 of them for v < 2^62, which is all q_layer_norm_z takes):
+// floor(sqrt(v)).
+inline uint32_t q_isqrt_branchless(uint64_t v) {
+  uint64_t root = 0;
+  for (int step = 31; step >= 0; --step) {
+    const uint64_t bit = uint64_t{1} << (2 * step);
+    const uint64_t trial = root + bit;
+    const uint64_t take = v >= trial ? ~uint64_t{0} : 0;
+    v -= trial & take;
+    root = (root >> 1) + (bit & take);
+  }
+  return static_cast<uint32_t>(root);
+}
 
 // round_half_up(d[i] * inv / 2^shift) lane-wise, as q_layer_norm_z: inv in
 // (2^30, 2^31), |d| < 2^25, shift in [15, 41]; the result fits int32.
@@ -65,6 +81,51 @@ inline QI32Vec q_layer_norm_scale(QI32Vec d, int64_t inv, int shift) {
 #endif
 }
 
+// The sum of the squares of int32 lanes with |v| <= 2^15, exact in 64 bits:
+// VPMULDQ on the even and odd lanes (x86), VMLAL.S32 (NEON), else lane by lane.
+class QSquareSum {
+ public:
+  void add(QI32Vec v) {
+#if defined(__AVX512F__)
+    const __m512i x = reinterpret_cast<__m512i>(v);
+    const __m512i odd = _mm512_srli_epi64(x, 32);
+    acc_ = _mm512_add_epi64(acc_, _mm512_add_epi64(_mm512_mul_epi32(x, x), _mm512_mul_epi32(odd, odd)));
+#elif defined(__AVX2__)
+    const __m256i x = reinterpret_cast<__m256i>(v);
+    const __m256i odd = _mm256_srli_epi64(x, 32);
+    acc_ = _mm256_add_epi64(acc_, _mm256_add_epi64(_mm256_mul_epi32(x, x), _mm256_mul_epi32(odd, odd)));
+#elif defined(__ARM_NEON)
+    const int32x4_t x = reinterpret_cast<int32x4_t>(v);
+    acc_ = vmlal_s32(acc_, vget_low_s32(x), vget_low_s32(x));
+    acc_ = vmlal_s32(acc_, vget_high_s32(x), vget_high_s32(x));
+#else
+    for (int i = 0; i < kQLanes; ++i) acc_ += static_cast<uint64_t>(int64_t{v[i]} * v[i]);
+#endif
+  }
+  uint64_t total() const {
+#if defined(__AVX512F__) || defined(__AVX2__) || defined(__ARM_NEON)
+    uint64_t lanes[sizeof(acc_) / sizeof(uint64_t)];
+    std::memcpy(lanes, &acc_, sizeof(acc_));
+    uint64_t t = 0;
+    for (const uint64_t l : lanes) t += l;
+    return t;
+#else
+    return acc_;
+#endif
+  }
+
+ private:
+#if defined(__AVX512F__)
+  __m512i acc_ = _mm512_setzero_si512();
+#elif defined(__AVX2__)
+  __m256i acc_ = _mm256_setzero_si256();
+#elif defined(__ARM_NEON)
+  int64x2_t acc_ = vdupq_n_s64(0);
+#else
+  uint64_t acc_ = 0;
+#endif
+};
+
 }  // namespace detail
 
 template <class TIn, class TOut>
@@ -86,22 +147,19 @@ bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNo
     }
     const int64_t epsilon =
         p.epsilon < 0 ? 0 : (p.epsilon > kQLayerNormMaxEpsilon ? kQLayerNormMaxEpsilon : p.epsilon);
-    using U64Vec = uint64_t __attribute__((vector_size(kQLanes * sizeof(uint64_t))));
-    using U32Vec = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
     const int64_t n = inner;
     for (int64_t o = 0; o < outer; ++o) {
       const TIn* row = x + o * inner;
       TOut* out = y + o * inner;
       QI32Vec lane_sum{};
-      U64Vec lane_squares{};
+      detail::QSquareSum squares_of_x;
       for (int64_t c = 0; c < chunks; ++c) {
         const QI32Vec v = q_vec_load(row + c * kQLanes);
         lane_sum += v;  // |sum| <= 2^15 * 256
-        lane_squares += __builtin_convertvector(reinterpret_cast<U32Vec>(v * v), U64Vec);  // v^2 <= 2^30
+        squares_of_x.add(v);
       }
       int64_t sum = q_vec_sum(lane_sum);
-      uint64_t sum_x2 = 0;
-      for (int i = 0; i < kQLanes; ++i) sum_x2 += lane_squares[i];
+      uint64_t sum_x2 = squares_of_x.total();
       for (int64_t i = chunks * kQLanes; i < n; ++i) {
         sum += row[i];
         sum_x2 += static_cast<uint64_t>(int64_t{row[i]} * row[i]);
@@ -113,10 +171,9 @@ bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNo
       int64_t inv = 0;
       int shift = 15;
       if (v != 0) {
-        int bits = 0;
-        while (bits < 64 && (v >> bits) != 0) ++bits;
+        const int bits = 64 - __builtin_clzll(v);  // bit width of v, <= 53
         const int m = (62 - bits) / 2;
-        const int64_t root = q_isqrt(v << (2 * m));
+        const int64_t root = detail::q_isqrt_branchless(v << (2 * m));
         inv = (int64_t{1} << 61) / root;
         shift = 45 - m;
       }
