@@ -553,7 +553,8 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
                      bs[3]);
     return fmt::format(
         "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kScore[] = {{{}}};\n"
-        "  index_errors_ += i2x::kernels::q_gatv2_attention_vec<{}, {}, {}, {}, {}, {}>(\n    {},\n    "
+        "  index_errors_ += i2x::kernels::q_gatv2_attention_vec<{}, {}, {}, {}, {}, {}>(\n    "
+        "{},\n    "
         "{},\n    {},\n    {}, {}, {},\n    i2x::kernels::QGatv2Params{{{}, {{{}, {}}}, {}, "
         "kScore, i2x::kernels::QSoftmax{{{}}}, {{{}, {}}}}},\n    {});\n}}",
         score_requant, d, r.heads, cq, ck, cv, co, shape, in[0], ops, in[2],

@@ -94,8 +94,9 @@ TEST(OpRecords, AQuantizedNodeNeedsALoweringForItsPath) {
     t.quant.scale = {0.5f};
   }
   lower_node(q, q.nodes[0]);
-  EXPECT_NE(q.nodes[0].call.emit({"x", ""}, {"y"}).find("q_leaky_relu_vec<std::int8_t, std::int8_t>"),
-            std::string::npos);
+  EXPECT_NE(
+      q.nodes[0].call.emit({"x", ""}, {"y"}).find("q_leaky_relu_vec<std::int8_t, std::int8_t>"),
+      std::string::npos);
   // Exp has none: generation fails naming the path.
   q.nodes[0].op = "Exp";
   try {

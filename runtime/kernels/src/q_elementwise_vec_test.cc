@@ -33,7 +33,8 @@ QuantizedMultiplier random_multiplier(std::mt19937* rng) {
     return {static_cast<int32_t>((*rng)()), shift(*rng)};
   }
   const double sign = (*rng)() % 5 == 0 ? -1.0 : 1.0;
-  return quantize_multiplier(sign * std::exp2(std::uniform_real_distribution<double>(-20, 8)(*rng)));
+  return quantize_multiplier(sign *
+                             std::exp2(std::uniform_real_distribution<double>(-20, 8)(*rng)));
 }
 
 // A random walk of rank 0 to 3 over two operands; returns the output size and

@@ -12,9 +12,9 @@
 namespace i2x::kernels {
 namespace {
 
-constexpr int32_t kExtremes[] = {0,       1,           -1,      INT32_MAX, INT32_MIN, INT32_MIN + 1,
-                                 1 << 30, -(1 << 30),  127,     -128,      32767,     -32768,
-                                 255,     (1 << 23),   -(1 << 23) - 1};
+constexpr int32_t kExtremes[] = {
+    0,   1,    -1,    INT32_MAX, INT32_MIN, INT32_MIN + 1, 1 << 30,       -(1 << 30),
+    127, -128, 32767, -32768,    255,       (1 << 23),     -(1 << 23) - 1};
 
 QI32Vec random_lanes(std::mt19937* rng) {
   QI32Vec v;
@@ -31,7 +31,8 @@ QuantizedMultiplier random_multiplier(std::mt19937* rng, int i) {
   QuantizedMultiplier m{static_cast<int32_t>((*rng)()), static_cast<int32_t>((*rng)() % 72) - 38};
   if (i % 7 == 0) m.multiplier = INT32_MIN;
   if (i % 11 == 0) m.multiplier = 0;
-  if (i % 13 == 0) m = quantize_multiplier(std::ldexp(1.0 + ((*rng)() % 1000) / 1000.0, i % 40 - 25));
+  if (i % 13 == 0)
+    m = quantize_multiplier(std::ldexp(1.0 + ((*rng)() % 1000) / 1000.0, i % 40 - 25));
   return m;
 }
 

@@ -112,10 +112,10 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   std::vector<TO> want(static_cast<size_t>(n), TO{1}), got(static_cast<size_t>(n), TO{2});
   const uint8_t* m = with_mask ? mask.data() : nullptr;
   const int16_t* bb = with_bias ? bias.data() : nullptr;
-  const int64_t bad_want = q_gatv2_attention<D, H>(s, query.data(), ops, weight.data(), m, bb, p,
-                                                   want.data());
-  const int64_t bad_got = q_gatv2_attention_vec<D, H>(s, query.data(), ops, weight.data(), m, bb,
-                                                      p, got.data());
+  const int64_t bad_want =
+      q_gatv2_attention<D, H>(s, query.data(), ops, weight.data(), m, bb, p, want.data());
+  const int64_t bad_got =
+      q_gatv2_attention_vec<D, H>(s, query.data(), ops, weight.data(), m, bb, p, got.data());
   ASSERT_EQ(bad_got, bad_want);
   ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
                        << " queries " << queries << " wild " << wild << " per query " << per_query;
@@ -125,7 +125,8 @@ template <int D, int H, class TQ, class TK, class TV, class TO>
 void check_many(uint32_t seed, int cases) {
   std::mt19937 rng(seed);
   for (int i = 0; i < cases; ++i) {
-    const int64_t keys = i == 0 ? 0 : (i == 1 ? kQGatv2MaxKeys + 3 : static_cast<int64_t>(rng() % 41));
+    const int64_t keys =
+        i == 0 ? 0 : (i == 1 ? kQGatv2MaxKeys + 3 : static_cast<int64_t>(rng() % 41));
     check_random_case<D, H, TQ, TK, TV, TO>(&rng, keys, i % 2 == 1);
   }
 }
@@ -143,7 +144,7 @@ TEST(QGatv2AttentionVec, MatchesTheReferenceInt16) {
 TEST(QGatv2AttentionVec, MatchesTheReferenceOtherWidths) {
   check_many<32, 2, int16_t, int8_t, int8_t, int16_t>(5, 40);
   check_many<16, 1, int8_t, int8_t, int16_t, int8_t>(6, 40);
-  check_many<48, 8, int16_t, int16_t, int8_t, int8_t>(7, 40);  // heads of 6: lane by lane
+  check_many<48, 8, int16_t, int16_t, int8_t, int8_t>(7, 40);   // heads of 6: lane by lane
   check_many<12, 3, int8_t, int16_t, int16_t, int16_t>(8, 40);  // D below the wide lanes
 }
 

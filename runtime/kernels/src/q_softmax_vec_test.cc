@@ -19,18 +19,21 @@ void check_many(uint32_t seed) {
                                              std::numeric_limits<T>::max());
   for (int i = 0; i < 2000; ++i) {
     const int64_t n = i == 0 ? kQSoftmaxRowOnceMax + 5 : static_cast<int64_t>(rng() % 60 + 1);
-    const int64_t xs = static_cast<int64_t>(rng() % 3 + 1), ks = static_cast<int64_t>(rng() % 2 + 1);
+    const int64_t xs = static_cast<int64_t>(rng() % 3 + 1),
+                  ks = static_cast<int64_t>(rng() % 2 + 1);
     std::vector<T> x(static_cast<size_t>(n * xs));
     for (auto& v : x) {
-      v = rng() % 8 == 0 ? (rng() % 2 ? std::numeric_limits<T>::min() : std::numeric_limits<T>::max())
-                         : static_cast<T>(any(rng));
+      v = rng() % 8 == 0
+              ? (rng() % 2 ? std::numeric_limits<T>::min() : std::numeric_limits<T>::max())
+              : static_cast<T>(any(rng));
     }
     std::vector<uint8_t> keep(static_cast<size_t>(n * ks));
     const uint32_t mode = rng() % 4;
     for (auto& k : keep) k = mode == 0 ? 0 : (mode == 1 ? 1 : static_cast<uint8_t>(rng() % 2 * 5));
     const uint8_t* kp = rng() % 5 == 0 ? nullptr : keep.data();
     QSoftmax p = q_softmax_params(std::exp2(std::uniform_real_distribution<double>(-16, 2)(rng)));
-    if (rng() % 4 == 0) p.to_arg = {static_cast<int32_t>(rng()), static_cast<int32_t>(rng() % 40) - 25};
+    if (rng() % 4 == 0)
+      p.to_arg = {static_cast<int32_t>(rng()), static_cast<int32_t>(rng() % 40) - 25};
     std::vector<int16_t> want(static_cast<size_t>(n * xs), 1), got = want;
     q_softmax_row(n, x.data(), xs, kp, ks, p, want.data(), xs);
     q_softmax_row_once(n, x.data(), xs, kp, ks, p, got.data(), xs);

@@ -140,8 +140,7 @@ inline int64_t q_lane_bound(const QLanePlan& p, int64_t x_max) {
 inline QI32Vec q_vec_left_shift(QI32Vec x, const QLanePlan& p) {
 #if defined(__ARM_NEON)
   // VQSHL is saturating_left_shift itself.
-  return reinterpret_cast<QI32Vec>(
-      vqshlq_s32(reinterpret_cast<int32x4_t>(x), vdupq_n_s32(p.left)));
+  return reinterpret_cast<QI32Vec>(vqshlq_s32(reinterpret_cast<int32x4_t>(x), vdupq_n_s32(p.left)));
 #else
   using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
   const QI32Vec shifted = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << p.left);
@@ -183,8 +182,9 @@ inline QI32Vec q_vec_srdhm(QI32Vec a, int32_t b, bool min_times_min) {
 #endif
 #if defined(__AVX2__) || defined(__AVX512F__)
   if (min_times_min) {
-    out = a == std::numeric_limits<int32_t>::min() ? q_vec_splat(std::numeric_limits<int32_t>::max())
-                                                   : out;
+    out = a == std::numeric_limits<int32_t>::min()
+              ? q_vec_splat(std::numeric_limits<int32_t>::max())
+              : out;
   }
   return out;
 #endif
@@ -290,13 +290,14 @@ inline QLaneVecPlan q_lane_vec_plan(const QuantizedMultiplier* m, int64_t m_stri
 // multiply_by_quantized_multiplier(x[i], m[i]) for every lane i.
 inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
 #if defined(__ARM_NEON)
-  const int32x4_t shifted = vqshlq_s32(reinterpret_cast<int32x4_t>(x),
-                                       reinterpret_cast<int32x4_t>(p.left));
+  const int32x4_t shifted =
+      vqshlq_s32(reinterpret_cast<int32x4_t>(x), reinterpret_cast<int32x4_t>(p.left));
   const int32x4_t high = vqrdmulhq_s32(shifted, reinterpret_cast<int32x4_t>(p.multiplier));
   return reinterpret_cast<QI32Vec>(vrshlq_s32(high, reinterpret_cast<int32x4_t>(-p.right)));
 #else
   using U = uint32_t __attribute__((vector_size(sizeof(QI32Vec))));
-  const QI32Vec raw = reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << reinterpret_cast<U>(p.left));
+  const QI32Vec raw =
+      reinterpret_cast<QI32Vec>(reinterpret_cast<U>(x) << reinterpret_cast<U>(p.left));
   const QI32Vec low = x < p.below ? q_vec_splat(std::numeric_limits<int32_t>::min()) : raw;
   const QI32Vec a = x > p.above ? q_vec_splat(std::numeric_limits<int32_t>::max()) : low;
 #if defined(__AVX512F__) || defined(__AVX2__)
@@ -322,7 +323,8 @@ inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
              : high;
 #else
   QI32Vec high;
-  for (int i = 0; i < kQLanes; ++i) high[i] = saturating_rounding_doubling_high_mul(a[i], p.multiplier[i]);
+  for (int i = 0; i < kQLanes; ++i)
+    high[i] = saturating_rounding_doubling_high_mul(a[i], p.multiplier[i]);
 #endif
   return (high >> p.right) + ((high >> p.round_shift) & p.round_mask);
 #endif

@@ -207,7 +207,8 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];
               }
             }
-            const int64_t bias_at = b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            const int64_t bias_at =
+                b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
             if constexpr (kScoreLanes) {
               QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<H>(acc), score_plan);
               if (bias != nullptr) {
@@ -256,7 +257,8 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 if constexpr (kHeadDim % kQLanes == 0) {
                   a = q_vec_splat(weights[e * H + c * kQLanes / kHeadDim]);
                 } else {
-                  for (int i = 0; i < kQLanes; ++i) a[i] = weights[e * H + (c * kQLanes + i) / kHeadDim];
+                  for (int i = 0; i < kQLanes; ++i)
+                    a[i] = weights[e * H + (c * kQLanes + i) / kHeadDim];
                 }
                 u[v][c] += a * q_vec_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
               }

@@ -52,7 +52,8 @@ inline QI32Vec q_layer_norm_scale(QI32Vec d, int64_t inv, int shift) {
   const __m512i even = _mm512_sra_epi64(_mm512_add_epi64(_mm512_mul_epi32(vd, vi), vh), count);
   const __m512i odd = _mm512_sra_epi64(
       _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(vd, 32), vi), vh), count);
-  return reinterpret_cast<QI32Vec>(_mm512_mask_blend_epi32(0xAAAA, even, _mm512_slli_epi64(odd, 32)));
+  return reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, even, _mm512_slli_epi64(odd, 32)));
 #else
   const __m256i vd = reinterpret_cast<__m256i>(d);
   const __m256i vi = _mm256_set1_epi64x(inv), vh = _mm256_set1_epi64x(half);
@@ -89,11 +90,13 @@ class QSquareSum {
 #if defined(__AVX512F__)
     const __m512i x = reinterpret_cast<__m512i>(v);
     const __m512i odd = _mm512_srli_epi64(x, 32);
-    acc_ = _mm512_add_epi64(acc_, _mm512_add_epi64(_mm512_mul_epi32(x, x), _mm512_mul_epi32(odd, odd)));
+    acc_ = _mm512_add_epi64(acc_,
+                            _mm512_add_epi64(_mm512_mul_epi32(x, x), _mm512_mul_epi32(odd, odd)));
 #elif defined(__AVX2__)
     const __m256i x = reinterpret_cast<__m256i>(v);
     const __m256i odd = _mm256_srli_epi64(x, 32);
-    acc_ = _mm256_add_epi64(acc_, _mm256_add_epi64(_mm256_mul_epi32(x, x), _mm256_mul_epi32(odd, odd)));
+    acc_ = _mm256_add_epi64(acc_,
+                            _mm256_add_epi64(_mm256_mul_epi32(x, x), _mm256_mul_epi32(odd, odd)));
 #elif defined(__ARM_NEON)
     const int32x4_t x = reinterpret_cast<int32x4_t>(v);
     acc_ = vmlal_s32(acc_, vget_low_s32(x), vget_low_s32(x));
@@ -130,8 +133,8 @@ class QSquareSum {
 
 template <class TIn, class TOut>
 bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p, TOut* y) {
-  constexpr bool kVector = (sizeof(TIn) <= 2) && (std::is_same_v<TOut, int8_t> ||
-                                                  std::is_same_v<TOut, int16_t>);
+  constexpr bool kVector =
+      (sizeof(TIn) <= 2) && (std::is_same_v<TOut, int8_t> || std::is_same_v<TOut, int16_t>);
   if constexpr (!kVector) {
     return q_layer_norm(outer, inner, x, p, y);
   } else {
@@ -167,7 +170,8 @@ bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNo
       // sum(d^2) = n^2 sum(x^2) - n sum^2 exactly (both terms <= 2^54 for n <= 256).
       const uint64_t squares = static_cast<uint64_t>(n * n) * sum_x2 -
                                static_cast<uint64_t>(n) * static_cast<uint64_t>(sum * sum);
-      const uint64_t v = squares / static_cast<uint64_t>(n) + static_cast<uint64_t>(n * n * epsilon);
+      const uint64_t v =
+          squares / static_cast<uint64_t>(n) + static_cast<uint64_t>(n * n * epsilon);
       int64_t inv = 0;
       int shift = 15;
       if (v != 0) {
@@ -191,7 +195,8 @@ bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNo
       }
       for (int64_t i = chunks * kQLanes; i < n; ++i) {
         const int64_t d = n * row[i] - sum;
-        const int32_t z = v != 0 ? static_cast<int32_t>((d * inv + (int64_t{1} << (shift - 1))) >> shift) : 0;
+        const int32_t z =
+            v != 0 ? static_cast<int32_t>((d * inv + (int64_t{1} << (shift - 1))) >> shift) : 0;
         const int64_t scaled = multiply_by_quantized_multiplier(z, p.gamma[i]);
         out[i] = saturate_symmetric<TOut>(scaled + (p.beta != nullptr ? p.beta[i] : int64_t{0}));
       }
