@@ -25,6 +25,39 @@
 namespace i2x::kernels {
 
 #if defined(__AVX512F__)
+// GCC 12's unmasked AVX-512 intrinsics pass an "undefined" vector that
+// -Wuninitialized then reports at every inlined use (GCC PR 105593); their
+// zero-masking forms with every lane selected are the same instructions'
+// results without it.
+inline constexpr __mmask8 kQAll64 = 0xFF;
+inline constexpr __mmask16 kQAll32 = 0xFFFF;
+inline __m512i q_mm512_mul_epi32(__m512i a, __m512i b) {
+  return _mm512_maskz_mul_epi32(kQAll64, a, b);
+}
+inline __m512i q_mm512_srli_epi64(__m512i a, unsigned s) {
+  return _mm512_maskz_srli_epi64(kQAll64, a, s);
+}
+inline __m512i q_mm512_slli_epi64(__m512i a, unsigned s) {
+  return _mm512_maskz_slli_epi64(kQAll64, a, s);
+}
+inline __m512i q_mm512_srl_epi64(__m512i a, __m128i s) {
+  return _mm512_maskz_srl_epi64(kQAll64, a, s);
+}
+inline __m512i q_mm512_sll_epi64(__m512i a, __m128i s) {
+  return _mm512_maskz_sll_epi64(kQAll64, a, s);
+}
+inline __m512i q_mm512_sra_epi64(__m512i a, __m128i s) {
+  return _mm512_maskz_sra_epi64(kQAll64, a, s);
+}
+inline __m512i q_mm512_min_epi32(__m512i a, __m512i b) {
+  return _mm512_maskz_min_epi32(kQAll32, a, b);
+}
+inline __m512i q_mm512_max_epi32(__m512i a, __m512i b) {
+  return _mm512_maskz_max_epi32(kQAll32, a, b);
+}
+#endif
+
+#if defined(__AVX512F__)
 inline constexpr int kQLanes = 16;
 #elif defined(__AVX2__)
 inline constexpr int kQLanes = 8;
@@ -157,11 +190,11 @@ inline QI32Vec q_vec_srdhm(QI32Vec a, int32_t b, bool min_times_min) {
   const __m512i va = reinterpret_cast<__m512i>(a);
   const __m512i vb = _mm512_set1_epi32(b);
   const __m512i half = _mm512_set1_epi64(int64_t{1} << 30);
-  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(va, vb), half);
-  const __m512i odd = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(va, 32), vb), half);
+  const __m512i even = _mm512_add_epi64(q_mm512_mul_epi32(va, vb), half);
+  const __m512i odd = _mm512_add_epi64(q_mm512_mul_epi32(q_mm512_srli_epi64(va, 32), vb), half);
   // even >> 31 leaves bits 31..62 in the low half; odd << 1 in the high half.
   const __m512i r =
-      _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+      _mm512_mask_blend_epi32(0xAAAA, q_mm512_srli_epi64(even, 31), q_mm512_slli_epi64(odd, 1));
   QI32Vec out = reinterpret_cast<QI32Vec>(r);
 #elif defined(__AVX2__)
   const __m256i va = reinterpret_cast<__m256i>(a);
@@ -176,6 +209,7 @@ inline QI32Vec q_vec_srdhm(QI32Vec a, int32_t b, bool min_times_min) {
   static_cast<void>(min_times_min);  // VQRDMULH saturates that case itself
   return reinterpret_cast<QI32Vec>(vqrdmulhq_s32(reinterpret_cast<int32x4_t>(a), vdupq_n_s32(b)));
 #else
+  static_cast<void>(min_times_min);  // the scalar helper saturates that case itself
   QI32Vec out;
   for (int i = 0; i < kQLanes; ++i) out[i] = saturating_rounding_doubling_high_mul(a[i], b);
   return out;
@@ -229,11 +263,11 @@ inline QI32Vec q_vec_multiply_unsaturated(QI32Vec x, const QLanePlan& p) {
   const __m512i vx = reinterpret_cast<__m512i>(x);
   const __m512i vm = _mm512_set1_epi32(p.multiplier);
   const __m512i half = _mm512_set1_epi64(int64_t{1} << (30 - p.left));
-  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(vx, vm), half);
-  const __m512i odd = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(vx, 32), vm), half);
+  const __m512i even = _mm512_add_epi64(q_mm512_mul_epi32(vx, vm), half);
+  const __m512i odd = _mm512_add_epi64(q_mm512_mul_epi32(q_mm512_srli_epi64(vx, 32), vm), half);
   QI32Vec high = reinterpret_cast<QI32Vec>(
-      _mm512_mask_blend_epi32(0xAAAA, _mm512_srl_epi64(even, _mm_cvtsi32_si128(shift)),
-                              _mm512_sll_epi64(odd, _mm_cvtsi32_si128(32 - shift))));
+      _mm512_mask_blend_epi32(0xAAAA, q_mm512_srl_epi64(even, _mm_cvtsi32_si128(shift)),
+                              q_mm512_sll_epi64(odd, _mm_cvtsi32_si128(32 - shift))));
 #else
   const __m256i vx = reinterpret_cast<__m256i>(x);
   const __m256i vm = _mm256_set1_epi32(p.multiplier);
@@ -304,11 +338,11 @@ inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
 #if defined(__AVX512F__)
   const __m512i va = reinterpret_cast<__m512i>(a), vb = reinterpret_cast<__m512i>(p.multiplier);
   const __m512i half = _mm512_set1_epi64(int64_t{1} << 30);
-  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(va, vb), half);
+  const __m512i even = _mm512_add_epi64(q_mm512_mul_epi32(va, vb), half);
   const __m512i odd = _mm512_add_epi64(
-      _mm512_mul_epi32(_mm512_srli_epi64(va, 32), _mm512_srli_epi64(vb, 32)), half);
+      q_mm512_mul_epi32(q_mm512_srli_epi64(va, 32), q_mm512_srli_epi64(vb, 32)), half);
   QI32Vec high = reinterpret_cast<QI32Vec>(
-      _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1)));
+      _mm512_mask_blend_epi32(0xAAAA, q_mm512_srli_epi64(even, 31), q_mm512_slli_epi64(odd, 1)));
 #else
   const __m256i va = reinterpret_cast<__m256i>(a), vb = reinterpret_cast<__m256i>(p.multiplier);
   const __m256i half = _mm256_set1_epi64x(int64_t{1} << 30);
@@ -336,7 +370,7 @@ inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
 inline QI32Vec q_vec_min(QI32Vec a, QI32Vec b) {
 #if defined(__AVX512F__)
   return reinterpret_cast<QI32Vec>(
-      _mm512_min_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+      q_mm512_min_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
 #elif defined(__AVX2__)
   return reinterpret_cast<QI32Vec>(
       _mm256_min_epi32(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
@@ -350,7 +384,7 @@ inline QI32Vec q_vec_min(QI32Vec a, QI32Vec b) {
 inline QI32Vec q_vec_max(QI32Vec a, QI32Vec b) {
 #if defined(__AVX512F__)
   return reinterpret_cast<QI32Vec>(
-      _mm512_max_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+      q_mm512_max_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
 #elif defined(__AVX2__)
   return reinterpret_cast<QI32Vec>(
       _mm256_max_epi32(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));

@@ -49,11 +49,11 @@ inline QI32Vec q_layer_norm_scale(QI32Vec d, int64_t inv, int shift) {
   const __m512i vd = reinterpret_cast<__m512i>(d);
   const __m512i vi = _mm512_set1_epi64(inv), vh = _mm512_set1_epi64(half);
   const __m128i count = _mm_cvtsi32_si128(shift);
-  const __m512i even = _mm512_sra_epi64(_mm512_add_epi64(_mm512_mul_epi32(vd, vi), vh), count);
-  const __m512i odd = _mm512_sra_epi64(
-      _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(vd, 32), vi), vh), count);
+  const __m512i even = q_mm512_sra_epi64(_mm512_add_epi64(q_mm512_mul_epi32(vd, vi), vh), count);
+  const __m512i odd = q_mm512_sra_epi64(
+      _mm512_add_epi64(q_mm512_mul_epi32(q_mm512_srli_epi64(vd, 32), vi), vh), count);
   return reinterpret_cast<QI32Vec>(
-      _mm512_mask_blend_epi32(0xAAAA, even, _mm512_slli_epi64(odd, 32)));
+      _mm512_mask_blend_epi32(0xAAAA, even, q_mm512_slli_epi64(odd, 32)));
 #else
   const __m256i vd = reinterpret_cast<__m256i>(d);
   const __m256i vi = _mm256_set1_epi64x(inv), vh = _mm256_set1_epi64x(half);
@@ -89,9 +89,9 @@ class QSquareSum {
   void add(QI32Vec v) {
 #if defined(__AVX512F__)
     const __m512i x = reinterpret_cast<__m512i>(v);
-    const __m512i odd = _mm512_srli_epi64(x, 32);
+    const __m512i odd = q_mm512_srli_epi64(x, 32);
     acc_ = _mm512_add_epi64(acc_,
-                            _mm512_add_epi64(_mm512_mul_epi32(x, x), _mm512_mul_epi32(odd, odd)));
+                            _mm512_add_epi64(q_mm512_mul_epi32(x, x), q_mm512_mul_epi32(odd, odd)));
 #elif defined(__AVX2__)
     const __m256i x = reinterpret_cast<__m256i>(v);
     const __m256i odd = _mm256_srli_epi64(x, 32);
