@@ -46,6 +46,36 @@ void check_many(uint32_t seed) {
   }
 }
 
+template <int H>
+void check_interleaved(uint32_t seed) {
+  std::mt19937 rng(seed);
+  for (int i = 0; i < 500; ++i) {
+    const int64_t keys = static_cast<int64_t>(rng() % 40);
+    std::vector<int16_t> w(static_cast<size_t>(keys * H + kQLanes));
+    for (auto& v : w) {
+      v = rng() % 8 == 0 ? (rng() % 2 ? -32768 : 32767) : static_cast<int16_t>(rng());
+    }
+    std::vector<uint8_t> keep(static_cast<size_t>(keys) + 1);
+    const uint32_t mode = rng() % 4;
+    for (auto& k : keep) k = mode == 0 ? 0 : (mode == 1 ? 1 : static_cast<uint8_t>(rng() % 2 * 3));
+    QSoftmax p = q_softmax_params(std::exp2(std::uniform_real_distribution<double>(-16, 2)(rng)));
+    if (rng() % 4 == 0)
+      p.to_arg = {static_cast<int32_t>(rng()), static_cast<int32_t>(rng() % 40) - 25};
+    std::vector<int16_t> want = w, got = w;
+    for (int h = 0; h < H; ++h)
+      q_softmax_row(keys, want.data() + h, H, keep.data(), 1, p, want.data() + h, H);
+    q_softmax_rows_interleaved<H>(keys, got.data(), keep.data(), p);
+    for (int64_t j = 0; j < keys * H; ++j)
+      ASSERT_EQ(got[j], want[j]) << "case " << i << " at " << j;
+  }
+}
+
+TEST(QSoftmaxVec, InterleavedRowsMatchTheReference) {
+  check_interleaved<1>(3);
+  check_interleaved<2>(4);
+  check_interleaved<4>(5);
+}
+
 TEST(QSoftmaxVec, RowOnceMatchesTheReference) {
   check_many<int16_t>(1);
   check_many<int8_t>(2);

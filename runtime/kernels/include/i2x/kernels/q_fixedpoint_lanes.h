@@ -224,6 +224,38 @@ inline QI32Vec q_vec_srdhm(QI32Vec a, int32_t b, bool min_times_min) {
 #endif
 }
 
+// saturating_rounding_doubling_high_mul(a[i], b[i]) for every lane i.
+inline QI32Vec q_vec_srdhm_lanes(QI32Vec a, QI32Vec b) {
+#if defined(__ARM_NEON)
+  return reinterpret_cast<QI32Vec>(
+      vqrdmulhq_s32(reinterpret_cast<int32x4_t>(a), reinterpret_cast<int32x4_t>(b)));
+#elif defined(__AVX512F__) || defined(__AVX2__)
+#if defined(__AVX512F__)
+  const __m512i va = reinterpret_cast<__m512i>(a), vb = reinterpret_cast<__m512i>(b);
+  const __m512i half = _mm512_set1_epi64(int64_t{1} << 30);
+  const __m512i even = _mm512_add_epi64(q_mm512_mul_epi32(va, vb), half);
+  const __m512i odd = _mm512_add_epi64(
+      q_mm512_mul_epi32(q_mm512_srli_epi64(va, 32), q_mm512_srli_epi64(vb, 32)), half);
+  const QI32Vec high = reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, q_mm512_srli_epi64(even, 31), q_mm512_slli_epi64(odd, 1)));
+#else
+  const __m256i va = reinterpret_cast<__m256i>(a), vb = reinterpret_cast<__m256i>(b);
+  const __m256i half = _mm256_set1_epi64x(int64_t{1} << 30);
+  const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(va, vb), half);
+  const __m256i odd = _mm256_add_epi64(
+      _mm256_mul_epi32(_mm256_srli_epi64(va, 32), _mm256_srli_epi64(vb, 32)), half);
+  const QI32Vec high = reinterpret_cast<QI32Vec>(
+      _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA));
+#endif
+  constexpr int32_t kMin = std::numeric_limits<int32_t>::min();
+  return ((a == kMin) & (b == kMin)) ? q_vec_splat(std::numeric_limits<int32_t>::max()) : high;
+#else
+  QI32Vec out;
+  for (int i = 0; i < kQLanes; ++i) out[i] = saturating_rounding_doubling_high_mul(a[i], b[i]);
+  return out;
+#endif
+}
+
 // rounding_divide_by_pot(x, p.right): (x >> right) + bit right - 1 of x.
 inline QI32Vec q_vec_rounding_shift(QI32Vec x, const QLanePlan& p) {
 #if defined(__ARM_NEON)

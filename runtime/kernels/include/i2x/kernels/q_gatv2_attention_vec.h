@@ -15,7 +15,7 @@
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
 // - the score dot product and the value sums are int32 vector MACs (every
 //   sum exact, so the order does not matter);
-// - the softmax is q_softmax_row_once (each exp once; H short rows per query).
+// - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved).
 #pragma once
 
 #include <cstdint>
@@ -228,8 +228,12 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
             keep[e] = mask == nullptr ||
                       mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
           }
-          for (int h = 0; h < H; ++h) {
-            q_softmax_row_once(keys, weights + h, H, keep, 1, p.softmax, weights + h, H);
+          if constexpr (kScoreLanes) {
+            q_softmax_rows_interleaved<H>(keys, weights, keep, p.softmax);
+          } else {
+            for (int h = 0; h < H; ++h) {
+              q_softmax_row_once(keys, weights + h, H, keep, 1, p.softmax, weights + h, H);
+            }
           }
           // Value sums; an absent or out-of-range value row adds zeros (skipped).
           QI32Vec u[2][kChunks] = {};
