@@ -1,0 +1,290 @@
+// q_gatv2_attention's SIMD variant (ISA tag `vec`: q_fixedpoint_lanes.h's
+// native int32 vectors), the same arguments and exactly the reference's bits
+// (q_gatv2_attention_vec_test.cc). What makes the reference slow and what
+// this does instead, each step the same integers:
+// - the query term M_q(q_d) does not depend on the key: once per query, not
+//   once per (query, key); the key terms, where the key rows do not depend on
+//   the query (every query of a batch row reads the same keys), once per
+//   batch row and key for all its queries;
+// - every multiply_by_quantized_multiplier is one of a few multipliers fixed
+//   per call: planned once, then applied kQLanes lanes at a time (with the
+//   left shift folded into the product where the inputs' range proves it
+//   cannot saturate);
+// - the three-term sum is saturated in int64 in the reference; here it is
+//   plain int32 because the call first proves from the multipliers that no
+//   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
+// - the score dot product and the value sums are int32 vector MACs (every
+//   sum exact, so the order does not matter);
+// - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved).
+#pragma once
+
+#include <cstdint>
+#include <limits>
+
+#include "i2x/kernels/q_fixedpoint_lanes.h"
+#include "i2x/kernels/q_gatv2.h"
+#include "i2x/kernels/q_softmax_vec.h"
+
+namespace i2x::kernels {
+
+namespace detail {
+
+// The most magnitude an int8 / int16 row value has (-128 / -32768 included).
+template <class T>
+inline constexpr int64_t kQAbsMax = -int64_t{std::numeric_limits<T>::min()};
+
+// A bound of |three-term sum| of q_gatv2_attention over every input; when it
+// is at most INT32_MAX the sum is exact in int32 and its saturation the identity.
+template <class TQ, class TK>
+int64_t q_gatv2_sum_bound(const QGatv2Params& p, int key_count) {
+  int64_t bound = q_lane_bound(q_lane_plan(p.query_to_wide), kQAbsMax<TQ>) +
+                  q_lane_bound(q_lane_plan(p.key_to_wide[0]), kQAbsMax<TK>);
+  if (key_count > 1) bound += q_lane_bound(q_lane_plan(p.key_to_wide[1]), kQAbsMax<TK>);
+  return bound;
+}
+
+// A planned multiplier and whether its inputs are proven not to saturate its
+// left shift (then the cheaper q_vec_multiply_unsaturated gives the same bits).
+struct QGatv2Lane {
+  QLanePlan plan;
+  bool unsaturated = false;
+  QGatv2Lane(QuantizedMultiplier m, int64_t lo, int64_t hi)
+      : plan(q_lane_plan(m)), unsaturated(q_lane_unsaturated(plan, lo, hi)) {}
+  QI32Vec operator()(QI32Vec x) const {
+    return unsaturated ? q_vec_multiply_unsaturated(x, plan) : q_vec_multiply(x, plan);
+  }
+};
+
+template <class T>
+QGatv2Lane q_gatv2_lane(QuantizedMultiplier m) {
+  return QGatv2Lane(m, std::numeric_limits<T>::min(), std::numeric_limits<T>::max());
+}
+
+// Whether source r's row for (b, q, e) is the same for every q.
+template <class T>
+bool q_gatv2_same_for_every_query(const QGatv2Rows<T>& r) {
+  return r.stride[1] == 0 && (r.index == nullptr || r.index_stride[1] == 0);
+}
+
+// The score dot product z . W[:, h] two chunks at a time where x86 has
+// VPMADDWD: z (int16 range) of chunks c and c + 1 packed to int16 (the
+// packing interleaves 128-bit blocks; W is packed the same way, and an
+// exact sum does not mind the order), one multiply-add of pairs per 2 chunks.
+#if defined(__AVX512BW__) || (defined(__AVX2__) && !defined(__AVX512F__))
+inline constexpr bool kQGatv2PairedDot = true;
+inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_packs_epi32(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+#else
+  return reinterpret_cast<QI32Vec>(
+      _mm256_packs_epi32(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
+#endif
+}
+inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_madd_epi16(reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
+#else
+  return reinterpret_cast<QI32Vec>(
+      _mm256_madd_epi16(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
+#endif
+}
+#else
+inline constexpr bool kQGatv2PairedDot = false;
+inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec) { return a; }
+inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
+#endif
+
+// Whether source r's row for (b, q, e) is the same for every e.
+template <class T>
+bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
+  return r.stride[2] == 0 && (r.index == nullptr || r.index_stride[2] == 0);
+}
+
+}  // namespace detail
+
+// The keys whose key terms one batch row caches when they do not depend on the query.
+inline constexpr int64_t kQGatv2VecCachedKeys = 32;
+
+template <int D, int H, class TQ, class TK, class TV, class TO>
+int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
+                              const QGatv2Operands<TK, TV>& ops, const int8_t* score_weight,
+                              const uint8_t* mask, const int16_t* bias, const QGatv2Params& p,
+                              TO* out) {
+  constexpr int kHeadDim = D / H;
+  constexpr int kChunks = D / kQLanes;
+  if constexpr (D % kQLanes != 0) {
+    return q_gatv2_attention<D, H>(s, query, ops, score_weight, mask, bias, p, out);
+  } else {
+    const int64_t keys = s.keys < kQGatv2MaxKeys ? s.keys : kQGatv2MaxKeys;
+    const int64_t sum_bound = detail::q_gatv2_sum_bound<TQ, TK>(p, ops.key_count);
+    if (keys <= 0 || sum_bound > std::numeric_limits<int32_t>::max()) {
+      return q_gatv2_attention<D, H>(s, query, ops, score_weight, mask, bias, p, out);
+    }
+    static constexpr TK kKeyZeros[D] = {};
+    const detail::QGatv2Lane lane_q = detail::q_gatv2_lane<TQ>(p.query_to_wide);
+    const detail::QGatv2Lane lane_k0 = detail::q_gatv2_lane<TK>(p.key_to_wide[0]);
+    const detail::QGatv2Lane lane_k1 = detail::q_gatv2_lane<TK>(p.key_to_wide[1]);
+    const detail::QGatv2Lane lane_alpha(p.alpha, -sum_bound, sum_bound);
+    const QLanePlan plan_v0 = q_lane_plan(p.value_to_wide[0]);
+    const QLanePlan plan_v1 = q_lane_plan(p.value_to_wide[1]);
+    // The score weight per head as int32 lanes: weight[h][c] = W[c * kQLanes + i, h].
+    QI32Vec weight[H][kChunks];
+    for (int h = 0; h < H; ++h) {
+      for (int c = 0; c < kChunks; ++c) {
+        for (int i = 0; i < kQLanes; ++i) weight[h][c][i] = score_weight[(c * kQLanes + i) * H + h];
+      }
+    }
+    constexpr bool kPaired = detail::kQGatv2PairedDot && kChunks % 2 == 0;
+    QI32Vec weight16[H][kChunks / 2 + 1];
+    for (int h = 0; h < H; ++h) {
+      for (int c = 0; c + 1 < kChunks; c += 2) {
+        weight16[h][c / 2] = detail::q_gatv2_pack16(weight[h][c], weight[h][c + 1]);
+      }
+    }
+    // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
+    // out-of-range row, which is counted); the sum fits int32 (sum_bound).
+    auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
+      const TK* k0 = detail::q_gatv2_row(ops.key[0], b, q, e);
+      const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
+      const int64_t bad = (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
+      k0 = k0 != nullptr ? k0 : kKeyZeros;
+      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
+      if (ops.key_count > 1 && k1 != nullptr) {
+        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
+      }
+      return bad;
+    };
+    const bool cached = s.queries > 1 && keys <= kQGatv2VecCachedKeys &&
+                        detail::q_gatv2_same_for_every_query(ops.key[0]) &&
+                        (ops.key_count < 2 || detail::q_gatv2_same_for_every_query(ops.key[1]));
+    // All H scores of a key in one vector where H is a power of two that fits.
+    constexpr bool kScoreLanes = H <= kQLanes && (H & (H - 1)) == 0;
+    QuantizedMultiplier score_m[kQLanes] = {};
+    for (int h = 0; h < H && h < kQLanes; ++h) score_m[h] = p.score_requant[h];
+    const QLaneVecPlan score_plan = q_lane_vec_plan(score_m, 1);
+    int64_t bad = 0;
+    // weights[e * H + h]: the scores, then (in place) the softmax weights;
+    // kQLanes of padding for the vector store of the last key's H scores.
+    int16_t weights[kQGatv2MaxKeys * H + kQLanes];
+    uint8_t keep[kQGatv2MaxKeys];
+    QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
+    // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
+    // where the wide sums' range allows it; the same bits either way).
+    auto attend = [&](auto alpha) {
+      for (int64_t b = 0; b < s.batch; ++b) {
+        if (cached) {
+          for (int64_t e = 0; e < keys; ++e) bad += s.queries * key_term(b, 0, e, cache[e]);
+        }
+        for (int64_t q = 0; q < s.queries; ++q) {
+          const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
+          QI32Vec wide_q[kChunks];
+          for (int c = 0; c < kChunks; ++c) wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
+          for (int64_t e = 0; e < keys; ++e) {
+            QI32Vec own[kChunks];
+            const QI32Vec* wide_k = cache[cached ? e : 0];
+            if (!cached) {
+              bad += key_term(b, q, e, own);
+              wide_k = own;
+            }
+            auto z_of = [&](int c) {
+              QI32Vec w = wide_q[c] + wide_k[c];
+              w = w < 0 ? alpha(w) : w;
+              return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
+            };
+            QI32Vec acc[H] = {};  // |z W| <= 2^22 per product
+            if constexpr (kPaired) {
+              for (int c = 0; c < kChunks; c += 2) {
+                const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
+                for (int h = 0; h < H; ++h) {
+                  acc[h] += detail::q_gatv2_madd16(zz, weight16[h][c / 2]);
+                }
+              }
+            } else {
+              for (int c = 0; c < kChunks; ++c) {
+                const QI32Vec z = z_of(c);
+                for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];
+              }
+            }
+            const int64_t bias_at =
+                b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            if constexpr (kScoreLanes) {
+              QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<H>(acc), score_plan);
+              if (bias != nullptr) {
+                QI32Vec add{};
+                for (int h = 0; h < H; ++h) add[h] = bias[bias_at + h * s.bias_stride[3]];
+                score = q_vec_add_saturated(score, add);
+              }
+              q_vec_store(weights + e * H, q_vec_saturate<int16_t>(score));
+            } else {
+              for (int h = 0; h < H; ++h) {
+                int64_t score =
+                    multiply_by_quantized_multiplier(q_vec_sum(acc[h]), p.score_requant[h]);
+                if (bias != nullptr) score += bias[bias_at + h * s.bias_stride[3]];
+                weights[e * H + h] = saturate_symmetric<int16_t>(score);
+              }
+            }
+            keep[e] = mask == nullptr ||
+                      mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
+          }
+          if constexpr (kScoreLanes) {
+            q_softmax_rows_interleaved<H>(keys, weights, keep, p.softmax);
+          } else {
+            for (int h = 0; h < H; ++h) {
+              q_softmax_row_once(keys, weights + h, H, keep, 1, p.softmax, weights + h, H);
+            }
+          }
+          // Value sums; an absent or out-of-range value row adds zeros (skipped).
+          QI32Vec u[2][kChunks] = {};
+          for (int v = 0; v < ops.value_count && v < 2; ++v) {
+            if (detail::q_gatv2_same_for_every_key(ops.value[v])) {
+              // sum_e a_e row = row sum_e a_e (|sum_e a_e| <= 32767 + keys).
+              const TV* row = detail::q_gatv2_row(ops.value[v], b, q, 0);
+              if (row == nullptr) continue;
+              int32_t head_sum[H] = {};
+              for (int64_t e = 0; e < keys; ++e) {
+                for (int h = 0; h < H; ++h) head_sum[h] += weights[e * H + h];
+              }
+              for (int c = 0; c < kChunks; ++c) {
+                QI32Vec a;
+                for (int i = 0; i < kQLanes; ++i) a[i] = head_sum[(c * kQLanes + i) / kHeadDim];
+                u[v][c] = a * q_vec_load(row + c * kQLanes);
+              }
+              continue;
+            }
+            for (int64_t e = 0; e < keys; ++e) {
+              const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
+              if (row == nullptr) continue;
+              for (int c = 0; c < kChunks; ++c) {
+                QI32Vec a;
+                if constexpr (kHeadDim % kQLanes == 0) {
+                  a = q_vec_splat(weights[e * H + c * kQLanes / kHeadDim]);
+                } else {
+                  for (int i = 0; i < kQLanes; ++i)
+                    a[i] = weights[e * H + (c * kQLanes + i) / kHeadDim];
+                }
+                u[v][c] += a * q_vec_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
+              }
+            }
+          }
+          TO* o = out + (b * s.queries + q) * D;
+          for (int c = 0; c < kChunks; ++c) {
+            const QI32Vec w = q_vec_add_saturated(q_vec_multiply(u[0][c], plan_v0),
+                                                  q_vec_multiply(u[1][c], plan_v1));
+            q_vec_store(o + c * kQLanes, q_vec_saturate<TO>(q_vec_rounding_shift_by<8>(w)));
+          }
+        }
+      }
+    };
+    const QLanePlan alpha_plan = lane_alpha.plan;
+    if (lane_alpha.unsaturated && !alpha_plan.min_times_min) {
+      attend([alpha_plan](QI32Vec w) { return q_vec_multiply_unsaturated<false>(w, alpha_plan); });
+    } else {
+      attend([&lane_alpha](QI32Vec w) { return lane_alpha(w); });
+    }
+    return bad;
+  }
+}
+
+}  // namespace i2x::kernels
