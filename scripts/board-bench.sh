@@ -79,13 +79,19 @@ echo "== generated model, one cycle (board $(sed -n 's/^name = "\(.*\)"/\1/p' bo
 $run ./i2xtraj_rt_bench --benchmark_repetitions=$reps --benchmark_report_aggregates_only=true \
   --benchmark_min_time=$min_time --benchmark_out=results/model_cycle.json \
   --benchmark_out_format=json
-echo "== RSU cycle: i2x-rsu replay of the recording"
-predictor=""
-if $run ./i2x-rsu replay --help 2>/dev/null | grep -q -- --predictor; then predictor="--predictor model"; fi
-$run ./i2x-rsu replay --recording recording \
-  --profile board.toml --dbc signal_controller.dbc --model-card model_card.json --max-cycles $cycles $predictor \
-  --stats-json results/rsu_cycle.json --quiet
-echo "results in $PWD/results"
+# The whole cycle on both numeric paths: the profile's (numeric = ...) is what
+# the board runs in service; the other is there to compare.
+for numeric in float fixed; do
+  echo "== RSU cycle: i2x-rsu replay of the recording, $numeric model"
+  $run ./i2x-rsu replay --recording recording --numeric $numeric \
+    --profile board.toml --dbc signal_controller.dbc --model-card model_card.json \
+    --max-cycles $cycles --predictor model --stats-json results/rsu_cycle_$numeric.json --quiet
+done
+echo "results in $PWD/results. Float against fixed point on this board:"
+echo "  the model alone: BM_I2xTrajRtFloat_Run<I2xTrajRtN{N}> vs BM_I2xTrajRtFixed_Run<I2xTrajRtFixedN{N}>"
+echo "    (cpu_time medians) in results/model_cycle.json, at each generated N;"
+echo "  the whole cycle: results/rsu_cycle_float.json vs rsu_cycle_fixed.json (stage latencies,"
+echo "    model vs fallback cycles); the board profile's numeric = \"$(sed -n 's/^numeric = "\([a-z]*\)".*/\1/p' board.toml)\" is what it runs in service."
 EOF
 chmod +x "$bundle/run.sh"
 tar -C "$build" -czf "$build/$name.tar.gz" "$name"
