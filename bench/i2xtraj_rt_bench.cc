@@ -24,7 +24,7 @@ void BM_I2xTrajRt_Run(benchmark::State& state) {
   const size_t stack = i2x::bench::peak_stack_bytes([&r] { r.run(); });
   for (auto _ : state) {
     r.run();
-    benchmark::DoNotOptimize(r.traj_map.data());
+    benchmark::DoNotOptimize(r.result.traj_map.data());
     benchmark::ClobberMemory();
   }
   state.counters["N"] = static_cast<double>(Model::kN_max);
@@ -44,7 +44,7 @@ void BM_I2xTrajRt_InitAndRun(benchmark::State& state) {
   for (auto _ : state) {
     r.init();
     r.run();
-    benchmark::DoNotOptimize(r.traj_map.data());
+    benchmark::DoNotOptimize(r.result.traj_map.data());
     benchmark::ClobberMemory();
   }
   state.counters["N"] = static_cast<double>(Model::kN_max);
