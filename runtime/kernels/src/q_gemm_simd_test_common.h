@@ -24,7 +24,7 @@ struct Problem {
   int64_t m, n, k, lda, ldb, ldc;
 };
 
-enum class Values { kRandom, kExtremeHigh, kExtremeLow, kExtremeMixed };
+enum class Values { kRandom, kExtremeHigh, kExtremeLow, kExtremeMixed, kExtremeNegative };
 
 template <class TA, class TC>
 struct Case {
@@ -54,6 +54,16 @@ struct Case {
   }
 };
 
+// Multipliers beyond what quantize_multiplier makes: any int32 (0, negative,
+// INT32_MIN) and shifts past [-31, 30], which the reference clamps: its bits
+// for every one.
+inline QuantizedMultiplier any_multiplier(std::mt19937* rng) {
+  std::uniform_int_distribution<int32_t> multiplier(INT32_MIN, INT32_MAX), shift(-38, 33),
+      pick(0, 9);
+  const int k = pick(*rng);
+  return {k == 0 ? INT32_MIN : (k == 1 ? 0 : multiplier(*rng)), shift(*rng)};
+}
+
 template <class TA, class TC>
 Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values values) {
   Case<TA, TC> c;
@@ -69,6 +79,8 @@ Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values 
         return -kQMax<TA> - 1;  // -128 / -32768 are exact too
       case Values::kExtremeMixed:
         return coin(*rng) ? kQMax<TA> : -kQMax<TA>;
+      case Values::kExtremeNegative:
+        return -kQMax<TA> - 1;
       default:
         return av(*rng);
     }
@@ -81,6 +93,8 @@ Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values 
         return -128;
       case Values::kExtremeMixed:
         return coin(*rng) ? 127 : -127;
+      case Values::kExtremeNegative:
+        return 127;  // the most negative sum
       default:
         return wv(*rng);
     }
@@ -95,7 +109,7 @@ Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values 
   for (int64_t j = 0; j < std::max<int64_t>(p.n, 1); ++j) {
     // Mostly calibration-like scales, some multipliers with a left shift.
     const double r = variant % 7 == 6 ? ratio(*rng) * 8.0 : ratio(*rng) / typical;
-    c.requant.push_back(quantize_multiplier(r));
+    c.requant.push_back(variant % 5 == 4 ? any_multiplier(rng) : quantize_multiplier(r));
   }
   c.e.requant = c.requant.data();
   c.e.requant_stride = variant % 4 == 3 ? 0 : 1;
@@ -119,7 +133,8 @@ Case<TA, TC> make_case(std::mt19937* rng, const Problem& p, int variant, Values 
   c.e.bias = c.bias.empty() ? nullptr : c.bias.data();
   const Activation kinds[] = {Activation::kNone, Activation::kRelu, Activation::kLeakyRelu};
   c.e.activation = kinds[(variant / 4) % 3];
-  c.e.alpha = quantize_multiplier(variant % 2 ? 0.2 : 0.01);
+  c.e.alpha =
+      variant % 5 == 4 ? any_multiplier(rng) : quantize_multiplier(variant % 2 ? 0.2 : 0.01);
   return c;
 }
 
@@ -153,7 +168,8 @@ void check_extremes(uint32_t seed, Kernel kernel) {
   std::mt19937 rng(seed);
   const int64_t max_k = kQGemmMaxK<TA>;
   const int64_t ks[] = {max_k, max_k - 1, max_k - 5, 4, 3};
-  for (const Values v : {Values::kExtremeHigh, Values::kExtremeLow, Values::kExtremeMixed}) {
+  for (const Values v : {Values::kExtremeHigh, Values::kExtremeLow, Values::kExtremeMixed,
+                         Values::kExtremeNegative}) {
     int variant = 0;
     for (const int64_t k : ks) {
       const Problem p{5, 19, k, k + 1, 19, 21};

@@ -126,6 +126,16 @@ struct QGemmColumns {
   bool any_min_multiplier = false;
 };
 
+// The two shifts of multiply_by_quantized_multiplier for m, each clamped to
+// [0, 31] as saturating_left_shift and rounding_divide_by_pot clamp theirs
+// (a vector shift by more than 31 gives other bits on every ISA).
+inline int32_t q_left_shift_of(QuantizedMultiplier m) {
+  return m.shift <= 0 ? 0 : (m.shift > 31 ? 31 : m.shift);
+}
+inline int32_t q_right_shift_of(QuantizedMultiplier m) {
+  return m.shift >= 0 ? 0 : (m.shift < -31 ? 31 : -m.shift);
+}
+
 // sum_bound: the largest |sum| of k products (k * 128 * (kQMax<TA> + 1)).
 inline void q_gemm_prepare_columns(int64_t j0, int64_t cols, int64_t k, const int8_t* packed,
                                    bool correction, int64_t sum_bound, const QGemmEpilogue& e,
@@ -138,10 +148,9 @@ inline void q_gemm_prepare_columns(int64_t j0, int64_t cols, int64_t k, const in
     const int64_t j = j0 + jj;
     const QuantizedMultiplier m = e.requant[j * e.requant_stride];
     p->multiplier[jj] = m.multiplier;
-    p->left[jj] = m.shift > 0 ? m.shift : 0;
-    p->right[jj] = m.shift > 0 ? 0 : -m.shift;
-    const int32_t right =
-        p->right[jj] > 31 ? 31 : p->right[jj];  // as rounding_divide_by_pot clamps
+    p->left[jj] = q_left_shift_of(m);
+    p->right[jj] = q_right_shift_of(m);
+    const int32_t right = p->right[jj];
     p->fused_add[jj % 2][jj / 2] =
         (int64_t{1} << 30) + (right > 0 ? int64_t{1} << (30 + right) : 0);
     p->fused_shift[jj % 2][jj / 2] = 31 + right;

@@ -97,9 +97,9 @@ inline __m256i epilogue8(__m256i acc, const int32_t* bias, int64_t jj, const QGe
   }
   if (e.activation == Activation::kLeakyRelu) {
     const QuantizedMultiplier a = e.alpha;
-    const __m256i neg = multiply_by_quantized_multiplier(
-        acc, _mm256_set1_epi32(a.multiplier), _mm256_set1_epi32(a.shift > 0 ? a.shift : 0),
-        _mm256_set1_epi32(a.shift > 0 ? 0 : -a.shift));
+    const __m256i neg = multiply_by_quantized_multiplier(acc, _mm256_set1_epi32(a.multiplier),
+                                                         _mm256_set1_epi32(q_left_shift_of(a)),
+                                                         _mm256_set1_epi32(q_right_shift_of(a)));
     acc = _mm256_blendv_epi8(acc, neg, _mm256_cmpgt_epi32(_mm256_setzero_si256(), acc));
   }
   __m256i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;

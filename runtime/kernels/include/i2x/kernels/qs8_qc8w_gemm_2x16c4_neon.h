@@ -28,10 +28,9 @@ inline int32x4_t epilogue4(int32x4_t acc, const int32_t* bias, int64_t jj, const
   acc = vmaxq_s32(acc, vdupq_n_s32(-INT32_MAX));
   if (e.activation == Activation::kLeakyRelu) {
     const QuantizedMultiplier a = e.alpha;
-    const int32x4_t neg =
-        vrshlq_s32(vqrdmulhq_s32(vqshlq_s32(acc, vdupq_n_s32(a.shift > 0 ? a.shift : 0)),
-                                 vdupq_n_s32(a.multiplier)),
-                   vdupq_n_s32(a.shift > 0 ? 0 : a.shift));
+    const int32x4_t neg = vrshlq_s32(
+        vqrdmulhq_s32(vqshlq_s32(acc, vdupq_n_s32(q_left_shift_of(a))), vdupq_n_s32(a.multiplier)),
+        vdupq_n_s32(-q_right_shift_of(a)));
     acc = vbslq_s32(vcltzq_s32(acc), neg, acc);
   }
   int32x4_t y = vrshlq_s32(

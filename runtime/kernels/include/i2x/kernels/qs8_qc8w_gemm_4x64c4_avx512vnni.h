@@ -89,9 +89,9 @@ inline __m512i epilogue16(__m512i acc, const int32_t* bias, int64_t jj, const QG
   if (e.activation == Activation::kLeakyRelu) {
     const QuantizedMultiplier a = e.alpha;
     const __mmask16 negative = _mm512_cmplt_epi32_mask(acc, _mm512_setzero_si512());
-    __m512i t = saturating_left_shift(acc, _mm512_set1_epi32(a.shift > 0 ? a.shift : 0));
+    __m512i t = saturating_left_shift(acc, _mm512_set1_epi32(q_left_shift_of(a)));
     t = rounding_doubling_high_mul(t, _mm512_set1_epi32(a.multiplier), true);
-    t = rounding_divide_by_pot(t, _mm512_set1_epi32(a.shift > 0 ? 0 : -a.shift));
+    t = rounding_divide_by_pot(t, _mm512_set1_epi32(q_right_shift_of(a)));
     acc = _mm512_mask_mov_epi32(acc, negative, t);
   }
   __m512i y = p.any_left ? saturating_left_shift(acc, at(p.left)) : acc;
