@@ -124,6 +124,9 @@ void model_families(Exposition* e, const ViewFrame& f, const ViewStatic& site) {
              "Fixed point: input values saturated at the model's boundary (NaN, inf, beyond "
              "the calibrated range)",
              c.model.saturated_inputs);
+  e->counter("i2x_model_saturated_map_inputs_total",
+             "Fixed point: map values saturated at the model's boundary in init()",
+             c.model.saturated_map_inputs);
   e->counter("i2x_model_head_cycles_unknown_total",
              "Signal head-cycles masked (stale, unknown colour or no group)",
              c.heads.heads_unknown);

@@ -386,6 +386,7 @@ nlohmann::json Service::model_json() const {
        {"agents_coasting", m.agents_coasting},
        {"index_errors", m.index_errors},
        {"saturated_inputs", m.saturated_inputs},
+       {"saturated_map_inputs", m.saturated_map_inputs},
        {"signal_heads", head_table.heads.size()},
        {"head_cycles_unknown", h.heads_unknown},
        {"head_cycles_next_duration_unknown", h.next_duration_unknown},
@@ -558,7 +559,9 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
   if (const nlohmann::json m = stats["model"]; !m.is_null()) {
     const bool fixed = model.numeric == runtime::NumericPath::kFixed;
     const std::string saturated =
-        fixed ? ", " + std::to_string(m["saturated_inputs"].get<uint64_t>()) + " inputs saturated"
+        fixed ? ", " + std::to_string(m["saturated_inputs"].get<uint64_t>()) +
+                    " inputs saturated (map: " +
+                    std::to_string(m["saturated_map_inputs"].get<uint64_t>()) + ")"
               : "";
     std::printf(
         "  model    %s (%s): %llu runs, %llu agents coasting (not seen this cycle), %llu cut, "

@@ -231,6 +231,31 @@ TEST(RsuCycleFixedVsFloat, EveryCycleStaysNearTheFloatModel) {
   EXPECT_LE(worst_prob, 0.1);
 }
 
+// A map the model's boundary saturates on in init() (a lane point that is
+// not a number: the builder's geometry is normalised, so a finite map stays
+// in range) is counted once, as map inputs, not as the cycle's.
+TEST(RsuCycleFixedMap, AMapBeyondTheCalibratedRangesIsCountedAtInit) {
+  std::string error;
+  ModelCard card;
+  ASSERT_TRUE(
+      load_model_card((kSource / "models/i2xtraj-rt/model_card.json").string(), &card, &error))
+      << error;
+  SceneMap map;
+  ASSERT_TRUE(load_map_json((kDemo / "map.json").string(), &map, &error)) << error;
+  SignalHeadTable heads;
+  ASSERT_TRUE(load_signal_heads_csv((kDemo / "traffic_lights.csv").string(), map, &heads, &error))
+      << error;
+  ModelPredictorParts<FixedModel> clean;
+  ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &clean, &error)) << error;
+  EXPECT_EQ(clean.predictor->counters().saturated_map_inputs, 0u);
+  ASSERT_FALSE(map.lanes.empty());
+  map.lanes.front().centerline.back()[0] = std::numeric_limits<double>::quiet_NaN();
+  ModelPredictorParts<FixedModel> far;
+  ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &far, &error)) << error;
+  EXPECT_GT(far.predictor->counters().saturated_map_inputs, 0u);
+  EXPECT_EQ(far.predictor->counters().saturated_inputs, 0u) << "no cycle ran yet";
+}
+
 using RsuCycleWithFixedModel = RsuCycleWithModel<FixedModel>;
 TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
   auto& cycle = *this->cycle;

@@ -130,7 +130,8 @@ def expected_counters(stats):
         for n_max, n in model["runs_per_n_max"].items():
             put("i2x_model_runs_total", n, n_max=n_max)
         for key in ("declined_no_agents", "agents_cut", "agents_coasting", "index_errors",
-                    "saturated_inputs", "head_cycles_unknown", "head_cycles_next_duration_unknown",
+                    "saturated_inputs", "saturated_map_inputs", "head_cycles_unknown",
+                    "head_cycles_next_duration_unknown",
                     "durations_learned"):
             put(f"i2x_model_{key}_total", model[key])
     for stage in stats["latency"]:

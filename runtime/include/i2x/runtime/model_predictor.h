@@ -61,6 +61,9 @@ struct ModelPredictorCounters {
   // Fixed point only: input values the model's boundary saturated (NaN, inf,
   // beyond the calibrated range, a mask not 0 / 1); the cycle goes on.
   uint64_t saturated_inputs = 0;
+  // Fixed point only: the same at init(), in the map's tensors (a map beyond
+  // the calibrated ranges: counted once per init(), not per cycle).
+  uint64_t saturated_map_inputs = 0;
   std::array<uint64_t, kMaxModelVariants> runs_per_variant{};
 };
 
@@ -223,6 +226,8 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   template <class M>
   void init_static(M& m) {
     const SceneBuilder& b = *builder_;
+    int64_t saturated_before = 0;
+    if constexpr (kFixedPoint) saturated_before = m.saturated_inputs();
     m.init({.lane_attr = b.lane_attr(),
             .lane_nbr_index = b.lane_nbr_index(),
             .lane_nbr_edge = b.lane_nbr_edge(),
@@ -230,6 +235,9 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
             .light_dir = b.light_dir(),
             .mode_bounds = b.mode_bounds()},
            scratch_.data());
+    if constexpr (kFixedPoint)
+      counters_.saturated_map_inputs +=
+          static_cast<uint64_t>(m.saturated_inputs() - saturated_before);
   }
 
   template <size_t... I>
