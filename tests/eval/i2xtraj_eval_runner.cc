@@ -12,7 +12,9 @@
 // init() with the static inputs, then run(). The reply: u32 status (0 ok),
 // i64 saturated inputs (fixed point, init() and run(); 0 for float), i64 index
 // errors of this request, then every output raw; or a status of 1 and u32 length + message.
-// A malformed request gets that error reply; a broken stream ends the runner.
+// A request for a size or numeric path the runner lacks, or with a payload of
+// the wrong size, gets that error reply; a bad magic or a short header (the
+// stream is out of step) ends the runner with status 1.
 #include <cstdint>
 #include <cstdio>
 #include <cstring>

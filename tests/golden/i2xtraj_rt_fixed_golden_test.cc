@@ -121,6 +121,7 @@ TEST(I2xTrajRtFixedGolden, RunNeedsNothingFromInitInTheScratch) {
   std::fill(std::begin(scratch->bytes), std::end(scratch->bytes), 0xa5);
   const Result again = run_only(*fixed, scratch->bytes, s, run_plainly);
   EXPECT_EQ(again.traj_map, alone.traj_map);
+  EXPECT_EQ(again.traj_local, alone.traj_local);
   EXPECT_EQ(again.agent_probs, alone.agent_probs);
   EXPECT_EQ(again.scene_probs, alone.scene_probs);
   EXPECT_EQ(again.mode_order, alone.mode_order);

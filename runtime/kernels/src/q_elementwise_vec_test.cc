@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -83,9 +84,13 @@ void check_binary(uint32_t seed) {
     q_add_vec(w.s, a.data(), b.data(), add, got.data());
     ASSERT_EQ(got, want) << "add, case " << i;
     const QMul mul{random_multiplier(&rng)};
+    std::fill(want.begin(), want.end(), TY{1});  // unequal sentinels: an unwritten
+    std::fill(got.begin(), got.end(), TY{2});    // element shows
     q_mul(w.s, a.data(), b.data(), mul, want.data());
     q_mul_vec(w.s, a.data(), b.data(), mul, got.data());
-    ASSERT_EQ(got, want) << "mul, case " << i;
+    const auto out = static_cast<ptrdiff_t>(w.out);
+    ASSERT_TRUE(std::equal(got.begin(), got.begin() + out, want.begin())) << "mul, case " << i;
+    ASSERT_EQ(got[static_cast<size_t>(out)], TY{2}) << "mul wrote past the end, case " << i;
   }
 }
 

@@ -33,6 +33,8 @@ inline int32_t q_plan_multiply(int32_t x, const QLanePlan& p) {
 template <class T>
 void q_softmax_row_once(int64_t n, const T* x, int64_t x_stride, const uint8_t* keep,
                         int64_t keep_stride, const QSoftmax& p, int16_t* y, int64_t y_stride) {
+  // max - x is taken for masked keys too: exact in int32 for 8- and 16-bit scores only.
+  static_assert(sizeof(T) <= 2, "int8 or int16 scores");
   if (n <= 0) return;
   if (n > kQSoftmaxRowOnceMax) {
     q_softmax_row(n, x, x_stride, keep, keep_stride, p, y, y_stride);
