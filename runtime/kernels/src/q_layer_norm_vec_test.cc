@@ -64,6 +64,28 @@ TEST(QLayerNormVec, BranchlessSquareRootIsTheReferences) {
   }
 }
 
+// Rows of +a, -a (n = 16, a = 1, no epsilon: v = 256, root 2^30, the inverse
+// root exactly 2^31) whose inverse root does not fit an int32 lane: the row
+// falls back to the reference (a lane product would read it as -2^31).
+TEST(QLayerNormVec, RowsWhoseInverseRootFillsThirtyTwoBitsMatchTheReference) {
+  for (const int64_t n : {2, 4, 16, 64, 256}) {
+    for (const int a : {1, 2, 3, 127}) {
+      for (const int64_t epsilon : {0, 1}) {
+        std::vector<int8_t> x(static_cast<size_t>(n));
+        for (size_t i = 0; i < x.size(); ++i) x[i] = static_cast<int8_t>(i % 2 ? -a : a);
+        std::vector<QuantizedMultiplier> gamma(x.size(), q_layer_norm_gamma(1.0, 1.0 / 127));
+        QLayerNorm p;
+        p.epsilon = epsilon;
+        p.gamma = gamma.data();
+        std::vector<int8_t> want(x.size() + 1, 1), got = want;
+        ASSERT_EQ(q_layer_norm(1, n, x.data(), p, want.data()),
+                  q_layer_norm_vec(1, n, x.data(), p, got.data()));
+        ASSERT_EQ(got, want) << "n " << n << " a " << a << " epsilon " << epsilon;
+      }
+    }
+  }
+}
+
 TEST(QLayerNormVec, MatchesTheReference) {
   check_many<int8_t, int8_t>(1);
   check_many<int16_t, int16_t>(2);
