@@ -36,7 +36,8 @@ function(i2x_test_paths_library)
     "SHELL:-include ${support}/include/i2x_test_paths.h")
 endfunction()
 
-# i2x_test(name SOURCES ... [DEPS ...] LABELS unit|golden|e2e|hil|slow [TIMEOUT s])
+# i2x_test(name SOURCES ... [DEPS ...] LABELS unit|golden|e2e|hil|slow [TIMEOUT s]
+#          [COMPILE_OPTIONS ...])
 # One gtest binary; each TEST becomes its own ctest entry, labelled by kind and
 # by the part folder it lives in. Tests find shared data through I2X_SHARED_DATA
 # and the source tree through I2X_SOURCE_DIR.
@@ -44,7 +45,7 @@ function(i2x_test name)
   if(NOT I2X_BUILD_TESTS)
     return()
   endif()
-  cmake_parse_arguments(A "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(A "" "TIMEOUT" "SOURCES;DEPS;LABELS;COMPILE_OPTIONS" ${ARGN})
   if(NOT A_LABELS)
     set(A_LABELS unit)
   endif()
@@ -57,6 +58,7 @@ function(i2x_test name)
   add_executable(${name} ${A_SOURCES})
   target_link_libraries(${name} PRIVATE ${A_DEPS} i2x_test_paths GTest::gtest GTest::gtest_main
                                         GTest::gmock)
+  target_compile_options(${name} PRIVATE ${A_COMPILE_OPTIONS})
   i2x_warnings(${name})
   # One kind per binary through the test property; the part through the
   # directory property, which ctest adds to every test defined below it.

@@ -35,12 +35,10 @@ endforeach()
 i2x_test(kernel_q_gemm_packed_test SOURCES src/q_gemm_packed_test.cc DEPS i2x_kernels LABELS unit)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   i2x_test(kernel_qs8_qc8w_gemm_2x16c4_avx2_test SOURCES src/qs8_qc8w_gemm_2x16c4_avx2_test.cc
-           DEPS i2x_kernels LABELS unit)
-  target_compile_options(kernel_qs8_qc8w_gemm_2x16c4_avx2_test PRIVATE -mavx2)
+           DEPS i2x_kernels LABELS unit COMPILE_OPTIONS -mavx2)
   i2x_test(kernel_qs8_qc8w_gemm_4x64c4_avx512vnni_test
-           SOURCES src/qs8_qc8w_gemm_4x64c4_avx512vnni_test.cc DEPS i2x_kernels LABELS unit)
-  target_compile_options(kernel_qs8_qc8w_gemm_4x64c4_avx512vnni_test PRIVATE
-                         -mavx2 -mavx512f -mavx512bw -mavx512vnni)
+           SOURCES src/qs8_qc8w_gemm_4x64c4_avx512vnni_test.cc DEPS i2x_kernels LABELS unit
+           COMPILE_OPTIONS -mavx2 -mavx512f -mavx512bw -mavx512vnni)
 endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64")
   i2x_test(kernel_qs8_qc8w_gemm_2x16c4_neon_test SOURCES src/qs8_qc8w_gemm_2x16c4_neon_test.cc
@@ -52,9 +50,9 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64")
     list(APPEND CMAKE_CROSSCOMPILING_EMULATOR -cpu max)
   endif()
   i2x_test(kernel_qs8_qc8w_gemm_4x16c4_neondot_test
-           SOURCES src/qs8_qc8w_gemm_4x16c4_neondot_test.cc DEPS i2x_kernels LABELS unit)
+           SOURCES src/qs8_qc8w_gemm_4x16c4_neondot_test.cc DEPS i2x_kernels LABELS unit
+           COMPILE_OPTIONS -march=armv8.2-a+dotprod)
   set(CMAKE_CROSSCOMPILING_EMULATOR "${i2x_saved_emulator}")
-  target_compile_options(kernel_qs8_qc8w_gemm_4x16c4_neondot_test PRIVATE -march=armv8.2-a+dotprod)
 endif()
 # Every test of this folder is also labelled by the component: ctest -L kernels.
 set_property(DIRECTORY APPEND PROPERTY LABELS kernels)
