@@ -231,10 +231,11 @@ TEST(RsuCycleFixedVsFloat, EveryCycleStaysNearTheFloatModel) {
   EXPECT_LE(worst_prob, 0.1);
 }
 
-// A map the model's boundary saturates on in init() (a lane point that is
-// not a number: the builder's geometry is normalised, so a finite map stays
-// in range) is counted once, as map inputs, not as the cycle's.
-TEST(RsuCycleFixedMap, AMapBeyondTheCalibratedRangesIsCountedAtInit) {
+// The map's boundary in init(): a clean map saturates nothing there
+// (saturated_map_inputs stays 0; the builder's geometry is normalised, so a
+// finite map stays in range), and a lane point that is not a number is a
+// clear start-up error naming the lane, not a map cut from garbage.
+TEST(RsuCycleFixedMap, CleanMapSaturatesNothingAndANonFiniteLaneIsRefused) {
   std::string error;
   ModelCard card;
   ASSERT_TRUE(
@@ -250,10 +251,10 @@ TEST(RsuCycleFixedMap, AMapBeyondTheCalibratedRangesIsCountedAtInit) {
   EXPECT_EQ(clean.predictor->counters().saturated_map_inputs, 0u);
   ASSERT_FALSE(map.lanes.empty());
   map.lanes.front().centerline.back()[0] = std::numeric_limits<double>::quiet_NaN();
-  ModelPredictorParts<FixedModel> far;
-  ASSERT_TRUE(make_model_predictor(card, map, heads, 256, &far, &error)) << error;
-  EXPECT_GT(far.predictor->counters().saturated_map_inputs, 0u);
-  EXPECT_EQ(far.predictor->counters().saturated_inputs, 0u) << "no cycle ran yet";
+  ModelPredictorParts<FixedModel> bad;
+  EXPECT_FALSE(make_model_predictor(card, map, heads, 256, &bad, &error));
+  EXPECT_NE(error.find("lane '" + map.lanes.front().id + "'"), std::string::npos) << error;
+  EXPECT_NE(error.find("not finite"), std::string::npos) << error;
 }
 
 using RsuCycleWithFixedModel = RsuCycleWithModel<FixedModel>;

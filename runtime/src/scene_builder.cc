@@ -154,7 +154,7 @@ void cut_polyline(const std::vector<std::array<double, 2>>& pts, double max_len,
     cum[i] = cum[i - 1] + std::sqrt(dx * dx + dy * dy);
   }
   const double total = cum[p - 1];
-  if (total <= 0.0) return;
+  if (!(total > 0.0) || !std::isfinite(total)) return;  // build_map refused such lanes
   const int n = std::max(1, static_cast<int>(std::ceil(total / max_len - 1e-9)));
   const double step = total / n;
   const auto interp = [&](double x, int axis) {
@@ -176,6 +176,32 @@ void cut_polyline(const std::vector<std::array<double, 2>>& pts, double max_len,
     const double a = at[static_cast<size_t>(i)], b = at[static_cast<size_t>(i) + 1];
     out->push_back({interp(a, 0), interp(a, 1), interp(b, 0), interp(b, 1), total / n});
   }
+}
+
+// A lane's centerline must be finite and shorter than kMaxLaneLengthM: a NaN
+// or an absurd coordinate (a map from another tool, a unit error) is a clear
+// error at start-up, not pieces cut from garbage.
+constexpr double kMaxLaneLengthM = 100'000.0;
+
+bool valid_lane_geometry(const SceneMap& map, double segment_length_m, std::string* error) {
+  for (const MapLane& lane : map.lanes) {
+    double length = 0.0;
+    for (size_t i = 0; i < lane.centerline.size(); ++i) {
+      const auto& q = lane.centerline[i];
+      if (!std::isfinite(q[0]) || !std::isfinite(q[1])) {
+        *error = "map: lane '" + lane.id + "' point " + std::to_string(i) + " is not finite";
+        return false;
+      }
+      if (i > 0)
+        length += std::hypot(q[0] - lane.centerline[i - 1][0], q[1] - lane.centerline[i - 1][1]);
+    }
+    if (!(length <= kMaxLaneLengthM) || length / segment_length_m > 1e6) {
+      *error = "map: lane '" + lane.id + "' is " + std::to_string(length) + " m long (at most " +
+               std::to_string(kMaxLaneLengthM) + " m)";
+      return false;
+    }
+  }
+  return true;
 }
 
 double heading_near(const std::vector<std::array<double, 2>>& pts, double wx, double wy) {
@@ -494,6 +520,7 @@ bool SceneBuilder::build_map(const SceneMap& map, std::span<const SignalHead> he
   // 1-3. Segments of every lane in id order, with their attributes.
   std::vector<std::string> controlled;
   for (const SignalHead& h : heads) controlled.push_back(h.lane_id);
+  if (!valid_lane_geometry(map, c.segment_length_m, error)) return false;
   std::vector<Piece> pieces;
   std::vector<std::array<float, 9>> attrs;
   for (const MapLane& lane : map.lanes) {
