@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <utility>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_softmax.h"
@@ -69,22 +70,103 @@ void q_softmax_row_once(int64_t n, const T* x, int64_t x_stride, const uint8_t* 
   }
 }
 
-// q_exp_neg_q4_12 lane-wise: the two table entries loaded per lane, their
-// SRDHM on the lanes.
+// q_exp_neg_q4_12 lane-wise: the two table entries per lane (VPGATHERDD on
+// x86, lane loads elsewhere), their SRDHM on the lanes.
 inline QI32Vec q_vec_exp_neg_q4_12(QI32Vec t) {
   const QI32Vec clamped = q_vec_min(q_vec_max(t, QI32Vec{}), q_vec_splat(65535));
+  const QI32Vec hi_index = clamped >> 8, lo_index = clamped & 255;
   QI32Vec high, low;
+#if defined(__AVX512F__)
+  high = reinterpret_cast<QI32Vec>(
+      _mm512_i32gather_epi32(reinterpret_cast<__m512i>(hi_index), kQExpHigh, 4));
+  low = reinterpret_cast<QI32Vec>(
+      _mm512_i32gather_epi32(reinterpret_cast<__m512i>(lo_index), kQExpLow, 4));
+#elif defined(__AVX2__)
+  high = reinterpret_cast<QI32Vec>(
+      _mm256_i32gather_epi32(kQExpHigh, reinterpret_cast<__m256i>(hi_index), 4));
+  low = reinterpret_cast<QI32Vec>(
+      _mm256_i32gather_epi32(kQExpLow, reinterpret_cast<__m256i>(lo_index), 4));
+#else
   for (int i = 0; i < kQLanes; ++i) {
-    high[i] = kQExpHigh[clamped[i] >> 8];
-    low[i] = kQExpLow[clamped[i] & 255];
+    high[i] = kQExpHigh[hi_index[i]];
+    low[i] = kQExpLow[lo_index[i]];
   }
+#endif
   return t >= 65536 ? QI32Vec{} : q_vec_srdhm_lanes(high, low);
 }
+
+namespace detail {
+
+// floor(32767 * 2^46 / s32) for s32 in [2^30, 2^31), exactly: the binary64
+// quotient is within one unit of the true one, the remainder corrects it
+// (a 64-bit integer division is about 40 cycles; this about 15).
+inline int32_t q_softmax_reciprocal(int64_t s32) {
+  constexpr int64_t kNum = int64_t{32767} << 46;
+  int64_t q = static_cast<int64_t>(static_cast<double>(kNum) / static_cast<double>(s32));
+  int64_t rem = kNum - q * s32;
+  while (rem < 0) {
+    --q;
+    rem += s32;
+  }
+  while (rem >= s32) {
+    ++q;
+    rem -= s32;
+  }
+  return static_cast<int32_t>(q);
+}
+
+// The constant lane vector {f(0), f(1), ...}.
+template <class F, size_t... I>
+constexpr QI32Vec q_lane_iota(F f, std::index_sequence<I...>) {
+  return QI32Vec{static_cast<int32_t>(f(static_cast<int>(I)))...};
+}
+template <class F>
+constexpr QI32Vec q_lane_iota(F f) {
+  return q_lane_iota(f, std::make_index_sequence<kQLanes>{});
+}
+
+// Lane i of the result: op over the lanes j of v with j % H == i % H
+// (rotations by multiples of H keep a lane's head).
+template <int H, int Step = kQLanes / 2, class Op>
+inline QI32Vec q_vec_fold_heads(QI32Vec v, Op op) {
+  if constexpr (Step >= H) {
+    constexpr QI32Vec kRotate = q_lane_iota([](int i) { return (i + Step) % kQLanes; });
+    return q_vec_fold_heads<H, Step / 2>(op(v, __builtin_shuffle(v, kRotate)), op);
+  } else {
+    return v;
+  }
+}
+
+// keep[(base + i) / H] != 0 for lane i (and base + i < n) as all-ones lanes.
+template <int H>
+inline QI32Vec q_keep_lanes(const uint8_t* keep, int64_t base, int64_t n) {
+#if defined(__AVX512BW__) && defined(__AVX512VL__)
+  if constexpr (kQLanes % H == 0) {
+    // The kQLanes / H bytes of this vector's keys (masked: never past key n / H).
+    const int64_t first = base / H, count = (n - base + H - 1) / H;
+    const int64_t take = count < kQLanes / H ? count : kQLanes / H;
+    const __m128i bytes =
+        _mm_maskz_loadu_epi8(static_cast<__mmask16>((1u << take) - 1), keep + first);
+    constexpr QI32Vec kIndex = q_lane_iota([](int i) { return i / H; });
+    const QI32Vec k = reinterpret_cast<QI32Vec>(_mm512_permutexvar_epi32(
+        reinterpret_cast<__m512i>(kIndex), _mm512_maskz_cvtepu8_epi32(kQAll32, bytes)));
+    constexpr QI32Vec kLane = q_lane_iota([](int i) { return i; });
+    return (k != 0) & (kLane + static_cast<int32_t>(base) < static_cast<int32_t>(n));
+  }
+#endif
+  QI32Vec k;
+  for (int i = 0; i < kQLanes; ++i) k[i] = base + i < n && keep[(base + i) / H] != 0 ? -1 : 0;
+  return k;
+}
+
+}  // namespace detail
 
 // H softmax rows at once, interleaved as w[e * H + h] (e < keys; kQLanes
 // a multiple of H; w writable up to the next multiple of kQLanes), kept
 // where keep[e] != 0: each row exactly q_softmax_row(keys, w + h, H, keep, 1,
-// p, w + h, H). Lane i of a vector is head i % H of key (base + i) / H.
+// p, w + h, H). Lane i of a vector is head i % H of key (base + i) / H; the
+// max and the sums of a head fold over lanes (exact: the sum of e in two
+// 16-bit halves, each lane sum within int32).
 template <int H>
 void q_softmax_rows_interleaved(int64_t keys, int16_t* w, const uint8_t* keep, const QSoftmax& p) {
   static_assert(kQLanes % H == 0);
@@ -98,52 +180,44 @@ void q_softmax_rows_interleaved(int64_t keys, int16_t* w, const uint8_t* keep, c
   const int64_t n = keys * H;
   const int64_t padded = (n + kQLanes - 1) / kQLanes * kQLanes;
   for (int64_t i = n; i < padded; ++i) w[i] = 0;
-  auto kept_lanes = [&](int64_t base) {
-    QI32Vec k;
-    for (int i = 0; i < kQLanes; ++i) k[i] = base + i < n && keep[(base + i) / H] != 0 ? -1 : 0;
-    return k;
-  };
   constexpr int32_t kMin = std::numeric_limits<int32_t>::min();
-  QI32Vec lane_max = q_vec_splat(kMin);
+  QI32Vec kept[(kQSoftmaxRowOnceMax * H + kQLanes - 1) / kQLanes];
+  QI32Vec max = q_vec_splat(kMin);
   for (int64_t base = 0; base < padded; base += kQLanes) {
-    const QI32Vec x = q_vec_load(w + base);
-    lane_max = kept_lanes(base) ? q_vec_max(lane_max, x) : lane_max;
+    kept[base / kQLanes] = detail::q_keep_lanes<H>(keep, base, n);
+    max = kept[base / kQLanes] ? q_vec_max(max, q_vec_load(w + base)) : max;
   }
-  QI32Vec max = q_vec_splat(kMin);  // lane i: the max of head i % H over its kept keys
-  for (int i = 0; i < kQLanes; ++i) {
-    for (int j = i % H; j < kQLanes; j += H) max[i] = lane_max[j] > max[i] ? lane_max[j] : max[i];
-  }
+  // Lane i: the max of head i % H over its kept keys.
+  max = detail::q_vec_fold_heads<H>(max, [](QI32Vec a, QI32Vec b) { return q_vec_max(a, b); });
   const QLanePlan to_arg = q_lane_plan(p.to_arg);
-  int32_t e[kQSoftmaxRowOnceMax * H + kQLanes];
+  QI32Vec e[(kQSoftmaxRowOnceMax * H + kQLanes - 1) / kQLanes];
+  QI32Vec sum_high{}, sum_low{};  // lane sums of e >> 16 and e & 0xFFFF: < 2^8 * 2^16
   for (int64_t base = 0; base < padded; base += kQLanes) {
     const QI32Vec t = q_vec_multiply(max - q_vec_load(w + base), to_arg);
-    const QI32Vec v = kept_lanes(base) ? q_vec_exp_neg_q4_12(t) : QI32Vec{};
-    std::memcpy(e + base, &v, sizeof(v));
+    const QI32Vec v = kept[base / kQLanes] ? q_vec_exp_neg_q4_12(t) : QI32Vec{};
+    e[base / kQLanes] = v;
+    sum_high += v >> 16;
+    sum_low += v & 0xFFFF;
   }
-  int64_t sum[H] = {};  // each < 2^8 * 2^31
-  for (int64_t i = 0; i < n; ++i) sum[i % H] += e[i];
-  QuantizedMultiplier unused[kQLanes];
-  QLaneVecPlan out = q_lane_vec_plan(unused, 0);
+  auto add = [](QI32Vec a, QI32Vec b) { return a + b; };
+  sum_high = detail::q_vec_fold_heads<H>(sum_high, add);
+  sum_low = detail::q_vec_fold_heads<H>(sum_low, add);
+  QI32Vec multiplier, shift;
   for (int h = 0; h < H; ++h) {
-    const int bits = 64 - __builtin_clzll(static_cast<uint64_t>(sum[h]));  // sum >= 2^30
+    const int64_t sum = int64_t{sum_high[h]} * 65536 + sum_low[h];  // >= 2^30
+    const int bits = 64 - __builtin_clzll(static_cast<uint64_t>(sum));
     const int32_t k = bits > 31 ? bits - 31 : 0;
-    const int32_t r = static_cast<int32_t>((int64_t{32767} << 46) / (sum[h] >> k));
-    const QLanePlan plan = q_lane_plan_shifts(0, r, 15 + k);
+    const int32_t r = detail::q_softmax_reciprocal(sum >> k);
     for (int i = h; i < kQLanes; i += H) {
-      out.left[i] = plan.left;
-      out.multiplier[i] = plan.multiplier;
-      out.right[i] = plan.right;
-      out.above[i] = plan.above;
-      out.below[i] = plan.below;
-      out.round_shift[i] = plan.round_shift;
-      out.round_mask[i] = plan.round_mask;
-      out.min_times_min[i] = plan.min_times_min ? -1 : 0;
+      multiplier[i] = r;
+      shift[i] = 15 + k;
     }
   }
+  // y = saturate(rounding_divide_by_pot(SRDHM(e, r), 15 + k)); r in (2^30, 2^31).
   for (int64_t base = 0; base < padded; base += kQLanes) {
-    QI32Vec v;
-    std::memcpy(&v, e + base, sizeof(v));
-    q_vec_store(w + base, q_vec_saturate<int16_t>(q_vec_multiply_lanes(v, out)));
+    const QI32Vec high = q_vec_srdhm_lanes(e[base / kQLanes], multiplier);
+    const QI32Vec y = (high >> shift) + ((high >> (shift - 1)) & 1);
+    q_vec_store(w + base, q_vec_saturate<int16_t>(y));
   }
 }
 
