@@ -184,6 +184,12 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       }
       return bad;
     };
+    // The out-of-range key indices of (b, q, e) (key_term's count alone).
+    auto key_index_errors = [&](int64_t b, int64_t q, int64_t e) -> int64_t {
+      int64_t n = detail::q_gatv2_row(ops.key[0], b, q, e) == nullptr ? 1 : 0;
+      if (ops.key_count > 1) n += detail::q_gatv2_row(ops.key[1], b, q, e) == nullptr ? 1 : 0;
+      return n;
+    };
     const bool cached = s.queries > 1 && keys <= kQGatv2VecCachedKeys &&
                         detail::q_gatv2_same_for_every_query(ops.key[0]) &&
                         (ops.key_count < 2 || detail::q_gatv2_same_for_every_query(ops.key[1]));
@@ -207,9 +213,27 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         }
         for (int64_t q = 0; q < s.queries; ++q) {
           const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
-          QI32Vec wide_q[kChunks];
-          for (int c = 0; c < kChunks; ++c) wide_q[c] = lane_q(detail::q_gatv2_load(qrow + c * kQLanes));
+          int64_t kept = 0;
           for (int64_t e = 0; e < keys; ++e) {
+            keep[e] = mask == nullptr ||
+                      mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
+            kept += keep[e];
+          }
+          QI32Vec wide_q[kChunks] = {};
+          if (kept > 0) {
+            for (int c = 0; c < kChunks; ++c) {
+              wide_q[c] = lane_q(detail::q_gatv2_load(qrow + c * kQLanes));
+            }
+          }
+          for (int64_t e = 0; e < keys; ++e) {
+            if (!keep[e]) {
+              // A masked key's score changes nothing (it weighs 0, or, with
+              // no key kept, every key weighs the same): only its gather
+              // indices are counted, as the reference does.
+              if (!cached) bad += key_index_errors(b, q, e);
+              for (int h = 0; h < H; ++h) weights[e * H + h] = 0;
+              continue;
+            }
             QI32Vec own[kChunks];
             const QI32Vec* wide_k = cache[cached ? e : 0];
             if (!cached) {
@@ -253,8 +277,6 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 weights[e * H + h] = saturate_symmetric<int16_t>(score);
               }
             }
-            keep[e] = mask == nullptr ||
-                      mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
           }
           if constexpr (kScoreLanes) {
             q_softmax_rows_interleaved<H>(keys, weights, keep, p.softmax);
@@ -282,6 +304,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               continue;
             }
             for (int64_t e = 0; e < keys; ++e) {
+              // A key all of whose weights are 0 (every masked one) adds nothing.
+              bool weightless = true;
+              for (int h = 0; h < H; ++h) weightless = weightless && weights[e * H + h] == 0;
+              if (weightless) continue;
               const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
               if (row == nullptr) continue;
               for (int c = 0; c < kChunks; ++c) {

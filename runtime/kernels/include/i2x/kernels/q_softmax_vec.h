@@ -161,6 +161,18 @@ inline QI32Vec q_keep_lanes(const uint8_t* keep, int64_t base, int64_t n) {
 
 }  // namespace detail
 
+// The weight every one of n keys gets when none is kept (q_softmax_row's
+// uniform row: each e = q_exp_neg_q4_12(0)); n in [1, kQSoftmaxMaxAxis].
+inline int16_t q_softmax_uniform_weight(int64_t n) {
+  const int32_t e = q_exp_neg_q4_12(0);
+  const int64_t sum = n * e;  // >= 2^30
+  const int bits = 64 - __builtin_clzll(static_cast<uint64_t>(sum));
+  const int32_t k = bits > 31 ? bits - 31 : 0;
+  const int32_t r = detail::q_softmax_reciprocal(sum >> k);
+  return saturate_symmetric<int16_t>(
+      rounding_divide_by_pot(saturating_rounding_doubling_high_mul(e, r), 15 + k));
+}
+
 // H softmax rows at once, interleaved as w[e * H + h] (e < keys; kQLanes
 // a multiple of H; w writable up to the next multiple of kQLanes), kept
 // where keep[e] != 0: each row exactly q_softmax_row(keys, w + h, H, keep, 1,
@@ -173,7 +185,12 @@ void q_softmax_rows_interleaved(int64_t keys, int16_t* w, const uint8_t* keep, c
   bool any = false;
   for (int64_t e = 0; e < keys; ++e) any = any || keep[e] != 0;
   if (keys <= 0) return;
-  if (!any || keys > kQSoftmaxRowOnceMax) {  // uniform rows (or long ones): row by row
+  if (!any && keys <= kQSoftmaxRowOnceMax) {  // uniform rows
+    const int16_t y = q_softmax_uniform_weight(keys);
+    for (int64_t i = 0; i < keys * H; ++i) w[i] = y;
+    return;
+  }
+  if (keys > kQSoftmaxRowOnceMax) {  // long rows: row by row
     for (int h = 0; h < H; ++h) q_softmax_row_once(keys, w + h, H, keep, 1, p, w + h, H);
     return;
   }
