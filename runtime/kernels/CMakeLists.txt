@@ -35,10 +35,21 @@ endforeach()
 i2x_test(kernel_q_gemm_packed_test SOURCES src/q_gemm_packed_test.cc DEPS i2x_kernels LABELS unit)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   i2x_test(kernel_qs8_qc8w_gemm_2x16c4_avx2_test SOURCES src/qs8_qc8w_gemm_2x16c4_avx2_test.cc
-           DEPS i2x_kernels LABELS unit COMPILE_OPTIONS -mavx2)
+           DEPS i2x_kernels LABELS unit COMPILE_OPTIONS -mavx2 -DI2X_ISA_NAME=Avx2)
   i2x_test(kernel_qs8_qc8w_gemm_4x64c4_avx512vnni_test
            SOURCES src/qs8_qc8w_gemm_4x64c4_avx512vnni_test.cc DEPS i2x_kernels LABELS unit
            COMPILE_OPTIONS -mavx2 -mavx512f -mavx512bw -mavx512vnni)
+endif()
+# The GATv2 attention and its softmax on each x86 ISA's path (VPMOVSX loads,
+# VPGATHERDD, VPMADDWD), whatever this build's flags; skipped on CPUs without it.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  foreach(kernel q_gatv2_attention_vec q_softmax_vec)
+    i2x_test(kernel_${kernel}_avx2_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels
+             LABELS unit COMPILE_OPTIONS -mavx2 -DI2X_ISA_NAME=Avx2)
+    i2x_test(kernel_${kernel}_avx512_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels
+             LABELS unit
+             COMPILE_OPTIONS -mavx2 -mavx512f -mavx512bw -mavx512vl -DI2X_ISA_NAME=Avx512)
+  endforeach()
 endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64")
   i2x_test(kernel_qs8_qc8w_gemm_2x16c4_neon_test SOURCES src/qs8_qc8w_gemm_2x16c4_neon_test.cc

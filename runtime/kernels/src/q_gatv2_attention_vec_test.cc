@@ -2,7 +2,9 @@
 // same output bytes and the same count of out-of-range indices on seeded
 // random shapes (keys 0 to past kQGatv2MaxKeys, heads whose width is not a
 // multiple of the lanes, D not a multiple of the lanes), strides, gathers
-// with out-of-range indices, masks all off / all on / random, with and
+// with out-of-range indices (rows shared by the queries or one per query, as
+// the spatial attention's neighbour modes), masks all off / all on / random /
+// per query with fully masked queries, with and
 // without bias, one or two key and value sources, extreme values (-128,
 // -32768) and multipliers both realistic and arbitrary (including those for
 // which the int32 sum cannot be proven and the reference runs).
@@ -10,12 +12,38 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
 
 namespace i2x::kernels {
 namespace {
+
+// The build's ISA (this test is also built with -mavx2 and with AVX-512
+// flags on x86, CMakeLists.txt) must be the CPU's.
+#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                   \
+  do {                                                                                \
+    if (!i2x_cpu_has_build_isa()) GTEST_SKIP() << "this CPU lacks the build's ISA"; \
+  } while (0)
+// Those builds name their suites by the ISA (-DI2X_ISA_NAME=Avx2): one ctest name each.
+#define I2X_CAT2(a, b) a##b
+#define I2X_CAT(a, b) I2X_CAT2(a, b)
+#ifdef I2X_ISA_NAME
+#define I2X_SUITE(name) I2X_CAT(name, I2X_ISA_NAME)
+#else
+#define I2X_SUITE(name) name
+#endif
+inline bool i2x_cpu_has_build_isa() {
+#if defined(__AVX512BW__)
+  return __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
+#elif defined(__AVX2__)
+  return __builtin_cpu_supports("avx2");
+#else
+  return true;
+#endif
+}
+
 
 template <class T>
 T random_value(std::mt19937* rng) {
@@ -74,6 +102,14 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   ops.key_count = static_cast<int>(small(*rng) % 2 + 1);
   ops.value_count = static_cast<int>(small(*rng) % 2 + 1);
   ops.key[0] = {key_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
+  // Or the spatial layout: the gathered row is the neighbour's row of this
+  // query (mode), [rows, queries, D] selected by the index, so the key terms
+  // depend on the query.
+  const std::vector<TK> key_modes = random_values<TK>(rng, rows * queries * D);
+  const bool per_mode = (*rng)() % 3 == 0;
+  if (per_mode) {
+    ops.key[0] = {key_modes.data(), index.data(), rows, queries * D, {0, D, 0}, {stored_keys, 0, 1}};
+  }
   ops.key[1] = {key_edge.data(), nullptr, 0, 0, {queries * stored_keys * D, 0, D}, {0, 0, 0}};
   if (per_query) ops.key[1].stride[1] = stored_keys * D;
   ops.value[0] = {value_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
@@ -83,11 +119,19 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   if (value_kind == 1) ops.value[0].index_stride[2] = 0;
   ops.value[1] = {value_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
 
-  std::vector<uint8_t> mask(static_cast<size_t>(batch * stored_keys));
-  const uint32_t mask_kind = (*rng)() % 4;  // 0: all off, 1: all on, else random
+  // A mask per batch row, or per query (some queries with every key masked).
+  std::vector<uint8_t> mask(static_cast<size_t>(batch * queries * stored_keys));
+  const uint32_t mask_kind = (*rng)() % 5;  // 0: all off, 1: all on, 4: per query, else random
   for (auto& m : mask) m = mask_kind == 0 ? 0 : (mask_kind == 1 ? 1 : ((*rng)() % 3 != 0) * 7);
   s.mask_stride[0] = stored_keys;
   s.mask_stride[2] = 1;
+  if (mask_kind == 4) {
+    s.mask_stride[0] = queries * stored_keys;
+    s.mask_stride[1] = stored_keys;
+    for (int64_t r = 0; r < batch * queries; ++r) {
+      if ((*rng)() % 2 == 0) std::fill_n(mask.begin() + r * stored_keys, stored_keys, 0);
+    }
+  }
   const bool with_mask = (*rng)() % 4 != 0;
   std::vector<int16_t> bias = random_values<int16_t>(rng, batch * stored_keys * H);
   s.bias_stride[0] = stored_keys * H;
@@ -118,30 +162,35 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
       q_gatv2_attention_vec<D, H>(s, query.data(), ops, weight.data(), m, bb, p, got.data());
   ASSERT_EQ(bad_got, bad_want);
   ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
-                       << " queries " << queries << " wild " << wild << " per query " << per_query;
+                       << " queries " << queries << " wild " << wild << " per query " << per_query
+                       << " per mode " << per_mode << " mask " << mask_kind;
 }
 
 template <int D, int H, class TQ, class TK, class TV, class TO>
 void check_many(uint32_t seed, int cases) {
   std::mt19937 rng(seed);
   for (int i = 0; i < cases; ++i) {
-    const int64_t keys =
-        i == 0 ? 0 : (i == 1 ? kQGatv2MaxKeys + 3 : static_cast<int64_t>(rng() % 41));
+    // 0, past the most, 1, the most, odd counts, then at random.
+    constexpr int64_t kFirst[] = {0, kQGatv2MaxKeys + 3, 1, kQGatv2MaxKeys, 7, 17};
+    const int64_t keys = i < 6 ? kFirst[i] : static_cast<int64_t>(rng() % 41);
     check_random_case<D, H, TQ, TK, TV, TO>(&rng, keys, i % 2 == 1);
   }
 }
 
-TEST(QGatv2AttentionVec, MatchesTheReferenceInt8) {
+TEST(I2X_SUITE(QGatv2AttentionVec), MatchesTheReferenceInt8) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   check_many<64, 4, int8_t, int8_t, int8_t, int8_t>(1, 60);
   check_many<64, 4, int8_t, int8_t, int16_t, int16_t>(2, 60);
 }
 
-TEST(QGatv2AttentionVec, MatchesTheReferenceInt16) {
+TEST(I2X_SUITE(QGatv2AttentionVec), MatchesTheReferenceInt16) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   check_many<64, 4, int16_t, int16_t, int16_t, int16_t>(3, 60);
   check_many<64, 4, int8_t, int16_t, int16_t, int8_t>(4, 60);
 }
 
-TEST(QGatv2AttentionVec, MatchesTheReferenceOtherWidths) {
+TEST(I2X_SUITE(QGatv2AttentionVec), MatchesTheReferenceOtherWidths) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   check_many<32, 2, int16_t, int8_t, int8_t, int16_t>(5, 40);
   check_many<16, 1, int8_t, int8_t, int16_t, int8_t>(6, 40);
   check_many<48, 8, int16_t, int16_t, int8_t, int8_t>(7, 40);   // heads of 6: lane by lane

@@ -12,6 +12,31 @@
 namespace i2x::kernels {
 namespace {
 
+// The build's ISA (this test is also built with -mavx2 and with AVX-512
+// flags on x86, CMakeLists.txt) must be the CPU's.
+#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                   \
+  do {                                                                                \
+    if (!i2x_cpu_has_build_isa()) GTEST_SKIP() << "this CPU lacks the build's ISA"; \
+  } while (0)
+// Those builds name their suites by the ISA (-DI2X_ISA_NAME=Avx2): one ctest name each.
+#define I2X_CAT2(a, b) a##b
+#define I2X_CAT(a, b) I2X_CAT2(a, b)
+#ifdef I2X_ISA_NAME
+#define I2X_SUITE(name) I2X_CAT(name, I2X_ISA_NAME)
+#else
+#define I2X_SUITE(name) name
+#endif
+inline bool i2x_cpu_has_build_isa() {
+#if defined(__AVX512BW__)
+  return __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
+#elif defined(__AVX2__)
+  return __builtin_cpu_supports("avx2");
+#else
+  return true;
+#endif
+}
+
+
 template <class T>
 void check_many(uint32_t seed) {
   std::mt19937 rng(seed);
@@ -70,13 +95,15 @@ void check_interleaved(uint32_t seed) {
   }
 }
 
-TEST(QSoftmaxVec, InterleavedRowsMatchTheReference) {
+TEST(I2X_SUITE(QSoftmaxVec), InterleavedRowsMatchTheReference) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   check_interleaved<1>(3);
   check_interleaved<2>(4);
   check_interleaved<4>(5);
 }
 
-TEST(QSoftmaxVec, RowOnceMatchesTheReference) {
+TEST(I2X_SUITE(QSoftmaxVec), RowOnceMatchesTheReference) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   check_many<int16_t>(1);
   check_many<int8_t>(2);
 }
