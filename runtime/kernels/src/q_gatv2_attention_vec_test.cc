@@ -22,8 +22,8 @@ namespace {
 
 // The build's ISA (this test is also built with -mavx2 and with AVX-512
 // flags on x86, CMakeLists.txt) must be the CPU's.
-#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                   \
-  do {                                                                                \
+#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                \
+  do {                                                                              \
     if (!i2x_cpu_has_build_isa()) GTEST_SKIP() << "this CPU lacks the build's ISA"; \
   } while (0)
 // Those builds name their suites by the ISA (-DI2X_ISA_NAME=Avx2): one ctest name each.
@@ -43,7 +43,6 @@ inline bool i2x_cpu_has_build_isa() {
   return true;
 #endif
 }
-
 
 template <class T>
 T random_value(std::mt19937* rng) {
@@ -108,7 +107,8 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   const std::vector<TK> key_modes = random_values<TK>(rng, rows * queries * D);
   const bool per_mode = (*rng)() % 3 == 0;
   if (per_mode) {
-    ops.key[0] = {key_modes.data(), index.data(), rows, queries * D, {0, D, 0}, {stored_keys, 0, 1}};
+    ops.key[0] = {key_modes.data(), index.data(), rows,
+                  queries * D,      {0, D, 0},    {stored_keys, 0, 1}};
   }
   ops.key[1] = {key_edge.data(), nullptr, 0, 0, {queries * stored_keys * D, 0, D}, {0, 0, 0}};
   if (per_query) ops.key[1].stride[1] = stored_keys * D;

@@ -14,8 +14,8 @@ namespace {
 
 // The build's ISA (this test is also built with -mavx2 and with AVX-512
 // flags on x86, CMakeLists.txt) must be the CPU's.
-#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                   \
-  do {                                                                                \
+#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                \
+  do {                                                                              \
     if (!i2x_cpu_has_build_isa()) GTEST_SKIP() << "this CPU lacks the build's ISA"; \
   } while (0)
 // Those builds name their suites by the ISA (-DI2X_ISA_NAME=Avx2): one ctest name each.
@@ -35,7 +35,6 @@ inline bool i2x_cpu_has_build_isa() {
   return true;
 #endif
 }
-
 
 template <class T>
 void check_many(uint32_t seed) {

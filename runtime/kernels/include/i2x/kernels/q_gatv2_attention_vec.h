@@ -41,8 +41,8 @@ inline QI32Vec q_gatv2_load(const T* p) {
     return reinterpret_cast<QI32Vec>(
         _mm512_maskz_cvtepi8_epi32(kQAll32, _mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
   } else {
-    return reinterpret_cast<QI32Vec>(
-        _mm512_maskz_cvtepi16_epi32(kQAll32, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))));
+    return reinterpret_cast<QI32Vec>(_mm512_maskz_cvtepi16_epi32(
+        kQAll32, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))));
   }
 #elif defined(__AVX2__)
   if constexpr (sizeof(T) == 1) {
@@ -180,7 +180,8 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       k0 = k0 != nullptr ? k0 : kKeyZeros;
       for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(detail::q_gatv2_load(k0 + c * kQLanes));
       if (ops.key_count > 1 && k1 != nullptr) {
-        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(detail::q_gatv2_load(k1 + c * kQLanes));
+        for (int c = 0; c < kChunks; ++c)
+          wide[c] += lane_k1(detail::q_gatv2_load(k1 + c * kQLanes));
       }
       return bad;
     };
