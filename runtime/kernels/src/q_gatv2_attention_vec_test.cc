@@ -3,7 +3,7 @@
 // random shapes (keys 0 to past kQGatv2MaxKeys, heads whose width is not a
 // multiple of the lanes, D not a multiple of the lanes), strides, gathers
 // with out-of-range indices (rows shared by the queries or one per query, as
-// the spatial attention's neighbour modes), masks all off / all on / random /
+// the spatial attention's neighbour modes, for keys and values), masks all off / all on / random /
 // per query with fully masked queries, with and
 // without bias, one or two key and value sources, extreme values (-128,
 // -32768) and multipliers both realistic and arbitrary (including those for
@@ -114,9 +114,17 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   if (per_query) ops.key[1].stride[1] = stored_keys * D;
   ops.value[0] = {value_table.data(), index.data(), rows, D, {0, 0, 0}, {stored_keys, 0, 1}};
   // Or one row for every key: a constant, or gathered once per batch row.
-  const uint32_t value_kind = (*rng)() % 4;
+  // Or, as the spatial attention, the neighbour's row of this query (mode):
+  // the value rows differ between queries (no output of a fully masked
+  // query can be shared within a batch row).
+  const std::vector<TV> value_modes = random_values<TV>(rng, rows * queries * D);
+  const uint32_t value_kind = (*rng)() % 5;
   if (value_kind == 0) ops.value[0] = {value_table.data(), nullptr, 0, 0, {0, 0, 0}, {0, 0, 0}};
   if (value_kind == 1) ops.value[0].index_stride[2] = 0;
+  if (value_kind == 2) {
+    ops.value[0] = {value_modes.data(), index.data(), rows,
+                    queries * D,        {0, D, 0},    {stored_keys, 0, 1}};
+  }
   ops.value[1] = {value_edge.data(), nullptr, 0, 0, {stored_keys * D, 0, D}, {0, 0, 0}};
 
   // A mask per batch row, or per query (some queries with every key masked).
@@ -163,7 +171,8 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   ASSERT_EQ(bad_got, bad_want);
   ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
                        << " queries " << queries << " wild " << wild << " per query " << per_query
-                       << " per mode " << per_mode << " mask " << mask_kind;
+                       << " per mode " << per_mode << " mask " << mask_kind << " values "
+                       << value_kind;
 }
 
 template <int D, int H, class TQ, class TK, class TV, class TO>

@@ -207,30 +207,82 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
     // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
     // where the wide sums' range allows it; the same bits either way).
+    const int16_t uniform = q_softmax_uniform_weight(keys);
+    // out_d from the value sums u.
+    auto store_out = [&](const QI32Vec(&u)[2][kChunks], TO* o) {
+      for (int c = 0; c < kChunks; ++c) {
+        const QI32Vec w =
+            q_vec_add_saturated(q_vec_multiply(u[0][c], plan_v0), q_vec_multiply(u[1][c], plan_v1));
+        q_vec_store(o + c * kQLanes, q_vec_saturate<TO>(q_vec_rounding_shift_by<8>(w)));
+      }
+    };
+    // The output of a query of batch row b with no key kept: every weight is
+    // `uniform`, so u = uniform * sum_e row_e (exact: uniform * keys <= 32767
+    // + keys, as the reference's sum); absent or out-of-range rows add zeros.
+    auto uniform_values = [&](int64_t b, int64_t q, TO* o) {
+      QI32Vec u[2][kChunks] = {};
+      for (int v = 0; v < ops.value_count && v < 2; ++v) {
+        const bool one_row = detail::q_gatv2_same_for_every_key(ops.value[v]);
+        QI32Vec sum[kChunks] = {};
+        for (int64_t e = 0; e < (one_row ? 1 : keys); ++e) {
+          const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
+          if (row == nullptr) continue;
+          for (int c = 0; c < kChunks; ++c) sum[c] += detail::q_gatv2_load(row + c * kQLanes);
+        }
+        const int32_t weight = static_cast<int32_t>(one_row ? keys * uniform : uniform);
+        for (int c = 0; c < kChunks; ++c) u[v][c] = sum[c] * weight;
+      }
+      store_out(u, o);
+    };
+    // A query with every key masked weighs every key the same (uniform):
+    // its output depends on the value rows alone, the same for every such
+    // query of a batch row when no value row depends on the query.
+    bool values_shared = true;
+    for (int v = 0; v < ops.value_count && v < 2; ++v) {
+      values_shared = values_shared && detail::q_gatv2_same_for_every_query(ops.value[v]);
+    }
     auto attend = [&](auto alpha) {
       for (int64_t b = 0; b < s.batch; ++b) {
+        // The batch row's key terms, computed at its first query with a key
+        // kept (padding agents have none); their index errors count per query.
+        bool cache_ready = false;
         if (cached) {
-          for (int64_t e = 0; e < keys; ++e) bad += s.queries * key_term(b, 0, e, cache[e]);
+          for (int64_t e = 0; e < keys; ++e) bad += s.queries * key_index_errors(b, 0, e);
         }
+        const TO* uniform_out = nullptr;  // the batch row's first fully masked output
         for (int64_t q = 0; q < s.queries; ++q) {
           const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
+          TO* o = out + (b * s.queries + q) * D;
           int64_t kept = 0;
           for (int64_t e = 0; e < keys; ++e) {
             keep[e] = mask == nullptr ||
                       mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
             kept += keep[e];
           }
-          QI32Vec wide_q[kChunks] = {};
-          if (kept > 0) {
-            for (int c = 0; c < kChunks; ++c) {
-              wide_q[c] = lane_q(detail::q_gatv2_load(qrow + c * kQLanes));
+          if (kept == 0) {
+            if (!cached) {
+              for (int64_t e = 0; e < keys; ++e) bad += key_index_errors(b, q, e);
             }
+            if (values_shared && uniform_out != nullptr) {
+              for (int d = 0; d < D; ++d) o[d] = uniform_out[d];
+              continue;
+            }
+            uniform_values(b, q, o);
+            uniform_out = o;
+            continue;
+          }
+          if (cached && !cache_ready) {
+            for (int64_t e = 0; e < keys; ++e) key_term(b, 0, e, cache[e]);
+            cache_ready = true;
+          }
+          QI32Vec wide_q[kChunks];
+          for (int c = 0; c < kChunks; ++c) {
+            wide_q[c] = lane_q(detail::q_gatv2_load(qrow + c * kQLanes));
           }
           for (int64_t e = 0; e < keys; ++e) {
             if (!keep[e]) {
-              // A masked key's score changes nothing (it weighs 0, or, with
-              // no key kept, every key weighs the same): only its gather
-              // indices are counted, as the reference does.
+              // A masked key's score changes nothing (it weighs 0): only its
+              // gather indices are counted, as the reference does.
               if (!cached) bad += key_index_errors(b, q, e);
               for (int h = 0; h < H; ++h) weights[e * H + h] = 0;
               continue;
@@ -323,12 +375,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               }
             }
           }
-          TO* o = out + (b * s.queries + q) * D;
-          for (int c = 0; c < kChunks; ++c) {
-            const QI32Vec w = q_vec_add_saturated(q_vec_multiply(u[0][c], plan_v0),
-                                                  q_vec_multiply(u[1][c], plan_v1));
-            q_vec_store(o + c * kQLanes, q_vec_saturate<TO>(q_vec_rounding_shift_by<8>(w)));
-          }
+          store_out(u, o);
         }
       }
     };
