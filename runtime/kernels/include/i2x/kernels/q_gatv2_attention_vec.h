@@ -118,10 +118,22 @@ inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) {
       _mm256_madd_epi16(reinterpret_cast<__m256i>(a), reinterpret_cast<__m256i>(b)));
 #endif
 }
+// acc + madd16(a, b): one VPDPWSSD where the build has AVX-512 VNNI (the
+// same exact sums: no product pair of int16 x int8 values can saturate).
+inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__) && defined(__AVX512VNNI__)
+  return reinterpret_cast<QI32Vec>(_mm512_dpwssd_epi32(reinterpret_cast<__m512i>(acc),
+                                                       reinterpret_cast<__m512i>(a),
+                                                       reinterpret_cast<__m512i>(b)));
+#else
+  return acc + q_gatv2_madd16(a, b);
+#endif
+}
 #else
 inline constexpr bool kQGatv2PairedDot = false;
 inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec) { return a; }
 inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
+inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) { return acc + a * b; }
 #endif
 
 // Whether source r's row for (b, q, e) is the same for every e.
@@ -303,7 +315,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               for (int c = 0; c < kChunks; c += 2) {
                 const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
                 for (int h = 0; h < H; ++h) {
-                  acc[h] += detail::q_gatv2_madd16(zz, weight16[h][c / 2]);
+                  acc[h] = detail::q_gatv2_dot16(acc[h], zz, weight16[h][c / 2]);
                 }
               }
             } else {
@@ -318,7 +330,11 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<H>(acc), score_plan);
               if (bias != nullptr) {
                 QI32Vec add{};
-                for (int h = 0; h < H; ++h) add[h] = bias[bias_at + h * s.bias_stride[3]];
+                if (s.bias_stride[3] == 0) {  // one bias for every head (lanes past H unused)
+                  add = q_vec_splat(bias[bias_at]);
+                } else {
+                  for (int h = 0; h < H; ++h) add[h] = bias[bias_at + h * s.bias_stride[3]];
+                }
                 score = q_vec_add_saturated(score, add);
               }
               q_vec_store(weights + e * H, q_vec_saturate<int16_t>(score));
@@ -351,7 +367,11 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               }
               for (int c = 0; c < kChunks; ++c) {
                 QI32Vec a;
-                for (int i = 0; i < kQLanes; ++i) a[i] = head_sum[(c * kQLanes + i) / kHeadDim];
+                if constexpr (kHeadDim % kQLanes == 0) {
+                  a = q_vec_splat(head_sum[c * kQLanes / kHeadDim]);
+                } else {
+                  for (int i = 0; i < kQLanes; ++i) a[i] = head_sum[(c * kQLanes + i) / kHeadDim];
+                }
                 u[v][c] = a * detail::q_gatv2_load(row + c * kQLanes);
               }
               continue;
