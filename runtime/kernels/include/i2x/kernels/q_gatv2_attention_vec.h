@@ -14,8 +14,11 @@
 //   plain int32 because the call first proves from the multipliers that no
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
 // - the score dot product and the value sums are int32 vector MACs (every
-//   sum exact, so the order does not matter);
-// - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved).
+//   sum exact, so the order does not matter; VPMADDWD / VPDPWSSD on x86);
+// - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved);
+// - a query with every key masked (a padding agent's) weighs every key the
+//   same: no score, one sum of its value rows times that weight, shared by
+//   the batch row's other such queries when the value rows are too.
 #pragma once
 
 #include <cstdint>
@@ -122,9 +125,8 @@ inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) {
 // same exact sums: no product pair of int16 x int8 values can saturate).
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) {
 #if defined(__AVX512BW__) && defined(__AVX512VNNI__)
-  return reinterpret_cast<QI32Vec>(_mm512_dpwssd_epi32(reinterpret_cast<__m512i>(acc),
-                                                       reinterpret_cast<__m512i>(a),
-                                                       reinterpret_cast<__m512i>(b)));
+  return reinterpret_cast<QI32Vec>(_mm512_dpwssd_epi32(
+      reinterpret_cast<__m512i>(acc), reinterpret_cast<__m512i>(a), reinterpret_cast<__m512i>(b)));
 #else
   return acc + q_gatv2_madd16(a, b);
 #endif
