@@ -268,10 +268,21 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
           const TQ* qrow = query + b * s.query_stride[0] + q * s.query_stride[1];
           TO* o = out + (b * s.queries + q) * D;
           int64_t kept = 0;
-          for (int64_t e = 0; e < keys; ++e) {
-            keep[e] = mask == nullptr ||
-                      mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
-            kept += keep[e];
+          if (mask == nullptr) {
+            for (int64_t e = 0; e < keys; ++e) keep[e] = 1;
+            kept = keys;
+          } else if (s.mask_stride[2] == 1) {  // contiguous: vectorised
+            const uint8_t* m = mask + b * s.mask_stride[0] + q * s.mask_stride[1];
+            for (int64_t e = 0; e < keys; ++e) {
+              keep[e] = m[e] != 0;
+              kept += keep[e];
+            }
+          } else {
+            for (int64_t e = 0; e < keys; ++e) {
+              keep[e] =
+                  mask[b * s.mask_stride[0] + q * s.mask_stride[1] + e * s.mask_stride[2]] != 0;
+              kept += keep[e];
+            }
           }
           if (kept == 0) {
             if (!cached) {

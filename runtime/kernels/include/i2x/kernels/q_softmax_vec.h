@@ -104,6 +104,11 @@ inline int32_t q_softmax_reciprocal(int64_t s32) {
   constexpr int64_t kNum = int64_t{32767} << 46;
   int64_t q = static_cast<int64_t>(static_cast<double>(kNum) / static_cast<double>(s32));
   int64_t rem = kNum - q * s32;
+  // One step without branches (its direction is a coin toss: a mispredicted
+  // branch per head), then the loops, which then never run.
+  const int64_t down = rem < 0 ? 1 : 0, up = rem >= s32 ? 1 : 0;
+  q += up - down;
+  rem += (down - up) * s32;
   while (rem < 0) {
     --q;
     rem += s32;
