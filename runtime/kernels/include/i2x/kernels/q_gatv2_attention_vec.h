@@ -219,8 +219,6 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     int16_t weights[kQGatv2MaxKeys * H + kQLanes];
     uint8_t keep[kQGatv2MaxKeys];
     QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
-    // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
-    // where the wide sums' range allows it; the same bits either way).
     const int16_t uniform = q_softmax_uniform_weight(keys);
     // out_d from the value sums u.
     auto store_out = [&](const QI32Vec(&u)[2][kChunks], TO* o) {
@@ -255,6 +253,8 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     for (int v = 0; v < ops.value_count && v < 2; ++v) {
       values_shared = values_shared && detail::q_gatv2_same_for_every_query(ops.value[v]);
     }
+    // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
+    // where the wide sums' range allows it; the same bits either way).
     auto attend = [&](auto alpha) {
       for (int64_t b = 0; b < s.batch; ++b) {
         // The batch row's key terms, computed at its first query with a key
