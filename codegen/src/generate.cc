@@ -71,6 +71,7 @@ std::string report_json(const Generated& m) {
                         {"quantized_inputs", m.quant.quantized_inputs},
                         {"mask_inputs", m.quant.masks},
                         {"dequantized_outputs", m.quant.dequantized_outputs},
+                        {"fused_activations", m.quant.fused_activations},
                         {"constant_bytes_read", weight_bytes}};
   }
   return r.dump(2);

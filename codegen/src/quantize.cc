@@ -141,6 +141,7 @@ class Quantizer {
     boundary_inputs(nodes);
     for (Node& n : nodes) lower(n);
     boundary_outputs();
+    stats_->fused_activations = ops::fuse_q_layer_norm_activations(g_);
     PassStats dead;
     eliminate_dead_nodes(g_, &dead);
     // The boundary quantizations of the cycle's inputs came first.

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <map>
+#include <set>
 
 #include "common.h"
 #include "i2x/kernels/matmul.h"
@@ -160,7 +161,17 @@ void lower_q_matmul(Graph& g, Node& n) {
   no_host(n);
 }
 
-void lower_q_layer_norm(Graph& g, Node& n) {
+// A Relu / LeakyRelu taken into a LayerNorm's epilogue (fuse_q_layer_norm_
+// activations): the LayerNorm's own output storage and scale (the fused
+// call saturates to it first, as the two ops did) and the activation's
+// multipliers from that scale to the activation's output.
+struct FusedActivation {
+  DType mid = DType::kUndefined;
+  double mid_scale = 0.0;
+  k::QLeakyRelu p;
+};
+
+void lower_q_layer_norm_impl(Graph& g, Node& n, const FusedActivation* act) {
   const Tensor& x = input(g, n, 0);
   need_q(n, x);
   const int64_t axis =
@@ -174,7 +185,8 @@ void lower_q_layer_norm(Graph& g, Node& n) {
   const Tensor& o = g.at(n.outputs[0]);
   const DType ty = storage(n, o);
   const double sx = qscale(n, x);
-  const double sy = qscale(n, o);
+  // The LayerNorm's own output scale: the activation's input where one is fused.
+  const double sy = act != nullptr ? act->mid_scale : qscale(n, o);
   const std::vector<double> gv = gamma.reals();
   std::vector<double> bv(static_cast<size_t>(inner), 0.0);
   if (has_input(n, 2)) bv = input(g, n, 2).reals();
@@ -188,16 +200,33 @@ void lower_q_layer_norm(Graph& g, Node& n) {
   output(g, n, 0, ty, x.shape);
   const DType tx = x.dtype;
   n.call.headers = q_headers({"q_layer_norm_vec"});  // the reference's bits, SIMD
-  n.call.emit = [=](const Strings& in, const Strings& out) {
-    return fmt::format(
-        "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kGamma[] = {{{}}};\n"
-        "  static constexpr std::int32_t kBeta[] = {{{}}};\n"
-        "  i2x::kernels::q_layer_norm_vec<{}, {}>({}, {}, {}, i2x::kernels::QLayerNorm{{{}, "
-        "kGamma, kBeta}}, {});\n}}",
-        qm_array(gm), beta, t1(tx), t1(ty), outer, inner, in[0], eps, out[0]);
-  };
+  const std::string params = fmt::format(
+      "{{\n  static constexpr i2x::kernels::QuantizedMultiplier kGamma[] = {{{}}};\n"
+      "  static constexpr std::int32_t kBeta[] = {{{}}};\n",
+      qm_array(gm), beta);
+  if (act == nullptr) {
+    n.call.emit = [=](const Strings& in, const Strings& out) {
+      return params + fmt::format(
+                          "  i2x::kernels::q_layer_norm_vec<{}, {}>({}, {}, {}, "
+                          "i2x::kernels::QLayerNorm{{{}, kGamma, kBeta}}, {});\n}}",
+                          t1(tx), t1(ty), outer, inner, in[0], eps, out[0]);
+    };
+  } else {
+    const DType tm = act->mid;
+    const k::QLeakyRelu p = act->p;
+    n.call.emit = [=](const Strings& in, const Strings& out) {
+      return params + fmt::format(
+                          "  i2x::kernels::q_layer_norm_leaky_relu_vec<{}, {}, {}>({}, {}, {}, "
+                          "i2x::kernels::QLayerNorm{{{}, kGamma, kBeta}}, "
+                          "i2x::kernels::QLeakyRelu{{{}, {}}}, {});\n}}",
+                          t1(tx), t1(tm), t1(ty), outer, inner, in[0], eps, qm(p.positive),
+                          qm(p.negative), out[0]);
+    };
+  }
   no_host(n);
 }
+
+void lower_q_layer_norm(Graph& g, Node& n) { lower_q_layer_norm_impl(g, n, nullptr); }
 
 // Relu (alpha 0) and LeakyRelu: q_leaky_relu (its SIMD variant
 // q_leaky_relu_vec, the same bits), input and output scales may differ.
@@ -321,7 +350,8 @@ void lower_q_sin(Graph& g, Node& n) {
   no_host(n);
 }
 
-// Concat: every operand rescaled to the output's scale (q_concat_part).
+// Concat: every operand rescaled to the output's scale (q_concat_part by its
+// SIMD variant q_concat_part_vec, the same bits).
 void lower_q_concat(Graph& g, Node& n) {
   const Tensor& first = input(g, n, 0);
   const int64_t rank = static_cast<int64_t>(first.shape.size());
@@ -351,11 +381,11 @@ void lower_q_concat(Graph& g, Node& n) {
     column += part;
   }
   output(g, n, 0, ty, out_shape);
-  n.call.headers = q_headers({"q_elementwise"});
+  n.call.headers = q_headers({"q_elementwise_vec"});  // q_concat_part's bits, SIMD
   n.call.emit = [=](const Strings& in, const Strings& out) {
     std::string s;
     for (size_t i = 0; i < parts.size(); ++i) {
-      s += fmt::format("i2x::kernels::q_concat_part<{}, {}>({}, {}, {}, {}, {}, {}, {});\n",
+      s += fmt::format("i2x::kernels::q_concat_part_vec<{}, {}>({}, {}, {}, {}, {}, {}, {});\n",
                        t1(parts[i].t), t1(ty), outer, parts[i].part, row, parts[i].column, in[i],
                        qm(parts[i].m), out[0]);
     }
@@ -408,6 +438,51 @@ void lower_q_dequantize(Graph& g, Node& n) {
 }
 
 }  // namespace
+
+// See ops.h. The LayerNorm's output tensor stays in the graph, read and
+// written by no node (its scale is in the fused call's multipliers).
+int fuse_q_layer_norm_activations(Graph& g) {
+  std::map<int, std::vector<size_t>> readers;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    for (int id : g.nodes[i].inputs) {
+      if (id >= 0) readers[id].push_back(i);
+    }
+  }
+  const std::set<int> outputs(g.outputs.begin(), g.outputs.end());
+  std::vector<bool> removed(g.nodes.size(), false);
+  int fused = 0;
+  for (Node& ln : g.nodes) {
+    if (ln.op != "LayerNormalization" || ln.outputs.size() != 1 || ln.outputs[0] < 0) continue;
+    const int mid = ln.outputs[0];
+    const Tensor& t = g.at(mid);
+    if ((t.dtype != DType::kInt8 && t.dtype != DType::kInt16) || outputs.count(mid) != 0) continue;
+    const auto it = readers.find(mid);
+    if (it == readers.end() || it->second.size() != 1) continue;
+    Node& act = g.nodes[it->second[0]];
+    if ((act.op != "Relu" && act.op != "LeakyRelu") || act.in_init != ln.in_init ||
+        act.inputs.size() != 1 || act.outputs.size() != 1 || act.outputs[0] < 0)
+      continue;
+    const Tensor& y = g.at(act.outputs[0]);
+    if (y.dtype != DType::kInt8 && y.dtype != DType::kInt16) continue;
+    const double alpha =
+        act.op == "LeakyRelu" ? static_cast<double>(act.attr_f("alpha", 0.01f)) : 0.0;
+    FusedActivation f;
+    f.mid = t.dtype;
+    f.mid_scale = qscale(ln, t);
+    f.p = k::q_leaky_relu_params(qscale(act, t), qscale(act, y), alpha);
+    ln.outputs[0] = act.outputs[0];
+    ln.call = KernelCall{};
+    lower_q_layer_norm_impl(g, ln, &f);
+    removed[it->second[0]] = true;
+    ++fused;
+  }
+  std::vector<Node> kept;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (!removed[i]) kept.push_back(std::move(g.nodes[i]));
+  }
+  g.nodes = std::move(kept);
+  return fused;
+}
 
 const std::map<std::string, Lowering>& fixed_point_lowerings() {
   static const std::map<std::string, Lowering> m = {

@@ -28,6 +28,25 @@ TEST(Gather, OutOfRangeIndexIsCountedAndZeroedNextToAGoodOne) {
   EXPECT_EQ(y[2], 0);
 }
 
+// inner == 1 takes the strided path: every (outer, index) slot as the
+// row-copy definition, bad indices zeroed and counted once per outer row.
+TEST(Gather, SingleElementSlotsOverManyRowsMatchTheRowCopy) {
+  constexpr int64_t kOuter = 37, kAxis = 5, kCount = 4;
+  int16_t data[kOuter * kAxis];
+  for (int64_t i = 0; i < kOuter * kAxis; ++i) data[i] = static_cast<int16_t>(i * 7 - 300);
+  const int64_t indices[kCount] = {4, -1, 5, 0};  // 5 is out of range
+  int16_t y[kOuter * kCount];
+  for (auto& v : y) v = -1;
+  EXPECT_EQ((gather<int16_t, int64_t>(kOuter, kAxis, 1, data, indices, kCount, y)), kOuter);
+  for (int64_t o = 0; o < kOuter; ++o) {
+    EXPECT_EQ(y[o * kCount + 0], data[o * kAxis + 4]);
+    EXPECT_EQ(y[o * kCount + 1], data[o * kAxis + 4]);
+    EXPECT_EQ(y[o * kCount + 2], 0);
+    EXPECT_EQ(y[o * kCount + 3], data[o * kAxis + 0]);
+  }
+  EXPECT_EQ((gather<int16_t, int64_t>(0, kAxis, 1, data, indices, kCount, y)), 0);
+}
+
 TEST(GatherElements, AlongAxis1) {
   // data [2, 3]; indices [2, 2] pick per row.
   const int data[6] = {1, 2, 3, 4, 5, 6};

@@ -134,5 +134,39 @@ TEST(QElementwiseVec, LeakyReluAndRescaleMatchTheReference) {
   check_unary<int8_t, int16_t>(11);
 }
 
+// Every part width (1 to beyond the lanes), outer 0 / 1 / many, any column.
+template <class TIn, class TOut>
+void check_concat(uint32_t seed) {
+  std::mt19937 rng(seed);
+  for (int i = 0; i < 300; ++i) {
+    const int64_t outer = i % 7 == 0 ? static_cast<int64_t>(i % 2) : 1 + rng() % 60;
+    const int64_t part = 1 + rng() % 40;
+    const int64_t column = rng() % 4;
+    const int64_t row = part + column + rng() % 3;
+    const std::vector<TIn> x = random_values<TIn>(&rng, outer * part);
+    const QuantizedMultiplier m =
+        rng() % 5 == 0 ? QuantizedMultiplier{1073741824, 1} : random_multiplier(&rng);
+    std::vector<TOut> want(static_cast<size_t>(outer * row) + 1, TOut{1});
+    std::vector<TOut> got(want.size(), TOut{2});
+    for (int64_t o = 0; o < outer; ++o) {  // the columns the part does not own: as the sentinels
+      for (int64_t c = 0; c < row; ++c) {
+        if (c < column || c >= column + part) got[o * row + c] = want[o * row + c];
+      }
+    }
+    got.back() = want.back();
+    q_concat_part(outer, part, row, column, x.data(), m, want.data());
+    q_concat_part_vec(outer, part, row, column, x.data(), m, got.data());
+    ASSERT_EQ(got, want) << "concat part, case " << i << " (outer " << outer << ", part " << part
+                         << ")";
+  }
+}
+
+TEST(QElementwiseVec, ConcatPartMatchesTheReference) {
+  check_concat<int8_t, int8_t>(12);
+  check_concat<int16_t, int16_t>(13);
+  check_concat<int16_t, int8_t>(14);
+  check_concat<int8_t, int16_t>(15);
+}
+
 }  // namespace
 }  // namespace i2x::kernels

@@ -93,6 +93,47 @@ TEST(QFixedpointLanes, PerLaneMultipliersMatch) {
   }
 }
 
+// The fused plan where it applies (x86), both multiplier forms, inputs up to
+// the promised bound; realistic multipliers on LayerNorm-sized inputs must
+// take it on x86 (else the fast path silently went away).
+TEST(QFixedpointLanes, FusedMultiplyMatchesWhereItApplies) {
+  std::mt19937 rng(16);
+  int taken = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const bool small = i % 2 == 1;
+    const int64_t x_max = int64_t{1} << (rng() % 31);
+    QuantizedMultiplier m[kQLanes];
+    for (int l = 0; l < kQLanes; ++l) {  // an index never 0 mod 7: INT32_MIN only as tested below
+      m[l] = random_multiplier(&rng, static_cast<int>(rng() % 1000) * 7 + 1 + l % 6);
+    }
+    const QLaneFusedPlan f = q_lane_fused_plan(m, 1, small, x_max);
+    if (!f.ok) continue;
+    ++taken;
+    QI32Vec x;
+    for (int l = 0; l < kQLanes; ++l) {
+      const uint32_t kind = rng() % 4;
+      const int64_t v = kind == 0 ? x_max : (kind == 1 ? -x_max : int64_t(rng()) % (x_max + 1));
+      x[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
+    }
+    const QI32Vec y = q_vec_multiply_fused(x, f);
+    for (int l = 0; l < kQLanes; ++l) {
+      const int32_t want = small ? multiply_small_by_quantized_multiplier(x[l], m[l])
+                                 : multiply_by_quantized_multiplier(x[l], m[l]);
+      ASSERT_EQ(y[l], want) << x[l] << " * {" << m[l].multiplier << ", " << m[l].shift << "}"
+                            << (small ? " small" : "");
+    }
+  }
+#if defined(__AVX512F__) || defined(__AVX2__)
+  EXPECT_GT(taken, 100);
+  for (const double r : {1e-6, 0.01, 0.7, 3.0}) {
+    EXPECT_TRUE(q_lane_fused_plan(quantize_multiplier(r), false, int64_t{1} << 22).ok) << r;
+    EXPECT_TRUE(q_lane_fused_plan(quantize_multiplier(r), true, int64_t{1} << 15).ok) << r;
+  }
+#endif
+  const QuantizedMultiplier min{std::numeric_limits<int32_t>::min(), 0};
+  EXPECT_FALSE(q_lane_fused_plan(min, false, 1).ok);  // SRDHM's saturating case
+}
+
 template <int N>
 void check_reduce_each(std::mt19937* rng) {
   QI32Vec v[N];

@@ -75,4 +75,12 @@ NumericPath numeric_path(const Graph& g, const Node& node);
 // GenerationError naming the node and the reason.
 void lower_node(Graph& g, Node& node);
 
+namespace ops {
+// Fixed point, after every node is lowered: a LayerNormalization whose only
+// reader is a Relu / LeakyRelu (same stage, integer output, not a graph
+// output) takes it into its epilogue (q_layer_norm_leaky_relu_vec, the two
+// ops' bits) and the activation node goes. Returns how many were fused.
+int fuse_q_layer_norm_activations(Graph& g);
+}  // namespace ops
+
 }  // namespace i2x::codegen

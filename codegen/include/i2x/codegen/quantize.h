@@ -35,7 +35,8 @@ struct QuantizeStats {
   int quantized_inputs = 0;
   int masks = 0;
   int dequantized_outputs = 0;
-  int bounded_products = 0;  // int32 products without a calibrated range: int16 at their bound
+  int bounded_products = 0;   // int32 products without a calibrated range: int16 at their bound
+  int fused_activations = 0;  // LayerNorm -> Relu / LeakyRelu pairs made one call
 };
 
 // Every tensor gets its storage type and scale (activations from the file,

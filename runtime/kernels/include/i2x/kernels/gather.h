@@ -24,6 +24,19 @@ template <class T, class I>
 int64_t gather(int64_t outer, int64_t axis, int64_t inner, const T* data, const I* indices,
                int64_t count, T* y) {
   int64_t bad = 0;
+  if (inner == 1) {  // one element per slot: a strided copy per index, checked once
+    for (int64_t c = 0; c < count; ++c) {
+      int64_t index = 0;
+      if (normalize_index(indices[c], axis, &index)) {
+        const T* src = data + index;
+        for (int64_t o = 0; o < outer; ++o) y[o * count + c] = src[o * axis];
+      } else {
+        bad += outer;
+        for (int64_t o = 0; o < outer; ++o) y[o * count + c] = T{};
+      }
+    }
+    return bad;
+  }
   for (int64_t o = 0; o < outer; ++o) {
     for (int64_t c = 0; c < count; ++c) {
       T* out = y + (o * count + c) * inner;

@@ -1,6 +1,7 @@
 // SIMD variants (ISA tag `vec`, q_fixedpoint_lanes.h) of the elementwise
 // integer kernels: q_add_vec, q_mul_vec (q_elementwise.h), q_leaky_relu_vec
-// (q_leaky_relu.h) and q_rescale_vec (q_requantize.h). The same arguments
+// (q_leaky_relu.h), q_rescale_vec (q_requantize.h) and q_concat_part_vec
+// (q_elementwise.h). The same arguments
 // and exactly the reference's bits (q_elementwise_vec_test.cc): each
 // multiplier is fixed per call, so it is planned once and applied kQLanes
 // lanes at a time; rows whose inner strides are 0 or 1 take the vector loop,
@@ -128,6 +129,46 @@ void q_rescale_vec(int64_t n, const TIn* x, QuantizedMultiplier m, TOut* y) {
     }
     for (; i < n; ++i) {
       y[i] = saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[i]}, m));
+    }
+  }
+}
+
+// q_concat_part, kQLanes lanes at a time: a part of at least kQLanes columns
+// row by row (q_rescale_vec into its columns); a narrower part (a Concat of
+// [.., 1] operands) on x's contiguous elements, kQLanes at a time, each lane
+// then stored to its own row and column.
+template <class TIn, class TOut>
+void q_concat_part_vec(int64_t outer, int64_t part, int64_t row, int64_t column, const TIn* x,
+                       QuantizedMultiplier m, TOut* y) {
+  if constexpr (!detail::kQVecStorable<TOut> || sizeof(TIn) > 2) {
+    q_concat_part(outer, part, row, column, x, m, y);
+  } else {
+    if (part >= kQLanes) {
+      for (int64_t o = 0; o < outer; ++o)
+        q_rescale_vec(part, x + o * part, m, y + o * row + column);
+      return;
+    }
+    if (part <= 0) return;
+    const QLanePlan plan = q_lane_plan_small(m);
+    const int64_t count = outer * part;
+    int64_t e = 0, o = 0, i = 0;  // element e of x is (o, i)
+    for (; e + kQLanes <= count; e += kQLanes) {
+      const QI32Vec v = q_vec_saturate<TOut>(q_vec_multiply(q_vec_load(x + e), plan));
+      for (int l = 0; l < kQLanes; ++l) {
+        y[o * row + column + i] = static_cast<TOut>(v[l]);
+        if (++i == part) {
+          i = 0;
+          ++o;
+        }
+      }
+    }
+    for (; e < count; ++e) {
+      y[o * row + column + i] =
+          saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[e]}, m));
+      if (++i == part) {
+        i = 0;
+        ++o;
+      }
     }
   }
 }

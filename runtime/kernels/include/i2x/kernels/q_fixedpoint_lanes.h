@@ -396,6 +396,112 @@ inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
 #endif
 }
 
+// Both roundings of q_vec_multiply in one 64-bit shift where the caller
+// bounds its inputs (|x| <= x_max) so that x 2^left never saturates and no
+// multiplier is INT32_MIN: then, with p = x * multiplier exact in 64 bits,
+//   rounding_divide_by_pot(SRDHM(x 2^l, m), e) = (p + 2^(30-l) + [e > 0]
+//   2^(30-l+e)) >> (31 - l + e)
+// (SRDHM(x 2^l, m) = floor((p + 2^(30-l)) / 2^(31-l)) for l <= 30, and
+// nested floor divisions by powers of two compose). x86 only (VPMULDQ on the
+// even and odd lanes, one 64-bit shift each: AVX-512's VPSRAVQ, AVX2's
+// logical shift of p + add + 2^62, less 2^(62 - shift), where |p| < 2^61);
+// `ok` false (q_vec_multiply_lanes instead) elsewhere or outside the bounds:
+// NEON has VQRDMULH + VRSHL, two instructions already.
+struct QLaneFusedPlan {
+  bool ok = false;
+  QI32Vec multiplier{};
+#if defined(__AVX512F__)
+  __m512i add[2], shift[2];  // even, odd lanes
+#elif defined(__AVX2__)
+  __m256i add[2], shift[2], less[2];
+#endif
+};
+
+// The plan of m[i * m_stride] (q_lane_plan, or q_lane_plan_small when
+// `small`) on lane i, for inputs |x| <= x_max.
+inline QLaneFusedPlan q_lane_fused_plan(const QuantizedMultiplier* m, int64_t m_stride, bool small,
+                                        int64_t x_max) {
+  QLaneFusedPlan f;
+#if defined(__AVX512F__) || defined(__AVX2__)
+#if defined(__AVX2__) && !defined(__AVX512F__)
+  if (x_max > (int64_t{1} << 29)) return f;  // the offset form needs |p| + add < 2^62
+#endif
+  alignas(64) int64_t add[2][kQLanes / 2], shift[2][kQLanes / 2];
+#if !defined(__AVX512F__)
+  alignas(64) int64_t less[2][kQLanes / 2];
+#endif
+  for (int i = 0; i < kQLanes; ++i) {
+    const QLanePlan p = small ? q_lane_plan_small(m[i * m_stride]) : q_lane_plan(m[i * m_stride]);
+    if (p.min_times_min || p.left > 30 || (x_max << p.left) > std::numeric_limits<int32_t>::max())
+      return f;
+    f.multiplier[i] = p.multiplier;
+    const int64_t a = (int64_t{1} << (30 - p.left)) +
+                      (p.right > 0 ? int64_t{1} << (30 - p.left + p.right) : int64_t{0});
+    const int64_t s = 31 - p.left + p.right;
+#if defined(__AVX512F__)
+    add[i % 2][i / 2] = a;
+#else
+    add[i % 2][i / 2] = a + (int64_t{1} << 62);  // p + add >= 0: a logical shift is floor
+    less[i % 2][i / 2] = int64_t{1} << (62 - s);
+#endif
+    shift[i % 2][i / 2] = s;
+  }
+  for (int h = 0; h < 2; ++h) {
+#if defined(__AVX512F__)
+    f.add[h] = _mm512_load_si512(add[h]);
+    f.shift[h] = _mm512_load_si512(shift[h]);
+#else
+    f.add[h] = _mm256_load_si256(reinterpret_cast<const __m256i*>(add[h]));
+    f.shift[h] = _mm256_load_si256(reinterpret_cast<const __m256i*>(shift[h]));
+    f.less[h] = _mm256_load_si256(reinterpret_cast<const __m256i*>(less[h]));
+#endif
+  }
+  f.ok = true;
+#else
+  static_cast<void>(m);
+  static_cast<void>(m_stride);
+  static_cast<void>(small);
+  static_cast<void>(x_max);
+#endif
+  return f;
+}
+
+// One multiplier on every lane.
+inline QLaneFusedPlan q_lane_fused_plan(QuantizedMultiplier m, bool small, int64_t x_max) {
+  return q_lane_fused_plan(&m, 0, small, x_max);
+}
+
+// The plan's multiply (f.ok must hold).
+inline QI32Vec q_vec_multiply_fused(QI32Vec x, const QLaneFusedPlan& f) {
+#if defined(__AVX512F__)
+  const __m512i vx = reinterpret_cast<__m512i>(x), vm = reinterpret_cast<__m512i>(f.multiplier);
+  const __m512i even = _mm512_maskz_srav_epi64(
+      kQAll64, _mm512_add_epi64(q_mm512_mul_epi32(vx, vm), f.add[0]), f.shift[0]);
+  const __m512i odd = _mm512_maskz_srav_epi64(
+      kQAll64,
+      _mm512_add_epi64(q_mm512_mul_epi32(q_mm512_srli_epi64(vx, 32), q_mm512_srli_epi64(vm, 32)),
+                       f.add[1]),
+      f.shift[1]);
+  return reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, even, q_mm512_slli_epi64(odd, 32)));
+#elif defined(__AVX2__)
+  const __m256i vx = reinterpret_cast<__m256i>(x), vm = reinterpret_cast<__m256i>(f.multiplier);
+  const __m256i even = _mm256_sub_epi64(
+      _mm256_srlv_epi64(_mm256_add_epi64(_mm256_mul_epi32(vx, vm), f.add[0]), f.shift[0]),
+      f.less[0]);
+  const __m256i odd = _mm256_sub_epi64(
+      _mm256_srlv_epi64(
+          _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(vx, 32), _mm256_srli_epi64(vm, 32)),
+                           f.add[1]),
+          f.shift[1]),
+      f.less[1]);
+  return reinterpret_cast<QI32Vec>(_mm256_blend_epi32(even, _mm256_slli_epi64(odd, 32), 0xAA));
+#else
+  static_cast<void>(f);
+  return x;  // unreachable: f.ok is false without x86 SIMD
+#endif
+}
+
 // saturate_symmetric<T>(x) lane-wise (T int8, int16 or int32).
 // The lane-wise minimum and maximum (one instruction on every SIMD ISA; GCC
 // keeps a vector select as compare and blend).

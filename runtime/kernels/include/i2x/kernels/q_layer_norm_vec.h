@@ -8,20 +8,26 @@
 // trick (x >>> s ^ 2^(63-s)) - 2^(63-s), NEON's VSHL by -s); the per-channel
 // gamma multipliers per lane. Rows longer than kQLayerNormVecMaxInner, a
 // reciprocal of exactly 2^31 (no int32 operand) and non-int8 / int16 types
-// take the reference.
+// take the reference. Rows go kQLayerNormVecRows at a time (their square
+// roots on 64-bit lanes together). q_layer_norm_leaky_relu_vec fuses a
+// following Relu / LeakyRelu into the epilogue with the two ops' bits.
 #pragma once
 
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <type_traits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_layer_norm.h"
+#include "i2x/kernels/q_leaky_relu.h"
 
 namespace i2x::kernels {
 
 // The longest row the vector path takes (its gamma plans live on the stack).
 inline constexpr int64_t kQLayerNormVecMaxInner = 256;
+// |z_i| <= sqrt(2n) 2^16 < 2^22 for n <= 1024 (q_layer_norm_z).
+inline constexpr int64_t kQLayerNormMaxZ = int64_t{1} << 22;
 
 namespace detail {
 
@@ -131,78 +137,249 @@ class QSquareSum {
 
 }  // namespace detail
 
-template <class TIn, class TOut>
-bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p, TOut* y) {
+// The rows a pass takes together: their integer square roots run on
+// 64-bit lanes side by side (kQLayerNormSqrtLanes rows to a vector, the
+// chains of kQLayerNormSqrtVectors vectors interleaved) and their divisions are independent (one
+// row's scalar chain was most of a 64-element row's time).
+inline constexpr int kQLayerNormSqrtLanes = kQLanes / 2;  // one native vector of uint64
+inline constexpr int kQLayerNormSqrtVectors = 4;
+inline constexpr int kQLayerNormVecRows = kQLayerNormSqrtVectors * kQLayerNormSqrtLanes;
+
+namespace detail {
+
+using QU64Rows = uint64_t __attribute__((vector_size(kQLayerNormSqrtLanes * sizeof(uint64_t))));
+
+// q_isqrt_branchless on every lane (the same selects, lane by lane), in
+// place (by reference: a 64-byte vector by value changes the ABI without
+// AVX-512). The vectors' steps alternate: independent chains side by side.
+inline void q_isqrt_lanes(QU64Rows (&value)[kQLayerNormSqrtVectors]) {
+  QU64Rows v[kQLayerNormSqrtVectors], root[kQLayerNormSqrtVectors] = {};
+  for (int h = 0; h < kQLayerNormSqrtVectors; ++h) v[h] = value[h];
+  for (int step = 31; step >= 0; --step) {
+    const uint64_t bit = uint64_t{1} << (2 * step);
+    for (int h = 0; h < kQLayerNormSqrtVectors; ++h) {
+      const QU64Rows trial = root[h] + bit;
+      const QU64Rows take = reinterpret_cast<QU64Rows>(v[h] >= trial);
+      v[h] -= trial & take;
+      root[h] = (root[h] >> 1) + (take & bit);
+    }
+  }
+  for (int h = 0; h < kQLayerNormSqrtVectors; ++h) value[h] = root[h];
+}
+
+// What a row's normalisation needs: its sum, and z = round_half_up(d inv /
+// 2^shift) (inv 0 where v is 0: z is 0; inv 2^31 only in the reference).
+struct QLayerNormRow {
+  int64_t sum = 0;
+  int64_t inv = 0;
+  int shift = 15;
+};
+
+// The scalar part of q_layer_norm_z for `rows` rows (up to
+// kQLayerNormVecRows) of n in [kQLanes, kQLayerNormVecMaxInner] elements.
+template <class TIn>
+void q_layer_norm_rows(int rows, int64_t n, const TIn* x, int64_t epsilon, QLayerNormRow* out) {
+  const int64_t chunks = n / kQLanes;
+  const bool pow2 = (n & (n - 1)) == 0;
+  const int log2n = 63 - __builtin_clzll(static_cast<uint64_t>(n));
+  uint64_t v[kQLayerNormVecRows];
+  QU64Rows scaled[kQLayerNormSqrtVectors] = {};
+  int m[kQLayerNormVecRows];
+  for (int r = 0; r < rows; ++r) {
+    const TIn* row = x + r * n;
+    QI32Vec lane_sum{};
+    QSquareSum squares_of_x;
+    for (int64_t c = 0; c < chunks; ++c) {
+      const QI32Vec e = q_vec_load(row + c * kQLanes);
+      lane_sum += e;  // |sum| <= 2^15 * 256
+      squares_of_x.add(e);
+    }
+    int64_t sum = q_vec_sum(lane_sum);
+    uint64_t sum_x2 = squares_of_x.total();
+    for (int64_t i = chunks * kQLanes; i < n; ++i) {
+      sum += row[i];
+      sum_x2 += static_cast<uint64_t>(int64_t{row[i]} * row[i]);
+    }
+    // sum(d^2) = n^2 sum(x^2) - n sum^2 exactly (both terms <= 2^54 for n <= 256).
+    const uint64_t squares = static_cast<uint64_t>(n * n) * sum_x2 -
+                             static_cast<uint64_t>(n) * static_cast<uint64_t>(sum * sum);
+    v[r] = (pow2 ? squares >> log2n : squares / static_cast<uint64_t>(n)) +
+           static_cast<uint64_t>(n * n * epsilon);
+    out[r].sum = sum;
+    const int bits = v[r] != 0 ? 64 - __builtin_clzll(v[r]) : 0;  // <= 53
+    m[r] = (62 - bits) / 2;
+    scaled[r / kQLayerNormSqrtLanes][r % kQLayerNormSqrtLanes] =
+        v[r] != 0 ? v[r] << (2 * m[r]) : uint64_t{1} << 60;  // [2^60, 2^62)
+  }
+  for (int r = rows; r < kQLayerNormVecRows; ++r) {  // unused lanes: any valid input
+    scaled[r / kQLayerNormSqrtLanes][r % kQLayerNormSqrtLanes] = uint64_t{1} << 60;
+  }
+  q_isqrt_lanes(scaled);  // the roots, [2^30, 2^31)
+  for (int r = 0; r < rows; ++r) {
+    const uint64_t root = scaled[r / kQLayerNormSqrtLanes][r % kQLayerNormSqrtLanes];
+    out[r].inv = v[r] != 0 ? static_cast<int64_t>((uint64_t{1} << 61) / root) : 0;
+    out[r].shift = v[r] != 0 ? 45 - m[r] : 15;
+  }
+}
+
+// A LayerNorm output (saturated to TMid) through the optional LeakyReLU of
+// q_layer_norm_leaky_relu_vec, in TOut's range; lanes and one element.
+struct QLayerNormAct {
+  bool on = false;
+  bool relu = false;  // negative side 0, positive multiplier >= 0: one product
+  QLanePlan positive, negative;
+  QLaneFusedPlan fused_positive, fused_negative;  // both ok: one product and shift per side
+  QLeakyRelu p;
+};
+
+template <class TMid>
+inline QLayerNormAct q_layer_norm_act(const QLeakyRelu* act) {
+  QLayerNormAct a;
+  if (act == nullptr) return a;
+  a.on = true;
+  a.relu = act->negative.multiplier == 0 && act->positive.multiplier >= 0;
+  a.positive = q_lane_plan_small(act->positive);
+  a.negative = q_lane_plan_small(act->negative);
+  a.fused_positive = q_lane_fused_plan(act->positive, true, kQMax<TMid>);
+  a.fused_negative = q_lane_fused_plan(act->negative, true, kQMax<TMid>);
+  a.p = *act;
+  return a;
+}
+
+// multiply_small(x, negative) is 0 for a zero multiplier, and the positive
+// side of a non-negative multiplier is >= 0 with 0 at x = 0: so ReLU is
+// the positive side of max(x, 0).
+template <class TMid, class TOut>
+inline QI32Vec q_layer_norm_finish(QI32Vec scaled, const QLayerNormAct& a) {
+  const QI32Vec mid = q_vec_saturate<TMid>(scaled);
+  if (!a.on) return q_vec_saturate<TOut>(mid);
+  const bool fused = a.fused_positive.ok && a.fused_negative.ok;
+  if (a.relu) {
+    const QI32Vec positive = q_vec_max(mid, QI32Vec{});
+    return q_vec_saturate<TOut>(fused ? q_vec_multiply_fused(positive, a.fused_positive)
+                                      : q_vec_multiply(positive, a.positive));
+  }
+  const QI32Vec r =
+      fused ? (mid >= 0 ? q_vec_multiply_fused(mid, a.fused_positive)
+                        : q_vec_multiply_fused(mid, a.fused_negative))
+            : (mid >= 0 ? q_vec_multiply(mid, a.positive) : q_vec_multiply(mid, a.negative));
+  return q_vec_saturate<TOut>(r);
+}
+
+template <class TMid, class TOut>
+inline TOut q_layer_norm_finish_one(int64_t scaled, const QLayerNormAct& a) {
+  const TMid mid = saturate_symmetric<TMid>(scaled);
+  if (!a.on) return static_cast<TOut>(mid);
+  return q_leaky_relu_one<TOut>(int32_t{mid}, a.p);
+}
+
+// The reference's rows (q_layer_norm into TMid, then q_leaky_relu).
+template <class TIn, class TMid, class TOut>
+bool q_layer_norm_reference_rows(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p,
+                                 const QLeakyRelu* act, TOut* y) {
+  if constexpr (std::is_same_v<TMid, TOut>) {
+    if (act == nullptr) return q_layer_norm(outer, inner, x, p, y);
+  }
+  if (inner > kQLayerNormMaxInner) return false;
+  TMid mid[kQLayerNormMaxInner];
+  for (int64_t o = 0; o < outer; ++o) {
+    q_layer_norm(1, inner, x + o * inner, p, mid);
+    if (act != nullptr) {
+      q_leaky_relu(inner, mid, *act, y + o * inner);
+    } else {
+      for (int64_t i = 0; i < inner; ++i) y[o * inner + i] = static_cast<TOut>(mid[i]);
+    }
+  }
+  return true;
+}
+
+template <class TIn, class TMid, class TOut>
+bool q_layer_norm_vec_impl(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p,
+                           const QLeakyRelu* act, TOut* y) {
   constexpr bool kVector =
-      (sizeof(TIn) <= 2) && (std::is_same_v<TOut, int8_t> || std::is_same_v<TOut, int16_t>);
+      (sizeof(TIn) <= 2) && (std::is_same_v<TMid, int8_t> || std::is_same_v<TMid, int16_t>)&&(
+                                std::is_same_v<TOut, int8_t> || std::is_same_v<TOut, int16_t>);
   if constexpr (!kVector) {
-    return q_layer_norm(outer, inner, x, p, y);
+    return q_layer_norm_reference_rows<TIn, TMid, TOut>(outer, inner, x, p, act, y);
   } else {
     if (inner > kQLayerNormVecMaxInner || inner < kQLanes) {
-      return q_layer_norm(outer, inner, x, p, y);
+      return q_layer_norm_reference_rows<TIn, TMid, TOut>(outer, inner, x, p, act, y);
     }
     const int64_t chunks = inner / kQLanes;
     QLaneVecPlan gamma[kQLayerNormVecMaxInner / kQLanes];
+    QLaneFusedPlan fused[kQLayerNormVecMaxInner / kQLanes];
     QI32Vec beta[kQLayerNormVecMaxInner / kQLanes];
+    // The fast epilogue: every gamma as one 64-bit product and shift (|z| <
+    // 2^22), and z gamma + beta within int32 (no saturating add).
+    bool fast = true;
     for (int64_t c = 0; c < chunks; ++c) {
       gamma[c] = q_lane_vec_plan(p.gamma + c * kQLanes, 1);
+      fused[c] = q_lane_fused_plan(p.gamma + c * kQLanes, 1, false, kQLayerNormMaxZ);
       beta[c] = p.beta != nullptr ? q_vec_load(p.beta + c * kQLanes) : QI32Vec{};
+      fast = fast && fused[c].ok;
     }
+    for (int64_t i = 0; fast && i < chunks * kQLanes; ++i) {
+      const int64_t b = p.beta != nullptr ? p.beta[i] : 0;
+      fast = q_lane_bound(q_lane_plan(p.gamma[i]), kQLayerNormMaxZ) + (b < 0 ? -b : b) <
+             std::numeric_limits<int32_t>::max();
+    }
+    const QLayerNormAct a = q_layer_norm_act<TMid>(act);
     const int64_t epsilon =
         p.epsilon < 0 ? 0 : (p.epsilon > kQLayerNormMaxEpsilon ? kQLayerNormMaxEpsilon : p.epsilon);
     const int64_t n = inner;
-    for (int64_t o = 0; o < outer; ++o) {
-      const TIn* row = x + o * inner;
-      TOut* out = y + o * inner;
-      QI32Vec lane_sum{};
-      detail::QSquareSum squares_of_x;
-      for (int64_t c = 0; c < chunks; ++c) {
-        const QI32Vec v = q_vec_load(row + c * kQLanes);
-        lane_sum += v;  // |sum| <= 2^15 * 256
-        squares_of_x.add(v);
-      }
-      int64_t sum = q_vec_sum(lane_sum);
-      uint64_t sum_x2 = squares_of_x.total();
-      for (int64_t i = chunks * kQLanes; i < n; ++i) {
-        sum += row[i];
-        sum_x2 += static_cast<uint64_t>(int64_t{row[i]} * row[i]);
-      }
-      // sum(d^2) = n^2 sum(x^2) - n sum^2 exactly (both terms <= 2^54 for n <= 256).
-      const uint64_t squares = static_cast<uint64_t>(n * n) * sum_x2 -
-                               static_cast<uint64_t>(n) * static_cast<uint64_t>(sum * sum);
-      const uint64_t v =
-          squares / static_cast<uint64_t>(n) + static_cast<uint64_t>(n * n * epsilon);
-      int64_t inv = 0;
-      int shift = 15;
-      if (v != 0) {
-        const int bits = 64 - __builtin_clzll(v);  // bit width of v, <= 53
-        const int m = (62 - bits) / 2;
-        const int64_t root = detail::q_isqrt_branchless(v << (2 * m));
-        inv = (int64_t{1} << 61) / root;
-        shift = 45 - m;
-      }
-      if (inv >= (int64_t{1} << 31)) {  // no int32 operand: this row as the reference
-        q_layer_norm(1, inner, row, p, out);
-        continue;
-      }
-      const QI32Vec vn = q_vec_splat(static_cast<int32_t>(n));
-      const QI32Vec vsum = q_vec_splat(static_cast<int32_t>(sum));
-      for (int64_t c = 0; c < chunks; ++c) {
-        const QI32Vec d = vn * q_vec_load(row + c * kQLanes) - vsum;  // |d| <= 2^24
-        const QI32Vec z = v != 0 ? detail::q_layer_norm_scale(d, inv, shift) : QI32Vec{};
-        const QI32Vec scaled = q_vec_add_saturated(q_vec_multiply_lanes(z, gamma[c]), beta[c]);
-        q_vec_store(out + c * kQLanes, q_vec_saturate<TOut>(scaled));
-      }
-      for (int64_t i = chunks * kQLanes; i < n; ++i) {
-        const int64_t d = n * row[i] - sum;
-        const int32_t z =
-            v != 0 ? static_cast<int32_t>((d * inv + (int64_t{1} << (shift - 1))) >> shift) : 0;
-        const int64_t scaled = multiply_by_quantized_multiplier(z, p.gamma[i]);
-        out[i] = saturate_symmetric<TOut>(scaled + (p.beta != nullptr ? p.beta[i] : int64_t{0}));
+    for (int64_t o0 = 0; o0 < outer; o0 += kQLayerNormVecRows) {
+      const int rows =
+          static_cast<int>(outer - o0 < kQLayerNormVecRows ? outer - o0 : kQLayerNormVecRows);
+      QLayerNormRow stats[kQLayerNormVecRows];
+      q_layer_norm_rows(rows, n, x + o0 * n, epsilon, stats);
+      for (int r = 0; r < rows; ++r) {
+        const TIn* row = x + (o0 + r) * n;
+        TOut* out = y + (o0 + r) * n;
+        const int64_t sum = stats[r].sum, inv = stats[r].inv;
+        const int shift = stats[r].shift;
+        if (inv >= (int64_t{1} << 31)) {  // no int32 operand: this row as the reference
+          q_layer_norm_reference_rows<TIn, TMid, TOut>(1, inner, row, p, act, out);
+          continue;
+        }
+        const QI32Vec vn = q_vec_splat(static_cast<int32_t>(n));
+        const QI32Vec vsum = q_vec_splat(static_cast<int32_t>(sum));
+        for (int64_t c = 0; c < chunks; ++c) {
+          const QI32Vec d = vn * q_vec_load(row + c * kQLanes) - vsum;  // |d| <= 2^24
+          const QI32Vec z = inv != 0 ? q_layer_norm_scale(d, inv, shift) : QI32Vec{};
+          const QI32Vec scaled =
+              fast ? q_vec_multiply_fused(z, fused[c]) + beta[c]
+                   : q_vec_add_saturated(q_vec_multiply_lanes(z, gamma[c]), beta[c]);
+          q_vec_store(out + c * kQLanes, q_layer_norm_finish<TMid, TOut>(scaled, a));
+        }
+        for (int64_t i = chunks * kQLanes; i < n; ++i) {
+          const int64_t d = n * row[i] - sum;
+          const int32_t z =
+              inv != 0 ? static_cast<int32_t>((d * inv + (int64_t{1} << (shift - 1))) >> shift) : 0;
+          const int64_t scaled = multiply_by_quantized_multiplier(z, p.gamma[i]);
+          out[i] = q_layer_norm_finish_one<TMid, TOut>(
+              scaled + (p.beta != nullptr ? p.beta[i] : int64_t{0}), a);
+        }
       }
     }
     return true;
   }
+}
+
+}  // namespace detail
+
+template <class TIn, class TOut>
+bool q_layer_norm_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p, TOut* y) {
+  return detail::q_layer_norm_vec_impl<TIn, TOut, TOut>(outer, inner, x, p, nullptr, y);
+}
+
+// LayerNorm -> (Leaky)ReLU fused, exactly q_layer_norm<TIn, TMid> followed
+// by q_leaky_relu<TMid, TOut> (TMid the LayerNorm output's storage): the
+// LayerNorm's saturation to TMid, then the activation's multiplier per side,
+// without the TMid tensor in memory.
+template <class TIn, class TMid, class TOut>
+bool q_layer_norm_leaky_relu_vec(int64_t outer, int64_t inner, const TIn* x, const QLayerNorm& p,
+                                 const QLeakyRelu& act, TOut* y) {
+  return detail::q_layer_norm_vec_impl<TIn, TMid, TOut>(outer, inner, x, p, &act, y);
 }
 
 }  // namespace i2x::kernels
