@@ -133,7 +133,11 @@ void lower_q_matmul(Graph& g, Node& n) {
       k::quantize_multiplier(static_cast<double>(n.attr_f("activation_alpha", 0.01f)));
   output(g, n, 0, tc, out_shape);
   const DType ta = a.dtype;
-  {
+  if (const int done = g.find(w.name + "/packed16c4");
+      done >= 0 && g.at(done).is_constant() && g.at(done).quant.scale == w.quant.scale &&
+      g.at(done).shape == Shape{k::q_gemm_packed_size(kk, cols)}) {
+    n.inputs[1] = done;  // a weight two MatMuls share is packed (and emitted) once
+  } else {
     Tensor packed;
     packed.name = w.name + "/packed16c4";
     packed.dtype = DType::kInt8;

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 
 #include "i2x/kernels/q_elementwise.h"
 #include "i2x/kernels/q_fixedpoint_lanes.h"
@@ -63,6 +64,37 @@ void q_broadcast2_vec(const BroadcastShape& s, const A* a, const B* b, R* y, con
   });
 }
 
+// q_add_one's steps as fused multiplies (q_lane_fused_plan) where the
+// operand ranges prove them exact: a 2^L never saturates (so
+// M_a(saturating_left_shift(a, L)) is the plan with left L + left(M_a)),
+// |M_a(.)| + |M_b(.)| stays within int32 (the saturating add is a plain
+// one), and M_out's plan holds for that sum. `terms` false: the plain steps.
+struct QAddFused {
+  bool terms = false;
+  QLaneFusedPlan a, b, out;
+};
+
+inline QLanePlan q_add_term_plan(int32_t pre, QuantizedMultiplier m) {
+  return q_lane_plan_shifts(pre + (m.shift > 0 ? m.shift : 0), m.multiplier,
+                            m.shift > 0 ? 0 : -m.shift);
+}
+
+template <class TA, class TB>
+QAddFused q_add_fused_plans(const QAdd& p) {
+  QAddFused f;
+  if (p.left_shift < 0 || p.left_shift > 30) return f;
+  const int64_t a_max = int64_t{std::numeric_limits<TA>::max()} + 1;
+  const int64_t b_max = int64_t{std::numeric_limits<TB>::max()} + 1;
+  const QLanePlan pa = q_add_term_plan(p.left_shift, p.a), pb = q_add_term_plan(p.left_shift, p.b);
+  const int64_t sum_max = q_lane_bound(pa, a_max) + q_lane_bound(pb, b_max);
+  if (sum_max > std::numeric_limits<int32_t>::max()) return f;
+  f.a = q_lane_fused_plan(pa, a_max);
+  f.b = q_lane_fused_plan(pb, b_max);
+  f.out = q_lane_fused_plan(p.out, false, sum_max);
+  f.terms = f.a.ok && f.b.ok;
+  return f;
+}
+
 }  // namespace detail
 
 // q_add, kQLanes lanes at a time.
@@ -73,7 +105,15 @@ void q_add_vec(const BroadcastShape& s, const TA* a, const TB* b, const QAdd& p,
   } else {
     const QLanePlan shift = q_lane_plan_shifts(p.left_shift, 0, 0);
     const QLanePlan pa = q_lane_plan(p.a), pb = q_lane_plan(p.b), po = q_lane_plan(p.out);
+    // The fast form (detail::q_add_fused_plans): each operand's left shift
+    // and multiplier one 64-bit product and shift, the sum without saturation.
+    const detail::QAddFused fast = detail::q_add_fused_plans<TA, TB>(p);
     auto vf = [&](QI32Vec x, QI32Vec z) {
+      if (fast.terms) {
+        const QI32Vec sum = q_vec_multiply_fused(x, fast.a) + q_vec_multiply_fused(z, fast.b);
+        return q_vec_saturate<TY>(fast.out.ok ? q_vec_multiply_fused(sum, fast.out)
+                                              : q_vec_multiply(sum, po));
+      }
       const QI32Vec sa = q_vec_multiply(q_vec_left_shift(x, shift), pa);
       const QI32Vec sb = q_vec_multiply(q_vec_left_shift(z, shift), pb);
       return q_vec_saturate<TY>(q_vec_multiply(q_vec_add_saturated(sa, sb), po));
@@ -90,7 +130,15 @@ void q_mul_vec(const BroadcastShape& s, const TA* a, const TB* b, const QMul& p,
     q_mul(s, a, b, p, y);
   } else {
     const QLanePlan po = q_lane_plan(p.out);
-    auto vf = [&](QI32Vec x, QI32Vec z) { return q_vec_saturate<TY>(q_vec_multiply(x * z, po)); };
+    // |a b| <= (max(TA) + 1) (max(TB) + 1): one 64-bit product and shift where that proves it.
+    const QLaneFusedPlan fast =
+        q_lane_fused_plan(p.out, false,
+                          (int64_t{std::numeric_limits<TA>::max()} + 1) *
+                              (int64_t{std::numeric_limits<TB>::max()} + 1));
+    auto vf = [&](QI32Vec x, QI32Vec z) {
+      return q_vec_saturate<TY>(fast.ok ? q_vec_multiply_fused(x * z, fast)
+                                        : q_vec_multiply(x * z, po));
+    };
     auto f = [&p](TA x, TB z) {
       return saturate_symmetric<TY>(
           multiply_by_quantized_multiplier(int32_t{x} * int32_t{z}, p.out));

@@ -417,10 +417,9 @@ struct QLaneFusedPlan {
 #endif
 };
 
-// The plan of m[i * m_stride] (q_lane_plan, or q_lane_plan_small when
-// `small`) on lane i, for inputs |x| <= x_max.
-inline QLaneFusedPlan q_lane_fused_plan(const QuantizedMultiplier* m, int64_t m_stride, bool small,
-                                        int64_t x_max) {
+// The fused form of the plan plan_of(i) on lane i, for inputs |x| <= x_max.
+template <class PlanOf>
+inline QLaneFusedPlan q_lane_fused_plan_of(const PlanOf& plan_of, int64_t x_max) {
   QLaneFusedPlan f;
 #if defined(__AVX512F__) || defined(__AVX2__)
 #if defined(__AVX2__) && !defined(__AVX512F__)
@@ -431,7 +430,7 @@ inline QLaneFusedPlan q_lane_fused_plan(const QuantizedMultiplier* m, int64_t m_
   alignas(64) int64_t less[2][kQLanes / 2];
 #endif
   for (int i = 0; i < kQLanes; ++i) {
-    const QLanePlan p = small ? q_lane_plan_small(m[i * m_stride]) : q_lane_plan(m[i * m_stride]);
+    const QLanePlan p = plan_of(i);
     if (p.min_times_min || p.left > 30 || (x_max << p.left) > std::numeric_limits<int32_t>::max())
       return f;
     f.multiplier[i] = p.multiplier;
@@ -458,17 +457,32 @@ inline QLaneFusedPlan q_lane_fused_plan(const QuantizedMultiplier* m, int64_t m_
   }
   f.ok = true;
 #else
-  static_cast<void>(m);
-  static_cast<void>(m_stride);
-  static_cast<void>(small);
+  static_cast<void>(plan_of);
   static_cast<void>(x_max);
 #endif
   return f;
 }
 
+// The plan of m[i * m_stride] (q_lane_plan, or q_lane_plan_small when
+// `small`) on lane i, for inputs |x| <= x_max.
+inline QLaneFusedPlan q_lane_fused_plan(const QuantizedMultiplier* m, int64_t m_stride, bool small,
+                                        int64_t x_max) {
+  return q_lane_fused_plan_of(
+      [&](int i) {
+        return small ? q_lane_plan_small(m[i * m_stride]) : q_lane_plan(m[i * m_stride]);
+      },
+      x_max);
+}
+
 // One multiplier on every lane.
 inline QLaneFusedPlan q_lane_fused_plan(QuantizedMultiplier m, bool small, int64_t x_max) {
   return q_lane_fused_plan(&m, 0, small, x_max);
+}
+
+// One plan on every lane (e.g. a multiplier after a left shift the caller
+// proves exact: q_lane_plan_shifts(pre + left, multiplier, right)).
+inline QLaneFusedPlan q_lane_fused_plan(const QLanePlan& p, int64_t x_max) {
+  return q_lane_fused_plan_of([&](int) { return p; }, x_max);
 }
 
 // The plan's multiply (f.ok must hold).

@@ -163,10 +163,23 @@ inline void q_gemm_prepare_columns(int64_t j0, int64_t cols, int64_t k, const in
       const int64_t b = p->bias[jj] < 0 ? -int64_t{p->bias[jj]} : p->bias[jj];
       max_bias = b > max_bias ? b : max_bias;
     }
-    if (correction) {
-      uint32_t s = 0;  // mod 2^32, as the kernel's sums wrap
-      for (int64_t q = 0; q < k; ++q) s += static_cast<uint32_t>(q_gemm_packed_at(packed, k, q, j));
-      p->correction[jj] = static_cast<int32_t>(s * 128u);
+  }
+  if (correction) {  // 128 * the column sums, mod 2^32 as the kernel's sums wrap
+    // B's bytes in their packed order (the zero padding adds nothing): one
+    // pass over the chunk's blocks, 4 k of 16 columns at a time.
+    const int64_t groups = q_gemm_packed_groups(k);
+    for (int64_t jb = 0; jb * 16 < cols; ++jb) {
+      const int8_t* block = packed + ((j0 / 16) + jb) * groups * 64;
+      uint32_t s[16] = {};
+      for (int64_t g = 0; g < groups; ++g) {
+        for (int64_t c = 0; c < 16; ++c) {
+          const int8_t* q = block + g * 64 + c * 4;
+          s[c] += static_cast<uint32_t>(int32_t{q[0]} + q[1] + q[2] + q[3]);
+        }
+      }
+      for (int64_t c = 0; c < 16 && jb * 16 + c < cols; ++c) {
+        p->correction[jb * 16 + c] = static_cast<int32_t>(s[c] * 128u);
+      }
     }
   }
   p->bias_exact = !p->bias_per_row && sum_bound + max_bias < INT32_MAX;

@@ -19,6 +19,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 #include "i2x/kernels/q_gemm_packed.h"
 #include "i2x/kernels/qs8_qc8w_gemm_2x16c4_avx2.h"
@@ -139,6 +140,102 @@ inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j
   }
 }
 
+// The fast epilogue of one block of 16 columns, where the chunk allows it
+// (fast_epilogue_ok): the bias with VPDPBUSD's correction folded in (bias -
+// 128 colsum, wrapping: exact, since sum + bias cannot overflow), and both
+// roundings of every column as one 64-bit product, addend and shift
+// (QGemmColumns::fused_add); where every right shift e >= 1 (kHigh), the
+// shift 31 + e is 32 + (e - 1): the high 32 bits of the sum, then a 32-bit
+// arithmetic shift by e - 1 (nested floors compose; one instruction fewer
+// than two 64-bit shifts). No saturating left shift, no INT32_MIN
+// multiplier; the upper clamp is the narrowing store's own saturation
+// (VPMOVSDB / VPMOVSDW saturate at kQMax<TC>), the lower one a VPMAXSD.
+struct FastEpilogue16 {
+  __m512i bias, multiplier_even, multiplier_odd, add_even, add_odd, shift_even, shift_odd;
+  __m512i shift_high;  // e - 1 per column (kHigh)
+};
+
+// Every column's right shift is at least 1 (the kHigh form applies).
+inline bool fast_epilogue_high(const QGemmColumns& p, int64_t cols) {
+  for (int64_t jj = 0; jj < cols; ++jj) {
+    if (p.right[jj] < 1) return false;
+  }
+  return true;
+}
+
+inline bool fast_epilogue_ok(const QGemmColumns& p, const QGemmEpilogue& e) {
+  return p.bias_exact && !p.any_left && !p.any_min_multiplier &&
+         (e.activation == Activation::kNone || e.activation == Activation::kRelu);
+}
+
+inline void make_fast_epilogue(const QGemmColumns& p, int blocks, bool correction,
+                               FastEpilogue16* f) {
+  for (int jb = 0; jb < blocks; ++jb) {
+    const __m512i bias = _mm512_load_si512(p.bias + jb * 16);
+    f[jb].bias =
+        correction ? _mm512_sub_epi32(bias, _mm512_load_si512(p.correction + jb * 16)) : bias;
+    f[jb].multiplier_even = _mm512_load_si512(p.multiplier + jb * 16);
+    f[jb].multiplier_odd = _mm512_srli_epi64(f[jb].multiplier_even, 32);
+    f[jb].add_even = _mm512_load_si512(p.fused_add[0] + jb * 8);
+    f[jb].add_odd = _mm512_load_si512(p.fused_add[1] + jb * 8);
+    f[jb].shift_even = _mm512_load_si512(p.fused_shift[0] + jb * 8);
+    f[jb].shift_odd = _mm512_load_si512(p.fused_shift[1] + jb * 8);
+    f[jb].shift_high = _mm512_max_epi32(
+        _mm512_sub_epi32(_mm512_load_si512(p.right + jb * 16), _mm512_set1_epi32(1)),
+        _mm512_setzero_si512());  // (columns past n: 0, never stored)
+  }
+}
+
+// The epilogue of 16 sums (VPDPBUSD's offset not yet taken off) into c, masked.
+template <bool kHigh, class TC>
+inline void store_fast16(__m512i acc, const FastEpilogue16& f, bool relu, TC* c, __mmask16 mask) {
+  const __m512i y = _mm512_add_epi32(acc, f.bias);
+  const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(y, f.multiplier_even), f.add_even);
+  const __m512i odd =
+      _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(y, 32), f.multiplier_odd), f.add_odd);
+  __m512i r;
+  if constexpr (kHigh) {
+    r = _mm512_srav_epi32(_mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 32), odd),
+                          f.shift_high);
+  } else {
+    r = _mm512_mask_blend_epi32(0xAAAA, _mm512_srav_epi64(even, f.shift_even),
+                                _mm512_slli_epi64(_mm512_srav_epi64(odd, f.shift_odd), 32));
+  }
+  r = _mm512_max_epi32(r, relu ? _mm512_setzero_si512() : _mm512_set1_epi32(-kQMax<TC>));
+  if constexpr (sizeof(TC) == 1) {
+    _mm512_mask_cvtsepi32_storeu_epi8(c, mask, r);
+  } else {
+    _mm512_mask_cvtsepi32_storeu_epi16(c, mask, r);
+  }
+}
+
+inline __mmask16 block_mask(int64_t cols, int jb) {
+  const int64_t left = cols - jb * 16;
+  return left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
+}
+
+// The tiles of MR rows of one chunk through the fast epilogue: tile(i0,
+// rows, acc) leaves each row's exact (or VPDPBUSD-offset) sums in acc.
+template <int MR, int blocks, bool kHigh, class TA, class TC, class Tile>
+inline void fast_chunk(int64_t m, const TA* a, int64_t lda, const FastEpilogue16* f, bool relu,
+                       int64_t cols, TC* c, int64_t ldc, Tile tile) {
+  for (int64_t i0 = 0; i0 < m; i0 += MR) {
+    const TA* rows[MR];
+    for (int r = 0; r < MR; ++r) rows[r] = a + (i0 + r < m ? i0 + r : m - 1) * lda;
+    __m512i acc[MR][4];
+    tile(rows, acc);
+#pragma GCC unroll 4
+    for (int r = 0; r < MR; ++r) {
+      if (i0 + r >= m) break;
+#pragma GCC unroll 4
+      for (int jb = 0; jb < blocks; ++jb) {
+        store_fast16<kHigh, TC>(acc[r][jb], f[jb], relu, c + (i0 + r) * ldc + jb * 16,
+                                block_mask(cols, jb));
+      }
+    }
+  }
+}
+
 }  // namespace x86
 
 // acc += VPDPBUSD(u, s) / VPDPWSSD(a, b) in place. Inline assembly: GCC 12's
@@ -168,14 +265,16 @@ inline void qs8_vnni_group(__m512i (&acc)[4][4], const int32_t (&words)[4], cons
   }
 }
 
-// 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 of B.
+// 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 of B;
+// the sums of (a + 128) . B left in acc.
 template <int blocks>
-void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* rows,
-                                             const int8_t* packed, int32_t* sums,
-                                             const int32_t* correction) {
+__attribute__((noinline)) void qs8_qc8w_gemm_4x64c4_avx512vnni_tile(int64_t k,
+                                                                    const int8_t* const* rows,
+                                                                    const int8_t* packed,
+                                                                    __m512i (&out)[4][4]) {
   constexpr int MR = 4;
   const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
-  __m512i acc[MR][4];
+  __m512i acc[MR][4];  // local: registers (a caller's array could alias B's loads)
 #pragma GCC unroll 4
   for (int r = 0; r < MR; ++r) {
 #pragma GCC unroll 4
@@ -204,6 +303,21 @@ void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* row
     qs8_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
   }
 #pragma GCC unroll 4
+  for (int r = 0; r < MR; ++r) {
+#pragma GCC unroll 4
+    for (int jb = 0; jb < 4; ++jb) out[r][jb] = acc[r][jb];
+  }
+}
+
+// The tile's sums, the correction taken off, into sums[r * kQGemmChunk + jj].
+template <int blocks>
+void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* rows,
+                                             const int8_t* packed, int32_t* sums,
+                                             const int32_t* correction) {
+  constexpr int MR = 4;
+  __m512i acc[MR][4];
+  qs8_qc8w_gemm_4x64c4_avx512vnni_tile<blocks>(k, rows, packed, acc);
+#pragma GCC unroll 4
   for (int jb = 0; jb < blocks; ++jb) {
     const __m512i corr = _mm512_load_si512(correction + jb * 16);
 #pragma GCC unroll 4
@@ -213,10 +327,65 @@ void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* row
   }
 }
 
+// The chunk of columns [j0, j0 + cols) through the fast epilogue, or false
+// (nothing written) where the chunk does not allow it.
+template <class TC>
+bool qs8_qc8w_gemm_4x64c4_avx512vnni_fast(int64_t m, int64_t j0, int64_t cols, int64_t k,
+                                          const int8_t* a, int64_t lda, const int8_t* packed, TC* c,
+                                          int64_t ldc, const QGemmEpilogue& e,
+                                          QGemmColumns* columns) {
+  q_gemm_prepare_columns(j0, cols, k, packed, true, k * 128 * (int64_t{kQMax<int8_t>} + 1), e,
+                         columns);
+  if (!x86::fast_epilogue_ok(*columns, e)) return false;
+  const int blocks = static_cast<int>((cols + 15) / 16);
+  x86::FastEpilogue16 f[4];
+  x86::make_fast_epilogue(*columns, blocks, true, f);
+  const bool relu = e.activation == Activation::kRelu;
+  const int8_t* block = packed + j0 / 16 * q_gemm_packed_groups(k) * 64;
+  const bool high = x86::fast_epilogue_high(*columns, cols);
+  auto run = [&](auto nb) {
+    constexpr int NB = decltype(nb)::value;
+    auto tile = [&](const int8_t* const* rows, __m512i(&acc)[4][4]) {
+      qs8_qc8w_gemm_4x64c4_avx512vnni_tile<NB>(k, rows, block, acc);
+    };
+    if (high) {
+      x86::fast_chunk<4, NB, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+    } else {
+      x86::fast_chunk<4, NB, false>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+    }
+  };
+  switch (blocks) {
+    case 1:
+      run(std::integral_constant<int, 1>{});
+      break;
+    case 2:
+      run(std::integral_constant<int, 2>{});
+      break;
+    case 3:
+      run(std::integral_constant<int, 3>{});
+      break;
+    default:
+      run(std::integral_constant<int, 4>{});
+      break;
+  }
+  return true;
+}
+
 template <class TC>
 void qs8_qc8w_gemm_4x64c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int8_t* a, int64_t lda,
                                      const int8_t* packed, TC* c, int64_t ldc,
                                      const QGemmEpilogue& e) {
+  // Chunk by chunk the fast epilogue where it applies (every chunk of the
+  // model's GEMMs), else the general walk for the whole call.
+  QGemmColumns columns;
+  int64_t j0 = 0;
+  for (; j0 < n; j0 += 64) {
+    const int64_t cols = n - j0 < 64 ? n - j0 : 64;
+    if (!qs8_qc8w_gemm_4x64c4_avx512vnni_fast<TC>(m, j0, cols, k, a, lda, packed, c, ldc, e,
+                                                  &columns))
+      break;
+  }
+  if (j0 >= n) return;
   q_gemm_packed_walk<4, 4>(
       m, n, k, a, lda, packed, c, ldc, e, true,
       [](int blocks, int64_t kk, const int8_t* const* rows, const int8_t* block, int32_t* sums,
@@ -258,9 +427,12 @@ inline void qs16_vnni_group(__m512i (&acc)[4][4], const int64_t (&words)[4], con
 
 // 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
 // (column, k pair) as VPDPWSSD leaves them, 16 in all.
+// The column sums land in sums[r][jb] (jb < blocks).
 template <int blocks>
-void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* rows,
-                                              const int8_t* packed, int32_t* sums) {
+__attribute__((noinline)) void qs16_qc8w_gemm_4x32c4_avx512vnni_tile(int64_t k,
+                                                                     const int16_t* const* rows,
+                                                                     const int8_t* packed,
+                                                                     __m512i (&sums)[4][4]) {
   constexpr int MR = 4;
   const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
   __m512i acc[MR][4];
@@ -294,21 +466,75 @@ void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* r
   // Lanes (c, k0 k1), (c, k2 k3) of columns 0-7 and 8-15 -> 16 column sums.
   const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
   const __m512i odd = _mm512_set_epi32(31, 29, 27, 25, 23, 21, 19, 17, 15, 13, 11, 9, 7, 5, 3, 1);
+#pragma GCC unroll 2
   for (int jb = 0; jb < blocks; ++jb) {
+#pragma GCC unroll 4
     for (int r = 0; r < MR; ++r) {
       const __m512i lo = acc[r][2 * jb];
       const __m512i hi = acc[r][2 * jb + 1];
-      _mm512_store_si512(sums + r * kQGemmChunk + jb * 16,
-                         _mm512_add_epi32(_mm512_permutex2var_epi32(lo, even, hi),
-                                          _mm512_permutex2var_epi32(lo, odd, hi)));
+      sums[r][jb] = _mm512_add_epi32(_mm512_permutex2var_epi32(lo, even, hi),
+                                     _mm512_permutex2var_epi32(lo, odd, hi));
     }
   }
+}
+
+template <int blocks>
+void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* rows,
+                                              const int8_t* packed, int32_t* sums) {
+  __m512i v[4][4];
+  qs16_qc8w_gemm_4x32c4_avx512vnni_tile<blocks>(k, rows, packed, v);
+  for (int jb = 0; jb < blocks; ++jb) {
+    for (int r = 0; r < 4; ++r) _mm512_store_si512(sums + r * kQGemmChunk + jb * 16, v[r][jb]);
+  }
+}
+
+// As qs8_qc8w_gemm_4x64c4_avx512vnni_fast, 32 columns to a chunk.
+template <class TC>
+bool qs16_qc8w_gemm_4x32c4_avx512vnni_fast(int64_t m, int64_t j0, int64_t cols, int64_t k,
+                                           const int16_t* a, int64_t lda, const int8_t* packed,
+                                           TC* c, int64_t ldc, const QGemmEpilogue& e,
+                                           QGemmColumns* columns) {
+  q_gemm_prepare_columns(j0, cols, k, packed, false, k * 128 * (int64_t{kQMax<int16_t>} + 1), e,
+                         columns);
+  if (!x86::fast_epilogue_ok(*columns, e)) return false;
+  const int blocks = static_cast<int>((cols + 15) / 16);
+  x86::FastEpilogue16 f[2];
+  x86::make_fast_epilogue(*columns, blocks, false, f);
+  const bool relu = e.activation == Activation::kRelu;
+  const int8_t* block = packed + j0 / 16 * q_gemm_packed_groups(k) * 64;
+  const bool high = x86::fast_epilogue_high(*columns, cols);
+  auto run = [&](auto nb) {
+    constexpr int NB = decltype(nb)::value;
+    auto tile = [&](const int16_t* const* rows, __m512i(&acc)[4][4]) {
+      qs16_qc8w_gemm_4x32c4_avx512vnni_tile<NB>(k, rows, block, acc);
+    };
+    if (high) {
+      x86::fast_chunk<4, NB, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+    } else {
+      x86::fast_chunk<4, NB, false>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+    }
+  };
+  if (blocks == 1) {
+    run(std::integral_constant<int, 1>{});
+  } else {
+    run(std::integral_constant<int, 2>{});
+  }
+  return true;
 }
 
 template <class TC>
 void qs16_qc8w_gemm_4x32c4_avx512vnni(int64_t m, int64_t n, int64_t k, const int16_t* a,
                                       int64_t lda, const int8_t* packed, TC* c, int64_t ldc,
                                       const QGemmEpilogue& e) {
+  QGemmColumns columns;
+  int64_t j0 = 0;
+  for (; j0 < n; j0 += 32) {
+    const int64_t cols = n - j0 < 32 ? n - j0 : 32;
+    if (!qs16_qc8w_gemm_4x32c4_avx512vnni_fast<TC>(m, j0, cols, k, a, lda, packed, c, ldc, e,
+                                                   &columns))
+      break;
+  }
+  if (j0 >= n) return;
   q_gemm_packed_walk<4, 2>(
       m, n, k, a, lda, packed, c, ldc, e, false,
       [](int blocks, int64_t kk, const int16_t* const* rows, const int8_t* block, int32_t* sums,
