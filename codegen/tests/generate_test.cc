@@ -243,6 +243,20 @@ import.quant_params = params;
 EXPECT_EQ(error_of(kRealOnnx, kRealCard, import).find("do not match"), std::string::npos);
 }  // namespace i2x::codegen
 
+// The fixed-point path takes every LayerNorm -> Relu pair of the committed
+// model into one call (the kernel test proves the fused call's bits, the
+// fixed golden test the model's), and leaves no Relu node behind.
+TEST(Generate, FixedPointFusesEveryLayerNormRelu) {
+  ImportOptions import;
+  import.quant_params = std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/quant_params.json";
+  EmitOptions emit;
+  emit.blob_path = "/dev/null";
+  const Generated m = generate(kRealOnnx, kRealCard, PassOptions{}, emit, import);
+  EXPECT_EQ(m.quant.fused_activations, 10);
+  for (const Node& n : m.graph.nodes) EXPECT_NE(n.op, "Relu") << n.name;
+  EXPECT_NE(m.code.source.find("q_layer_norm_leaky_relu_vec<"), std::string::npos);
+}
+
 TEST(Generate, ResizesTheAgentDimension) {
   ImportOptions import;
   import.dims["N_max"] = 64;
