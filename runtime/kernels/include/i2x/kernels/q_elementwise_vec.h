@@ -202,8 +202,8 @@ void q_concat_part_vec(int64_t outer, int64_t part, int64_t row, int64_t column,
     // The bulk's end computed once (as q_leaky_relu_vec: with `e + kQLanes <= count` GCC 12
     // warns, -Werror, that the int16 -> int16 tail loop overflows e at a size with no tail).
     const int64_t bulk = count - count % kQLanes;
-    int64_t e = 0, o = 0, i = 0;  // element e of x is (o, i)
-    for (; e < bulk; e += kQLanes) {
+    int64_t o = 0, i = 0;  // the next element of x is (o, i)
+    for (int64_t e = 0; e < bulk; e += kQLanes) {
       const QI32Vec v = q_vec_saturate<TOut>(q_vec_multiply(q_vec_load(x + e), plan));
       for (int l = 0; l < kQLanes; ++l) {
         y[o * row + column + i] = static_cast<TOut>(v[l]);
@@ -213,9 +213,9 @@ void q_concat_part_vec(int64_t outer, int64_t part, int64_t row, int64_t column,
         }
       }
     }
-    for (; e < count; ++e) {
+    for (int64_t t = bulk; t < count; ++t) {
       y[o * row + column + i] =
-          saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[e]}, m));
+          saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[t]}, m));
       if (++i == part) {
         i = 0;
         ++o;
