@@ -290,8 +290,9 @@ bool Service::setup_model(const CommonOptions& o, runtime::RsuCycleConfig* confi
   log_event("model",
             card.name + " (" + (numeric == runtime::NumericPath::kFixed ? "fixed point" : "float") +
                 "): " + std::to_string(ms.segments) + " lane segments (" +
-                std::to_string(ms.segments_cut) + " cut), " + std::to_string(ms.heads) +
-                " signal heads (" + std::to_string(ms.heads_cut) + " cut), generated for N_max " +
+                std::to_string(ms.segments_cut) + " cut, " + std::to_string(ms.relations_missing) +
+                " relations to missing lanes), " + std::to_string(ms.heads) + " signal heads (" +
+                std::to_string(ms.heads_cut) + " cut), generated for N_max " +
                 join_sizes(model.predictor->sizes()) + arena);
   *predictor = model.predictor;
   return true;

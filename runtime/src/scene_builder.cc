@@ -16,6 +16,9 @@ using nlohmann::json;
 constexpr int kNumMoves = 5;
 constexpr int kNumAgentTypes = 6;
 constexpr int kEdge = 6;
+// Lane-graph topology slots (PREPROCESSING.md map stage 4): predecessor,
+// successor, left neighbour, right neighbour.
+constexpr int kTopologySlots = 4;
 
 // The polar edge of PREPROCESSING.md, float32 throughout.
 struct Geo {
@@ -53,6 +56,7 @@ struct TopK {
     count = 0;
   }
   void offer(float dist, int index) {
+    if (k == 0) return;  // every lane-graph slot may be a topology slot
     if (count == k && !(dist < d[static_cast<size_t>(count - 1)])) return;
     int p = count == k ? count - 1 : count;
     while (p > 0 && d[static_cast<size_t>(p - 1)] > dist) {
@@ -261,6 +265,12 @@ bool load_model_card(const std::string& path, ModelCard* card, std::string* erro
       return false;
     }
   }
+  // Optional: cards before issue 16 have no topology slots.
+  if (s.contains("lane_topology_slots") &&
+      !get_int(s, "lane_topology_slots", &z.lane_topology_slots, error)) {
+    *error = path + ": " + *error;
+    return false;
+  }
   const json& k = j["constants"];
   SceneConstants& q = c.constants;
   const std::pair<const char*, double*> constants[] = {
@@ -296,6 +306,13 @@ bool load_model_card(const std::string& path, ModelCard* card, std::string* erro
       z.k_lanes > 64 || z.k_lane_lane < 1 || z.k_lane_lane > 64 || z.l_max < 0 ||
       z.lanes_count < 1) {
     *error = path + ": a size is out of range (neighbour counts 1..64)";
+    return false;
+  }
+  if ((z.lane_topology_slots != 0 && z.lane_topology_slots != kTopologySlots) ||
+      z.lane_topology_slots > z.k_lane_lane) {
+    *error = path + ": sizes.lane_topology_slots " + std::to_string(z.lane_topology_slots) +
+             " is neither 0 nor 4 (predecessor, successor, left, right) within k_lane_lane " +
+             std::to_string(z.k_lane_lane);
     return false;
   }
   *card = std::move(c);
@@ -385,6 +402,16 @@ bool parse_map(const json& doc, const std::string& path, SceneMap* map, std::str
         if (p.is_string()) lane.predecessors.push_back(p.get<std::string>());
       }
     }
+    if (entry.contains("successors") && entry["successors"].is_array()) {
+      for (const auto& p : entry["successors"]) {
+        if (p.is_string()) lane.successors.push_back(p.get<std::string>());
+      }
+    }
+    // null (or not a string) = no neighbour.
+    for (const auto& [key, out] : {std::pair{"l_neighbor_id", &lane.l_neighbor_id},
+                                   std::pair{"r_neighbor_id", &lane.r_neighbor_id}}) {
+      if (entry.contains(key) && entry[key].is_string()) *out = entry[key].get<std::string>();
+    }
     if (entry.contains("signal_group") && entry["signal_group"].is_number_integer()) {
       lane.signal_group = entry["signal_group"].get<int>();
     }
@@ -442,6 +469,88 @@ bool parse_map(const json& doc, const std::string& path, SceneMap* map, std::str
   }
   *map = std::move(m);
   return true;
+}
+
+// Where each segment came from, for the lane topology: every piece of every
+// lane in id order (the cut before the keep), and the kept row of each.
+struct PieceIndex {
+  std::vector<int> lane_first;    // per map lane: index of its first piece
+  std::vector<int> lane_count;    // per map lane: its pieces before the keep
+  std::vector<int> row_of_piece;  // per piece: kept row, -1 when cut
+};
+
+// A lane's kept rows, ascending (pieces of one lane are contiguous rows).
+std::span<const int> kept_rows(const PieceIndex& x, size_t lane, std::vector<int>* scratch) {
+  scratch->clear();
+  const auto first = static_cast<size_t>(x.lane_first[lane]);
+  for (size_t p = first; p < first + static_cast<size_t>(x.lane_count[lane]); ++p) {
+    if (x.row_of_piece[p] >= 0) scratch->push_back(x.row_of_piece[p]);
+  }
+  return *scratch;
+}
+
+// preprocess.lane_topology for kept row `row`, piece `piece` of lane `lane`:
+// the rows of its predecessor, successor, left and right neighbour, -1 when
+// absent. Within a lane the previous and next kept piece; across lanes (only
+// from a lane's first / last piece) the last / first kept piece of the first
+// (byte-wise id) predecessor / successor lane that has one; a neighbour lane's
+// kept piece nearest by float32 centre distance (ties: lower row). A relation
+// to the row itself, to a cut piece or to an id the map lacks is absent.
+std::array<int, kTopologySlots> topology_of(const SceneMap& map, const PieceIndex& x, size_t lane,
+                                            int piece, int row,
+                                            const std::vector<float>& seg_center) {
+  std::vector<int> rows;
+  const auto first_kept = [&](std::vector<std::string> ids, bool last) {
+    std::sort(ids.begin(), ids.end());
+    for (const std::string& id : ids) {
+      const MapLane* other = map.find(id);
+      if (other == nullptr) continue;
+      const auto kept = kept_rows(x, static_cast<size_t>(other - map.lanes.data()), &rows);
+      if (!kept.empty()) return last ? kept.back() : kept.front();
+    }
+    return -1;
+  };
+  const auto nearest = [&](const std::optional<std::string>& id) {
+    const MapLane* other = id ? map.find(*id) : nullptr;
+    if (other == nullptr) return -1;
+    const auto ru = static_cast<size_t>(row);
+    int best = -1;
+    float best_d = 0.0f;
+    for (int j : kept_rows(x, static_cast<size_t>(other - map.lanes.data()), &rows)) {
+      const auto ju = static_cast<size_t>(j);
+      const float dx = seg_center[ru * 2] - seg_center[ju * 2];
+      const float dy = seg_center[ru * 2 + 1] - seg_center[ju * 2 + 1];
+      const float d = std::sqrt(dx * dx + dy * dy);
+      if (best < 0 || d < best_d) best = j, best_d = d;  // rows ascend: ties keep the lower
+    }
+    return best;
+  };
+  const MapLane& l = map.lanes[lane];
+  const auto at = static_cast<size_t>(x.lane_first[lane] + piece);
+  int pred = piece > 0 ? x.row_of_piece[at - 1] : first_kept(l.predecessors, true);
+  int succ =
+      piece + 1 < x.lane_count[lane] ? x.row_of_piece[at + 1] : first_kept(l.successors, false);
+  std::array<int, kTopologySlots> out{pred, succ, nearest(l.l_neighbor_id),
+                                      nearest(l.r_neighbor_id)};
+  for (int& j : out) {
+    if (j == row) j = -1;
+  }
+  return out;
+}
+
+// Relation ids (predecessors, successors, neighbours) that name no lane of
+// the map: absent from the graph, counted.
+int missing_relations(const SceneMap& map) {
+  int missing = 0;
+  for (const MapLane& l : map.lanes) {
+    for (const auto* ids : {&l.predecessors, &l.successors}) {
+      for (const std::string& id : *ids) missing += map.find(id) == nullptr ? 1 : 0;
+    }
+    for (const auto* id : {&l.l_neighbor_id, &l.r_neighbor_id}) {
+      missing += id->has_value() && map.find(**id) == nullptr ? 1 : 0;
+    }
+  }
+  return missing;
 }
 
 }  // namespace
@@ -523,9 +632,12 @@ bool SceneBuilder::build_map(const SceneMap& map, std::span<const SignalHead> he
   if (!valid_lane_geometry(map, c.segment_length_m, error)) return false;
   std::vector<Piece> pieces;
   std::vector<std::array<float, 9>> attrs;
+  PieceIndex where;
   for (const MapLane& lane : map.lanes) {
     const size_t before = pieces.size();
     cut_polyline(lane.centerline, c.segment_length_m, &pieces);
+    where.lane_first.push_back(static_cast<int>(before));
+    where.lane_count.push_back(static_cast<int>(pieces.size() - before));
     const bool has_head =
         std::find(controlled.begin(), controlled.end(), lane.id) != controlled.end();
     for (size_t p = before; p < pieces.size(); ++p) {
@@ -556,6 +668,10 @@ bool SceneBuilder::build_map(const SceneMap& map, std::span<const SignalHead> he
     keep.resize(static_cast<size_t>(s_.lanes_count));
     std::sort(keep.begin(), keep.end());
   }
+  where.row_of_piece.assign(pieces.size(), -1);
+  for (size_t r = 0; r < keep.size(); ++r) {
+    where.row_of_piece[static_cast<size_t>(keep[r])] = static_cast<int>(r);
+  }
   segment_count_ = static_cast<int>(keep.size());
   map_stats_.segments = segment_count_;
   map_stats_.segments_cut = total - segment_count_;
@@ -572,16 +688,39 @@ bool SceneBuilder::build_map(const SceneMap& map, std::span<const SignalHead> he
                 lane_attr_.begin() + static_cast<std::ptrdiff_t>(ru * 9));
   }
 
-  // 4. Lane graph.
+  // 4. Lane graph: the topology slots first (when the card has them), then
+  // the nearest segments within the lane radius.
   const Geo geo{static_cast<float>(c.dist_scale_m), static_cast<float>(c.dt_scale_s)};
   const float lane_radius = static_cast<float>(c.lane_radius_m);
   std::fill(lane_nbr_index_.begin(), lane_nbr_index_.end(), 0);
   std::fill(lane_nbr_edge_.begin(), lane_nbr_edge_.end(), 0.0f);
   std::fill(lane_nbr_mask_.begin(), lane_nbr_mask_.end(), 0.0f);
   const auto kl = static_cast<size_t>(s_.k_lane_lane);
+  const int topo = s_.lane_topology_slots;
+  const auto set_edge = [&](size_t a, size_t slot, size_t b) {
+    const size_t e = a * kl + slot;
+    lane_nbr_index_[e] = static_cast<int64_t>(b);
+    lane_nbr_mask_[e] = 1.0f;
+    polar_edge(seg_center_[a * 2], seg_center_[a * 2 + 1], seg_heading_[a], seg_center_[b * 2],
+               seg_center_[b * 2 + 1], seg_heading_[b], 0.0f, geo, &lane_nbr_edge_[e * kEdge]);
+  };
+  if (topo > 0) {
+    map_stats_.relations_missing = missing_relations(map);
+    for (size_t lane = 0; lane < map.lanes.size(); ++lane) {
+      for (int piece = 0; piece < where.lane_count[lane]; ++piece) {
+        const int row = where.row_of_piece[static_cast<size_t>(where.lane_first[lane] + piece)];
+        if (row < 0) continue;
+        const auto rel = topology_of(map, where, lane, piece, row, seg_center_);
+        for (size_t slot = 0; slot < rel.size(); ++slot) {
+          if (rel[slot] >= 0)
+            set_edge(static_cast<size_t>(row), slot, static_cast<size_t>(rel[slot]));
+        }
+      }
+    }
+  }
   TopK top;
   for (int a = 0; a < segment_count_; ++a) {
-    top.reset(s_.k_lane_lane);
+    top.reset(s_.k_lane_lane - topo);
     const float ax = seg_center_[static_cast<size_t>(a) * 2];
     const float ay = seg_center_[static_cast<size_t>(a) * 2 + 1];
     for (int b = 0; b < segment_count_; ++b) {
@@ -592,12 +731,8 @@ bool SceneBuilder::build_map(const SceneMap& map, std::span<const SignalHead> he
       if (d <= lane_radius) top.offer(d, b);
     }
     for (int j = 0; j < top.count; ++j) {
-      const auto b = static_cast<size_t>(top.i[static_cast<size_t>(j)]);
-      const size_t e = static_cast<size_t>(a) * kl + static_cast<size_t>(j);
-      lane_nbr_index_[e] = static_cast<int64_t>(b);
-      lane_nbr_mask_[e] = 1.0f;
-      polar_edge(ax, ay, seg_heading_[static_cast<size_t>(a)], seg_center_[b * 2],
-                 seg_center_[b * 2 + 1], seg_heading_[b], 0.0f, geo, &lane_nbr_edge_[e * kEdge]);
+      set_edge(static_cast<size_t>(a), static_cast<size_t>(topo + j),
+               static_cast<size_t>(top.i[static_cast<size_t>(j)]));
     }
   }
 

@@ -307,5 +307,84 @@ TEST(SceneBuilderInput, MapsOfTheWrongShapeOrWithImpossibleGeometryAreRefused) {
   EXPECT_EQ(m.center[1], 2.0f);
 }
 
+// Map stage 4 with lane_topology_slots = 4 (PREPROCESSING.md): slots 0-3 are
+// predecessor, successor, left, right; the nearest segments follow. Untrusted
+// relations (an id the map lacks, a lane its own neighbour, a cut piece, a
+// non-string id) are absent, never a crash; missing ids are counted.
+TEST(SceneBuilderInput, LaneTopologySlotsFollowTheMapAndAbsentRelationsAreMasked) {
+  const fs::path dir = fs::temp_directory_path() / "i2x_scene_builder_test";
+  fs::create_directories(dir);
+  const fs::path path = dir / "topology.json";
+  std::ofstream(path) << R"({"LANE": {
+    "a": {"centerline": [[0,0],[40,0]], "predecessors": [7], "successors": ["ghost", "b"],
+          "l_neighbor_id": "c", "r_neighbor_id": "ghost"},
+    "b": {"centerline": [[40,0],[50,0]], "predecessors": ["a"], "successors": 5,
+          "l_neighbor_id": null},
+    "c": {"centerline": [[0,3.5],[40,3.5]], "l_neighbor_id": "c", "r_neighbor_id": "a"}},
+    "INTERSECTION": {"center": [50, 0], "diameter": 30}})";
+  SceneMap m;
+  std::string error;
+  ASSERT_TRUE(load_map_json(path.string(), &m, &error)) << error;
+  ModelCard c = card();
+  c.sizes.lane_topology_slots = 4;
+  ASSERT_GE(c.sizes.k_lane_lane, 5);
+  const auto kl = static_cast<size_t>(c.sizes.k_lane_lane);
+  // Per row: predecessor, successor, left, right (-1 = absent: index 0, mask 0).
+  const auto expect = [&](const SceneBuilder& b, const std::vector<std::array<int, 4>>& want) {
+    for (size_t r = 0; r < want.size(); ++r) {
+      for (size_t slot = 0; slot < 4; ++slot) {
+        SCOPED_TRACE("row " + std::to_string(r) + " slot " + std::to_string(slot));
+        const int w = want[r][slot];
+        EXPECT_EQ(b.lane_nbr_index()[r * kl + slot], w < 0 ? 0 : w);
+        EXPECT_EQ(b.lane_nbr_mask()[r * kl + slot], w < 0 ? 0.0f : 1.0f);
+        if (w < 0) {
+          EXPECT_EQ(b.lane_nbr_edge()[(r * kl + slot) * 6], 0.0f);
+        }
+      }
+    }
+  };
+  {
+    // Rows: a0 a1 a2 (15 m pieces of 40 m), b0, c0 c1 c2.
+    SceneBuilder b(c);
+    ASSERT_TRUE(b.build_map(m, {}, &error)) << error;
+    EXPECT_EQ(b.map_stats().relations_missing, 2);  // a's "ghost" successor and right neighbour
+    expect(b, {{-1, 1, 4, -1},
+               {0, 2, 5, -1},
+               {1, 3, 6, -1},
+               {2, -1, -1, -1},
+               {-1, 5, -1, 0},
+               {4, 6, -1, 1},
+               {5, -1, -1, 2}});
+    // The nearest segments follow the topology: a0's nearest is c0, 3.5 m away.
+    EXPECT_EQ(b.lane_nbr_index()[4], 4);
+    EXPECT_NEAR(b.lane_nbr_edge()[4 * 6], 0.35f, 1e-6);
+  }
+  {
+    // Five segments kept (nearest the centre at x = 50): a0 and c0 are cut, so
+    // a1 and c1 have no predecessor (a cut piece is not replaced by another).
+    c.sizes.lanes_count = 5;
+    SceneBuilder b(c);
+    ASSERT_TRUE(b.build_map(m, {}, &error)) << error;
+    EXPECT_EQ(b.map_stats().segments_cut, 2);
+    expect(b, {{-1, 1, 3, -1}, {0, 2, 4, -1}, {1, -1, -1, -1}, {-1, 4, -1, 0}, {3, -1, -1, 1}});
+  }
+  {
+    // Without topology slots (models before issue 16) slot 0 is the nearest.
+    c.sizes.lanes_count = 512;
+    c.sizes.lane_topology_slots = 0;
+    SceneBuilder b(c);
+    ASSERT_TRUE(b.build_map(m, {}, &error)) << error;
+    EXPECT_EQ(b.lane_nbr_index()[0], 4);
+    EXPECT_EQ(b.map_stats().relations_missing, 0);
+  }
+  // A card whose topology slot count is not 0 or 4 is refused.
+  auto doc = nlohmann::json::parse(std::ifstream(kModel / "model_card.json"));
+  doc["sizes"]["lane_topology_slots"] = 3;
+  std::ofstream(dir / "card_topo.json") << doc.dump();
+  ModelCard bad;
+  EXPECT_FALSE(load_model_card((dir / "card_topo.json").string(), &bad, &error));
+  EXPECT_NE(error.find("lane_topology_slots"), std::string::npos) << error;
+}
+
 }  // namespace
 }  // namespace i2x::runtime

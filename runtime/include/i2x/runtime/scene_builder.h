@@ -4,8 +4,10 @@
 //
 // Two stages, as the graph has them:
 // - the map stage, once at start-up (build_map): lane segments, the lane
-//   graph, the signal heads' slots, stop lines and headings, mode_bounds. It
-//   reads the map JSON and may allocate;
+//   graph (with the card's lane_topology_slots = 4 its first slots are each
+//   segment's predecessor, successor, left and right neighbour from the map's
+//   relations, the rest the nearest segments), the signal heads' slots, stop lines and headings,
+//   mode_bounds. It reads the map JSON and may allocate;
 // - the frame stage, every cycle (build_frame): agents present now from the
 //   TrackTable (rows sorted by track id; beyond the row limit the nearest to
 //   the map centre stay, ties by the lower track id, the rest are counted as
@@ -27,6 +29,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -39,6 +42,10 @@ namespace i2x::runtime {
 struct SceneSizes {
   int n_max = 0, t_h = 0, t_f = 0, k = 0, k_agents = 0, k_lanes = 0, l_max = 0;
   int lanes_count = 0, k_lane_lane = 0;
+  // The first lane-graph slots that carry the map's topology (predecessor,
+  // successor, left, right: 4), or 0 (nearest segments only; models before
+  // issue 16, whose cards have no `lane_topology_slots`).
+  int lane_topology_slots = 0;
   int agent_features = 0, edge_features = 0, lane_features = 0;
 };
 
@@ -71,6 +78,11 @@ struct MapLane {
   bool is_intersection = false;
   bool has_traffic_control = false;
   std::vector<std::string> predecessors;
+  std::vector<std::string> successors;
+  // Neighbour lane ids; empty optional = none. A relation naming a lane the
+  // map does not have is simply absent from the lane graph (counted in
+  // MapStats::relations_missing).
+  std::optional<std::string> l_neighbor_id, r_neighbor_id;
   int signal_group = 0;  // controlling group of an intersection connector; 0 = none
 };
 
@@ -119,6 +131,10 @@ struct MapStats {
   int heads_cut = 0;
   int heads_unknown_position = 0;
   int heads_unknown_lane = 0;  // heading points at the centre instead
+  // Predecessor/successor/neighbour ids naming no lane of the map (untrusted
+  // input: the relation is absent, as preprocess.py has it); counted only
+  // when the card has lane topology slots.
+  int relations_missing = 0;
 };
 
 class SceneBuilder {
