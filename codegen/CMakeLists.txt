@@ -16,7 +16,7 @@ else()
   find_package(nlohmann_json REQUIRED)
   find_package(OpenSSL REQUIRED)  # SHA-256 of the ONNX file against the model card
   i2x_library(i2x_codegen
-    SOURCES src/ir.cc src/onnx_import.cc src/passes.cc src/canonicalize_attention.cc src/fuse_dot_product_attention.cc
+    SOURCES src/ir.cc src/onnx_import.cc src/passes.cc src/rewrite_matmul.cc src/canonicalize_attention.cc src/fuse_dot_product_attention.cc
  src/fuse_attention.cc src/planner.cc src/emit.cc
             src/generate.cc
             # one file per operator family, one registration record per operator

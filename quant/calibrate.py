@@ -7,7 +7,8 @@
 2. ranges: a float run over every frame; per activation max |x| and a percentile; range stability
    from the two interleaved halves of the frames;
 3. range method per tensor and dtype: max, p99.99 or p99.9 of |x|, the one with the least
-   quantization error on the tensor's own values (measured on the calibration samples);
+   quantization error on the tensor's own values (measured on the calibration samples); graph
+   inputs always max (a clipped input is counted as a saturated input by the model);
 4. sensitivity: the output error with only that tensor in int8 (weights and the rest float), on a
    spread subset of the frames, as a fraction of the budget (the worst of positions and probabilities);
 5. precision: start all int8, promote to int16 the most sensitive tensors, the fewest that bring
@@ -46,16 +47,20 @@ def _log(msg: str) -> None:
 
 
 # ----------------------------------------------------------------------------- ranges
-def range_choices(stats: simulate.Stats, fixed: float | None) -> Dict[str, Dict[str, float]]:
-    """Per dtype: candidate ranges and their quantization error (RMS, on the sampled |x|)."""
+def range_choices(stats: simulate.Stats, fixed: float | None, graph_input: bool = False) -> Dict[str, Dict[str, float]]:
+    """Per dtype: candidate ranges and their quantization error (RMS, on the sampled |x|). A graph
+    input's range is its max |x|: the model's boundary counts every clipped input value as a
+    saturated input (a fault), so no value the calibration saw may clip there (a percentile range
+    made a bus's length in a held-out golden scene count as one)."""
     if fixed is not None:
         return {d: {"method": "fixed", "range": fixed} for d in ("int8", "int16")}
     a = np.concatenate(stats.samples) if stats.samples else np.zeros(1)
     absmax = float(max(stats.absmax)) if stats.absmax else 0.0
+    methods = {"max": None} if graph_input else RANGE_METHODS
     out = {}
     for dtype in ("int8", "int16"):
         best = None
-        for method, pct in RANGE_METHODS.items():
+        for method, pct in methods.items():
             r = absmax if pct is None else float(np.percentile(a, pct))
             if r <= 0:
                 r = absmax
@@ -86,6 +91,7 @@ class Scorer:
     def __init__(self, graph, tensors, frames: List[Frame]):
         self.graph, self.tensors, self.frames = graph, tensors, frames
         self.refs = [simulate.run_float(graph, f) for f in frames]
+        self.order = scheme.agent_mode_order(graph)  # the per-agent mode sort's indices, if any
 
     def isolated_error(self, plan: simulate.Plan, name: str) -> Dict[str, float]:
         """Only `name` quantized, weights float: only what depends on it is run again."""
@@ -94,12 +100,12 @@ class Scorer:
         for ref, f in zip(self.refs, self.frames):
             start = {k: v for k, v in ref.items() if k not in again and k not in self.graph.inputs}
             out = simulate.run_quantized(self.graph, plan, f, only={name}, start=start)
-            errs.append(simulate.output_error(ref, out, f.agents))
+            errs.append(simulate.output_error(ref, out, f.agents, self.order))
         return simulate.mean_error(errs, [f.agents for f in self.frames])
 
     def error(self, plan: simulate.Plan, only=None, quantize_weights: bool = True) -> Dict[str, float]:
         g = simulate.quantized_graph(self.graph, self.tensors, plan)[0] if quantize_weights else self.graph
-        errs = [simulate.output_error(r, simulate.run_quantized(g, plan, f, only), f.agents)
+        errs = [simulate.output_error(r, simulate.run_quantized(g, plan, f, only), f.agents, self.order)
                 for r, f in zip(self.refs, self.frames)]
         return simulate.mean_error(errs, [f.agents for f in self.frames])
 
@@ -176,7 +182,7 @@ def layer_errors(graph, tensors, plan, frames: List[Frame]) -> tuple[Dict[str, d
             a[0] += float((d * d).sum())
             a[1] += float((ref[n].astype(np.float64) ** 2).sum())
             a[2] = max(a[2], float(np.abs(d).max()) if d.size else 0.0)
-        errs.append(simulate.output_error(ref, out, f.agents))
+        errs.append(simulate.output_error(ref, out, f.agents, scheme.agent_mode_order(graph)))
     layers = {n: {"rel_rms_error": float(np.sqrt(a[0] / a[1])) if a[1] > 0 else 0.0, "max_abs_error": a[2]}
               for n, a in acc.items()}
     return layers, simulate.mean_error(errs, [f.agents for f in frames])
@@ -260,7 +266,11 @@ def calibrate(args) -> dict:
                                                    maps.Resolver(args.cache_dir), pick=pick)
     _log(f"{len(frames)} frames ({time.time() - t0:.0f} s); collecting ranges")
     stats = simulate.collect(graph, tensors, frames)
-    choices = {n: range_choices(stats[n], tensors[n].fixed_range) for n in acts}
+    def at_boundary(n):  # quantized from the float graph input (itself or a Slice of the pose)
+        src = graph.producer[n].inputs[0] if n in graph.producer else None
+        return tensors[n].op == "input" or (src in tensors and tensors[src].kind == "boundary")
+
+    choices = {n: range_choices(stats[n], tensors[n].fixed_range, at_boundary(n)) for n in acts}
 
     _log(f"sensitivity of {len(acts)} activations")
     # The cheapest frames (the smallest model size) for the per-tensor runs: they only order the

@@ -229,6 +229,10 @@ def _squeeze(node, args, rows, n_max):
     return [np.squeeze(args[0], axis=axes)]
 
 
+def _cast(node, args, rows, n_max):
+    return [args[0].astype(onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[node.attrs["to"]])]
+
+
 def _binary(fn):
     return lambda node, args, rows, n_max: [fn(args[0], args[1]).astype(np.result_type(args[0], args[1]))]
 
@@ -244,4 +248,6 @@ OPS: Dict[str, Callable] = {
     "Transpose": lambda node, args, r, n: [np.transpose(args[0], node.attrs.get("perm"))],
     "Concat": lambda node, args, r, n: [np.concatenate(args, axis=node.attrs["axis"])],
     "ReduceSum": _reduce(np.sum), "ReduceMax": _reduce(np.max),
+    # The per-agent mode sort (issue 16): TopK's indices == arange, cast to a 0/1 permutation.
+    "Equal": lambda node, args, r, n: [np.equal(args[0], args[1])], "Cast": _cast,
 }

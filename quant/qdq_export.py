@@ -66,7 +66,7 @@ class Exporter:
         self.new_inits: List[onnx.TensorProto] = []
         self.done: Dict[str, str] = {}  # tensor -> its dequantized name
         self.counts = {"gemms": 0, "int8_x_int8": 0, "int16_activation": 0, "activation_qdq": 0,
-                       "weights_per_channel": 0, "biases_int32": 0}
+                       "weights_per_channel": 0, "biases_int32": 0, "selections": 0}
         self.uses_ms = False
 
     def constant(self, name: str) -> np.ndarray | None:
@@ -145,6 +145,19 @@ class Exporter:
         self.counts["gemms"] += 1
         a, b = n.input[0], n.input[1]
         ea, eb = self.entry(a), self.entry(b)
+        if ea["kind"] == "mask":  # the per-agent mode sort's one-hot product: an exact row pick, float
+            self.counts["selections"] += 1
+            return
+        if ea["kind"] == "weight":  # a constant on the left (the smooth decoder's basis): int8 per row
+            qb = self.activation(b, nodes)
+            if qb is None and self.int16 == "float":
+                n.input[0] = self.fake_quantized(a, ea["scales"], ea["axis"])
+            else:
+                n.input[0] = self.channels(a, "int8", ea["scales"], ea["axis"], nodes)
+            self.counts["weights_per_channel"] += 1
+            self.counts["int16_activation"] += eb.get("dtype") == "int16"
+            n.input[1] = qb or b
+            return
         qa = self.activation(a, nodes)
         if eb["kind"] == "weight" and qa is None and self.int16 == "float":
             qb = self.fake_quantized(b, eb["scales"], eb["axis"])

@@ -33,9 +33,22 @@ def test_every_gemm_reads_int8_weights_per_channel_and_its_int8_activations_quan
     inits = {i.name: numpy_helper.to_array(i) for i in model.graph.initializer}
     producer = {o: n for n in model.graph.node for o in n.output}
     gemms = [n for n in model.graph.node if n.op_type in ("MatMul", "Gemm")]
-    assert summary["gemms"] == len(gemms) == 97
+    original_gemms = [n for n in onnx.load(str(ONNX)).graph.node if n.op_type in ("MatMul", "Gemm")]
+    assert summary["gemms"] == len(gemms) == len(original_gemms) >= 97
     int8_pairs = 0
+    int8_gemm_inputs = 0  # GEMMs whose activation the file makes int8 (ORT's int8 kernels)
     for n in gemms:
+        left = TENSORS[n.input[0].removesuffix("__dq").removesuffix("__fq")]
+        if left["kind"] == "mask":  # the mode sort's one-hot product: an exact row pick, kept float
+            assert producer.get(n.input[1]) is None or producer[n.input[1]].op_type != "DequantizeLinear"
+            continue
+        if left["kind"] == "weight":  # the decoder's constant basis on the left: int8 per row
+            w = producer[n.input[0]]
+            assert w.op_type == "DequantizeLinear", n.name
+            codes, scales = inits[w.input[0]], inits[w.input[1]]
+            assert codes.dtype == np.int8 and scales.shape == (codes.shape[0],)
+            assert next(a.i for a in w.attribute if a.name == "axis") == 0
+            continue
         w = producer[n.input[1]]
         assert w.op_type == "DequantizeLinear", n.name
         codes, scales = inits.get(w.input[0]), inits.get(w.input[1])
@@ -46,13 +59,17 @@ def test_every_gemm_reads_int8_weights_per_channel_and_its_int8_activations_quan
         a = producer.get(n.input[0])
         original = n.input[0].removesuffix("__dq")
         if TENSORS[original]["dtype"] == "int8":
+            int8_gemm_inputs += 1
             assert a is not None and a.op_type == "DequantizeLinear"
             assert producer[a.input[0]].op_type == "QuantizeLinear"
             assert float(inits[a.input[1]]) == pytest.approx(TENSORS[original]["scale"], rel=1e-7)
             int8_pairs += TENSORS[n.input[1].removesuffix("__dq")]["dtype"] == "int8"
         else:  # int16: ORT has no int8 kernel for it; the activation stays float
             assert a is None or a.op_type != "DequantizeLinear"
-    assert int8_pairs == summary["int8_x_int8"] > 0
+    # Every int8 x int8 product is counted; there is one wherever the calibration left a GEMM's
+    # activation int8 (a calibration that had to make every activation int16 leaves none).
+    assert int8_pairs == summary["int8_x_int8"]
+    assert (int8_pairs > 0) == (int8_gemm_inputs > 0)
 
 
 def test_weight_codes_are_the_fixed_models_rounding():
@@ -68,7 +85,12 @@ def test_float_form_stores_the_dequantized_weights(tmp_path):
     model = onnx.load(str(out))
     inits = {i.name: numpy_helper.to_array(i) for i in model.graph.initializer}
     fq = [k for k in inits if k.endswith("__fq")]
-    assert len(fq) > 0 and summary["int8_x_int8"] == 34
+    # int8 x int8: a GEMM reading an int8 activation (the file's) and an int8 weight (34 for the
+    # issue-19 model; none when the calibration made every activation int16).
+    pairs = sum(1 for n in onnx.load(str(ONNX)).graph.node if n.op_type in ("MatMul", "Gemm")
+                and TENSORS.get(n.input[0], {}).get("kind") in ("activation", "view")
+                and TENSORS[n.input[0]]["dtype"] == "int8" and TENSORS.get(n.input[1], {}).get("kind") == "weight")
+    assert len(fq) > 0 and summary["int8_x_int8"] == pairs
     name = fq[0].removesuffix("__fq")
     e = TENSORS[name]
     shape = [1] * inits[fq[0]].ndim
@@ -90,7 +112,7 @@ def test_onnx_runtime_runs_it_within_the_fixed_models_golden_bounds_of_float(tmp
     """The export is the quantization, not something else: ORT on the QDQ file stays within the
     fixed-point golden test's bounds of ORT on the float file (5.6 cm mean position error over the
     present agents, modes in interval order; probabilities 0.05) on two golden scenes, and a wrong
-    scale (every activation scale x 8) does not."""
+    scale (every int8 activation's and every weight's scale x 8) does not."""
     sys.path.insert(0, str(REPO / "model"))
     from i2xtraj import export, ort
 
@@ -102,6 +124,8 @@ def test_onnx_runtime_runs_it_within_the_fixed_models_golden_bounds_of_float(tmp
     for e in bad["tensors"].values():
         if e["kind"] in ("activation", "view") and e.get("dtype") == "int8":
             e["scale"] *= 8
+        if e["kind"] == "weight":
+            e["scales"] = [v * 8 for v in e["scales"]]
     (tmp_path / "i2xtraj_rt.onnx").write_bytes(ONNX.read_bytes())
     (tmp_path / params.PARAMS_FILE).write_text(json.dumps(bad))
     qdq_export.export(tmp_path / "i2xtraj_rt.onnx", tmp_path / params.PARAMS_FILE, tmp_path / "bad.onnx")

@@ -45,9 +45,13 @@ def test_params_carry_the_onnx_files_sha256(committed):
     assert committed["onnx_sha256"] == params.sha256(ONNX) == CARD["onnx_sha256"]
 
 
-def test_every_float_tensor_of_the_graph_has_an_entry_with_dtype_and_positive_scales(graph, committed):
+def test_every_float_tensor_of_the_graph_has_an_entry_with_dtype_and_positive_scales(graph, committed, golden):
     entries = committed["tensors"]
-    float_tensors = set(graph.float_inputs) | {o for n in graph.nodes for o in n.outputs if o != "mode_order"}
+    # Float by what the graph computes (TopK indices, the mode sort's Equal are integer and bool).
+    env = simulate.run_float(graph, golden[0])
+    float_tensors = set(graph.float_inputs) | {o for n in graph.nodes for o in n.outputs
+                                               if env[o].dtype == np.float32}
+    assert "mode_order" not in float_tensors
     assert float_tensors - set(entries) == set()
     for name, e in entries.items():
         assert e["dtype"] in ("int8", "int16", "int32", "float"), name
@@ -83,7 +87,8 @@ def test_fake_quant_model_on_golden_scenes_is_within_the_reports_bound(graph, co
     errs = []
     for f in golden:
         ref = simulate.run_float(graph, f)
-        errs.append(simulate.output_error(ref, simulate.run_quantized(qg, plan, f), f.agents))
+        errs.append(simulate.output_error(ref, simulate.run_quantized(qg, plan, f), f.agents,
+                                          scheme.agent_mode_order(graph)))
     err = simulate.mean_error(errs, [f.agents for f in golden])
     budget = committed["calibration"]["budget"]
     assert err["pos_mean_m"] <= budget["pos_mean_m"], err
@@ -238,3 +243,23 @@ def test_classification_marks_the_masks_and_the_fused_accumulators(graph):
     assert t["/net/agent_enc/agent_enc.0/MatMul_output_0"].kind == "accumulator"  # before its bias
     assert t["/net/classifier/classifier.0/Add_output_0"].kind == "accumulator"  # fused with its Relu
     assert t["agent_pose"].kind == "boundary" and t["/Slice_1_output_0"].kind == "activation"
+
+
+def test_the_mode_sort_permutation_is_an_exact_view_and_the_basis_a_weight(graph):
+    """Issue 16's graph: the per-agent mode sort's one-hot product picks rows (a view of the modes,
+    i2x-codegen's GatherElements), the smooth decoder's constant basis is a weight per row."""
+    t = scheme.classify(graph, pp.GRAPH_INPUTS_STATIC)
+    order = scheme.agent_mode_order(graph)
+    if CARD["switches"].get("sort_modes"):
+        assert order is not None
+        sorts = [n for n in graph.nodes if n.op == "MatMul" and scheme.is_one_hot(graph, n.inputs[0])]
+        assert len(sorts) == 1
+        assert t[sorts[0].inputs[0]].kind == "mask"
+        assert t[sorts[0].outputs[0]].kind == "view" and t[sorts[0].outputs[0]].source == sorts[0].inputs[1]
+        assert not any(n.op == "Equal" and n.outputs[0] in t for n in graph.nodes)
+    else:
+        assert order is None
+    left = [n for n in graph.nodes if n.op == "MatMul" and n.inputs[0] in graph.constants]
+    assert len(left) == (1 if CARD["sizes"].get("basis_degree", 0) > 0 else 0)
+    for n in left:
+        assert t[n.inputs[0]].kind == "weight" and t[n.inputs[0]].axis == 0

@@ -74,7 +74,13 @@ def classify(graph: Graph, static_inputs: List[str]) -> Dict[str, Tensor]:
 
     # Weights, biases and LayerNorm parameters first: they decide what their neighbours are.
     for node in graph.nodes:
-        if node.op == "MatMul" and is_const(node.inputs[1]) and const[node.inputs[1]].ndim == 2:
+        if node.op == "MatMul" and is_const(node.inputs[0]) and const[node.inputs[0]].ndim == 2 \
+                and node.inputs[0] in is_float_const:
+            # A constant on the left (the smooth decoder's basis [T_f, n-1] times the control
+            # points): int8 per output row, as i2x-codegen's weight after it swaps the operands.
+            t.setdefault(node.inputs[0], Tensor(node.inputs[0], "weight", "constant", "init", axis=0,
+                                                input=node.inputs[1]))
+        elif node.op == "MatMul" and is_const(node.inputs[1]) and const[node.inputs[1]].ndim == 2:
             t.setdefault(node.inputs[1], Tensor(node.inputs[1], "weight", "constant", "init", axis=1,
                                                 input=node.inputs[0]))
         elif node.op == "Gemm" and is_const(node.inputs[1]):
@@ -109,6 +115,17 @@ def _classify_node(graph, node: Node, t, stage, is_const, is_mask, is_float_cons
         stage[o] = node_stage
     if node.op == "TopK":  # values are a subset of the input; indices are int64
         t[out] = Tensor(out, "view", node.op, node_stage, source=node.inputs[0])
+        return
+    if node.op == "Equal":  # a bool from integer indices: no float tensor
+        return
+    if node.op == "Cast" and is_one_hot(graph, out):  # the mode sort's 0/1 permutation: exact
+        t[out] = Tensor(out, "mask", node.op, node_stage)
+        return
+    if node.op == "MatMul" and is_one_hot(graph, node.inputs[0]) and node.inputs[1] in t:
+        # A one-hot matrix times an activation picks rows (i2x-codegen makes it a GatherElements).
+        src = node.inputs[1]
+        kind = "mask" if is_mask(src) else "view"
+        t[out] = Tensor(out, kind, node.op, node_stage, source=None if kind == "mask" else src)
         return
     if float_inputs and all(is_const(i) and t.get(i) is None for i in float_inputs):
         t[out] = Tensor(out, "mask", node.op, node_stage)  # constant-derived: folded by the generator
@@ -161,6 +178,30 @@ def _classify_node(graph, node: Node, t, stage, is_const, is_mask, is_float_cons
             t[i] = Tensor(i, "constant", "constant", "init")
     if out not in t:  # a MatMul output already marked an accumulator keeps that
         t[out] = Tensor(out, "activation", node.op, node_stage, fixed_range=FIXED_RANGE.get(node.op))
+
+
+def is_one_hot(graph: Graph, name: str) -> bool:
+    """Cast(Equal(Unsqueeze(indices, -1), arange(K))): each row one 1 (model.py's per-agent mode sort,
+    a permutation matrix [N, K, K] from TopK's indices)."""
+    cast = graph.producer.get(name)
+    if cast is None or cast.op != "Cast":
+        return False
+    eq = graph.producer.get(cast.inputs[0])
+    if eq is None or eq.op != "Equal" or eq.inputs[1] not in graph.constants:
+        return False
+    k = graph.constants[eq.inputs[1]]
+    return k.ndim >= 1 and bool(np.array_equal(k.ravel(), np.arange(k.size))) and eq.inputs[0] not in graph.constants
+
+
+def agent_mode_order(graph: Graph) -> Optional[str]:
+    """The per-agent mode sort's TopK indices [N, K] (slot j of agent n is its interval
+    order[n, j]), or None in models without it."""
+    for node in graph.nodes:
+        if node.op == "Equal" and node.inputs[0] in graph.producer:
+            u = graph.producer[node.inputs[0]]
+            if u.op == "Unsqueeze" and u.inputs[0] in graph.producer and graph.producer[u.inputs[0]].op == "TopK":
+                return u.inputs[0]
+    return None
 
 
 def _all_zero(graph: Graph, name: str) -> bool:

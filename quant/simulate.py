@@ -100,23 +100,32 @@ def run_float(graph: Graph, frame: Frame) -> Dict[str, np.ndarray]:
     return graph.run(frame.inputs, rows=frame.size, keep=True)
 
 
-def interval_order(out: Dict[str, np.ndarray], name: str, agents: int) -> np.ndarray:
+def interval_order(out: Dict[str, np.ndarray], name: str, agents: int, agent_order: Optional[str] = None) -> np.ndarray:
     """An output sorted by scene mode (axis 1) back in maneuver-interval order (undoing the Gather by
-    mode_order), so that a swap of two nearly equal scene probabilities is not scored as metres."""
+    mode_order), so that a swap of two nearly equal scene probabilities is not scored as metres. With
+    the per-agent mode sort (`agent_order`: its TopK indices in `out`), scene slot j of agent n holds
+    its interval agent_order[n, mode_order[j]]: undone too, so that a swap of two nearly equal
+    strategies of one agent is not scored as metres either."""
     v = out[name][:agents]
     back = np.empty_like(v)
-    back[:, out["mode_order"]] = v
+    if agent_order is None:
+        back[:, out["mode_order"]] = v
+    else:
+        interval = out[agent_order][:agents][:, out["mode_order"]]  # [N, K]
+        back[np.arange(agents)[:, None], interval] = v
     return back
 
 
-def output_error(ref: Dict[str, np.ndarray], out: Dict[str, np.ndarray], agents: int) -> Dict[str, float]:
+def output_error(ref: Dict[str, np.ndarray], out: Dict[str, np.ndarray], agents: int,
+                 agent_order: Optional[str] = None) -> Dict[str, float]:
     """The graph's outputs, fake-quantized vs float, over the present agents, every mode (interval
     order) and step: traj_map position error in metres (mean, mean at the last step, worst) and the
     worst absolute difference of a mode probability (agent_probs, scene_probs)."""
     if agents == 0:
         return {"pos_mean_m": 0.0, "final_mean_m": 0.0, "pos_max_m": 0.0, "prob_max": 0.0}
-    d = np.linalg.norm(interval_order(out, "traj_map", agents) - interval_order(ref, "traj_map", agents), axis=-1)
-    p = np.abs(interval_order(out, "agent_probs", agents) - interval_order(ref, "agent_probs", agents))
+    a = agent_order
+    d = np.linalg.norm(interval_order(out, "traj_map", agents, a) - interval_order(ref, "traj_map", agents, a), axis=-1)
+    p = np.abs(interval_order(out, "agent_probs", agents, a) - interval_order(ref, "agent_probs", agents, a))
     sp = np.abs(out["scene_probs"][np.argsort(out["mode_order"])] - ref["scene_probs"][np.argsort(ref["mode_order"])])
     return {"pos_mean_m": float(d.mean()), "final_mean_m": float(d[..., -1].mean()), "pos_max_m": float(d.max()),
             "prob_max": float(max(p.max(), sp.max()))}

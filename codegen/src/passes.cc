@@ -407,6 +407,8 @@ void schedule_init_first(Graph& g) {
 PassStats run_passes(Graph& g, const PassOptions& options) {
   PassStats stats;
   lower_and_fold(g, &stats);
+  gather_one_hot_matmul(g, &stats);
+  move_constant_to_the_right(g, &stats);
   eliminate_dead_nodes(g, &stats);
   if (options.fuse) {
     factor_shared_matmul(g, &stats);

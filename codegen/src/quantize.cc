@@ -123,9 +123,9 @@ int uint8_mask_constant(Graph& g, int id) {
 }
 
 bool is_view_op(const std::string& op) {
-  static const std::set<std::string> v = {"Reshape",  "Flatten",   "Squeeze", "Unsqueeze",
-                                          "Identity", "Transpose", "Slice",   "Gather",
-                                          "TopK",     "ReduceMax", "Clip",    "Expand"};
+  static const std::set<std::string> v = {
+      "Reshape", "Flatten", "Squeeze",   "Unsqueeze", "Identity", "Transpose",     "Slice",
+      "Gather",  "TopK",    "ReduceMax", "Clip",      "Expand",   "GatherElements"};
   return v.count(op) != 0;
 }
 
@@ -298,8 +298,11 @@ class Quantizer {
       return;
     }
     if (has_q(o)) return;
-    // The factoring pass's (A + B) W stands for A W + B W: that sum's parameters.
-    if (const size_t cut = o.name.find("/factored"); cut != std::string::npos) {
+    // The factoring pass's (A + B) W stands for A W + B W, and the swapped
+    // product X^T C^T for C X transposed (rewrite_matmul.cc): that tensor's parameters.
+    size_t cut = o.name.find("/factored");
+    if (cut == std::string::npos) cut = o.name.find("/swapped");
+    if (cut != std::string::npos) {
       auto base = q_.tensors.find(o.name.substr(0, cut));
       if (base != q_.tensors.end() && !base->second.scales.empty() &&
           (base->second.kind == "activation" || base->second.kind == "view")) {

@@ -195,6 +195,24 @@ TEST(Generate, ComputesEachFactoredSumOnceForAllItsProjections) {
   EXPECT_EQ(generate(kRealOnnx, kRealCard, unfused, emit).stats.merged, 0);
 }
 
+// Issue 16's graph: the per-agent mode sort's one-hot permutation product is a
+// GatherElements, and the smooth decoder's basis (a constant left operand)
+// moves to the right, where the fixed-point path has int8 weights.
+TEST(Generate, PermutesModesByAGatherAndPutsTheBasisOnTheRight) {
+  EmitOptions emit;
+  emit.blob_path = "/dev/null";
+  const Generated m = generate(kRealOnnx, kRealCard, PassOptions{}, emit);
+  nlohmann::json card = nlohmann::json::parse(std::ifstream(kRealCard));
+  const bool sorted = card["switches"].value("sort_modes", false);
+  EXPECT_EQ(count_op(m.graph, "GatherElements"), sorted ? 1 : 0);
+  EXPECT_EQ(count_op(m.graph, "Equal"), 0);
+  for (const Node& n : m.graph.nodes) {
+    if (n.op == "MatMul" || n.op == "I2xMatMul") {
+      EXPECT_FALSE(m.graph.at(n.inputs[0]).is_constant()) << n.name;
+    }
+  }
+}
+
 TEST(Generate, CardMustMatchTheOnnxFile) {
   const std::string hash =
       edited_card("hash", [](nlohmann::json& c) { c["onnx_sha256"] = std::string(64, '0'); });

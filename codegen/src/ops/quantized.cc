@@ -3,8 +3,8 @@
 // its multipliers baked at generation time. quantize_graph() (quantize.cc)
 // has set every tensor's storage type and scale (Tensor::quant) before the
 // node is lowered; here the inputs are already integer. Data movement (views,
-// Slice, Gather, Transpose, TopK, ReduceMax, Clip, Cast) is dtype-generic
-// and keeps the float path's lowering (registry.cc adds it to both paths).
+// Slice, Gather, GatherElements, Transpose, TopK, ReduceMax, Clip, Cast) is
+// dtype-generic and keeps the float path's lowering (registry.cc adds it to both paths).
 #include <fmt/format.h>
 
 #include <cmath>
@@ -431,9 +431,10 @@ const std::map<std::string, Lowering>& fixed_point_lowerings() {
 }
 
 const std::set<std::string>& dtype_generic_ops() {
-  static const std::set<std::string> s = {
-      "Reshape", "Flatten", "Squeeze",   "Unsqueeze", "Identity", "Transpose", "Slice",
-      "Gather",  "TopK",    "ReduceMax", "ReduceSum", "Clip",     "Cast",      "Expand"};
+  static const std::set<std::string> s = {"Reshape",  "Flatten",   "Squeeze",       "Unsqueeze",
+                                          "Identity", "Transpose", "Slice",         "Gather",
+                                          "TopK",     "ReduceMax", "ReduceSum",     "Clip",
+                                          "Cast",     "Expand",    "GatherElements"};
   return s;
 }
 

@@ -50,6 +50,17 @@ void canonicalize_gatv2_attention(Graph& g, PassStats* stats);
 // MatMul), as torch.nn.MultiheadAttention exports it, becomes one I2xSdpa
 // call that scores one block of queries at a time.
 void fuse_dot_product_attention(Graph& g, PassStats* stats);
+// MatMul(Cast(Equal(Unsqueeze(I, -1), arange(K))), X), the one-hot
+// permutation of the per-agent mode sort (model.py), becomes
+// GatherElements(X, Expand(Unsqueeze(I, -1))) along X's second-last axis: an
+// exact copy instead of K products (out-of-range indices read 0 as the
+// product gives, and are counted). rewrite_matmul.cc.
+void gather_one_hot_matmul(Graph& g, PassStats* stats);
+// MatMul(C, X) with C a constant matrix [T, m] on the left (the smooth
+// decoder's Bernstein basis) becomes Transpose(MatMul(Transpose(X), C^T)):
+// the constant on the right, where both paths have weight kernels (the
+// fixed-point path's int8 weight per output channel: per row of C).
+void move_constant_to_the_right(Graph& g, PassStats* stats);
 // Drops nodes no graph output depends on.
 void eliminate_dead_nodes(Graph& g, PassStats* stats);
 // Marks every node that depends only on static inputs and constants.
