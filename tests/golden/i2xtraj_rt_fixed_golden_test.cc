@@ -76,10 +76,10 @@ TEST(I2xTrajRtFixedGolden, SameBytesEverywhereWithinBoundsOfFloatNoAllocation) {
       "output hash %016llx\n",
       dirs.size(), error.mean(), error.last(), error.worst, error.worst_prob, error.reordered,
       error.swap_gap, static_cast<unsigned long long>(hash));
-  // Bounds: twice the fake-quantized model's golden numbers of
-  // quant_report.md (2.8 cm mean, 5.4 cm last step) and the calibration's
-  // probability budget (0.05); measured 2.85 cm, 5.49 cm, 0.023
-  // (tests/golden/i2xtraj_rt_fixed_layers.md).
+  // Bounds: twice the fake-quantized model's golden numbers of the issue-19
+  // model's quant_report.md (2.8 cm mean, 5.4 cm last step) and the
+  // calibration's probability budget (0.05); what the committed model measures
+  // is the line above and tests/golden/i2xtraj_rt_fixed_layers.md.
   EXPECT_LE(error.mean(), 0.056);
   EXPECT_LE(error.last(), 0.108);
   EXPECT_LE(error.worst_prob, 0.05);

@@ -105,13 +105,15 @@ void q_leaky_relu_vec(int64_t n, const TIn* x, const QLeakyRelu& p, TOut* y) {
     q_leaky_relu(n, x, p, y);
   } else {
     const QLanePlan pos = q_lane_plan_small(p.positive), neg = q_lane_plan_small(p.negative);
-    int64_t i = 0;
-    for (; i + kQLanes <= n; i += kQLanes) {
+    // The bulk's end computed once: with `i + kQLanes <= n` GCC 12 warned (-Werror) that the
+    // int16 -> int16 tail loop overflows i, at a size whose tail is empty.
+    const int64_t bulk = n - n % kQLanes;
+    for (int64_t i = 0; i < bulk; i += kQLanes) {
       const QI32Vec v = q_vec_load(x + i);
       const QI32Vec r = v >= 0 ? q_vec_multiply(v, pos) : q_vec_multiply(v, neg);
       q_vec_store(y + i, q_vec_saturate<TOut>(r));
     }
-    for (; i < n; ++i) y[i] = q_leaky_relu_one<TOut>(int32_t{x[i]}, p);
+    for (int64_t i = bulk; i < n; ++i) y[i] = q_leaky_relu_one<TOut>(int32_t{x[i]}, p);
   }
 }
 
