@@ -53,7 +53,7 @@ log=build/refresh-model
 mkdir -p "$log"
 rm -rf "$log/before"
 mkdir -p "$log/before"
-for f in "$model/model_card.json" "$model/quant_report.json" "$hash_file"; do
+for f in "$model/model_card.json" "$model/quant_params.json" "$hash_file"; do
   [ -f "$f" ] && cp "$f" "$log/before/"
 done
 t0=$(date +%s)
@@ -124,15 +124,15 @@ for k in ("test_samples", "minADE", "minFDE", "MR", "minJointADE", "minJointFDE"
     a, b = old.get("metrics", {}).get(k, "-"), new.get("metrics", {}).get(k, "-")
     f = lambda v: f"{v:.4f}" if isinstance(v, float) else v
     row(f"metrics.{k}", f(a), f(b))
-qa, qb = load(before / "quant_report.json"), load(model / "quant_report.json")
-acts = lambda q: q.get("params", {}).get("calibration", {}).get("activations", "-")
+qa, qb = load(before / "quant_params.json"), load(model / "quant_params.json")
+acts = lambda q: q.get("calibration", {}).get("activations", "-")
 row("fixed point int8/int16", acts(qa), acts(qb))
 ha = (before / hash_file.name).read_text().strip() if (before / hash_file.name).is_file() else "-"
 row("fixed output hash", ha, hash_file.read_text().strip())
 print(f"  golden test: {measured}")
 EOF
-git status --short -- "$model" tests/golden | sed 's/^/  /' | head -40
-echo "  ($(git status --short -- "$model" | wc -l) files under $model; $model/cpp_eval/ is stale:" \
-  "re-run evaluate --cpp as models/README.md says)"
+git status --short -- "$model" tests/golden | grep -v "$model/golden/" | sed 's/^/  /'
+echo "  and $(git status --short -- "$model/golden" | wc -l) files under $model/golden/;" \
+  "$model/cpp_eval/ is stale: re-run evaluate --cpp as models/README.md says"
 echo "logs: $log/; $(($(date +%s) - t0)) s in all"
 exit $status
