@@ -1,10 +1,14 @@
-"""Training losses: (1 + L_offmap) * L_reg + L_cls.
+"""Training losses: (1 + L_offmap) * L_reg + L_cls + L_red.
 
 L_reg: Huber on the best joint scene (one mode for all scored agents of a scene)
 plus Huber on each agent's own mode (its ground-truth maneuver interval with
 DSA, else its best mode); L_cls: cross-entropy of P_k on that same mode;
 L_offmap: mean distance (metres) of predicted points outside the drivable area,
 read from a rasterised distance field of the map's lanes.
+L_red (weight 0 unless asked for): how far each mode's point is past a stop line
+at the step it crosses it while that head is red (the recording's own future
+colours), over the agents whose ground truth does not cross red: physics.py's
+red-crossing rule made a hinge, so a mode learns to stop at the line instead.
 """
 from __future__ import annotations
 
@@ -90,14 +94,63 @@ def to_map_frame(traj_local: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     return torch.stack([pose[:, 0, None, None] + c * lx - s * ly, pose[:, 1, None, None] + s * lx + c * ly], -1)
 
 
+def red_line_overshoot(world: torch.Tensor, start: torch.Tensor, position: torch.Tensor, heading: torch.Tensor,
+                       red: torch.Tensor, half_width_m: float = 1.5) -> torch.Tensor:
+    """[n, K] metres past a stop line, summed over the steps from a red crossing of that line
+    while it stays red, and over heads. world [n, K, T, 2] map-frame points, start [n, 2] the
+    present positions, position [L, 2] and heading [L] the stop lines (direction of travel),
+    red [T, L] bool. The crossing rule is physics.red_crossings' (> 0 exactly where it says
+    True); which steps count is not differentiated, how far past the line they are is."""
+    n, k = world.shape[:2]
+    p = torch.cat([start[:, None, None, :].expand(n, k, 1, 2), world], dim=2)  # [n, K, T+1, 2]
+    u = torch.stack([torch.cos(heading), torch.sin(heading)], dim=-1)  # [L, 2]
+    rel = p[..., None, :] - position  # [n, K, T+1, L, 2]
+    along = (rel * u).sum(-1)
+    across = (rel[..., 0] * u[:, 1] - rel[..., 1] * u[:, 0]).abs()
+    before, after = along[:, :, :-1], along[:, :, 1:]
+    with torch.no_grad():
+        crossed = (before < 0) & (after >= 0)
+        frac = torch.where(crossed, -before / (after - before).clamp(min=1e-9), torch.zeros_like(before))
+        lateral = across[:, :, :-1] + frac * (across[:, :, 1:] - across[:, :, :-1])
+        red_t = red[None, None, : after.shape[2]]
+        hit = crossed & (lateral <= half_width_m) & red_t
+        since = (hit.cumsum(dim=2) > 0) & red_t  # from the red crossing while the head stays red
+    return (after.clamp(min=0.0) * since).sum(dim=(2, 3)) + 1e-6 * hit.sum(dim=(2, 3))
+
+
+def red_line_loss(world: torch.Tensor, gt_world: torch.Tensor, start: torch.Tensor, scene: torch.Tensor,
+                  stops: list) -> torch.Tensor:
+    """Mean red-line overshoot over the modes of the agents whose ground truth crosses no red
+    line. world [n, K, T, 2] and gt_world [n, T, 2] map frame, start [n, 2], scene [n] the
+    batch scene of each agent, stops[s] that scene's physics.StopLines or None."""
+    n_scenes = len(stops)
+    total, count = world.new_zeros(()), 0
+    for s_idx in range(n_scenes):
+        sel = scene == s_idx
+        lines = stops[s_idx]
+        if lines is None or not bool(sel.any()) or lines.position.shape[0] == 0:
+            continue
+        pos = torch.as_tensor(lines.position, dtype=world.dtype)
+        head = torch.as_tensor(lines.heading, dtype=world.dtype)
+        red = torch.as_tensor(lines.red, dtype=torch.bool)
+        with torch.no_grad():
+            clean = red_line_overshoot(gt_world[sel][:, None], start[sel], pos, head, red)[:, 0] == 0
+        if bool(clean.any()):
+            over = red_line_overshoot(world[sel][clean], start[sel][clean], pos, head, red)
+            total = total + over.sum()
+            count += over.numel()
+    return total / max(count, 1)
+
+
 def total_loss(traj, logits, batch: Dict[str, torch.Tensor], rasters: List[DrivableRaster], dsa: bool,
-               offmap_weight: float = 1.0, order=None) -> Dict[str, torch.Tensor]:
+               offmap_weight: float = 1.0, order=None, stops=None, red_weight: float = 0.0) -> Dict[str, torch.Tensor]:
     """The training objective on a disjoint-union batch (see data.collate); order [N, K]:
-    the maneuver interval of each mode slot (model forward with_order), None = slot k is interval k."""
+    the maneuver interval of each mode slot (model forward with_order), None = slot k is interval k;
+    stops: per scene of the batch, its physics.StopLines (or None), for L_red with red_weight > 0."""
     scored = batch["target_mask"][:, -1] > 0  # full future known
     if not bool(scored.any()):
         zero = traj.sum() * 0.0
-        return {"loss": zero, "reg": zero, "cls": zero, "offmap": zero}
+        return {"loss": zero, "reg": zero, "cls": zero, "offmap": zero, "red": zero}
     tr, lo = traj[scored], logits[scored]
     tgt, tm = batch["target_local"][scored], batch["target_mask"][scored]
     scene = batch["batch_scene"][scored]
@@ -131,5 +184,11 @@ def total_loss(traj, logits, batch: Dict[str, torch.Tensor], rasters: List[Driva
             if bool(sel.any()):
                 parts.append(rasters[s_idx].sample(world[sel]).mean())
         offmap = torch.stack(parts).mean() * offmap_weight
-    loss = (1.0 + offmap) * l_reg + l_cls
-    return {"loss": loss, "reg": l_reg.detach(), "cls": l_cls.detach(), "offmap": offmap.detach()}
+    red = traj.new_zeros(())
+    if red_weight > 0 and stops:
+        pose = batch["agent_pose"][scored]
+        red = red_line_loss(to_map_frame(tr, pose), to_map_frame(tgt[:, None], pose)[:, 0], pose[:, :2], scene,
+                            stops) * red_weight
+    loss = (1.0 + offmap) * l_reg + l_cls + red
+    return {"loss": loss, "reg": l_reg.detach(), "cls": l_cls.detach(), "offmap": offmap.detach(),
+            "red": red.detach()}

@@ -1,8 +1,11 @@
 """Physics and traffic-rule metrics on hand-made paths whose values are known."""
+import math
+
 import numpy as np
 import pytest
+import torch
 
-from i2xtraj import data, evaluate, physics, synthetic
+from i2xtraj import data, evaluate, losses, physics, synthetic
 from i2xtraj import scene_types as st
 from i2xtraj.config import Geometry, Sizes
 from i2xtraj.losses import DrivableRaster
@@ -107,3 +110,32 @@ def test_robustness_rows_carry_the_models_physics():
     ph = out["history_loss_30"]["model"]["physics"]
     assert ph["accel_p95"] >= ph["accel_median"] >= 0 and ph["red_checked"] > 0
     assert "physics" in out["latency_100ms"]["model"] and "physics" not in out["latency_100ms"]["CV"]
+
+
+def test_red_line_loss_is_positive_exactly_where_the_metric_counts_a_red_crossing():
+    rng = np.random.default_rng(3)
+    stops = physics.StopLines(np.array([[5.0, 0.0], [0.0, 6.0]]), np.array([0.0, math.pi / 2]),
+                              rng.random((10, 2)) < 0.5)
+    paths = rng.normal(0.0, 4.0, (40, 3, 10, 2)).cumsum(axis=2) * 0.5  # random walks through both lines
+    start = np.zeros((40, 2))
+    want = physics.red_crossings(paths, start, stops)
+    got = losses.red_line_overshoot(torch.tensor(paths), torch.tensor(start), torch.tensor(stops.position),
+                                    torch.tensor(stops.heading), torch.tensor(stops.red))
+    assert want.any() and (~want).any()
+    assert ((got > 0).numpy() == want).all()
+
+
+def test_red_line_loss_pulls_a_path_back_behind_the_red_line_and_spares_a_red_runner():
+    stops = physics.StopLines(np.array([[5.0, 0.0]]), np.array([0.0]), np.ones((10, 1), bool))
+    east = torch.tensor(np.stack([T * 10, np.zeros_like(T)], -1), dtype=torch.float32)  # through x = 5 on red
+    stand = torch.zeros_like(east)
+    modes = torch.stack([east, stand])[None].repeat(2, 1, 1, 1).requires_grad_(True)  # 2 agents, 2 modes
+    gt = torch.stack([stand, east])  # agent 0 stops at the line, agent 1 ran the red itself
+    loss = losses.red_line_loss(modes, gt, torch.zeros(2, 2), torch.zeros(2, dtype=torch.long), [stops])
+    # agent 0's crossing mode only: on the line at step index 4, then 1, 2, ..., 5 m past it
+    assert float(loss) == pytest.approx((0 + 1 + 2 + 3 + 4 + 5 + 1e-6) / 2, rel=1e-5)
+    loss.backward()
+    g = modes.grad
+    assert (g[0, 0, 5:, 0] > 0).all() and float(g[0, 0, :4].abs().sum()) == 0.0  # descent pulls x back
+    assert float(g[0, 1].abs().sum()) == 0.0 and float(g[1].abs().sum()) == 0.0
+    assert float(losses.red_line_loss(modes, gt, torch.zeros(2, 2), torch.zeros(2, dtype=torch.long), [None])) == 0.0

@@ -70,6 +70,9 @@ def add_arguments(p) -> None:
                    help="smooth decoder: each mode a Bernstein curve of this degree from the present state (0 = points)")
     p.add_argument("--lane-topology", action="store_true",
                    help="lane graph: predecessor, successor, left and right neighbour in the first 4 slots")
+    p.add_argument("--red-line-weight", type=float, default=0.0,
+                   help="weight of L_red (losses.py): modes past a stop line while it is red, for agents whose "
+                        "ground truth stops (0 = off, the models before issue 16)")
     p.add_argument("--t-omega", default="data",
                    help="the light PE period T_Omega in s, or 'data': the longest signal cycle of the training data "
                         f"(at least {Geometry.t_omega_s} s)")
@@ -130,7 +133,8 @@ def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, spli
             "train_fraction": args.train_fraction, "load_report": split.load_report,
             "longest_cycle_s": datasets.longest_cycle_s(str(args.data), split),
             "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
-                       "seed": args.seed}}
+                       "seed": args.seed},
+            "losses": {"red_line_weight": args.red_line_weight}}
 
 
 def check_task(spec: datasets.LoaderSpec, sizes: Sizes) -> None:
@@ -178,6 +182,7 @@ def run(args) -> Dict[str, float]:
         init_from = {"checkpoint": args.init, **{k: ckpt.get(k) for k in ("step", "elapsed_s", "data", "train_scenes",
                                                                           "train_samples", "epoch")}}
 
+    from .evaluate import stop_lines  # evaluate imports this module
     torch.manual_seed(args.seed)  # same initial weights on every rank
     net = I2XTrajRT(sizes, geo, sw)
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
@@ -234,7 +239,9 @@ def run(args) -> Dict[str, float]:
             chosen: List[data.Sample] = [mine[i] for i in order[b * args.batch_scenes:(b + 1) * args.batch_scenes]]
             batch = data.collate(chosen)
             traj, logits, slots = model(batch, with_order=True)
-            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa, order=slots)
+            stops = [stop_lines(s, sizes.t_f) for s in chosen] if args.red_line_weight > 0 else None
+            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa, order=slots,
+                                      stops=stops, red_weight=args.red_line_weight)
             opt.zero_grad()
             parts["loss"].backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0)
