@@ -1,16 +1,18 @@
 #!/bin/sh
-# Issue 16's short runs, on step budgets so they reproduce on any machine:
-#   ablations of the smooth decoder, per-agent mode order, lane topology and T_Omega
-#   on the small dataset build, the real-recording rows (SinD across cities, VTP-TL),
-#   and a retrained candidate (never models/i2xtraj-rt/, which stays as committed).
-# Usage (from model/): sh issue16_runs.sh ablation|real|candidate|evaluate   [OUT=../build/issue16]
-# Needs ../sim/out/dataset-small:
-#   (cd ../sim && /usr/bin/python3 -m i2xsim.build_dataset --seed 1 --out out/dataset-small --variants 2 --duration 120)
+# Issue 16's runs, on step budgets so they reproduce on any machine:
+#   final      the committed model: 3500 steps with the smooth decoder, per-agent mode order and
+#              lane topology, then 1500 steps more (--init, the cosine's tail) with the red
+#              stop-line loss; then scripts/refresh-model.sh exports and checks it;
+#   ablation   300-step runs of each change on every 4th training window (S=../sim/out/dataset);
+#   real       the real-recording rows (SinD across cities, SinD and VTP-TL last 30 %);
+#   evaluate   the real rows' evaluations and the ablation report.
+# Usage (from model/): sh issue16_runs.sh final|ablation|real|evaluate   [OUT=../build/issue16] [S=dataset]
+# The default dataset: (cd ../sim && /usr/bin/python3 -m i2xsim.build_dataset --seed 1 --out out/dataset)
 set -eu
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 PY=/usr/bin/python3
 OUT=${OUT:-../build/issue16}
-S=../sim/out/dataset-small
+S=${S:-../sim/out/dataset}
 STEPS=${STEPS:-300}
 COMMON="--epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine --warmup-steps 50 --quiet --data-every 4"
 NEW="--basis-degree 6 --sort-modes --lane-topology"
@@ -35,7 +37,9 @@ ablation)
   wait
   train abl_notopo  --data $S $COMMON --max-steps $STEPS --basis-degree 6 --sort-modes &
   train abl_omega90 --data $S $COMMON --max-steps $STEPS $NEW --t-omega 90 &
-  wait ;;
+  wait
+  train abl_red     --data $S $COMMON --max-steps $STEPS $NEW --red-line-weight 0.2
+  ;;
 real)
   mkdir -p "$OUT"
   R="--epochs 200 --batch-scenes 4 --quiet --max-steps ${REAL_STEPS:-600}"
@@ -46,11 +50,12 @@ real)
   train sind_cc_all_before $R --data $CC --t-h 12 --t-f 18 --no-csi --train-fraction 1.0 &
   train vtp_70 $R --data $V --t-h 8 --t-f 12 --no-map $NEW &
   wait ;;
-candidate)
+final)
   mkdir -p "$OUT"
-  train candidate --data $S --data-every 2 --epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine \
-    --warmup-steps 50 --quiet --max-steps ${CAND_STEPS:-700} $NEW
-  $PY -m i2xtraj export --checkpoint "$OUT/candidate/checkpoint.pt" --data $S --out "$OUT/candidate_export" ;;
+  F="--data $S --epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine --quiet"
+  train smooth $F --warmup-steps 50 --max-steps 3500 $NEW
+  train final $F --warmup-steps 0 --max-steps 5000 --init "$OUT/smooth/checkpoint.pt" --red-line-weight 0.2
+  echo "then: ../scripts/refresh-model.sh $OUT/final/checkpoint.pt $S" ;;
 evaluate)
   E="--no-robustness --quiet"
   $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all/checkpoint.pt" --data $CQ --split all \
@@ -59,19 +64,19 @@ evaluate)
     --out "$OUT/eval_sind_cc_to_cq_before" $E
   $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_70/checkpoint.pt" --data $CC --out "$OUT/eval_sind_cc_test" $E
   $PY -m i2xtraj evaluate --checkpoint "$OUT/vtp_70/checkpoint.pt" --data $V --out "$OUT/eval_vtp_test" $E
-  $PY -m i2xtraj evaluate --checkpoint "$OUT/candidate/checkpoint.pt" --data $S --every 20 --out "$OUT/eval_candidate" $E
-  $PY -m i2xtraj.demo_physics --checkpoint "$OUT/candidate/checkpoint.pt" --observed > "$OUT/demo_physics_candidate.json"
+  $PY -m i2xtraj.demo_physics --checkpoint "$OUT/final/checkpoint.pt" --observed > "$OUT/demo_physics_final.json"
   $PY -m i2xtraj evaluate --checkpoint "$OUT/abl_full/checkpoint.pt" --data $S --every 20 --out "$OUT/eval_ablation" $E \
     --ablation "before issue 16 (points, interval slots, nearest lanes, T_Omega 90)=$OUT/abl_before/checkpoint.pt" \
     --ablation "w/o smooth decoder=$OUT/abl_points/checkpoint.pt" \
     --ablation "w/o per-agent mode order=$OUT/abl_nosort/checkpoint.pt" \
     --ablation "w/o lane topology=$OUT/abl_notopo/checkpoint.pt" \
     --ablation "T_Omega 90 s=$OUT/abl_omega90/checkpoint.pt" \
+    --ablation "with the red stop-line loss (weight 0.2)=$OUT/abl_red/checkpoint.pt" \
     --ablation-note "All $STEPS steps, batch 2, cosine from 1.2e-3, every 4th training window of $S, seed 0." \
     --real "SinD Changchun -> all of Chongqing, 12 -> 18=$OUT/eval_sind_cc_to_cq/report.json" \
     --real "SinD Changchun -> all of Chongqing, 12 -> 18, before issue 16=$OUT/eval_sind_cc_to_cq_before/report.json" \
     --real "SinD Changchun last 30 %, 12 -> 18=$OUT/eval_sind_cc_test/report.json" \
     --real "VTP-TL DJI_0590_0 last 30 %, 8 -> 12 (0.1 m/px assumed)=$OUT/eval_vtp_test/report.json" ;;
 *)
-  echo "usage: sh issue16_runs.sh ablation|real|candidate|evaluate" >&2; exit 2 ;;
+  echo "usage: sh issue16_runs.sh final|ablation|real|evaluate" >&2; exit 2 ;;
 esac
