@@ -139,9 +139,18 @@ def sensitivities(scorer: Scorer, acts: List[str], choices) -> Dict[str, Dict[st
     return out
 
 
-def promote(scorer: Scorer, acts: List[str], choices, order: List[str], budget) -> tuple[int, list]:
+def effective_budget(budget: Dict[str, float], floor: Dict[str, float]) -> Dict[str, float]:
+    """Where the model's error with every activation int16 (the floor: the int8 weights' own
+    error) is already over a part of the budget, no promotion can meet that part: there the
+    activations may add half of that part's budget on top of the floor instead (promoting every
+    activation would buy nothing there and cost int16 everywhere)."""
+    return {k: v if floor[k] <= v else floor[k] + 0.5 * v for k, v in budget.items()}
+
+
+def promote(scorer: Scorer, acts: List[str], choices, order: List[str], budget) -> tuple[int, list, dict]:
     """The fewest of `order` (most sensitive first) to promote to int16 so that the whole model
-    is within budget: bisection on the count (the error falls as more tensors are promoted)."""
+    is within budget (effective_budget where the floor is over it): bisection on the count (the
+    error falls as more tensors are promoted). Returns the count, the trace and the budget used."""
     trace = []
 
     def err_at(k):
@@ -154,16 +163,17 @@ def promote(scorer: Scorer, acts: List[str], choices, order: List[str], budget) 
 
     lo, hi = 0, len(order)
     if within(err_at(lo), budget):
-        return 0, trace
-    if not within(err_at(hi), budget):
-        return hi, trace  # the budget is below the weights' own error: everything int16, reported
+        return 0, trace, budget
+    budget = effective_budget(budget, err_at(hi))
+    if not within(trace[-1], budget) or within(trace[0], budget):
+        return (hi if not within(trace[-1], budget) else 0), trace, budget
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if within(err_at(mid), budget):
             hi = mid
         else:
             lo = mid
-    return hi, trace
+    return hi, trace, budget
 
 
 # ----------------------------------------------------------------------------- final measurements
@@ -280,13 +290,17 @@ def calibrate(args) -> dict:
     budget = {"pos_mean_m": args.budget_pos_m, "final_mean_m": args.budget_final_m, "prob_max": args.budget_prob}
     order = sorted(acts, key=lambda n: (-cost(sens[n], budget), n))
     selection = Scorer(graph, tensors, spread(frames, args.selection_frames, 2))
-    count, trace = promote(selection, acts, choices, order, budget)
+    requested = budget
+    count, trace, budget = promote(selection, acts, choices, order, budget)
+    if budget != requested:
+        _log(f"the int8 weights alone exceed the budget {requested}: activations get {budget}")
     dtypes = {n: "int8" for n in acts}
     dtypes.update({n: "int16" for n in order[:count]})
     plan = make_plan(acts, choices, dtypes)
     _, weight_params = simulate.quantized_graph(graph, tensors, plan)
     params = qparams.build(card, sha, graph, tensors, plan, choices, stats, weight_params, provenance,
-                           {"frames": len(frames), "budget": budget, "promoted": order[:count],
+                           {"frames": len(frames), "budget": budget, "budget_requested": requested,
+                            "promoted": order[:count],
                             "sensitivity_frames": args.sensitivity_frames, "selection_frames": args.selection_frames})
     result = {"params": params}
     if args.no_report:
@@ -309,7 +323,8 @@ def calibrate(args) -> dict:
                          "selection frames, weights int8 only (activations float)": weights_only,
                          "selection frames, every activation int8": all_int8,
                          "golden scenes, chosen precisions": golden_err},
-        "metrics": scored, "budget": budget, "frames": len(frames), "provenance": provenance,
+        "metrics": scored, "budget": budget, "budget_requested": requested, "frames": len(frames),
+        "provenance": provenance,
     }
     return result
 

@@ -263,3 +263,11 @@ def test_the_mode_sort_permutation_is_an_exact_view_and_the_basis_a_weight(graph
     assert len(left) == (1 if CARD["sizes"].get("basis_degree", 0) > 0 else 0)
     for n in left:
         assert t[n.inputs[0]].kind == "weight" and t[n.inputs[0]].axis == 0
+
+
+def test_effective_budget_lifts_only_the_parts_the_int8_weights_already_exceed():
+    budget = {"pos_mean_m": 0.03, "final_mean_m": 0.06, "prob_max": 0.05}
+    assert calibrate.effective_budget(budget, {"pos_mean_m": 0.02, "final_mean_m": 0.05, "prob_max": 0.04}) == budget
+    got = calibrate.effective_budget(budget, {"pos_mean_m": 0.02, "final_mean_m": 0.05, "prob_max": 0.08})
+    assert got["pos_mean_m"] == 0.03 and got["final_mean_m"] == 0.06
+    assert got["prob_max"] == pytest.approx(0.08 + 0.025)

@@ -71,7 +71,14 @@ def markdown(rep: dict) -> str:
                      f"{_fmt(e['prob_max'])} |")
     b = rep["budget"]
     lines += ["", f"Budget on the selection frames: mean <= {b['pos_mean_m']} m, last step <= {b['final_mean_m']} m, "
-              f"probability <= {b['prob_max']}.", "", "## Metrics against ground truth (float vs fake-quantized)", ""]
+              f"probability <= {b['prob_max']}."]
+    asked = rep.get("budget_requested", b)
+    if asked != b:
+        lines += ["", f"(Requested: mean <= {asked['pos_mean_m']} m, last step <= {asked['final_mean_m']} m, "
+                  f"probability <= {asked['prob_max']}. The int8 weights alone, every activation int16, are over "
+                  "it where the two differ, so no promotion meets it there: the activations may add half the "
+                  "requested part on top of that floor, `calibrate.effective_budget`.)"]
+    lines += ["", "## Metrics against ground truth (float vs fake-quantized)", ""]
     for set_name, m in rep["metrics"].items():
         lines += [f"{set_name}: {m['agents']} agents, {m['scenes']} scenes", "",
                   "| metric | float | fake-quant | delta | relative |", "|---|---|---|---|---|"]
