@@ -12,8 +12,8 @@
 4. sensitivity: the output error with only that tensor in int8 (weights and the rest float), on a
    spread subset of the frames, as a fraction of the budget (the worst of positions and probabilities);
 5. precision: start all int8, promote to int16 the most sensitive tensors, the fewest that bring
-   the output error of the whole fake-quantized model (weights included) within the budget on
-   the selection subset (bisection on the count, then checked on all frames);
+   the output error of the whole fake-quantized model (weights included) within 0.9 of the budget
+   on the selection subset (bisection on the count, then checked on all frames);
 6. report: per tensor its precision, range and float-vs-fake-quant error on all calibration
    frames; the output error; minADE/minFDE/MR/joint deltas on the held-out golden scenes and on
    the sim sample's windows (the only frames here with ground truth).
@@ -115,6 +115,12 @@ def cost(err: Dict[str, float], budget: Dict[str, float]) -> float:
     return max(err[k] / v for k, v in budget.items())
 
 
+# The promotion meets this fraction of the budget on the selection frames, so that frames it has
+# not seen (the held-out golden scenes, quant_test) stay within the whole budget: with the issue-16
+# model the selection's 0.0295 m met 0.03 m and the golden scenes gave 0.0332 m.
+SELECTION_MARGIN = 0.9
+
+
 def within(err: Dict[str, float], budget: Dict[str, float]) -> bool:
     return all(err[k] <= v for k, v in budget.items())
 
@@ -161,15 +167,18 @@ def promote(scorer: Scorer, acts: List[str], choices, order: List[str], budget) 
         _log(f"{k} tensors int16: {e}")
         return e
 
+    def fits(e):  # a tenth of the budget kept for the frames the selection has not seen
+        return within(e, {k: SELECTION_MARGIN * v for k, v in budget.items()})
+
     lo, hi = 0, len(order)
-    if within(err_at(lo), budget):
+    if fits(err_at(lo)):
         return 0, trace, budget
     budget = effective_budget(budget, err_at(hi))
-    if not within(trace[-1], budget) or within(trace[0], budget):
-        return (hi if not within(trace[-1], budget) else 0), trace, budget
+    if not fits(trace[-1]) or fits(trace[0]):
+        return (hi if not fits(trace[-1]) else 0), trace, budget
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if within(err_at(mid), budget):
+        if fits(err_at(mid)):
             hi = mid
         else:
             lo = mid
