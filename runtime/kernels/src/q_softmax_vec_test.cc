@@ -9,32 +9,10 @@
 #include <random>
 #include <vector>
 
+#include "build_isa_for_test.h"
+
 namespace i2x::kernels {
 namespace {
-
-// The build's ISA (this test is also built with -mavx2 and with AVX-512
-// flags on x86, CMakeLists.txt) must be the CPU's.
-#define I2X_SKIP_WITHOUT_BUILD_ISA()                                                \
-  do {                                                                              \
-    if (!i2x_cpu_has_build_isa()) GTEST_SKIP() << "this CPU lacks the build's ISA"; \
-  } while (0)
-// Those builds name their suites by the ISA (-DI2X_ISA_NAME=Avx2): one ctest name each.
-#define I2X_CAT2(a, b) a##b
-#define I2X_CAT(a, b) I2X_CAT2(a, b)
-#ifdef I2X_ISA_NAME
-#define I2X_SUITE(name) I2X_CAT(name, I2X_ISA_NAME)
-#else
-#define I2X_SUITE(name) name
-#endif
-inline bool i2x_cpu_has_build_isa() {
-#if defined(__AVX512BW__)
-  return __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
-#elif defined(__AVX2__)
-  return __builtin_cpu_supports("avx2");
-#else
-  return true;
-#endif
-}
 
 template <class T>
 void check_many(uint32_t seed) {
