@@ -46,9 +46,36 @@ uint64_t CountAllocations::count() const { return g_count.load() - start_; }
 
 }  // namespace i2x::testing
 
-// Replacements of the global allocation functions ([new.delete]); the
-// non-throwing and array forms forward to these in the standard library.
+// Replacements of the global allocation functions ([new.delete]). The
+// non-throwing forms too: the standard library forwards them to these, but a
+// sanitizer runtime replaces them itself, so its nothrow new (std::stable_sort's
+// temporary buffer) would be freed by this file's delete: ASan's
+// alloc-dealloc-mismatch.
 void* operator new(std::size_t size) { return i2x::testing::allocate(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  try {
+    return i2x::testing::allocate(size);
+  } catch (const std::bad_alloc&) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t size, const std::nothrow_t& tag) noexcept {
+  return operator new(size, tag);
+}
+void* operator new(std::size_t size, std::align_val_t a, const std::nothrow_t&) noexcept {
+  try {
+    return i2x::testing::allocate_aligned(size, a);
+  } catch (const std::bad_alloc&) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t size, std::align_val_t a, const std::nothrow_t& tag) noexcept {
+  return operator new(size, a, tag);
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
 void* operator new[](std::size_t size) { return i2x::testing::allocate(size); }
 void* operator new(std::size_t size, std::align_val_t a) {
   return i2x::testing::allocate_aligned(size, a);
