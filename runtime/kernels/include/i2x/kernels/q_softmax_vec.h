@@ -130,13 +130,20 @@ constexpr QI32Vec q_lane_iota(F f) {
   return q_lane_iota(f, std::make_index_sequence<kQLanes>{});
 }
 
+// Lane i of the result is lane (i + Step) % kQLanes of v (__builtin_shufflevector:
+// GCC 12 and Clang both have it, unlike GCC's __builtin_shuffle).
+template <int Step, size_t... I>
+inline QI32Vec q_vec_rotate_lanes(QI32Vec v, std::index_sequence<I...>) {
+  return __builtin_shufflevector(v, v, ((static_cast<int>(I) + Step) % kQLanes)...);
+}
+
 // Lane i of the result: op over the lanes j of v with j % H == i % H
 // (rotations by multiples of H keep a lane's head).
 template <int H, int Step = kQLanes / 2, class Op>
 inline QI32Vec q_vec_fold_heads(QI32Vec v, Op op) {
   if constexpr (Step >= H) {
-    constexpr QI32Vec kRotate = q_lane_iota([](int i) { return (i + Step) % kQLanes; });
-    return q_vec_fold_heads<H, Step / 2>(op(v, __builtin_shuffle(v, kRotate)), op);
+    const QI32Vec rotated = q_vec_rotate_lanes<Step>(v, std::make_index_sequence<kQLanes>{});
+    return q_vec_fold_heads<H, Step / 2>(op(v, rotated), op);
   } else {
     return v;
   }
