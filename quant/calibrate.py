@@ -9,12 +9,14 @@
 3. range method per tensor and dtype: max, p99.99 or p99.9 of |x|, the one with the least
    quantization error on the tensor's own values (measured on the calibration samples); graph
    inputs always max (a clipped input is counted as a saturated input by the model);
-4. sensitivity: the output error with only that tensor in int8 (weights and the rest float), on a
+4. weight codes: the int8 weights of every MatMul / Gemm rounded by GPTQ (quant.gptq) against
+   their inputs on a spread of the frames (--rounding-frames), at the usual per-channel scales;
+5. sensitivity: the output error with only that tensor in int8 (weights and the rest float), on a
    spread subset of the frames, as a fraction of the budget (the worst of positions and probabilities);
-5. precision: start all int8, promote to int16 the most sensitive tensors, the fewest that bring
+6. precision: start all int8, promote to int16 the most sensitive tensors, the fewest that bring
    the output error of the whole fake-quantized model (weights included) within 0.9 of the budget
    on the selection subset (bisection on the count, then checked on all frames);
-6. report: per tensor its precision, range and float-vs-fake-quant error on all calibration
+7. report: per tensor its precision, range and float-vs-fake-quant error on all calibration
    frames; the output error; minADE/minFDE/MR/joint deltas on the held-out golden scenes and on
    the sim sample's windows (the only frames here with ground truth).
 """
@@ -35,7 +37,7 @@ from typing import Dict, List  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import params as qparams  # noqa: E402
-from . import scheme, simulate  # noqa: E402
+from . import gptq, scheme, simulate  # noqa: E402
 from .frames import Frame  # noqa: E402
 
 RANGE_METHODS = {"max": None, "p99.99": 99.99, "p99.9": 99.9}
@@ -79,9 +81,10 @@ def stability(stats: simulate.Stats) -> Dict[str, float]:
     return {"absmax_even": a, "absmax_odd": b, "rel_diff": abs(a - b) / max(a, b, 1e-30)}
 
 
-def make_plan(acts: List[str], choices, dtype_of: Dict[str, str]) -> simulate.Plan:
+def make_plan(acts: List[str], choices, dtype_of: Dict[str, str], codes=None) -> simulate.Plan:
     return simulate.Plan({n: dtype_of[n] for n in acts},
-                         {n: scheme.scale_of(choices[n][dtype_of[n]]["range"], dtype_of[n]) for n in acts})
+                         {n: scheme.scale_of(choices[n][dtype_of[n]]["range"], dtype_of[n]) for n in acts},
+                         dict(codes or {}))
 
 
 # ----------------------------------------------------------------------------- error measurement
@@ -115,9 +118,9 @@ def cost(err: Dict[str, float], budget: Dict[str, float]) -> float:
     return max(err[k] / v for k, v in budget.items())
 
 
-# The promotion meets this fraction of the budget on the selection frames, so that frames it has
-# not seen (the held-out golden scenes, quant_test) stay within the whole budget: with the issue-16
-# model the selection's 0.0295 m met 0.03 m and the golden scenes gave 0.0332 m.
+# The promotion aims at this fraction of the budget on the selection frames (promotion_target), so
+# that frames it has not seen stay within the whole budget: with the issue-16 model the selection's
+# 0.0295 m met 0.03 m and the golden scenes gave 0.0332 m.
 SELECTION_MARGIN = 0.9
 
 
@@ -145,44 +148,45 @@ def sensitivities(scorer: Scorer, acts: List[str], choices) -> Dict[str, Dict[st
     return out
 
 
-def effective_budget(budget: Dict[str, float], floor: Dict[str, float]) -> Dict[str, float]:
-    """Where the model's error with every activation int16 (the floor: the int8 weights' own
-    error) is already over a part of the budget, no promotion can meet that part: there the
-    activations may add half of that part's budget on top of the floor instead (promoting every
-    activation would buy nothing there and cost int16 everywhere)."""
-    return {k: v if floor[k] <= v else floor[k] + 0.5 * v for k, v in budget.items()}
+def promotion_target(budget: Dict[str, float], floor: Dict[str, float]) -> Dict[str, float]:
+    """The error the promotion aims at on the selection frames, per part of the budget:
+    SELECTION_MARGIN of it, so that frames the selection has not seen (the held-out golden scenes,
+    quant_test) stay within the whole budget; where the floor (every activation int16: the int8
+    weights' own error) is already over that, no promotion can meet it, and promoting every
+    activation would buy nothing there: that part aims at the floor plus half its margin (the
+    report says so, and the golden check against the whole budget will fail)."""
+    out = {}
+    for k, v in budget.items():
+        aim = SELECTION_MARGIN * v
+        out[k] = aim if floor[k] <= aim else floor[k] + 0.5 * aim
+    return out
 
 
-def promote(scorer: Scorer, acts: List[str], choices, order: List[str], budget) -> tuple[int, list, dict]:
+def promote(scorer: Scorer, acts: List[str], choices, order: List[str], budget, codes) -> tuple[int, list, dict]:
     """The fewest of `order` (most sensitive first) to promote to int16 so that the whole model
-    is within budget (effective_budget where the floor is over it): bisection on the count (the
-    error falls as more tensors are promoted). Returns the count, the trace and the budget used."""
+    (weights with their codes) is within promotion_target: bisection on the count (the error
+    falls as more tensors are promoted). Returns the count, the trace and the target."""
     trace = []
 
     def err_at(k):
         dtypes = {n: "int8" for n in acts}
         dtypes.update({n: "int16" for n in order[:k]})
-        e = scorer.error(make_plan(acts, choices, dtypes))
+        e = scorer.error(make_plan(acts, choices, dtypes, codes))
         trace.append({"promoted": k, **e})
         _log(f"{k} tensors int16: {e}")
         return e
 
-    def fits(e):  # a tenth of the budget kept for the frames the selection has not seen
-        return within(e, {k: SELECTION_MARGIN * v for k, v in budget.items()})
-
+    target = promotion_target(budget, err_at(len(order)))
     lo, hi = 0, len(order)
-    if fits(err_at(lo)):
-        return 0, trace, budget
-    budget = effective_budget(budget, err_at(hi))
-    if not fits(trace[-1]) or fits(trace[0]):
-        return (hi if not fits(trace[-1]) else 0), trace, budget
+    if within(err_at(lo), target):
+        return 0, trace, target
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if fits(err_at(mid)):
+        if within(err_at(mid), target):
             hi = mid
         else:
             lo = mid
-    return hi, trace, budget
+    return hi, trace, target
 
 
 # ----------------------------------------------------------------------------- final measurements
@@ -237,6 +241,8 @@ def parse_args(argv):
     p.add_argument("--frames", type=int, default=0, help="use only this many calibration frames, spread (0: all)")
     p.add_argument("--sensitivity-frames", type=int, default=8)
     p.add_argument("--selection-frames", type=int, default=16)
+    p.add_argument("--rounding-frames", type=int, default=64,
+                   help="frames whose inputs weigh the weights' rounding errors (quant.gptq)")
     p.add_argument("--budget-pos-m", type=float, default=0.03,
                    help="mean position error (m) of the fake-quantized model vs float, every mode and step")
     p.add_argument("--budget-final-m", type=float, default=0.06, help="the same at the last step")
@@ -291,6 +297,9 @@ def calibrate(args) -> dict:
 
     choices = {n: range_choices(stats[n], tensors[n].fixed_range, at_boundary(n)) for n in acts}
 
+    _log(f"weight codes (GPTQ) from {min(len(frames), args.rounding_frames)} frames")
+    codes = gptq.weight_codes(graph, tensors, spread(frames, args.rounding_frames, 5))
+
     _log(f"sensitivity of {len(acts)} activations")
     # The cheapest frames (the smallest model size) for the per-tensor runs: they only order the
     # tensors; the selection frames (every size) decide how many become int16.
@@ -299,16 +308,17 @@ def calibrate(args) -> dict:
     budget = {"pos_mean_m": args.budget_pos_m, "final_mean_m": args.budget_final_m, "prob_max": args.budget_prob}
     order = sorted(acts, key=lambda n: (-cost(sens[n], budget), n))
     selection = Scorer(graph, tensors, spread(frames, args.selection_frames, 2))
-    requested = budget
-    count, trace, budget = promote(selection, acts, choices, order, budget)
-    if budget != requested:
-        _log(f"the int8 weights alone exceed the budget {requested}: activations get {budget}")
+    count, trace, target = promote(selection, acts, choices, order, budget, codes)
+    if any(target[k] > SELECTION_MARGIN * v for k, v in budget.items()):
+        _log(f"the int8 weights alone exceed {SELECTION_MARGIN} of the budget {budget}: the promotion aimed at {target}")
     dtypes = {n: "int8" for n in acts}
     dtypes.update({n: "int16" for n in order[:count]})
-    plan = make_plan(acts, choices, dtypes)
+    plan = make_plan(acts, choices, dtypes, codes)
     _, weight_params = simulate.quantized_graph(graph, tensors, plan)
     params = qparams.build(card, sha, graph, tensors, plan, choices, stats, weight_params, provenance,
-                           {"frames": len(frames), "budget": budget, "budget_requested": requested,
+                           {"frames": len(frames), "budget": budget, "promotion_target": target,
+                            "weight_rounding": {"method": "gptq", "frames": min(len(frames), args.rounding_frames),
+                                                "damping": gptq.DAMPING, "weights": len(codes)},
                             "promoted": order[:count],
                             "sensitivity_frames": args.sensitivity_frames, "selection_frames": args.selection_frames})
     result = {"params": params}
@@ -317,8 +327,9 @@ def calibrate(args) -> dict:
 
     _log("final check on every calibration frame")
     layers, out_err = layer_errors(graph, tensors, plan, frames)
-    all_int8 = selection.error(make_plan(acts, choices, {n: "int8" for n in acts}))
+    all_int8 = selection.error(make_plan(acts, choices, {n: "int8" for n in acts}, codes))
     weights_only = selection.error(plan, only=set())
+    nearest_only = selection.error(make_plan(acts, choices, dtypes), only=set())
     golden = fr_mod.golden_frames(args.model_dir / card["golden"]["folder"])
     scored = {"golden (held-out intersections)": metric_deltas(graph, tensors, plan, golden)}
     if args.extra_data and Path(args.extra_data).is_dir():
@@ -330,9 +341,10 @@ def calibrate(args) -> dict:
         "stability": {n: stability(stats[n]) for n in acts}, "choices": choices,
         "output_error": {"calibration frames, chosen precisions": out_err,
                          "selection frames, weights int8 only (activations float)": weights_only,
+                         "selection frames, weights int8 rounded to nearest only": nearest_only,
                          "selection frames, every activation int8": all_int8,
                          "golden scenes, chosen precisions": golden_err},
-        "metrics": scored, "budget": budget, "budget_requested": requested, "frames": len(frames),
+        "metrics": scored, "budget": budget, "promotion_target": target, "frames": len(frames),
         "provenance": provenance,
     }
     return result

@@ -6,6 +6,8 @@ this format, or has a tensor without a dtype or with a scale that is not a posit
 """
 from __future__ import annotations
 
+import base64
+import binascii
 import hashlib
 import json
 import math
@@ -33,6 +35,29 @@ def _f(v) -> float:
     return float(np.float64(v))
 
 
+def encode_codes(codes: np.ndarray) -> str:
+    """Int8 weight codes, row-major in the ONNX tensor's layout, as base64 (RFC 4648, padded)."""
+    return base64.b64encode(np.ascontiguousarray(codes, np.int8).tobytes()).decode("ascii")
+
+
+def decode_codes(text, shape=None, name: str = "?") -> np.ndarray:
+    """The codes of encode_codes, checked: base64, every code in [-127, 127], and `shape`'s size."""
+    try:
+        raw = base64.b64decode(text, validate=True) if isinstance(text, str) else None
+    except (binascii.Error, ValueError):
+        raw = None
+    if raw is None:
+        raise ParamsError(f"tensor {name}: weight codes are not base64 text")
+    codes = np.frombuffer(raw, np.int8)
+    if codes.size and int(codes.min()) < -127:
+        raise ParamsError(f"tensor {name}: a weight code is -128 (codes are in [-127, 127])")
+    if shape is not None:
+        if codes.size != int(np.prod(shape)):
+            raise ParamsError(f"tensor {name}: {codes.size} weight codes for a weight of shape {list(shape)}")
+        codes = codes.reshape(shape)
+    return codes.copy()
+
+
 def _range_entry(choice: dict, stats, dtype: str, scale: float) -> dict:
     c = choice[dtype]
     return {"dtype": dtype, "scale": _f(scale), "range": _f(c["range"]), "range_method": c["method"],
@@ -54,6 +79,8 @@ def build(card, sha: str, graph, tensors: Dict[str, scheme.Tensor], plan, choice
         elif t.kind == "weight":
             e.update({"dtype": "int8", "axis": t.axis, "input": t.input,
                       "scales": [_f(s) for s in weight_params[name]["scales"]]})
+            if "codes" in weight_params[name]:
+                e.update({"rounding": "gptq", "codes": encode_codes(weight_params[name]["codes"])})
         elif t.kind == "bias":
             e.update({"dtype": "int32", "weight": t.weight, "input": t.input,
                       "scales": [_f(s) for s in weight_params[name]["scales"]]})
@@ -71,6 +98,8 @@ def build(card, sha: str, graph, tensors: Dict[str, scheme.Tensor], plan, choice
         "model": card["name"], "model_version": card["version"], "onnx_file": card["onnx_file"],
         "onnx_sha256": sha,
         "conventions": "symmetric, zero point 0; real = scale * code; weights int8 per output channel (axis), "
+                       "codes round-to-nearest(w / scale) unless the entry carries its codes (base64 int8 in the "
+                       "ONNX tensor's row-major layout, rounding gptq), "
                        "biases int32 at scale input_scale * weight_scale[c]; activations int8 (|code| <= 127) or "
                        "int16 (|code| <= 32767) per tensor; views share the codes of `same_as`; accumulators are "
                        "int32 inside a fused kernel; masks, constants and boundary inputs stay float",
@@ -113,6 +142,8 @@ def validate(params: dict, onnx_path: Path | None = None, where: str = PARAMS_FI
                                   f"number, got {e.get('scales', e.get('scale'))!r}")
         if kind == "activation" and e["dtype"] not in ("int8", "int16"):
             raise ParamsError(f"{where}: tensor {name}: activation dtype {e['dtype']!r} is not int8 or int16")
+        if kind == "weight" and "codes" in e:
+            decode_codes(e["codes"], None, name)
         if kind == "view" and e.get("same_as") not in tensors:
             raise ParamsError(f"{where}: tensor {name}: view of unknown tensor {e.get('same_as')!r}")
     return params

@@ -14,7 +14,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from quant import calibrate, frames, maps, onnx_exec, params, scheme, simulate  # noqa: E402
+from quant import calibrate, frames, gptq, maps, onnx_exec, params, scheme, simulate  # noqa: E402
 
 from i2xtraj import export, ort  # noqa: E402
 from i2xtraj import preprocess as pp  # noqa: E402
@@ -265,9 +265,68 @@ def test_the_mode_sort_permutation_is_an_exact_view_and_the_basis_a_weight(graph
         assert t[n.inputs[0]].kind == "weight" and t[n.inputs[0]].axis == 0
 
 
-def test_effective_budget_lifts_only_the_parts_the_int8_weights_already_exceed():
+def test_promotion_target_is_the_margin_and_lifts_only_the_parts_the_int8_weights_exceed():
     budget = {"pos_mean_m": 0.03, "final_mean_m": 0.06, "prob_max": 0.05}
-    assert calibrate.effective_budget(budget, {"pos_mean_m": 0.02, "final_mean_m": 0.05, "prob_max": 0.04}) == budget
-    got = calibrate.effective_budget(budget, {"pos_mean_m": 0.02, "final_mean_m": 0.05, "prob_max": 0.08})
-    assert got["pos_mean_m"] == 0.03 and got["final_mean_m"] == 0.06
-    assert got["prob_max"] == pytest.approx(0.08 + 0.025)
+    m = calibrate.SELECTION_MARGIN
+    got = calibrate.promotion_target(budget, {"pos_mean_m": 0.02, "final_mean_m": 0.05, "prob_max": 0.04})
+    assert got == pytest.approx({k: m * v for k, v in budget.items()})
+    got = calibrate.promotion_target(budget, {"pos_mean_m": 0.02, "final_mean_m": 0.05, "prob_max": 0.08})
+    assert got["pos_mean_m"] == pytest.approx(m * 0.03) and got["final_mean_m"] == pytest.approx(m * 0.06)
+    assert got["prob_max"] == pytest.approx(0.08 + 0.5 * m * 0.05)
+
+
+def test_gptq_codes_lower_the_output_error_on_correlated_inputs_and_keep_the_scales():
+    """Inputs of very different sizes and correlated (as the agent features are): the codes at the
+    same per-column scales give a smaller output error than round-to-nearest, on inputs drawn apart
+    from the ones that weighed the rounding; a never-seen input rounds to nearest."""
+    rng = np.random.default_rng(3)
+    k, n = 14, 32
+    mix = rng.normal(size=(k, k)) * np.geomspace(20.0, 0.05, k)[:, None]
+    x = rng.normal(size=(4000, k)) @ mix
+    x[:, 5] = 0.0  # never seen
+    w = rng.normal(size=(k, n)).astype(np.float32) * np.geomspace(0.02, 2.0, k)[:, None].astype(np.float32)
+    s = scheme.weight_scales(w, 1)
+    codes = gptq.round_rows(w, x[:2000].T @ x[:2000], s)
+    assert codes.dtype == np.int8 and np.abs(codes.astype(int)).max() <= 127
+    nearest = np.clip(np.rint(w / s), -127, 127)
+    assert np.array_equal(codes[5], nearest[5])
+    y = x[2000:] @ w
+    e_gptq = np.mean((x[2000:] @ (codes * s) - y) ** 2)
+    e_near = np.mean((x[2000:] @ (nearest * s) - y) ** 2)
+    assert e_gptq < 0.7 * e_near, (e_gptq, e_near)
+    q, s2 = scheme.quantize_weight(w, 1, codes)
+    assert np.array_equal(s2, s) and np.allclose(q, codes * s, rtol=1e-6)
+    with pytest.raises(ValueError, match="shape"):
+        scheme.quantize_weight(w, 1, codes[:, :4])
+
+
+def test_weight_codes_round_trip_and_bad_codes_are_refused():
+    codes = np.array([[-127, 0, 5], [127, -1, 2]], np.int8)
+    text = params.encode_codes(codes)
+    assert np.array_equal(params.decode_codes(text, (2, 3), "w"), codes)
+    with pytest.raises(params.ParamsError, match="base64"):
+        params.decode_codes("not base64!", (2, 3), "w")
+    with pytest.raises(params.ParamsError, match="6 weight codes for a weight of shape"):
+        params.decode_codes(text, (3, 3), "w")
+    with pytest.raises(params.ParamsError, match="-128"):
+        params.decode_codes(params.encode_codes(np.array([-128], np.int8)), None, "w")
+
+
+def test_the_committed_file_codes_every_matmul_weight_the_generator_reads_by_name(graph):
+    """Every MatMul / Gemm right operand has GPTQ codes in the committed file, in its ONNX shape,
+    within one step of round-to-nearest where that matters least (a sanity bound, not the method:
+    GPTQ may move a code further), and the constant-left basis none (the generator renames it)."""
+    committed = params.load(MODEL / params.PARAMS_FILE, ONNX)
+    t = scheme.classify(graph, pp.GRAPH_INPUTS_STATIC)
+    coded = gptq.coded_weights(graph, t)
+    assert coded
+    for name in coded:
+        e = committed["tensors"][name]
+        assert e.get("rounding") == "gptq", name
+        c = params.decode_codes(e["codes"], graph.constants[name].shape, name)
+        near = scheme.quantize_weight(graph.constants[name], e["axis"])[0]
+        s = np.asarray(e["scales"]).reshape([-1 if a == e["axis"] % 2 else 1 for a in range(2)])
+        assert np.mean(np.abs(c - np.rint(near / s))) < 1.0, name
+    for n in graph.nodes:
+        if n.op == "MatMul" and n.inputs[0] in graph.constants:
+            assert "codes" not in committed["tensors"][n.inputs[0]]

@@ -69,15 +69,17 @@ def markdown(rep: dict) -> str:
     for k, e in rep["output_error"].items():
         lines.append(f"| {k} | {_fmt(e['pos_mean_m'])} | {_fmt(e['final_mean_m'])} | {_fmt(e['pos_max_m'])} | "
                      f"{_fmt(e['prob_max'])} |")
-    b = rep["budget"]
-    lines += ["", f"Budget on the selection frames: mean <= {b['pos_mean_m']} m, last step <= {b['final_mean_m']} m, "
-              f"probability <= {b['prob_max']}."]
-    asked = rep.get("budget_requested", b)
-    if asked != b:
-        lines += ["", f"(Requested: mean <= {asked['pos_mean_m']} m, last step <= {asked['final_mean_m']} m, "
-                  f"probability <= {asked['prob_max']}. The int8 weights alone, every activation int16, are over "
-                  "it where the two differ, so no promotion meets it there: the activations may add half the "
-                  "requested part on top of that floor, `calibrate.effective_budget`.)"]
+    b, aim = rep["budget"], rep.get("promotion_target", rep["budget"])
+    lines += ["", f"Budget: mean <= {b['pos_mean_m']} m, last step <= {b['final_mean_m']} m, "
+              f"probability <= {b['prob_max']} (the golden scenes are held to it, quant_test). The promotion "
+              f"aimed at mean <= {_fmt(aim['pos_mean_m'])} m, last step <= {_fmt(aim['final_mean_m'])} m, "
+              f"probability <= {_fmt(aim['prob_max'])} on the selection frames (`calibrate.promotion_target`: "
+              "0.9 of the budget, or the int8 weights' own floor plus half that where the floor is over it)."]
+    wr = rep["calibration"].get("weight_rounding")
+    if wr:
+        lines += ["", f"Weight codes: {wr['weights']} MatMul / Gemm weights rounded by {wr['method'].upper()} "
+                  f"(`quant.gptq`, {wr['frames']} frames, damping {wr['damping']}); compare the two "
+                  "'weights int8' rows above."]
     lines += ["", "## Metrics against ground truth (float vs fake-quantized)", ""]
     for set_name, m in rep["metrics"].items():
         lines += [f"{set_name}: {m['agents']} agents, {m['scenes']} scenes", "",

@@ -233,18 +233,24 @@ def fake_quant(x: np.ndarray, scale, dtype: str) -> np.ndarray:
 
 
 def weight_scales(w: np.ndarray, axis: int) -> np.ndarray:
-    """Per output channel: max |w| over the other axes / 127."""
+    """Per output channel: max |w| over the other axes / 127, rounded to float32 (the scale
+    i2x-codegen computes and divides by)."""
     other = tuple(a for a in range(w.ndim) if a != axis % w.ndim)
-    absmax = np.abs(w).max(axis=other)
-    return np.where(absmax > 0, absmax / QMAX["int8"], 1.0).astype(np.float64)
+    absmax = np.abs(w).max(axis=other).astype(np.float64)
+    return np.where(absmax > 0, absmax / QMAX["int8"], 1.0).astype(F32).astype(np.float64)
 
 
-def quantize_weight(w: np.ndarray, axis: int):
-    """(fake-quantized weight, per-channel scales)."""
+def quantize_weight(w: np.ndarray, axis: int, codes: Optional[np.ndarray] = None):
+    """(fake-quantized weight, per-channel scales): round-to-nearest, or the given int8 codes
+    (quant.gptq) at the same scales."""
     s = weight_scales(w, axis)
     shape = [1] * w.ndim
     shape[axis % w.ndim] = -1
-    return fake_quant(w, s.reshape(shape), "int8"), s
+    if codes is None:
+        return fake_quant(w, s.reshape(shape), "int8"), s
+    if codes.shape != w.shape or np.abs(codes.astype(np.int32)).max(initial=0) > QMAX["int8"]:
+        raise ValueError(f"weight codes of shape {codes.shape} for a weight of shape {w.shape}")
+    return (codes.astype(np.float64) * s.reshape(shape)).astype(F32), s
 
 
 def roles(graph: Graph, tensors: Dict[str, Tensor]) -> Dict[str, List[str]]:

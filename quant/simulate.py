@@ -1,6 +1,7 @@
 """Range collection and fake-quantized runs of the graph over frames (numpy, float32).
 
-A fake-quantized run replaces every weight by its per-channel int8 value, every bias by its int32
+A fake-quantized run replaces every weight by its per-channel int8 value (the plan's codes where
+it has them, quant.gptq; round-to-nearest otherwise), every bias by its int32
 value at input_scale * weight_scale[c], LayerNorm gamma/beta by their int16 values, and every
 materialised activation by round(x / scale) saturated to the dtype, times scale. Views, masks and
 accumulators pass through (see quant.scheme).
@@ -57,9 +58,11 @@ def collect(graph: Graph, tensors: Dict[str, scheme.Tensor], frames: Iterable[Fr
 
 @dataclass
 class Plan:
-    """Per activation its dtype and scale (views share their root's)."""
+    """Per activation its dtype and scale (views share their root's); per coded weight its int8
+    codes (quant.gptq)."""
     dtype: Dict[str, str]
     scale: Dict[str, float]
+    weight_codes: Dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def quantized_graph(graph: Graph, tensors: Dict[str, scheme.Tensor], plan: Plan) -> tuple[Graph, Dict[str, dict]]:
@@ -69,8 +72,9 @@ def quantized_graph(graph: Graph, tensors: Dict[str, scheme.Tensor], plan: Plan)
     params: Dict[str, dict] = {}
     for name, t in tensors.items():
         if t.kind == "weight":
-            consts[name], s = scheme.quantize_weight(graph.constants[name], t.axis)
-            params[name] = {"scales": s}
+            codes = plan.weight_codes.get(name)
+            consts[name], s = scheme.quantize_weight(graph.constants[name], t.axis, codes)
+            params[name] = {"scales": s} if codes is None else {"scales": s, "codes": codes}
     for name, t in tensors.items():
         if t.kind == "bias":
             in_scale = plan.scale[scheme.root(tensors, t.input)]
@@ -145,6 +149,8 @@ def from_params(graph: Graph, params: dict) -> tuple[Graph, Plan]:
     """The fake-quantized graph and plan exactly as a parameter file says (its own scales): what a
     consumer of the file would compute, up to the integer kernels' rounding."""
     entries = params["tensors"]
+    from .params import decode_codes
+
     plan = Plan({n: e["dtype"] for n, e in entries.items() if e["kind"] == "activation"},
                 {n: e["scale"] for n, e in entries.items() if e["kind"] == "activation"})
     consts = dict(graph.constants)
@@ -153,7 +159,13 @@ def from_params(graph: Graph, params: dict) -> tuple[Graph, Plan]:
             w = graph.constants[name]
             shape = [1] * w.ndim
             shape[e["axis"] % w.ndim] = -1
-            consts[name] = scheme.fake_quant(w, np.asarray(e["scales"]).reshape(shape), "int8")
+            scales = np.asarray(e["scales"]).reshape(shape)
+            if "codes" in e:
+                codes = decode_codes(e["codes"], w.shape, name)
+                plan.weight_codes[name] = codes
+                consts[name] = (codes.astype(np.float64) * scales).astype(np.float32)
+            else:
+                consts[name] = scheme.fake_quant(w, scales, "int8")
         elif e["kind"] == "bias":
             consts[name] = scheme.fake_quant(graph.constants[name], np.asarray(e["scales"]), "int32")
         elif e["kind"] in ("norm_weight", "norm_bias"):

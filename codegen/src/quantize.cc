@@ -30,9 +30,12 @@ void set_q(Tensor& t, DType storage, double scale) {
 
 bool has_q(const Tensor& t) { return t.quant.storage != DType::kUndefined; }
 
+constexpr const char* kInt8WeightSuffix = "/int8";
+
 // A float constant B of MatMul / Gemm as int8 [K, N], one scale per output
 // column j: max |B[:, j]| / 127 (quant/scheme.py's weight_scales), codes
-// round-half-even(w / scale) (numpy's rint, as the calibration's fake quant).
+// round-half-even(w / scale) (numpy's rint, as the calibration's fake quant),
+// or the calibration's own codes (w.quant.codes, quant.gptq) at those scales.
 int int8_weight(Graph& g, int id, bool transposed, std::map<std::pair<int, bool>, int>& cache) {
   if (auto it = cache.find({id, transposed}); it != cache.end()) return it->second;
   const Tensor& w = g.at(id);
@@ -45,7 +48,7 @@ int int8_weight(Graph& g, int id, bool transposed, std::map<std::pair<int, bool>
     return v[static_cast<size_t>(transposed ? j * rows + k : k * cols + j)];
   };
   Tensor q;
-  q.name = w.name + "/int8";
+  q.name = w.name + kInt8WeightSuffix;
   q.dtype = DType::kInt8;
   q.shape = {rows, cols};
   q.shape_known = true;
@@ -53,14 +56,23 @@ int int8_weight(Graph& g, int id, bool transposed, std::map<std::pair<int, bool>
   q.data.resize(static_cast<size_t>(rows * cols));
   q.quant.axis = 1;
   q.quant.storage = DType::kInt8;
+  const std::vector<int8_t>& given = w.quant.codes;
   for (int64_t j = 0; j < cols; ++j) {
     double absmax = 0.0;
     for (int64_t k = 0; k < rows; ++k) absmax = std::max(absmax, std::fabs(at(k, j)));
     const double scale = absmax > 0.0 ? absmax / 127.0 : 1.0;
     const float fs = static_cast<float>(scale);
+    if (!given.empty() && w.quant.scale[static_cast<size_t>(j)] != fs) {
+      throw GenerationError(fmt::format(
+          "weight '{}': its calibrated codes are at scale {} in column {}, the weight's is {} "
+          "(calibrate again: python3 -m quant.calibrate)",
+          w.name, w.quant.scale[static_cast<size_t>(j)], j, fs));
+    }
     q.quant.scale.push_back(fs);
     for (int64_t k = 0; k < rows; ++k) {
-      const double code = std::nearbyint(at(k, j) / static_cast<double>(fs));
+      const size_t src = static_cast<size_t>(transposed ? j * rows + k : k * cols + j);
+      const double code = given.empty() ? std::nearbyint(v[src] / static_cast<double>(fs))
+                                        : static_cast<double>(given[src]);
       q.data[static_cast<size_t>(k * cols + j)] =
           static_cast<uint8_t>(static_cast<int8_t>(std::clamp(code, -127.0, 127.0)));
     }
@@ -141,6 +153,7 @@ class Quantizer {
     boundary_inputs(nodes);
     for (Node& n : nodes) lower(n);
     boundary_outputs();
+    check_codes_used();
     stats_->fused_activations = ops::fuse_q_layer_norm_activations(g_);
     PassStats dead;
     eliminate_dead_nodes(g_, &dead);
@@ -166,10 +179,43 @@ class Quantizer {
   }
 
  private:
+  // The calibration's int8 codes of a float weight, checked against it: one
+  // per element, one scale per output column (the file's axis).
+  void take_weight_codes(Tensor& t, const QuantEntry& e) {
+    if (e.kind != "weight" || e.codes.empty()) return;
+    if (t.dtype != DType::kFloat || t.shape.size() != 2 ||
+        static_cast<int64_t>(e.codes.size()) != t.elements() ||
+        (static_cast<int64_t>(e.scales.size()) != t.shape[0] &&
+         static_cast<int64_t>(e.scales.size()) != t.shape[1])) {
+      throw GenerationError(
+          fmt::format("{}: weight '{}': {} codes and {} scales do not fit its shape [{}]", q_.path,
+                      t.name, e.codes.size(), e.scales.size(), fmt::join(t.shape, ", ")));
+    }
+    t.quant.codes = e.codes;
+    t.quant.scale.assign(e.scales.begin(), e.scales.end());
+    coded_.push_back(t.name);
+  }
+
+  // Every weight the file gives codes for became an int8 weight with them: a
+  // code left unused means the graph is not the one the calibration ran.
+  void check_codes_used() const {
+    for (const std::string& name : coded_) {
+      if (g_.find(name + kInt8WeightSuffix) < 0)
+        throw GenerationError(fmt::format(
+            "{}: weight '{}' has calibrated codes, but no MatMul / Gemm of the graph reads it as "
+            "its weight",
+            q_.path, name));
+    }
+  }
+
   void assign_from_file() {
     for (Tensor& t : g_.tensors) {
       auto it = q_.tensors.find(t.name);
-      if (it == q_.tensors.end() || t.is_constant()) continue;
+      if (it == q_.tensors.end()) continue;
+      if (t.is_constant()) {
+        take_weight_codes(t, it->second);
+        continue;
+      }
       const QuantEntry& e = it->second;
       if ((e.kind == "activation" || e.kind == "view") && !e.scales.empty()) {
         set_q(t, storage_of(e.dtype), e.scales[0]);
@@ -407,8 +453,40 @@ class Quantizer {
   const QuantFile& q_;
   QuantizeStats* stats_;
   std::vector<bool> float_outputs_;
+  std::vector<std::string> coded_;  // weights whose codes the file gives
   std::map<std::pair<int, bool>, int> weights_;
 };
+
+// RFC 4648 base64 (padded, no line breaks) as int8 weight codes in
+// [-127, 127]; GenerationError naming the tensor otherwise.
+std::vector<int8_t> decode_weight_codes(const std::string& text, const std::string& where) {
+  auto value = [](char c) -> int {
+    if (c >= 'A' && c <= 'Z') return c - 'A';
+    if (c >= 'a' && c <= 'z') return c - 'a' + 26;
+    if (c >= '0' && c <= '9') return c - '0' + 52;
+    if (c == '+') return 62;
+    if (c == '/') return 63;
+    return -1;
+  };
+  if (text.size() % 4 != 0) throw GenerationError(where + ": weight codes are not base64 text");
+  std::vector<int8_t> out;
+  out.reserve(text.size() / 4 * 3);
+  for (size_t i = 0; i < text.size(); i += 4) {
+    const bool last = i + 4 == text.size();
+    const int pad = last ? (text[i + 3] == '=') + (text[i + 2] == '=' && text[i + 3] == '=') : 0;
+    uint32_t bits = 0;
+    for (size_t k = 0; k < 4; ++k) {
+      const int d = k >= 4 - static_cast<size_t>(pad) ? 0 : value(text[i + k]);
+      if (d < 0) throw GenerationError(where + ": weight codes are not base64 text");
+      bits = bits << 6 | static_cast<uint32_t>(d);
+    }
+    for (int k = 0; k < 3 - pad; ++k)
+      out.push_back(static_cast<int8_t>(static_cast<uint8_t>(bits >> (16 - 8 * k))));
+  }
+  if (std::find(out.begin(), out.end(), int8_t{-128}) != out.end())
+    throw GenerationError(where + ": a weight code is -128 (codes are in [-127, 127])");
+  return out;
+}
 
 }  // namespace
 
@@ -443,6 +521,11 @@ QuantFile load_quant_params(const std::string& path, const std::string& onnx_pat
       for (const auto& s : e.at("scales")) entry.scales.push_back(s.get<double>());
     } else if (e.contains("scale")) {
       entry.scales.push_back(e.at("scale").get<double>());
+    }
+    if (e.contains("codes")) {
+      const std::string where = path + ": tensor '" + name + "'";
+      if (!e.at("codes").is_string()) throw GenerationError(where + ": weight codes are not text");
+      entry.codes = decode_weight_codes(e.at("codes").get<std::string>(), where);
     }
     q.tensors[name] = std::move(entry);
   }

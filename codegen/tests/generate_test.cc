@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
@@ -233,33 +234,121 @@ TEST(Generate, CardMustMatchTheOnnxFile) {
             std::string::npos);
 }
 
+const std::string kRealParams =
+    std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/quant_params.json";
+
+// The committed parameter file with one edit, written beside the test binary.
+std::string edited_params(const std::string& name,
+                          const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json q = nlohmann::json::parse(std::ifstream(kRealParams));
+  edit(q);
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("i2x_codegen_quant_" + name + ".json")).string();
+  std::ofstream(path) << q.dump();
+  return path;
+}
+
 // The fixed-point path refuses a parameter file of another ONNX file (its
 // onnx_sha256) or of another format, naming both.
 TEST(Generate, QuantParamsMustMatchTheOnnxFile) {
-  const std::string params = std::string(I2X_SOURCE_DIR) + "/models/i2xtraj-rt/quant_params.json";
-  auto edited = [&](const std::string& name, const std::function<void(nlohmann::json&)>& edit) {
-    nlohmann::json q = nlohmann::json::parse(std::ifstream(params));
-    edit(q);
-    const std::string path =
-        (std::filesystem::temp_directory_path() / ("i2x_codegen_quant_" + name + ".json")).string();
-    std::ofstream(path) << q.dump();
-    return path;
-  };
   ImportOptions import;
-  import.quant_params = edited("hash", [](nlohmann::json& q) { q["onnx_sha256"] = std::string(64, 'a');
+  import.quant_params =
+      edited_params("hash", [](nlohmann::json& q) { q["onnx_sha256"] = std::string(64, 'a');
 });
 const std::string e = error_of(kRealOnnx, kRealCard, import);
 EXPECT_NE(e.find("do not match"), std::string::npos) << e;
 EXPECT_NE(e.find(std::string(64, 'a')), std::string::npos) << e;
-  import.quant_params = edited("format", [](nlohmann::json& q) { q["format"] = "i2x-quant-params/0";
+  import.quant_params =
+      edited_params("format", [](nlohmann::json& q) { q["format"] = "i2x-quant-params/0";
   }  // namespace
 );
 EXPECT_NE(error_of(kRealOnnx, kRealCard, import).find("i2x-quant-params/1"), std::string::npos);
 // The committed file itself matches the committed model (generation goes on
 // past the check, to the emitter's want of a blob path here).
-import.quant_params = params;
+import.quant_params = kRealParams;
 EXPECT_EQ(error_of(kRealOnnx, kRealCard, import).find("do not match"), std::string::npos);
 }  // namespace i2x::codegen
+
+std::string base64(const std::vector<int8_t>& bytes) {
+  static const char* digits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (size_t i = 0; i < bytes.size(); i += 3) {
+    uint32_t bits = 0;
+    for (size_t k = 0; k < 3; ++k)
+      bits = bits << 8 | (i + k < bytes.size() ? static_cast<uint8_t>(bytes[i + k]) : 0u);
+    const size_t n = std::min<size_t>(3, bytes.size() - i);
+    for (size_t k = 0; k < 4; ++k) out += k <= n ? digits[(bits >> (18 - 6 * k)) & 63] : '=';
+  }
+  return out;
+}
+
+Generated fixed_model(const std::string& params) {
+  ImportOptions import;
+  import.quant_params = params;
+  EmitOptions emit;
+  emit.blob_path = "/dev/null";
+  return generate(kRealOnnx, kRealCard, PassOptions{}, emit, import);
+}
+
+// A weight's calibrated codes (quant.gptq) are the generated int8 weight's
+// bits, in the [K, N] layout the kernels take whichever way the ONNX stores
+// it; codes that are not base64, do not fit the weight, or were computed at
+// another scale are refused with the tensor's name.
+TEST(Generate, FixedPointTakesTheCalibratedWeightCodes) {
+  const Generated plain = fixed_model(kRealParams);
+  const nlohmann::json file = nlohmann::json::parse(std::ifstream(kRealParams));
+  std::map<bool, std::string> by_layout;  // a weight stored [K, N], one [N, K] (Gemm transB)
+  for (const auto& [name, e] : file.at("tensors").items()) {
+    const int id = plain.graph.find(name);
+    const int q = plain.graph.find(name + "/int8");
+    if (e.at("kind") != "weight" || id < 0 || q < 0) continue;
+    const auto& shape = plain.graph.at(id).shape;
+    if (shape.size() == 2 && shape[0] != shape[1])
+      by_layout.emplace(plain.graph.at(q).shape[0] != shape[0], name);
+  }
+  ASSERT_EQ(by_layout.size(), 2u);
+  std::vector<std::string> picked;
+  for (const auto& [transposed, name] : by_layout) picked.push_back(name);
+  std::map<std::string, std::vector<int8_t>> codes;
+  for (const std::string& name : picked) {
+    const auto& shape = plain.graph.at(plain.graph.find(name)).shape;
+    std::vector<int8_t>& c = codes[name];
+    for (int64_t i = 0; i < shape[0] * shape[1]; ++i)
+      c.push_back(static_cast<int8_t>(i % 255 - 127));
+  }
+  const Generated coded = fixed_model(edited_params("codes", [&](nlohmann::json& q) {
+    for (const auto& [name, c] : codes) q["tensors"][name]["codes"] = base64(c);
+  }));
+  for (const auto& [name, c] : codes) {
+    const auto& shape = coded.graph.at(coded.graph.find(name)).shape;
+    const Tensor& w = coded.graph.at(coded.graph.find(name + "/int8"));
+    const bool transposed = w.shape[0] != shape[0];
+    const int64_t rows = w.shape[0], cols = w.shape[1];
+    for (int64_t k = 0; k < rows; ++k) {
+      for (int64_t j = 0; j < cols; ++j) {
+        const size_t src = static_cast<size_t>(transposed ? j * rows + k : k * cols + j);
+        ASSERT_EQ(static_cast<int8_t>(w.data[static_cast<size_t>(k * cols + j)]), c[src])
+            << name << " " << k << " " << j;
+      }
+    }
+  }
+  const std::string one = picked[0];
+  auto refused = [&](const std::string& why, const std::function<void(nlohmann::json&)>& edit) {
+    ImportOptions import;
+    import.quant_params = edited_params("bad_codes", edit);
+    const std::string e = error_of(kRealOnnx, kRealCard, import);
+    EXPECT_NE(e.find(why), std::string::npos) << e;
+    EXPECT_NE(e.find(one), std::string::npos) << e;
+  };
+  refused("not base64", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = "@@@@"; });
+  refused("not base64", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = "AAA"; });
+  refused("-128", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = base64({1, -128, 2}); });
+  refused("do not fit", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = base64({1, 2, 3}); });
+  refused("calibrate again", [&](nlohmann::json& q) {
+    q["tensors"][one]["codes"] = base64(codes[one]);
+    q["tensors"][one]["scales"][0] = q["tensors"][one]["scales"][0].get<double>() * 2.0;
+  });
+}
 
 // The fixed-point path takes every LayerNorm -> Relu pair of the committed
 // model into one call (the kernel test proves the fused call's bits, the

@@ -74,6 +74,10 @@ struct QuantParams {
   // activations, uint8 0/1 masks, int32 counts and sums): set by
   // quantize_graph() before the node that makes it is lowered.
   DType storage = DType::kUndefined;
+  // A float weight's int8 codes from the calibration (quant.gptq's rounding),
+  // in the constant's own row-major layout, at the per-column scales in
+  // `scale`: the int8 weight takes them instead of rounding to nearest.
+  std::vector<int8_t> codes;
 };
 
 enum class TensorKind {

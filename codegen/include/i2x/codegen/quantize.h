@@ -16,6 +16,7 @@ struct QuantEntry {
   std::string dtype;  // int8, int16, int32, float
   std::vector<double> scales;
   std::string same_as;
+  std::vector<int8_t> codes;  // a weight's calibrated int8 codes (base64 "codes"), if any
 };
 
 struct QuantFile {
@@ -46,7 +47,9 @@ struct QuantizeStats {
 // (I2xDequantize); every node is lowered again on its integer path.
 // A float constant [K, N] as a new int8 constant, one scale per column
 // (max |w| / 127, quant/scheme.py's weight_scales), codes rounded half to
-// even; transposed: the constant is [N, K] (Gemm's transB). Returns its id.
+// even, or the calibration's codes where the constant carries them (they
+// must be at those scales); transposed: the constant is [N, K] (Gemm's
+// transB). Returns its id.
 int quantize_weight_int8(Graph& g, int id, bool transposed);
 
 // A float constant as a new int16 constant at scale max |c| / 32767.
