@@ -56,6 +56,26 @@ def _centerline(value, where: str) -> np.ndarray:
     return arr[:, :2].astype(np.float32)
 
 
+def _lane_id(entry: dict, key: str, where: str):
+    """A lane id (string or integer) or None; LoadError naming the field otherwise."""
+    v = entry.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (str, int)):
+        raise LoadError(f"{where}: {key} must be a lane id, got {v!r}")
+    return str(v)
+
+
+def _lane_ids(entry: dict, key: str, where: str) -> list:
+    """A list of lane ids (absent or null: none); LoadError naming the field otherwise."""
+    v = entry.get(key)
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        raise LoadError(f"{where}: {key} must be a list of lane ids, got {v!r}")
+    return [_lane_id({key: x}, key, where) for x in v]
+
+
 def load(path: Path) -> MapData:
     """Raises LoadError naming the file and lane on a malformed map."""
     try:
@@ -67,6 +87,8 @@ def load(path: Path) -> MapData:
     lanes = {}
     for lid, entry in doc["LANE"].items():
         where = f"{path}: lane {lid}"
+        if not isinstance(entry, dict):
+            raise LoadError(f"{where}: not an object")
         if "centerline" not in entry:
             raise LoadError(f"{where}: no centerline")
         direction = _DIRECTION_OF_NAME.get(str(entry.get("turn_direction", "NONE")).upper())
@@ -75,10 +97,8 @@ def load(path: Path) -> MapData:
         lanes[str(lid)] = Lane(
             str(lid), _centerline(entry["centerline"], where), direction,
             bool(entry.get("is_intersection", False)), bool(entry.get("has_traffic_control", False)),
-            [str(x) for x in entry.get("predecessors") or []],
-            [str(x) for x in entry.get("successors") or []],
-            None if entry.get("l_neighbor_id") is None else str(entry["l_neighbor_id"]),
-            None if entry.get("r_neighbor_id") is None else str(entry["r_neighbor_id"]),
+            _lane_ids(entry, "predecessors", where), _lane_ids(entry, "successors", where),
+            _lane_id(entry, "l_neighbor_id", where), _lane_id(entry, "r_neighbor_id", where),
             entry.get("signal_group"),
             None if entry.get("lane_type") is None else str(entry["lane_type"]).upper())
     inter = doc.get("INTERSECTION", {})

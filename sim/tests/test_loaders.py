@@ -137,3 +137,20 @@ def test_map_takes_v2x_seq_string_centerlines_and_rejects_broken_lanes(tmp_path)
     (tmp_path / "map.json").write_text("{broken")
     with pytest.raises(v2xseq.LoadError, match="not JSON"):
         mapjson.load(tmp_path / "map.json")
+
+
+@pytest.mark.parametrize("key,value", [("successors", 5), ("predecessors", "8"), ("successors", [[1]]),
+                                       ("l_neighbor_id", [3]), ("r_neighbor_id", True)])
+def test_a_malformed_lane_relation_is_refused_naming_the_lane_and_field(tmp_path, key, value):
+    doc = {"LANE": {"7": {"centerline": [[0, 0], [1, 0]], "successors": [8], "l_neighbor_id": 9}}}
+    m_path = tmp_path / "map.json"
+    m_path.write_text(json.dumps(doc))
+    assert mapjson.load(m_path).lanes["7"].successors == ["8"]
+    doc["LANE"]["7"][key] = value
+    m_path.write_text(json.dumps(doc))
+    with pytest.raises(v2xseq.LoadError, match=f"lane 7: {key} must be"):
+        mapjson.load(m_path)
+    doc["LANE"]["7"] = [1, 2]
+    m_path.write_text(json.dumps(doc))
+    with pytest.raises(v2xseq.LoadError, match="lane 7: not an object"):
+        mapjson.load(m_path)
