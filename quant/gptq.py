@@ -14,7 +14,7 @@ scenes 0.062 m and 0.032 m (the budget is 0.06 m); the worst mode probability 0.
 """
 from __future__ import annotations
 
-from typing import Dict, Iterable, Tuple
+from typing import Dict, Iterable, List, Tuple
 
 import numpy as np
 
@@ -25,11 +25,11 @@ from .onnx_exec import Graph
 DAMPING = 0.01  # of H's mean diagonal, added to the diagonal: H is singular where inputs are correlated
 
 
-def coded_weights(graph: Graph, tensors: Dict[str, scheme.Tensor]) -> Dict[str, Tuple[str, bool]]:
+def coded_weights(graph: Graph, tensors: Dict[str, scheme.Tensor]) -> Dict[str, Tuple[List[str], bool]]:
     """The weights that get codes: a MatMul's or Gemm's right operand (the generator reads them
     by their ONNX name; the smooth decoder's constant left operand is renamed when the generator
-    swaps the operands, so it keeps nearest rounding). Per weight: its input and whether it is
-    stored [N, K] (Gemm transB)."""
+    swaps the operands, so it keeps nearest rounding). Per weight: the inputs it multiplies (their
+    sum, see factored_pairs) and whether it is stored [N, K] (Gemm transB)."""
     out = {}
     for node in graph.nodes:
         if node.op not in ("MatMul", "Gemm") or len(node.inputs) < 2:
@@ -37,18 +37,50 @@ def coded_weights(graph: Graph, tensors: Dict[str, scheme.Tensor]) -> Dict[str, 
         w = node.inputs[1]
         t = tensors.get(w)
         if t is not None and t.kind == "weight" and graph.constants[w].ndim == 2 and w not in out:
-            out[w] = (node.inputs[0], node.op == "Gemm" and t.axis == 0)
+            out[w] = ([node.inputs[0]], node.op == "Gemm" and t.axis == 0)
+    for w1, w2, a, b in factored_pairs(graph, out):
+        out[w1] = out[w2] = ([a, b], False)
     return out
 
 
-def input_moments(graph: Graph, weights: Dict[str, Tuple[str, bool]], frames: Iterable[Frame]) -> Dict[str, np.ndarray]:
-    """Per weight: sum over the frames' rows of x^T x for its input x (float run; [K, K])."""
+def factored_pairs(graph: Graph, coded) -> List[Tuple[str, str, str, str]]:
+    """A W1 (+ c) + B W2 with W1 and W2 equal (the exporter's copies of one projection): i2x-codegen
+    computes (A + B) W once (passes.cc, factor_shared_matmul) when both have the same codes,
+    so both get the codes of W for the input A + B. (w1, w2, a, b) per such sum."""
+    producer = {o: n for n in graph.nodes for o in n.outputs}
+
+    def linear(t):  # (input, weight) of t = x W or t = c + x W, else None
+        n = producer.get(t)
+        if n is not None and n.op == "Add":
+            rest = [i for i in n.inputs if not (i in graph.constants and graph.constants[i].ndim == 1)]
+            n = producer.get(rest[0]) if len(rest) == 1 and len(n.inputs) == 2 else None
+        if n is None or n.op != "MatMul" or n.inputs[1] not in coded:
+            return None
+        return n.inputs[0], n.inputs[1]
+
+    pairs = []
+    for node in graph.nodes:
+        if node.op != "Add" or len(node.inputs) != 2:
+            continue
+        x, y = linear(node.inputs[0]), linear(node.inputs[1])
+        if x is None or y is None or x[1] == y[1]:
+            continue
+        w1, w2 = graph.constants[x[1]], graph.constants[y[1]]
+        if w1.shape == w2.shape and np.array_equal(w1, w2):
+            pairs.append((x[1], y[1], x[0], y[0]))
+    return pairs
+
+
+def input_moments(graph: Graph, weights: Dict[str, Tuple[List[str], bool]],
+                  frames: Iterable[Frame]) -> Dict[str, np.ndarray]:
+    """Per weight: sum over the frames' rows of x^T x for its input x, the sum of its inputs
+    (float run; [K, K])."""
     h: Dict[str, np.ndarray] = {}
     for f in frames:
         out = graph.run(f.inputs, rows=f.size, keep=True)
-        for w, (x_name, _) in weights.items():
-            x = out[x_name] if x_name in out else f.inputs[x_name]
-            x = x.reshape(-1, x.shape[-1]).astype(np.float64)
+        for w, (x_names, _) in weights.items():
+            x = sum((out[n] if n in out else f.inputs[n]).astype(np.float64) for n in x_names)
+            x = x.reshape(-1, x.shape[-1])
             h[w] = h[w] + x.T @ x if w in h else x.T @ x
     return h
 

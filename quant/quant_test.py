@@ -330,3 +330,8 @@ def test_the_committed_file_codes_every_matmul_weight_the_generator_reads_by_nam
     for n in graph.nodes:
         if n.op == "MatMul" and n.inputs[0] in graph.constants:
             assert "codes" not in committed["tensors"][n.inputs[0]]
+    # The exporter's copies of one projection, summed: one set of codes (i2x-codegen merges them).
+    pairs = gptq.factored_pairs(graph, coded)
+    assert pairs  # the temporal attentions project agents and edges by copies of one weight
+    for w1, w2, _, _ in pairs:
+        assert committed["tensors"][w1]["codes"] == committed["tensors"][w2]["codes"], (w1, w2)
