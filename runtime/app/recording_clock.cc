@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <thread>
 
 #include "http_view.h"
@@ -123,8 +124,10 @@ int run_live_recording_clock(const LiveOptions& o) {
     t->feed.add("", "perception_frames", ran);
   };
   if (service.http) service.http->count_inputs = count_inputs;
+  auto buffer = std::make_unique<tracks::TrackFrame>();
   for (size_t i = 0; i < cycles && !stop_requested(); ++i) {
-    const tracks::TrackFrame& frame = csv.frame(i);
+    csv.copy_frame(i, buffer.get());
+    const tracks::TrackFrame& frame = *buffer;
     const auto time_ns = static_cast<int64_t>(std::llround(frame.timestamp_s * 1e9));
     if (o.duration_s > 0 && static_cast<double>(time_ns - first_ns) * 1e-9 > o.duration_s) break;
     const auto tick = epoch + std::chrono::duration_cast<std::chrono::system_clock::duration>(

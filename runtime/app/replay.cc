@@ -89,17 +89,13 @@ class MinuteStats {
   int64_t minute_ = 0;
 };
 
-// Frame i of pass `pass`: recorded time and track ids moved on by whole
-// passes, so a loop of the recording is one long scene to the cycle.
-void shift_frame(const tracks::TrackFrame& in, int pass, double span_s, uint32_t id_span,
-                 tracks::TrackFrame* out) {
-  out->timestamp_s = in.timestamp_s + span_s * pass;
-  out->sequence = in.sequence;
-  out->num_tracks = std::clamp(in.num_tracks, 0, tracks::kMaxTracksPerFrame);
-  for (int t = 0; t < out->num_tracks; ++t) {
-    out->tracks[static_cast<size_t>(t)] = in.tracks[static_cast<size_t>(t)];
-    out->tracks[static_cast<size_t>(t)].id += id_span * static_cast<uint32_t>(pass);
-  }
+// Frame i of pass `pass` (the recorded frame, copied into `frame`): recorded
+// time and track ids moved on by whole passes, so a loop of the recording is
+// one long scene to the cycle.
+void shift_frame(int pass, double span_s, uint32_t id_span, tracks::TrackFrame* frame) {
+  frame->timestamp_s += span_s * pass;
+  for (int t = 0; t < frame->num_tracks; ++t)
+    frame->tracks[static_cast<size_t>(t)].id += id_span * static_cast<uint32_t>(pass);
 }
 
 }  // namespace
@@ -202,9 +198,7 @@ int run_replay(const ReplayOptions& o) {
       frames ? replay.frame(frames - 1).timestamp_s - replay.frame(0).timestamp_s + 0.1 : 0.0;
   uint32_t max_id = 0;
   for (size_t i = 0; i < frames; ++i) {
-    const tracks::TrackFrame& f = replay.frame(i);
-    for (int t = 0; t < f.num_tracks; ++t)
-      max_id = std::max(max_id, f.tracks[static_cast<size_t>(t)].id);
+    for (const tracks::Track& t : replay.frame(i).tracks) max_id = std::max(max_id, t.id);
   }
   const uint32_t id_span = max_id + 1;
   MinuteStats minutes(o.minute_stats, *service.cycle);
@@ -212,7 +206,8 @@ int run_replay(const ReplayOptions& o) {
     log_event("error", "--minute-stats " + o.minute_stats + ": cannot write");
     return 1;
   }
-  auto shifted = std::make_unique<tracks::TrackFrame>();
+  // The cycle's frame: the recorded one copied in (start-up memory, no allocation per cycle).
+  auto frame_buffer = std::make_unique<tracks::TrackFrame>();
   if (service.http) service.http->count_inputs = count_inputs;
   install_stop_handlers();
   io::SignalSnapshot snapshot;
@@ -224,11 +219,11 @@ int run_replay(const ReplayOptions& o) {
     }
     for (size_t i = 0; i < cycles && !stop_requested(); ++i) {
       const size_t n = pass * cycles + i;
-      const tracks::TrackFrame& recorded = replay.frame(i);
-      shift_frame(recorded, static_cast<int>(pass), span_s, id_span, shifted.get());
-      const tracks::TrackFrame& frame = pass == 0 ? recorded : *shifted;
+      replay.copy_frame(i, frame_buffer.get());
       // The controller's log runs in its own time, every pass.
-      const auto time_ns = static_cast<int64_t>(std::llround(recorded.timestamp_s * 1e9));
+      const auto time_ns = static_cast<int64_t>(std::llround(frame_buffer->timestamp_s * 1e9));
+      if (pass > 0) shift_frame(static_cast<int>(pass), span_s, id_span, frame_buffer.get());
+      const tracks::TrackFrame& frame = *frame_buffer;
       if (o.realtime) {
         std::this_thread::sleep_until(wall_start + std::chrono::milliseconds(board.period_ms) *
                                                        static_cast<int64_t>(n));

@@ -113,7 +113,10 @@ struct DemoCycle {
     signals->snapshot(t_ns, &snapshot);
     return cycle->run(frame, snapshot, static_cast<uint64_t>(t_ns / 1'000'000));
   }
-  CycleResult step(size_t i) { return step(replay.frame(i)); }
+  CycleResult step(size_t i) {
+    replay.copy_frame(i, &recorded);
+    return step(recorded);
+  }
 
   // The predictions of the last cycle, rows x K x T_f x 2 (the model's rows).
   std::span<const float> traj() const {
@@ -127,6 +130,7 @@ struct DemoCycle {
   CountingSink sink;
   std::unique_ptr<RsuCycle> cycle;
   tracks::TracksCsvReplay replay;
+  tracks::TrackFrame recorded;  // step(i)'s copy of frame i
   std::optional<io::CandumpReplaySource> can;
   std::unique_ptr<io::CanLogTimeInput> signals;
   io::SignalSnapshot snapshot;
@@ -268,7 +272,7 @@ TEST_F(RsuCycleWithFixedModel, NanInfAndOutOfRangeTracksSaturateAndAreCounted) {
   tracks::TrackFrame bad;
   uint64_t allocations = 0;
   for (size_t i = kClean; i < kClean + kBad; ++i) {
-    bad = this->replay.frame(i);
+    this->replay.copy_frame(i, &bad);
     ASSERT_GE(bad.num_tracks, 6);
     bad.tracks[0].x = std::numeric_limits<float>::quiet_NaN();
     bad.tracks[1].theta = inf;
@@ -350,9 +354,11 @@ TEST(RsuCycleWithModel, OneStallOf150MsOnTheDemoCostsAtMostThreeModelCycles) {
   ASSERT_TRUE(replay.load((kDemo / "tracks_observed.csv").string(), &error)) << error;
   ASSERT_EQ(replay.frame_count(), 601u);
   io::SignalSnapshot snapshot;  // the lights do not matter here
+  tracks::TrackFrame frame;
   for (size_t i = 0; i < replay.frame_count(); ++i) {
     slowed.set_cycle(i);
-    cycle.run(replay.frame(i), snapshot, static_cast<uint64_t>(i) * 100);
+    replay.copy_frame(i, &frame);
+    cycle.run(frame, snapshot, static_cast<uint64_t>(i) * 100);
   }
   EXPECT_EQ(slowed.runs_slowed(), 1u);
   EXPECT_GE(cycle.counters().model_cycles, 598u);

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <thread>
 
@@ -49,11 +50,13 @@ int main(int argc, char** argv) {
   i2x::tracks::TrackFeedEncoder encoder(sensor_id);
   const size_t frames =
       max_frames > 0 ? std::min(max_frames, csv.frame_count()) : csv.frame_count();
+  auto buffer = std::make_unique<i2x::tracks::TrackFrame>();
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < frames; ++i) {
     std::this_thread::sleep_until(start +
                                   std::chrono::milliseconds(period_ms) * static_cast<int64_t>(i));
-    const i2x::tracks::TrackFrame& frame = csv.frame(i);
+    csv.copy_frame(i, buffer.get());
+    const i2x::tracks::TrackFrame& frame = *buffer;
     socket.send(
         encoder.encode(frame, static_cast<uint64_t>(std::llround(frame.timestamp_s * 1e3))));
   }

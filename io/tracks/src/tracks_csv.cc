@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <string_view>
+#include <vector>
 
 namespace i2x::tracks {
 namespace {
@@ -74,9 +75,11 @@ AgentType agent_type_from_names(const std::string& type, const std::string& sub_
 }
 
 bool TracksCsvReplay::load(const std::string& path, std::string* error) {
+  tracks_.clear();
   frames_.clear();
   next_ = 0;
   counters_ = CsvCounters{};
+  if (!current_) current_ = std::make_unique<TrackFrame>();
   std::ifstream in(path);
   if (!in) {
     if (error) *error = path + ": cannot open";
@@ -88,9 +91,14 @@ bool TracksCsvReplay::load(const std::string& path, std::string* error) {
       *error = path + ": not a V2X-Seq tracks CSV (header must be " + std::string(kHeader) + ")";
     return false;
   }
-  // Frames keyed by timestamp in microseconds, so rows of one frame meet even
-  // when the file is not sorted.
-  std::map<int64_t, std::unique_ptr<TrackFrame>> by_time;
+  // Every well-formed row in file order, keyed by its time in microseconds, so
+  // that rows of one frame meet even when the file is not sorted.
+  struct Row {
+    int64_t time_us;
+    double timestamp_s;
+    Track track;
+  };
+  std::vector<Row> rows;
   while (std::getline(in, line)) {
     if (trim(line).empty()) continue;
     ++counters_.rows;
@@ -138,32 +146,57 @@ bool TracksCsvReplay::load(const std::string& path, std::string* error) {
       ++counters_.non_finite;
       continue;
     }
-    auto& frame = by_time[std::llround(v[0] * 1e6)];
-    if (!frame) {
-      frame = std::make_unique<TrackFrame>();
-      frame->timestamp_s = v[0];
+    rows.push_back({std::llround(v[0] * 1e6), v[0], t});
+  }
+  // Stable: within a frame the rows keep their file order, so the first row of
+  // an id wins and a frame's time is its first row's, whatever the file order.
+  std::stable_sort(rows.begin(), rows.end(),
+                   [](const Row& a, const Row& b) { return a.time_us < b.time_us; });
+  tracks_.reserve(rows.size());
+  for (size_t r = 0; r < rows.size(); ++r) {
+    if (r == 0 || rows[r].time_us != rows[r - 1].time_us) {
+      frames_.push_back({rows[r].timestamp_s, static_cast<uint32_t>(tracks_.size()), 0});
     }
-    const auto end = frame->tracks.begin() + frame->num_tracks;
-    if (std::any_of(frame->tracks.begin(), end, [id](const Track& o) { return o.id == id; })) {
+    FrameIndex& frame = frames_.back();
+    const auto begin = tracks_.begin() + frame.first;
+    const uint32_t id = rows[r].track.id;
+    if (std::any_of(begin, tracks_.end(), [id](const Track& o) { return o.id == id; })) {
       ++counters_.duplicate_id;
       continue;
     }
-    if (frame->num_tracks == kMaxTracksPerFrame) {
+    if (frame.count == static_cast<uint32_t>(kMaxTracksPerFrame)) {
       ++counters_.too_many;
       continue;
     }
-    frame->tracks[static_cast<size_t>(frame->num_tracks++)] = t;
+    tracks_.push_back(rows[r].track);
+    ++frame.count;
   }
-  uint32_t sequence = 0;
-  for (auto& [time, frame] : by_time) {
-    frame->sequence = sequence++;
-    frames_.push_back(std::move(frame));
-  }
+  tracks_.shrink_to_fit();
   return true;
 }
 
+CsvFrameView TracksCsvReplay::frame(size_t i) const {
+  const FrameIndex& f = frames_[i];
+  return {f.timestamp_s, static_cast<uint32_t>(i),
+          std::span<const Track>(tracks_).subspan(f.first, f.count)};
+}
+
+void TracksCsvReplay::copy_frame(size_t i, TrackFrame* out) const {
+  const CsvFrameView f = frame(i);
+  const int before = std::clamp(out->num_tracks, 0, kMaxTracksPerFrame);
+  out->timestamp_s = f.timestamp_s;
+  out->sequence = f.sequence;
+  out->num_tracks = static_cast<int>(f.tracks.size());
+  std::copy(f.tracks.begin(), f.tracks.end(), out->tracks.begin());
+  if (before > out->num_tracks) {
+    std::fill(out->tracks.begin() + out->num_tracks, out->tracks.begin() + before, Track{});
+  }
+}
+
 const TrackFrame* TracksCsvReplay::next() {
-  return next_ < frames_.size() ? frames_[next_++].get() : nullptr;
+  if (next_ >= frames_.size()) return nullptr;
+  copy_frame(next_++, current_.get());
+  return current_.get();
 }
 
 }  // namespace i2x::tracks

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 
 namespace i2x::tracks {
@@ -55,7 +56,14 @@ TEST(TracksCsv, BadRowsAreCountedByCauseAndGoodRowsBesideThemKept) {
   EXPECT_EQ(f2->sequence, 2u);
   EXPECT_EQ(replay.next(), nullptr);
   replay.rewind();
-  EXPECT_EQ(replay.next(), f0);
+  const TrackFrame* again = replay.next();
+  ASSERT_NE(again, nullptr);
+  EXPECT_NEAR(again->timestamp_s, 1626159700.0, 1e-6);
+  EXPECT_EQ(again->num_tracks, 1);
+  EXPECT_EQ(again->sequence, 0u);
+  // The frame's view holds exactly its tracks.
+  EXPECT_EQ(replay.frame(2).tracks.size(), 3u);
+  EXPECT_EQ(replay.frame(2).sequence, 2u);
 }
 
 TEST(TracksCsv, TypeNamesFollowV2xSeq) {
@@ -120,11 +128,11 @@ TEST(TracksCsv, ReplaysRealSindPedestriansWrittenAsV2xSeq) {
   ASSERT_EQ(replay.frame_count(), tracks_per_frame.size());
   size_t checked = 0;
   for (size_t i = 0; i < replay.frame_count(); ++i) {
-    const TrackFrame& f = replay.frame(i);
+    const CsvFrameView f = replay.frame(i);
     const int frame = static_cast<int>(std::lround(f.timestamp_s * 10));
-    ASSERT_EQ(f.num_tracks, tracks_per_frame.at(frame)) << "frame " << frame;
-    for (int t = 0; t < f.num_tracks; ++t) {
-      const Track& track = f.tracks[static_cast<size_t>(t)];
+    ASSERT_EQ(f.tracks.size(), static_cast<size_t>(tracks_per_frame.at(frame)))
+        << "frame " << frame;
+    for (const Track& track : f.tracks) {
       const auto [x, y] = position.at({frame, static_cast<int>(track.id)});
       EXPECT_NEAR(track.x, x, 1e-3);
       EXPECT_NEAR(track.y, y, 1e-3);
@@ -173,9 +181,34 @@ TEST(TracksCsv, RowsBeyondTheFrameCapacityAreCounted) {
   ASSERT_TRUE(replay.load(path, &error)) << error;
   EXPECT_EQ(replay.counters().too_many, 88u);
   ASSERT_EQ(replay.frame_count(), 1u);
-  EXPECT_EQ(replay.frame(0).num_tracks, kMaxTracksPerFrame);
+  EXPECT_EQ(replay.frame(0).tracks.size(), static_cast<size_t>(kMaxTracksPerFrame));
   std::filesystem::remove(path);
 }
 
 }  // namespace
+// The recording is stored compactly; a copied frame is the full TrackFrame a
+// cycle reads, with nothing of the larger frame copied before it left over.
+TEST(TracksCsv, CopiedFramesHoldExactlyTheirTracks) {
+  std::string rows;
+  for (int id = 1; id <= 5; ++id) rows += row("1700018000.0", id);
+  rows += row("1700018000.1", 9) + row("1700018000.1", 9);  // a duplicate at .1
+  const std::string path = write_csv("i2x_tracks_copy.csv", rows);
+  TracksCsvReplay replay;
+  std::string error;
+  ASSERT_TRUE(replay.load(path, &error)) << error;
+  std::filesystem::remove(path);
+  ASSERT_EQ(replay.frame_count(), 2u);
+  EXPECT_EQ(replay.counters().duplicate_id, 1u);
+  auto frame = std::make_unique<TrackFrame>();
+  replay.copy_frame(0, frame.get());
+  EXPECT_EQ(frame->num_tracks, 5);
+  EXPECT_EQ(frame->tracks[4].id, 5u);
+  replay.copy_frame(1, frame.get());
+  EXPECT_NEAR(frame->timestamp_s, 1700018000.1, 1e-6);
+  EXPECT_EQ(frame->sequence, 1u);
+  ASSERT_EQ(frame->num_tracks, 1);
+  EXPECT_EQ(frame->tracks[0].id, 9u);
+  for (size_t t = 1; t < 5; ++t) EXPECT_EQ(frame->tracks[t].id, 0u) << t;
+}
+
 }  // namespace i2x::tracks

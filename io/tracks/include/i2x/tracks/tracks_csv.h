@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,19 @@ struct CsvCounters {
 // MOTORCYCLIST, BICYCLE/CYCLIST/TRICYCLIST, PEDESTRIAN) to AgentType.
 AgentType agent_type_from_names(const std::string& type, const std::string& sub_type);
 
+// One frame of the recording as it is stored: its time, its sequence number
+// (the frame's index) and exactly its tracks.
+struct CsvFrameView {
+  double timestamp_s = 0.0;
+  uint32_t sequence = 0;
+  std::span<const Track> tracks;
+};
+
+// The recording is held compactly: every accepted row once (44 bytes a
+// track) plus one index entry per frame, not a fixed-capacity TrackFrame
+// (22.5 kB) per timestamp, which made the 60 s demo recording 13.5 MB of
+// the process. A cycle gets a full TrackFrame by copy_frame() into a frame
+// the caller owns (no allocation) or next() (one frame held here).
 class TracksCsvReplay {
  public:
   // Reads the file; false (with `error`) when it cannot be read or its header
@@ -33,14 +47,26 @@ class TracksCsvReplay {
   bool load(const std::string& path, std::string* error);
 
   size_t frame_count() const { return frames_.size(); }
-  const TrackFrame& frame(size_t i) const { return *frames_[i]; }
+  // Frame i's view; valid until the next load().
+  CsvFrameView frame(size_t i) const;
+  // Frame i into `out`: its time, sequence and tracks; the tracks beyond its
+  // count that `out` held before are reset to Track{} (a fresh frame's).
+  void copy_frame(size_t i, TrackFrame* out) const;
   // The next frame in time order, or nullptr after the last (then rewind()).
+  // Points to one frame held here: valid until the next call.
   const TrackFrame* next();
   void rewind() { next_ = 0; }
   const CsvCounters& counters() const { return counters_; }
 
  private:
-  std::vector<std::unique_ptr<TrackFrame>> frames_;
+  struct FrameIndex {
+    double timestamp_s = 0.0;
+    uint32_t first = 0;  // into tracks_
+    uint32_t count = 0;
+  };
+  std::vector<Track> tracks_;  // every frame's tracks, frame after frame
+  std::vector<FrameIndex> frames_;
+  std::unique_ptr<TrackFrame> current_;  // next()'s frame, allocated by load()
   size_t next_ = 0;
   CsvCounters counters_;
 };
