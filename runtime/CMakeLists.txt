@@ -34,7 +34,8 @@ endif()
 find_package(nlohmann_json 3 REQUIRED)
 add_executable(i2x-rsu app/i2x_rsu_main.cc app/service.cc app/replay.cc app/live.cc
                        app/recording_clock.cc app/systemd_notify.cc app/config_file.cc
-                       app/input_counts.cc app/http_view.cc app/service_http.cc)
+                       app/input_counts.cc app/http_view.cc app/service_http.cc
+                       app/process_memory.cc)
 target_include_directories(i2x-rsu SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 find_package(CLI11 CONFIG REQUIRED)
 target_link_libraries(i2x-rsu PRIVATE i2x_runtime nlohmann_json::nlohmann_json CLI11::CLI11)

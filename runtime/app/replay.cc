@@ -15,6 +15,7 @@
 #include "i2x/io/candump.h"
 #include "i2x/tracks/tracks_csv.h"
 #include "input_counts.h"
+#include "process_memory.h"
 #include "service.h"
 
 namespace fs = std::filesystem;
@@ -22,16 +23,6 @@ namespace fs = std::filesystem;
 namespace i2x::rsu_app {
 
 namespace {
-
-// Resident set size in kB (/proc/self/statm), 0 when unreadable.
-long resident_kb() {
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (!f) return 0;
-  long pages = 0, resident = 0;
-  const int read = std::fscanf(f, "%ld %ld", &pages, &resident);
-  std::fclose(f);
-  return read == 2 ? resident * (sysconf(_SC_PAGESIZE) / 1024) : 0;
-}
 
 // Latency quantiles and counters per minute of recorded time, as JSON lines
 // (--minute-stats). Storage is sized once; a minute's close sorts in place.
@@ -70,7 +61,7 @@ class MinuteStats {
                  "\"model_cycles\": %llu, \"fragments\": %llu, \"encode_errors\": %llu, "
                  "\"send_failed\": %llu, \"deadline_fallbacks\": %llu}\n",
                  static_cast<long long>(minute_), samples_.size(), rank(0.5), rank(0.99),
-                 static_cast<double>(samples_.back()) * 1e-6, resident_kb(),
+                 static_cast<double>(samples_.back()) * 1e-6, read_process_memory().rss_kb,
                  static_cast<unsigned long long>(c.cycles),
                  static_cast<unsigned long long>(c.model_cycles),
                  static_cast<unsigned long long>(c.fragments),

@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <fstream>
 
+#include "process_memory.h"
+
 namespace fs = std::filesystem;
 
 namespace i2x::rsu_app {
@@ -485,6 +487,7 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
   // The model declines a cycle with no agent present: not a failure.
   const uint64_t no_agents = std::min(declined_no_agents(), c.fallback_failed);
   const double per_cycle = c.cycles ? static_cast<double>(c.payload_bytes) / c.cycles : 0.0;
+  const ProcessMemory mem = read_process_memory();
   nlohmann::json stats = {
       {"board", board.name},
       {"predictor", cycle->last_predictor()},
@@ -530,6 +533,11 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
         {"tracks_rejected_non_finite", t.rejected_non_finite}}},
       {"inputs", inputs},
       {"model", model_json()},
+      {"memory",
+       {{"peak_rss_kb", mem.peak_rss_kb},
+        {"rss_kb", mem.rss_kb},
+        {"rss_anon_kb", mem.anon_kb},
+        {"rss_file_kb", mem.file_kb}}},
   };
 
   const uint64_t cv_cycles = c.cycles - c.model_cycles;
@@ -598,6 +606,11 @@ int Service::finish(nlohmann::json inputs, const SignalCounts& signal) {
   add_drops(stats["drops"], "");
   add_drops(inputs["rejected"], "");
   std::printf("  drops   %s\n", drops.empty() ? " none" : drops.c_str());
+  std::printf(
+      "  memory   %.1f MB peak resident (at the end %.1f MB: %.1f MB anonymous, %.1f MB "
+      "of files)\n",
+      static_cast<double>(mem.peak_rss_kb) / 1024, static_cast<double>(mem.rss_kb) / 1024,
+      static_cast<double>(mem.anon_kb) / 1024, static_cast<double>(mem.file_kb) / 1024);
   if (!stats_json_.empty()) {
     fs::create_directories(fs::absolute(stats_json_).parent_path());
     std::ofstream(stats_json_) << stats.dump(2) << "\n";
