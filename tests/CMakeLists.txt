@@ -30,7 +30,8 @@ endif()
 
 # End to end: the committed recording through i2x-rsu, payloads decoded back.
 if(TARGET i2x-rsu)
-  foreach(mode replay live model_replay radio service stall inputs soak http live_view numeric)
+  foreach(mode replay live model_replay radio service stall inputs soak http live_view numeric
+               memory)
     i2x_py_test(e2e_${mode} FILE "${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_${mode}.py" LABELS e2e
                 ENVIRONMENT "I2X_RSU=$<TARGET_FILE:i2x-rsu>" "I2X_INSPECT=$<TARGET_FILE:i2x-inspect>")
   endforeach()
