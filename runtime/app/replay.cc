@@ -1,7 +1,6 @@
 // i2x-rsu replay: a recorded scene (a V2X-Seq tracks CSV and the controller's
 // candump log) through the same cycle the RSU runs live, in the log's time, at
 // the recording's pace or as fast as possible.
-#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
