@@ -13,9 +13,13 @@ Generated generate(const std::string& onnx_path, const std::string& card_path,
                    const ImportOptions& import) {
   Generated m;
   m.graph = import_model(onnx_path, card_path, import);
+  QuantFile q;
+  if (!import.quant_params.empty()) {
+    q = load_quant_params(import.quant_params, onnx_path, file_sha256(onnx_path));
+    attach_weight_codes(m.graph, q);
+  }
   m.stats = run_passes(m.graph, passes);
   if (!import.quant_params.empty()) {
-    const QuantFile q = load_quant_params(import.quant_params, onnx_path, file_sha256(onnx_path));
     quantize_graph(m.graph, q, &m.quant);
     m.fixed_point = true;
   }

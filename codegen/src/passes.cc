@@ -229,7 +229,10 @@ void factor_shared_matmul(Graph& g, PassStats* stats) {
     const Tensor& b = g.at(my.inputs[0]);
     const Tensor& wx = g.at(mx.inputs[1]);
     const Tensor& wy = g.at(my.inputs[1]);
-    if (a.shape != b.shape || a.dtype != b.dtype || wx.shape != wy.shape || wx.data != wy.data)
+    // Equal weights, and equal calibrated codes (quant.gptq) where they have
+    // them: the merged product rounds as both did.
+    if (a.shape != b.shape || a.dtype != b.dtype || wx.shape != wy.shape || wx.data != wy.data ||
+        wx.quant.codes != wy.quant.codes)
       continue;
     if (g.at(n.outputs[0]).shape != g.at(mx.outputs[0]).shape) continue;  // no broadcast
     for (int r : {x->matmul, y->matmul, x->bias_add}) {

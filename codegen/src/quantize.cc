@@ -179,43 +179,32 @@ class Quantizer {
   }
 
  private:
-  // The calibration's int8 codes of a float weight, checked against it: one
-  // per element, one scale per output column (the file's axis).
-  void take_weight_codes(Tensor& t, const QuantEntry& e) {
-    if (e.kind != "weight" || e.codes.empty()) return;
-    if (t.dtype != DType::kFloat || t.shape.size() != 2 ||
-        static_cast<int64_t>(e.codes.size()) != t.elements() ||
-        (static_cast<int64_t>(e.scales.size()) != t.shape[0] &&
-         static_cast<int64_t>(e.scales.size()) != t.shape[1])) {
-      throw GenerationError(
-          fmt::format("{}: weight '{}': {} codes and {} scales do not fit its shape [{}]", q_.path,
-                      t.name, e.codes.size(), e.scales.size(), fmt::join(t.shape, ", ")));
-    }
-    t.quant.codes = e.codes;
-    t.quant.scale.assign(e.scales.begin(), e.scales.end());
-    coded_.push_back(t.name);
-  }
-
-  // Every weight the file gives codes for became an int8 weight with them: a
-  // code left unused means the graph is not the one the calibration ran.
+  // Every weight the file gives codes for became an int8 weight with them
+  // (itself, or a weight of the same values and codes a pass merged it
+  // into): a code left unused means the graph is not the one the calibration
+  // ran, or a pass folded the weight into another constant.
   void check_codes_used() const {
-    for (const std::string& name : coded_) {
-      if (g_.find(name + kInt8WeightSuffix) < 0)
+    std::vector<const Tensor*> used;
+    for (const Tensor& t : g_.tensors) {
+      if (!t.quant.codes.empty() && g_.find(t.name + kInt8WeightSuffix) >= 0) used.push_back(&t);
+    }
+    for (const Tensor& t : g_.tensors) {
+      if (t.quant.codes.empty()) continue;
+      const bool merged = std::any_of(used.begin(), used.end(), [&](const Tensor* u) {
+        return u->data == t.data && u->quant.codes == t.quant.codes;
+      });
+      if (!merged)
         throw GenerationError(fmt::format(
             "{}: weight '{}' has calibrated codes, but no MatMul / Gemm of the graph reads it as "
             "its weight",
-            q_.path, name));
+            q_.path, t.name));
     }
   }
 
   void assign_from_file() {
     for (Tensor& t : g_.tensors) {
       auto it = q_.tensors.find(t.name);
-      if (it == q_.tensors.end()) continue;
-      if (t.is_constant()) {
-        take_weight_codes(t, it->second);
-        continue;
-      }
+      if (it == q_.tensors.end() || t.is_constant()) continue;
       const QuantEntry& e = it->second;
       if ((e.kind == "activation" || e.kind == "view") && !e.scales.empty()) {
         set_q(t, storage_of(e.dtype), e.scales[0]);
@@ -453,7 +442,6 @@ class Quantizer {
   const QuantFile& q_;
   QuantizeStats* stats_;
   std::vector<bool> float_outputs_;
-  std::vector<std::string> coded_;  // weights whose codes the file gives
   std::map<std::pair<int, bool>, int> weights_;
 };
 
@@ -530,6 +518,25 @@ QuantFile load_quant_params(const std::string& path, const std::string& onnx_pat
     q.tensors[name] = std::move(entry);
   }
   return q;
+}
+
+void attach_weight_codes(Graph& g, const QuantFile& q) {
+  for (Tensor& t : g.tensors) {
+    auto it = q.tensors.find(t.name);
+    if (!t.is_constant() || it == q.tensors.end()) continue;
+    const QuantEntry& e = it->second;
+    if (e.kind != "weight" || e.codes.empty()) continue;
+    if (t.dtype != DType::kFloat || t.shape.size() != 2 ||
+        static_cast<int64_t>(e.codes.size()) != t.elements() ||
+        (static_cast<int64_t>(e.scales.size()) != t.shape[0] &&
+         static_cast<int64_t>(e.scales.size()) != t.shape[1])) {
+      throw GenerationError(
+          fmt::format("{}: weight '{}': {} codes and {} scales do not fit its shape [{}]", q.path,
+                      t.name, e.codes.size(), e.scales.size(), fmt::join(t.shape, ", ")));
+    }
+    t.quant.codes = e.codes;
+    t.quant.scale.assign(e.scales.begin(), e.scales.end());
+  }
 }
 
 int quantize_weight_int8(Graph& g, int id, bool transposed) {

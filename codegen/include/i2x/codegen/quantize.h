@@ -45,6 +45,12 @@ struct QuantizeStats {
 // constants of MatMul / Gemm become int8 per output channel, graph inputs
 // are quantized at the boundary (I2xQuantize) and float outputs dequantized
 // (I2xDequantize); every node is lowered again on its integer path.
+// The file's weight codes (quant.gptq) onto their float constants, checked
+// against each (one code per element, one scale per output column): before
+// the passes, so that a pass merging two weights can tell whether they round
+// alike. GenerationError naming the weight otherwise.
+void attach_weight_codes(Graph& g, const QuantFile& q);
+
 // A float constant [K, N] as a new int8 constant, one scale per column
 // (max |w| / 127, quant/scheme.py's weight_scales), codes rounded half to
 // even, or the calibration's codes where the constant carries them (they
