@@ -57,16 +57,23 @@ int int8_weight(Graph& g, int id, bool transposed, std::map<std::pair<int, bool>
   q.quant.axis = 1;
   q.quant.storage = DType::kInt8;
   const std::vector<int8_t>& given = w.quant.codes;
+  if (!given.empty() && (static_cast<int64_t>(given.size()) != rows * cols ||
+                         static_cast<int64_t>(w.quant.code_scales.size()) != cols)) {
+    throw GenerationError(fmt::format(
+        "weight '{}': {} calibrated codes and {} scales for a [{}, {}] weight with {} output "
+        "channels (calibrate again: python3 -m quant.calibrate)",
+        w.name, given.size(), w.quant.code_scales.size(), rows, cols, cols));
+  }
   for (int64_t j = 0; j < cols; ++j) {
     double absmax = 0.0;
     for (int64_t k = 0; k < rows; ++k) absmax = std::max(absmax, std::fabs(at(k, j)));
     const double scale = absmax > 0.0 ? absmax / 127.0 : 1.0;
     const float fs = static_cast<float>(scale);
-    if (!given.empty() && w.quant.scale[static_cast<size_t>(j)] != fs) {
+    if (!given.empty() && w.quant.code_scales[static_cast<size_t>(j)] != fs) {
       throw GenerationError(fmt::format(
           "weight '{}': its calibrated codes are at scale {} in column {}, the weight's is {} "
           "(calibrate again: python3 -m quant.calibrate)",
-          w.name, w.quant.scale[static_cast<size_t>(j)], j, fs));
+          w.name, w.quant.code_scales[static_cast<size_t>(j)], j, fs));
     }
     q.quant.scale.push_back(fs);
     for (int64_t k = 0; k < rows; ++k) {
@@ -521,21 +528,27 @@ QuantFile load_quant_params(const std::string& path, const std::string& onnx_pat
 }
 
 void attach_weight_codes(Graph& g, const QuantFile& q) {
-  for (Tensor& t : g.tensors) {
-    auto it = q.tensors.find(t.name);
-    if (!t.is_constant() || it == q.tensors.end()) continue;
-    const QuantEntry& e = it->second;
+  for (const auto& [name, e] : q.tensors) {
     if (e.kind != "weight" || e.codes.empty()) continue;
-    if (t.dtype != DType::kFloat || t.shape.size() != 2 ||
-        static_cast<int64_t>(e.codes.size()) != t.elements() ||
-        (static_cast<int64_t>(e.scales.size()) != t.shape[0] &&
-         static_cast<int64_t>(e.scales.size()) != t.shape[1])) {
+    // A weight may still be a node's output here (an exporter's Identity or
+    // Constant): it becomes a constant in the passes' folding, codes kept.
+    const int id = g.find(name);
+    if (id < 0)
+      throw GenerationError(fmt::format(
+          "{}: weight '{}' has calibrated codes, but the graph has no tensor of that name", q.path,
+          name));
+    Tensor& t = g.at(id);
+    const bool fits = t.dtype == DType::kFloat && t.shape.size() == 2 &&
+                      static_cast<int64_t>(e.codes.size()) == t.elements() &&
+                      (static_cast<int64_t>(e.scales.size()) == t.shape[0] ||
+                       static_cast<int64_t>(e.scales.size()) == t.shape[1]);
+    if (t.shape_known && !fits) {
       throw GenerationError(
           fmt::format("{}: weight '{}': {} codes and {} scales do not fit its shape [{}]", q.path,
                       t.name, e.codes.size(), e.scales.size(), fmt::join(t.shape, ", ")));
     }
     t.quant.codes = e.codes;
-    t.quant.scale.assign(e.scales.begin(), e.scales.end());
+    t.quant.code_scales.assign(e.scales.begin(), e.scales.end());
   }
 }
 

@@ -344,10 +344,28 @@ TEST(Generate, FixedPointTakesTheCalibratedWeightCodes) {
   refused("not base64", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = "AAA"; });
   refused("-128", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = base64({1, -128, 2}); });
   refused("do not fit", [&](nlohmann::json& q) { q["tensors"][one]["codes"] = base64({1, 2, 3}); });
-  refused("calibrate again", [&](nlohmann::json& q) {
+  refused("output channels", [&](nlohmann::json& q) {  // scales along the other axis
     q["tensors"][one]["codes"] = base64(codes[one]);
-    q["tensors"][one]["scales"][0] = q["tensors"][one]["scales"][0].get<double>() * 2.0;
+    const auto& shape = plain.graph.at(plain.graph.find(one)).shape;
+    const auto& int8 = plain.graph.at(plain.graph.find(one + "/int8")).shape;
+    const int64_t other = int8[1] == shape[0] ? shape[1] : shape[0];
+    q["tensors"][one]["scales"] = std::vector<double>(static_cast<size_t>(other), 0.01);
   });
+  {
+    ImportOptions import;  // codes for a weight the graph does not have
+    import.quant_params = edited_params("stray_codes", [&](nlohmann::json& q) {
+      q["tensors"]["no_such_weight"] = {
+          {"kind", "weight"}, {"dtype", "int8"}, {"scales", {0.01}}, {"codes", base64({1})}};
+  });
+  const std::string e = error_of(kRealOnnx, kRealCard, import);
+  EXPECT_NE(e.find("'no_such_weight' has calibrated codes, but the graph has no tensor"),
+            std::string::npos)
+      << e;
+}
+refused("calibrate again", [&](nlohmann::json& q) {
+  q["tensors"][one]["codes"] = base64(codes[one]);
+  q["tensors"][one]["scales"][0] = q["tensors"][one]["scales"][0].get<double>() * 2.0;
+});
 }
 
 // The fixed-point path takes every LayerNorm -> Relu pair of the committed

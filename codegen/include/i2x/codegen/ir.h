@@ -75,9 +75,11 @@ struct QuantParams {
   // quantize_graph() before the node that makes it is lowered.
   DType storage = DType::kUndefined;
   // A float weight's int8 codes from the calibration (quant.gptq's rounding),
-  // in the constant's own row-major layout, at the per-column scales in
-  // `scale`: the int8 weight takes them instead of rounding to nearest.
+  // in the constant's own row-major layout, at the per-output-channel scales
+  // `code_scales`: the int8 weight takes them instead of rounding to nearest.
+  // (Not `scale`: a scale marks a tensor of the integer path.)
   std::vector<int8_t> codes;
+  std::vector<float> code_scales;
 };
 
 enum class TensorKind {
