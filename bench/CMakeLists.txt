@@ -23,12 +23,32 @@ if(I2X_DNNL_LIBRARY AND I2X_DNNL_INCLUDE AND NOT CMAKE_CROSSCOMPILING)
 endif()
 i2x_warnings(qgemm_ceiling_bench)
 
+# The dense bench scenes (bench/dense_scene.py: a peak-demand SUMO window, as many agents as each
+# size holds) in the build tree, where i2xtraj_scene.h looks. Not in ALL (SUMO + the model's
+# Python preprocessing, ~15 s): `cmake --build --preset P --target bench_dense_scenes`; the
+# benchmarks run the sparse golden scene only until it is made.
+set(I2X_DENSE_SCENES_DIR "${CMAKE_BINARY_DIR}/bench/dense_scenes")
+set(dense_outputs "")
+foreach(n ${I2X_MODEL_SIZES})
+  list(APPEND dense_outputs "${I2X_DENSE_SCENES_DIR}/dense_${n}/inputs.json")
+endforeach()
+add_custom_command(
+  OUTPUT ${dense_outputs}
+  COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/dense_scene.py" --out "${I2X_DENSE_SCENES_DIR}"
+          --sizes ${I2X_MODEL_SIZES}
+  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/dense_scene.py" "${CMAKE_SOURCE_DIR}/models/i2xtraj-rt/i2xtraj_rt.pt"
+  WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}"
+  COMMENT "bench/dense_scene.py: the dense bench scenes"
+  VERBATIM)
+add_custom_target(bench_dense_scenes DEPENDS ${dense_outputs})
+
 # The committed model at every size the board profile builds (models/).
 if(TARGET i2xtraj_rt_sizes)
   add_executable(i2xtraj_rt_bench i2xtraj_rt_bench.cc)
   target_link_libraries(i2xtraj_rt_bench PRIVATE benchmark::benchmark i2x_golden_tensors
                         i2xtraj_rt_sizes)
   target_link_libraries(i2xtraj_rt_bench PRIVATE i2x_test_paths)
+  target_compile_definitions(i2xtraj_rt_bench PRIVATE I2X_DENSE_SCENES_DIR="${I2X_DENSE_SCENES_DIR}")
   i2x_warnings(i2xtraj_rt_bench)
   # The fixed-point model at the same sizes, beside the float one (issue 19).
   if(TARGET i2xtraj_rt_fixed_sizes)
@@ -44,6 +64,7 @@ if(TARGET i2xtraj_rt_sizes)
                          -include "${CMAKE_CURRENT_SOURCE_DIR}/op_profile.h")
   target_link_libraries(i2xtraj_rt_profile PRIVATE i2x_kernels i2x_golden_tensors)
   target_link_libraries(i2xtraj_rt_profile PRIVATE i2x_test_paths)
+  target_compile_definitions(i2xtraj_rt_profile PRIVATE I2X_DENSE_SCENES_DIR="${I2X_DENSE_SCENES_DIR}")
   add_dependencies(i2xtraj_rt_profile i2xtraj_rt)
   i2x_warnings(i2xtraj_rt_profile)
 
@@ -57,7 +78,8 @@ if(TARGET i2xtraj_rt_sizes)
                            -include "${CMAKE_CURRENT_SOURCE_DIR}/op_profile.h")
     target_link_libraries(i2xtraj_rt_fixed_profile PRIVATE i2x_kernels i2x_golden_tensors)
     target_compile_definitions(i2xtraj_rt_fixed_profile PRIVATE
-                               I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}" I2X_PROFILE_FIXED=1)
+                               I2X_SOURCE_DIR="${CMAKE_SOURCE_DIR}" I2X_PROFILE_FIXED=1
+                               I2X_DENSE_SCENES_DIR="${I2X_DENSE_SCENES_DIR}")
     add_dependencies(i2xtraj_rt_fixed_profile i2xtraj_rt_fixed i2xtraj_rt)
     i2x_warnings(i2xtraj_rt_fixed_profile)
   endif()

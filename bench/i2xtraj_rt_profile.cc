@@ -2,11 +2,16 @@
 // kernel call and per operator, from the generated code's timing hook
 // (thread CPU time, so other processes on a shared machine do not count).
 //
-//   i2xtraj_rt_profile [RUNS] [--json FILE]
+//   i2xtraj_rt_profile [RUNS] [--json FILE] [--scene sparse|dense|DIR]
+//
+// --scene: the sparse golden scene_01 (8 agents; the default, comparable with earlier profiles),
+// the dense one of bench/dense_scene.py (target bench_dense_scenes; as many agents as N holds),
+// or a folder in the golden-file layout.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -29,14 +34,25 @@ int main(int argc, char** argv) {
 #endif
   int runs = 20;
   std::string json_path;
+  std::string scene_arg = "sparse";
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--json") == 0 && i + 1 < argc) {
       json_path = argv[++i];
+    } else if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
+      scene_arg = argv[++i];
     } else {
       runs = std::atoi(argv[i]);
     }
   }
-  i2x::bench::Runner<Model> r;
+  std::filesystem::path scene = scene_arg == "sparse" ? i2x::bench::default_scene()
+                                : scene_arg == "dense"  ? i2x::bench::dense_scene(Model::kN_max)
+                                                        : std::filesystem::path(scene_arg);
+  if (scene.empty() || !std::filesystem::exists(scene / "inputs.json")) {
+    std::fprintf(stderr, "no scene '%s' (the dense one: build the target bench_dense_scenes)\n",
+                 scene_arg.c_str());
+    return 2;
+  }
+  i2x::bench::Runner<Model> r(scene);
   for (int i = 0; i < 3; ++i) r.run();
   for (auto& t : i2x::bench::g_op_times) t = {};
   for (int i = 0; i < runs; ++i) r.run();
@@ -57,14 +73,18 @@ int main(int argc, char** argv) {
   std::sort(ops.begin(), ops.end(),
             [](const auto& a, const auto& b) { return a.second.first > b.second.first; });
   std::printf(
-      "I2XTraj-RT generated, N = %lld, %d runs: %.2f ms CPU per cycle in %zu kernel calls\n",
-      static_cast<long long>(Model::kN_max), runs, total, calls.size());
+      "I2XTraj-RT generated, N = %lld, %d runs: %.2f ms CPU per cycle in %zu kernel calls\n"
+      "scene: %s (%d agents)\n",
+      static_cast<long long>(Model::kN_max), runs, total, calls.size(), scene.string().c_str(),
+      r.scene.agents);
   std::printf("memory: arena %.2f MB (planner lower bound %.2f MB), weights %.2f MB\n",
               Model::kArenaBytes / 1e6, Model::kPeakLiveBytes / 1e6, Model::kWeightBytes / 1e6);
   std::printf("\nper operator:\n");
   nlohmann::json report;
   report["N"] = Model::kN_max;
   report["cycle_cpu_ms"] = total;
+  report["scene"] = scene.string();
+  report["agents"] = r.scene.agents;
   for (const auto& [op, v] : ops) {
     std::printf("  %-22s %8.3f ms  %5.1f %%  (%d calls)\n", op.c_str(), v.first,
                 100 * v.first / total, v.second);

@@ -21,12 +21,29 @@ namespace i2x::bench {
 
 namespace fs = std::filesystem;
 
-// scene_01 has fewer than 16 agents: every size from 16 up holds all of them, so every
-// size runs the same scene. On a board the source tree is not there:
+// The sparse case: scene_01 has 8 agents, so every size from 16 up holds all of them and every
+// size runs the same scene (mostly padding rows at N = 256, whose work the integer GATv2 skips
+// and the float one does not). On a board the source tree is not there:
 // scripts/board-bench.sh ships the scene and names it in I2X_GOLDEN_SCENE.
 inline fs::path default_scene() {
   if (const char* shipped = std::getenv("I2X_GOLDEN_SCENE")) return fs::path(shipped);
   return fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden/scene_01";
+}
+
+// The dense case: a busy junction with as many agents as the size holds (bench/dense_scene.py:
+// 16, 64, 128 of 244 present, and all 244 at N = 256), made into the build tree by
+// `cmake --build --preset P --target bench_dense_scenes` or named in I2X_DENSE_SCENES (the
+// folder holding dense_<N>/). Empty when that size's scene is not there.
+inline fs::path dense_scene(long long n_max) {
+  const char* shipped = std::getenv("I2X_DENSE_SCENES");
+#ifdef I2X_DENSE_SCENES_DIR
+  const fs::path root = shipped ? fs::path(shipped) : fs::path(I2X_DENSE_SCENES_DIR);
+#else
+  if (!shipped) return {};
+  const fs::path root(shipped);
+#endif
+  const fs::path dir = root / ("dense_" + std::to_string(n_max));
+  return fs::exists(dir / "inputs.json") ? dir : fs::path();
 }
 
 // The model on one golden scene, its inputs and outputs bound once.
