@@ -40,10 +40,11 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
            SOURCES src/qs8_qc8w_gemm_4x64c4_avx512vnni_test.cc DEPS i2x_kernels LABELS unit
            COMPILE_OPTIONS -mavx2 -mavx512f -mavx512bw -mavx512vnni)
 endif()
-# The GATv2 attention and its softmax on each x86 ISA's path (VPMOVSX loads,
-# VPGATHERDD, VPMADDWD), whatever this build's flags; skipped on CPUs without it.
+# The lane helpers (q_vec_load's VPMOVSX / VPMOVZX), the GATv2 attention and its softmax
+# on each x86 ISA's path (VPGATHERDD, VPMADDWD), whatever this build's flags; skipped on
+# CPUs without it.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  foreach(kernel q_gatv2_attention_vec q_softmax_vec)
+  foreach(kernel q_fixedpoint_lanes q_gatv2_attention_vec q_softmax_vec)
     i2x_test(kernel_${kernel}_avx2_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels
              LABELS unit COMPILE_OPTIONS -mavx2 -DI2X_ISA_NAME=Avx2)
     i2x_test(kernel_${kernel}_avx512_test SOURCES src/${kernel}_test.cc DEPS i2x_kernels

@@ -9,6 +9,8 @@
 #include <iterator>
 #include <random>
 
+#include "build_isa_for_test.h"
+
 namespace i2x::kernels {
 namespace {
 
@@ -36,7 +38,8 @@ QuantizedMultiplier random_multiplier(std::mt19937* rng, int i) {
   return m;
 }
 
-TEST(QFixedpointLanes, MultiplyMatchesBothScalarForms) {
+TEST(I2X_SUITE(QFixedpointLanes), MultiplyMatchesBothScalarForms) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(11);
   for (int i = 0; i < 50000; ++i) {
     const QuantizedMultiplier m = random_multiplier(&rng, i);
@@ -52,7 +55,8 @@ TEST(QFixedpointLanes, MultiplyMatchesBothScalarForms) {
   }
 }
 
-TEST(QFixedpointLanes, UnsaturatedMultiplyMatchesWhereProven) {
+TEST(I2X_SUITE(QFixedpointLanes), UnsaturatedMultiplyMatchesWhereProven) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(14);
   int proven = 0;
   for (int i = 0; i < 50000; ++i) {
@@ -79,7 +83,8 @@ TEST(QFixedpointLanes, UnsaturatedMultiplyMatchesWhereProven) {
   EXPECT_GT(proven, 5000);
 }
 
-TEST(QFixedpointLanes, PerLaneMultipliersMatch) {
+TEST(I2X_SUITE(QFixedpointLanes), PerLaneMultipliersMatch) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(15);
   for (int i = 0; i < 20000; ++i) {
     QuantizedMultiplier m[kQLanes];
@@ -96,7 +101,8 @@ TEST(QFixedpointLanes, PerLaneMultipliersMatch) {
 // The fused plan where it applies (x86), both multiplier forms, inputs up to
 // the promised bound; realistic multipliers on LayerNorm-sized inputs must
 // take it on x86 (else the fast path silently went away).
-TEST(QFixedpointLanes, FusedMultiplyMatchesWhereItApplies) {
+TEST(I2X_SUITE(QFixedpointLanes), FusedMultiplyMatchesWhereItApplies) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(16);
   int taken = 0;
   for (int i = 0; i < 20000; ++i) {
@@ -148,7 +154,8 @@ void check_reduce_each(std::mt19937* rng) {
   }
 }
 
-TEST(QFixedpointLanes, ReduceEachSumsEveryVector) {
+TEST(I2X_SUITE(QFixedpointLanes), ReduceEachSumsEveryVector) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(16);
   for (int i = 0; i < 100; ++i) {
     check_reduce_each<1>(&rng);
@@ -158,7 +165,8 @@ TEST(QFixedpointLanes, ReduceEachSumsEveryVector) {
   }
 }
 
-TEST(QFixedpointLanes, StepsMatchTheScalarSteps) {
+TEST(I2X_SUITE(QFixedpointLanes), StepsMatchTheScalarSteps) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(12);
   for (int i = 0; i < 20000; ++i) {
     const QuantizedMultiplier m = random_multiplier(&rng, i);
@@ -182,7 +190,8 @@ TEST(QFixedpointLanes, StepsMatchTheScalarSteps) {
   }
 }
 
-TEST(QFixedpointLanes, BoundHoldsOnTheExtremes) {
+TEST(I2X_SUITE(QFixedpointLanes), BoundHoldsOnTheExtremes) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(13);
   for (int i = 0; i < 20000; ++i) {
     const QuantizedMultiplier m = random_multiplier(&rng, i);
@@ -195,23 +204,31 @@ TEST(QFixedpointLanes, BoundHoldsOnTheExtremes) {
   }
 }
 
-TEST(QFixedpointLanes, LoadsAndStoresWidenAndNarrow) {
-  int8_t a[kQLanes];
-  int16_t b[kQLanes];
-  uint8_t c[kQLanes];
-  for (int i = 0; i < kQLanes; ++i) {
-    a[i] = static_cast<int8_t>(-128 + 17 * i);
-    b[i] = static_cast<int16_t>(-32768 + 4001 * i);
-    c[i] = static_cast<uint8_t>(255 - i);
+TEST(I2X_SUITE(QFixedpointLanes), LoadsAndStoresWidenAndNarrow) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
+  // Every int8 / uint8 value and int16 values over the whole range, loaded from
+  // every offset of a buffer (the x86 VPMOVSX / VPMOVZX loads are unaligned).
+  int8_t a[256 + kQLanes];
+  uint8_t c[256 + kQLanes];
+  int16_t b[256 + kQLanes];
+  for (int i = 0; i < 256 + kQLanes; ++i) {
+    a[i] = static_cast<int8_t>(-128 + (i * 37) % 256);
+    c[i] = static_cast<uint8_t>((i * 91) % 256);
+    b[i] = static_cast<int16_t>(-32768 + (i * 4001) % 65536);
   }
-  const QI32Vec va = q_vec_load(a), vb = q_vec_load(b), vc = q_vec_load(c);
-  int16_t back[kQLanes];
-  q_vec_store(back, vb);
-  for (int i = 0; i < kQLanes; ++i) {
-    EXPECT_EQ(va[i], a[i]);
-    EXPECT_EQ(vb[i], b[i]);
-    EXPECT_EQ(vc[i], c[i]);
-    EXPECT_EQ(back[i], b[i]);
+  for (int off = 0; off < 256; ++off) {
+    const QI32Vec va = q_vec_load(a + off), vb = q_vec_load(b + off), vc = q_vec_load(c + off);
+    int16_t back[kQLanes];
+    int8_t back8[kQLanes];
+    q_vec_store(back, vb);
+    q_vec_store(back8, va);
+    for (int i = 0; i < kQLanes; ++i) {
+      ASSERT_EQ(va[i], a[off + i]) << off << " " << i;
+      ASSERT_EQ(vb[i], b[off + i]) << off << " " << i;
+      ASSERT_EQ(vc[i], c[off + i]) << off << " " << i;
+      ASSERT_EQ(back[i], b[off + i]);
+      ASSERT_EQ(back8[i], a[off + i]);
+    }
   }
 }
 

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 #include <utility>
 
 #include "i2x/kernels/q_fixedpoint.h"
@@ -92,16 +93,42 @@ struct QVecOfT<int32_t> {
 template <class T>
 using QVecOf = typename detail::QVecOfT<T>::type;
 
-// Loads kQLanes values of T from p (unaligned) widened to int32 lanes.
+// Loads kQLanes values of T from p (unaligned) widened to int32 lanes. On x86 the widening is
+// one VPMOVSX / VPMOVZX: GCC 12 lowers __builtin_convertvector of a 16-lane int8 vector to about
+// 80 scalar instructions on AVX-512 (NEON's SXTL / UXTL it finds itself).
 template <class T>
 inline QI32Vec q_vec_load(const T* p) {
+  if constexpr (sizeof(T) == sizeof(int32_t)) {
+    QI32Vec v;
+    std::memcpy(&v, p, sizeof(v));
+    return v;
+  }
+#if defined(__AVX512F__)
+  if constexpr (std::is_same_v<T, int8_t>) {
+    return reinterpret_cast<QI32Vec>(
+        _mm512_maskz_cvtepi8_epi32(kQAll32, _mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
+  } else if constexpr (std::is_same_v<T, uint8_t>) {
+    return reinterpret_cast<QI32Vec>(
+        _mm512_maskz_cvtepu8_epi32(kQAll32, _mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
+  } else if constexpr (std::is_same_v<T, int16_t>) {
+    return reinterpret_cast<QI32Vec>(_mm512_maskz_cvtepi16_epi32(
+        kQAll32, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))));
+  }
+#elif defined(__AVX2__)
+  if constexpr (std::is_same_v<T, int8_t>) {
+    return reinterpret_cast<QI32Vec>(
+        _mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+  } else if constexpr (std::is_same_v<T, uint8_t>) {
+    return reinterpret_cast<QI32Vec>(
+        _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+  } else if constexpr (std::is_same_v<T, int16_t>) {
+    return reinterpret_cast<QI32Vec>(
+        _mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
+  }
+#endif
   QVecOf<T> v;
   std::memcpy(&v, p, sizeof(v));
-  if constexpr (sizeof(T) == sizeof(int32_t)) {
-    return v;
-  } else {
-    return __builtin_convertvector(v, QI32Vec);
-  }
+  return __builtin_convertvector(v, QI32Vec);
 }
 
 // Stores the int32 lanes of v narrowed to T (each lane must fit T).

@@ -23,7 +23,6 @@
 
 #include <cstdint>
 #include <limits>
-#include <type_traits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_gatv2.h"
@@ -32,33 +31,6 @@
 namespace i2x::kernels {
 
 namespace detail {
-
-// q_vec_load for the int8 / int16 rows: GCC 12 lowers the generic int8
-// widening of a 16-lane vector to about 80 scalar instructions on AVX-512;
-// VPMOVSXBD / VPMOVSXWD (and NEON's SXTL, which GCC finds itself) are one.
-template <class T>
-inline QI32Vec q_gatv2_load(const T* p) {
-  static_assert(std::is_signed_v<T> && sizeof(T) <= 2, "int8 or int16 rows");
-#if defined(__AVX512F__)
-  if constexpr (sizeof(T) == 1) {
-    return reinterpret_cast<QI32Vec>(
-        _mm512_maskz_cvtepi8_epi32(kQAll32, _mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
-  } else {
-    return reinterpret_cast<QI32Vec>(_mm512_maskz_cvtepi16_epi32(
-        kQAll32, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))));
-  }
-#elif defined(__AVX2__)
-  if constexpr (sizeof(T) == 1) {
-    return reinterpret_cast<QI32Vec>(
-        _mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
-  } else {
-    return reinterpret_cast<QI32Vec>(
-        _mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
-  }
-#else
-  return q_vec_load(p);
-#endif
-}
 
 // The most magnitude an int8 / int16 row value has (-128 / -32768 included).
 template <class T>
@@ -192,10 +164,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
       const int64_t bad = (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
       k0 = k0 != nullptr ? k0 : kKeyZeros;
-      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(detail::q_gatv2_load(k0 + c * kQLanes));
+      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
       if (ops.key_count > 1 && k1 != nullptr) {
         for (int c = 0; c < kChunks; ++c)
-          wide[c] += lane_k1(detail::q_gatv2_load(k1 + c * kQLanes));
+          wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
       }
       return bad;
     };
@@ -239,7 +211,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         for (int64_t e = 0; e < (one_row ? 1 : keys); ++e) {
           const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
           if (row == nullptr) continue;
-          for (int c = 0; c < kChunks; ++c) sum[c] += detail::q_gatv2_load(row + c * kQLanes);
+          for (int c = 0; c < kChunks; ++c) sum[c] += q_vec_load(row + c * kQLanes);
         }
         const int32_t weight = static_cast<int32_t>(one_row ? keys * uniform : uniform);
         for (int c = 0; c < kChunks; ++c) u[v][c] = sum[c] * weight;
@@ -302,7 +274,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
           }
           QI32Vec wide_q[kChunks];
           for (int c = 0; c < kChunks; ++c) {
-            wide_q[c] = lane_q(detail::q_gatv2_load(qrow + c * kQLanes));
+            wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
           }
           for (int64_t e = 0; e < keys; ++e) {
             if (!keep[e]) {
@@ -385,7 +357,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 } else {
                   for (int i = 0; i < kQLanes; ++i) a[i] = head_sum[(c * kQLanes + i) / kHeadDim];
                 }
-                u[v][c] = a * detail::q_gatv2_load(row + c * kQLanes);
+                u[v][c] = a * q_vec_load(row + c * kQLanes);
               }
               continue;
             }
@@ -404,7 +376,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                   for (int i = 0; i < kQLanes; ++i)
                     a[i] = weights[e * H + (c * kQLanes + i) / kHeadDim];
                 }
-                u[v][c] += a * detail::q_gatv2_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
+                u[v][c] += a * q_vec_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
               }
             }
           }
