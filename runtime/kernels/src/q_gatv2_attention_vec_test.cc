@@ -123,6 +123,9 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   s.bias_stride[0] = stored_keys * H;
   s.bias_stride[2] = H;
   s.bias_stride[3] = 1;
+  // Or one bias for every head (the modal attention's), chosen without a draw from rng so
+  // the other cases stay as they were.
+  if ((keys + batch + queries) % 3 == 0) s.bias_stride[3] = 0;
   const bool with_bias = (*rng)() % 2 == 0;
 
   const std::vector<int8_t> weight = random_values<int8_t>(rng, D * H);
@@ -150,7 +153,7 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
                        << " queries " << queries << " wild " << wild << " per query " << per_query
                        << " per mode " << per_mode << " mask " << mask_kind << " values "
-                       << value_kind;
+                       << value_kind << " bias heads " << s.bias_stride[3];
 }
 
 template <int D, int H, class TQ, class TK, class TV, class TO>

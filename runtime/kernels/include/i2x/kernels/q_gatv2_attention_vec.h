@@ -15,6 +15,10 @@
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
 // - the score dot product and the value sums are int32 vector MACs (every
 //   sum exact, so the order does not matter; VPMADDWD / VPDPWSSD on x86);
+// - where only one of two key sources depends on the query (the spatial attention: the
+//   neighbour's row per mode, the edge per batch row), the other's term once per batch row;
+// - the scores of kQLanes / H keys reduced into one vector, requantized and stored at once
+//   (one per-lane multiply for 4 keys on AVX-512, not one per key with 12 of 16 lanes idle);
 // - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved);
 // - a query with every key masked (a padding agent's) weighs every key the
 //   same: no score, one sum of its value rows times that weight, shared by
@@ -157,6 +161,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         weight16[h][c / 2] = detail::q_gatv2_pack16(weight[h][c], weight[h][c + 1]);
       }
     }
+    QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
     // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
     // out-of-range row, which is counted); the sum fits int32 (sum_bound).
     auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
@@ -180,17 +185,50 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     const bool cached = s.queries > 1 && keys <= kQGatv2VecCachedKeys &&
                         detail::q_gatv2_same_for_every_query(ops.key[0]) &&
                         (ops.key_count < 2 || detail::q_gatv2_same_for_every_query(ops.key[1]));
+    // Else, where one of two key sources does not depend on the query (the spatial attention's
+    // edge keys: the neighbour's row is per mode, the edge per batch row), that source's term
+    // alone is cached per batch row and key (`cache`), the other's made per (query, key).
+    int shared = -1;
+    if (!cached && s.queries > 1 && keys <= kQGatv2VecCachedKeys && ops.key_count > 1) {
+      if (detail::q_gatv2_same_for_every_query(ops.key[1])) {
+        shared = 1;
+      } else if (detail::q_gatv2_same_for_every_query(ops.key[0])) {
+        shared = 0;
+      }
+    }
+    const detail::QGatv2Lane& lane_shared = shared == 0 ? lane_k0 : lane_k1;
+    const detail::QGatv2Lane& lane_own = shared == 0 ? lane_k1 : lane_k0;
+    // The shared source's term of (b, e) (M(0) = 0 for an absent or out-of-range row).
+    auto shared_term = [&](int64_t b, int64_t e, QI32Vec* wide) {
+      const TK* k = detail::q_gatv2_row(ops.key[shared], b, 0, e);
+      for (int c = 0; c < kChunks; ++c) {
+        wide[c] = k != nullptr ? lane_shared(q_vec_load(k + c * kQLanes)) : QI32Vec{};
+      }
+    };
+    // key_term of (b, q, e) from the cached shared term (the same sum, integers in any order).
+    auto key_term_partial = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
+      const TK* own = detail::q_gatv2_row(ops.key[1 - shared], b, q, e);
+      const int64_t bad = (own == nullptr ? 1 : 0) +
+                          (detail::q_gatv2_row(ops.key[shared], b, q, e) == nullptr ? 1 : 0);
+      if (own == nullptr) {
+        for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
+      } else {
+        for (int c = 0; c < kChunks; ++c)
+          wide[c] = cache[e][c] + lane_own(q_vec_load(own + c * kQLanes));
+      }
+      return bad;
+    };
     // All H scores of a key in one vector where H is a power of two that fits.
     constexpr bool kScoreLanes = H <= kQLanes && (H & (H - 1)) == 0;
+    constexpr int kGroup = kScoreLanes ? kQLanes / H : 1;  // keys whose scores share a vector
     QuantizedMultiplier score_m[kQLanes] = {};
-    for (int h = 0; h < H && h < kQLanes; ++h) score_m[h] = p.score_requant[h];
+    for (int i = 0; i < kQLanes; ++i) score_m[i] = p.score_requant[kScoreLanes ? i % H : 0];
     const QLaneVecPlan score_plan = q_lane_vec_plan(score_m, 1);
     int64_t bad = 0;
     // weights[e * H + h]: the scores, then (in place) the softmax weights;
     // kQLanes of padding for the vector store of the last key's H scores.
     int16_t weights[kQGatv2MaxKeys * H + kQLanes];
     uint8_t keep[kQGatv2MaxKeys];
-    QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
     const int16_t uniform = q_softmax_uniform_weight(keys);
     // out_d from the value sums u.
     auto store_out = [&](const QI32Vec(&u)[2][kChunks], TO* o) {
@@ -271,64 +309,77 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
           if (cached && !cache_ready) {
             for (int64_t e = 0; e < keys; ++e) key_term(b, 0, e, cache[e]);
             cache_ready = true;
+          } else if (shared >= 0 && !cache_ready) {
+            for (int64_t e = 0; e < keys; ++e) shared_term(b, e, cache[e]);
+            cache_ready = true;
           }
           QI32Vec wide_q[kChunks];
           for (int c = 0; c < kChunks; ++c) {
             wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
           }
-          for (int64_t e = 0; e < keys; ++e) {
-            if (!keep[e]) {
-              // A masked key's score changes nothing (it weighs 0): only its
-              // gather indices are counted, as the reference does.
-              if (!cached) bad += key_index_errors(b, q, e);
-              for (int h = 0; h < H; ++h) weights[e * H + h] = 0;
-              continue;
-            }
-            QI32Vec own[kChunks];
-            const QI32Vec* wide_k = cache[cached ? e : 0];
-            if (!cached) {
-              bad += key_term(b, q, e, own);
-              wide_k = own;
-            }
-            auto z_of = [&](int c) {
-              QI32Vec w = wide_q[c] + wide_k[c];
-              w = w < 0 ? alpha(w) : w;
-              return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
-            };
-            QI32Vec acc[H] = {};  // |z W| <= 2^22 per product
-            if constexpr (kPaired) {
-              for (int c = 0; c < kChunks; c += 2) {
-                const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
-                for (int h = 0; h < H; ++h) {
-                  acc[h] = detail::q_gatv2_dot16(acc[h], zz, weight16[h][c / 2]);
+          // kGroup keys' H scores at a time: their sums reduced into one vector (lane g * H + h:
+          // key e0 + g, head h), requantized, biased and stored together.
+          for (int64_t e0 = 0; e0 < keys; e0 += kGroup) {
+            QI32Vec acc[kGroup * H] = {};  // |z W| <= 2^22 per product
+            for (int g = 0; g < kGroup && e0 + g < keys; ++g) {
+              const int64_t e = e0 + g;
+              if (!keep[e]) {
+                // A masked key's score changes nothing (it weighs 0, whatever its score): only
+                // its gather indices are counted, as the reference does.
+                if (!cached) bad += key_index_errors(b, q, e);
+                continue;
+              }
+              QI32Vec own[kChunks];
+              const QI32Vec* wide_k = cache[cached ? e : 0];
+              if (shared >= 0) {
+                bad += key_term_partial(b, q, e, own);
+                wide_k = own;
+              } else if (!cached) {
+                bad += key_term(b, q, e, own);
+                wide_k = own;
+              }
+              auto z_of = [&](int c) {
+                QI32Vec w = wide_q[c] + wide_k[c];
+                w = w < 0 ? alpha(w) : w;
+                return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
+              };
+              QI32Vec* key_acc = acc + g * H;
+              if constexpr (kPaired) {
+                for (int c = 0; c < kChunks; c += 2) {
+                  const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
+                  for (int h = 0; h < H; ++h) {
+                    key_acc[h] = detail::q_gatv2_dot16(key_acc[h], zz, weight16[h][c / 2]);
+                  }
+                }
+              } else {
+                for (int c = 0; c < kChunks; ++c) {
+                  const QI32Vec z = z_of(c);
+                  for (int h = 0; h < H; ++h) key_acc[h] += z * weight[h][c];
                 }
               }
-            } else {
-              for (int c = 0; c < kChunks; ++c) {
-                const QI32Vec z = z_of(c);
-                for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];
-              }
             }
-            const int64_t bias_at =
-                b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            auto bias_at = [&](int64_t e) {
+              return b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            };
             if constexpr (kScoreLanes) {
-              QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<H>(acc), score_plan);
+              QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<kGroup * H>(acc), score_plan);
               if (bias != nullptr) {
                 QI32Vec add{};
-                if (s.bias_stride[3] == 0) {  // one bias for every head (lanes past H unused)
-                  add = q_vec_splat(bias[bias_at]);
-                } else {
-                  for (int h = 0; h < H; ++h) add[h] = bias[bias_at + h * s.bias_stride[3]];
+                for (int g = 0; g < kGroup && e0 + g < keys; ++g) {
+                  for (int h = 0; h < H; ++h) {
+                    add[g * H + h] = bias[bias_at(e0 + g) + h * s.bias_stride[3]];
+                  }
                 }
                 score = q_vec_add_saturated(score, add);
               }
-              q_vec_store(weights + e * H, q_vec_saturate<int16_t>(score));
+              // Lanes past the last key land in weights' padding.
+              q_vec_store(weights + e0 * H, q_vec_saturate<int16_t>(score));
             } else {
               for (int h = 0; h < H; ++h) {
                 int64_t score =
                     multiply_by_quantized_multiplier(q_vec_sum(acc[h]), p.score_requant[h]);
-                if (bias != nullptr) score += bias[bias_at + h * s.bias_stride[3]];
-                weights[e * H + h] = saturate_symmetric<int16_t>(score);
+                if (bias != nullptr) score += bias[bias_at(e0) + h * s.bias_stride[3]];
+                weights[e0 * H + h] = keep[e0] ? saturate_symmetric<int16_t>(score) : int16_t{0};
               }
             }
           }
