@@ -167,6 +167,43 @@ void check_many(uint32_t seed, int cases) {
   }
 }
 
+// The fused LeakyReLU + narrowing of the wide sums (one 64-bit product per lane where the
+// plan allows it) against the reference's three steps, on every kind of int32 lane and on
+// random multipliers (those the plan refuses are skipped; the whole-kernel tests cover them).
+TEST(I2X_SUITE(QGatv2AttentionVec), FusedLeakyNarrowingMatchesTheSteps) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
+#if defined(__AVX512F__)
+  std::mt19937 rng(11);
+  int fused = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const QuantizedMultiplier m = i % 4 == 0 ? quantize_multiplier(0.2)
+                                               : random_multiplier(&rng, i % 2 == 0);
+    const QLanePlan plan = q_lane_plan(m);
+    // The kernel's bound on |w| (here from the lanes' own range, one per case).
+    const int64_t bound = int64_t{1} << (rng() % 32);
+    const detail::QGatv2LeakyZ z =
+        detail::q_gatv2_leaky_z_plan(plan, q_lane_unsaturated(plan, -bound, bound));
+    if (!z.fused) continue;
+    ++fused;
+    QI32Vec w;
+    for (int l = 0; l < kQLanes; ++l) {
+      const auto any = static_cast<int64_t>(rng() % (2 * static_cast<uint64_t>(bound) + 1));
+      const int64_t v = l == 0 ? -bound : (l == 1 ? bound : (l == 2 ? -1 : any - bound));
+      w[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
+    }
+    const QI32Vec got = detail::q_gatv2_leaky_z(w, z);
+    for (int l = 0; l < kQLanes; ++l) {
+      const int32_t a = w[l] < 0 ? multiply_by_quantized_multiplier(w[l], m) : w[l];
+      const int16_t want = saturate_symmetric<int16_t>(rounding_divide_by_pot(a, 8));
+      ASSERT_EQ(got[l], want) << w[l] << " multiplier " << m.multiplier << " shift " << m.shift;
+    }
+  }
+  EXPECT_GT(fused, 500);
+#else
+  GTEST_SKIP() << "the fused form is AVX-512's";
+#endif
+}
+
 TEST(I2X_SUITE(QGatv2AttentionVec), MatchesTheReferenceInt8) {
   I2X_SKIP_WITHOUT_BUILD_ISA();
   check_many<64, 4, int8_t, int8_t, int8_t, int8_t>(1, 60);

@@ -13,6 +13,9 @@
 // - the three-term sum is saturated in int64 in the reference; here it is
 //   plain int32 because the call first proves from the multipliers that no
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
+// - on AVX-512 the LeakyReLU of a negative wide sum, its rounding and the narrowing shift by 8
+//   are one 64-bit product, addend and arithmetic shift (q_gatv2_leaky_z: nested floor
+//   divisions compose), where the multiplier allows it;
 // - the score dot product and the value sums are int32 vector MACs (every
 //   sum exact, so the order does not matter; VPMADDWD / VPDPWSSD on x86);
 // - where only one of two key sources depends on the query (the spatial attention: the
@@ -112,6 +115,53 @@ inline constexpr bool kQGatv2PairedDot = false;
 inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec) { return a; }
 inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) { return acc + a * b; }
+#endif
+
+// z = saturate16(rounding_divide_by_pot(w < 0 ? M_alpha(w) : w, 8)) (the reference's LeakyReLU
+// and narrowing of the wide sum) where a negative lane's SRDHM, M_alpha's rounding shift and the
+// shift by 8 are one 64-bit product, addend and arithmetic shift (AVX-512's VPSRAQ): nested floor
+// divisions by powers of two compose, floor((floor(a / 2^i) + c) / 2^j) = floor((a + c 2^i) /
+// 2^(i + j)), so with P = w m: floor((P + 2^(30-l) + [r > 0] 2^(30-l+r) + 2^(38-l+r)) /
+// 2^(39-l+r)). Only where the left shift l cannot saturate, m is not INT32_MIN and the shift is
+// in [32, 62] (|P| < 2^62 and the addend stay within int64); `fused` false elsewhere.
+struct QGatv2LeakyZ {
+  bool fused = false;
+  int32_t multiplier = 0;
+  int32_t shift = 0;
+  int64_t addend = 0;
+};
+
+inline QGatv2LeakyZ q_gatv2_leaky_z_plan(const QLanePlan& p, bool unsaturated) {
+  QGatv2LeakyZ z;
+#if defined(__AVX512F__)
+  const int32_t shift = 39 - p.left + p.right;
+  if (unsaturated && !p.min_times_min && p.left <= 30 && shift >= 32 && shift <= 62) {
+    z.fused = true;
+    z.multiplier = p.multiplier;
+    z.shift = shift;
+    z.addend = (int64_t{1} << (30 - p.left)) + (int64_t{1} << (shift - 1)) +
+               (p.right > 0 ? int64_t{1} << (30 - p.left + p.right) : 0);
+  }
+#else
+  static_cast<void>(p);
+  static_cast<void>(unsaturated);
+#endif
+  return z;
+}
+
+#if defined(__AVX512F__)
+inline QI32Vec q_gatv2_leaky_z(QI32Vec w, const QGatv2LeakyZ& z) {
+  const __m512i vx = reinterpret_cast<__m512i>(w);
+  const __m512i vm = _mm512_set1_epi32(z.multiplier);
+  const __m512i add = _mm512_set1_epi64(z.addend);
+  const __m512i even = _mm512_add_epi64(q_mm512_mul_epi32(vx, vm), add);
+  const __m512i odd = _mm512_add_epi64(q_mm512_mul_epi32(q_mm512_srli_epi64(vx, 32), vm), add);
+  // Even lanes: the quotient in the low half; odd lanes: shifted 32 less, in the high half.
+  const QI32Vec negative = reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, q_mm512_sra_epi64(even, _mm_cvtsi32_si128(z.shift)),
+                              q_mm512_sra_epi64(odd, _mm_cvtsi32_si128(z.shift - 32))));
+  return q_vec_saturate<int16_t>(w < 0 ? negative : q_vec_rounding_shift_by<8>(w));
+}
 #endif
 
 // Whether source r's row for (b, q, e) is the same for every e.
@@ -265,7 +315,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     }
     // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
     // where the wide sums' range allows it; the same bits either way).
-    auto attend = [&](auto alpha) {
+    auto attend = [&](auto to_z) {
       for (int64_t b = 0; b < s.batch; ++b) {
         // The batch row's key terms, computed at its first query with a key
         // kept (padding agents have none); their index errors count per query.
@@ -338,11 +388,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 bad += key_term(b, q, e, own);
                 wide_k = own;
               }
-              auto z_of = [&](int c) {
-                QI32Vec w = wide_q[c] + wide_k[c];
-                w = w < 0 ? alpha(w) : w;
-                return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
-              };
+              auto z_of = [&](int c) { return to_z(wide_q[c] + wide_k[c]); };
               QI32Vec* key_acc = acc + g * H;
               if constexpr (kPaired) {
                 for (int c = 0; c < kChunks; c += 2) {
@@ -435,11 +481,23 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         }
       }
     };
+    // The wide sum w to z: LeakyReLU, then the rounding shift by 8 and saturation.
     const QLanePlan alpha_plan = lane_alpha.plan;
+    const detail::QGatv2LeakyZ leaky_z =
+        detail::q_gatv2_leaky_z_plan(alpha_plan, lane_alpha.unsaturated);
+    auto narrow = [](QI32Vec w) { return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w)); };
+#if defined(__AVX512F__)
+    if (leaky_z.fused) {
+      attend([leaky_z](QI32Vec w) { return detail::q_gatv2_leaky_z(w, leaky_z); });
+      return bad;
+    }
+#endif
     if (lane_alpha.unsaturated && !alpha_plan.min_times_min) {
-      attend([alpha_plan](QI32Vec w) { return q_vec_multiply_unsaturated<false>(w, alpha_plan); });
+      attend([alpha_plan, narrow](QI32Vec w) {
+        return narrow(w < 0 ? q_vec_multiply_unsaturated<false>(w, alpha_plan) : w);
+      });
     } else {
-      attend([&lane_alpha](QI32Vec w) { return lane_alpha(w); });
+      attend([&lane_alpha, narrow](QI32Vec w) { return narrow(w < 0 ? lane_alpha(w) : w); });
     }
     return bad;
   }
