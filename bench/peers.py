@@ -10,6 +10,11 @@ beside the core's FMA peak), and the memory
 report (arena, the planner's lower bound, weights, peak stack of run()).
 
     /usr/bin/python3 bench/peers.py [--build build/host-native] [--runs 20] [--json FILE]
+                                    [--scene sparse|dense]
+
+--scene: the sparse golden scene_01 (8 agents at every size: the default, comparable with
+earlier results) or the dense one of bench/dense_scene.py (as many agents as N holds: 244 of
+256; build it with --target bench_dense_scenes), for every column.
 
 Build the benchmarks first (cmake --build --preset host-native --target
 i2xtraj_rt_bench matmul_ceiling_bench), and install ONNX Runtime once with
@@ -43,7 +48,7 @@ from i2xtraj.train import load_checkpoint  # noqa: E402
 
 MODEL_DIR = REPO / "models" / "i2xtraj-rt"
 CARD_N_MAX = json.loads((MODEL_DIR / "model_card.json").read_text())["sizes"]["N_max"]
-# 10 agents: every size holds the whole scene (bench/i2xtraj_scene.h uses the same).
+# 8 agents: every size holds the whole scene (bench/i2xtraj_scene.h uses the same).
 SCENE = MODEL_DIR / "golden" / "scene_01"
 SIZES = (16, 64, 128, 256)
 
@@ -83,12 +88,12 @@ def run_json(cmd, env=None):
     return json.loads(out.stdout)
 
 
-def time_generated(build, runs, n, bench="Run"):
+def time_generated(build, runs, n, bench="Run", dense=False):
     """Median wall and CPU ms per cycle at N = n, and the memory counters. bench "Run" is run()
     alone (the runtime's cycle: the map's part ran once in init()); "InitAndRun" is init() + run(),
     the whole graph every call as the peers run it."""
     res = run_json([str(build / "bench/i2xtraj_rt_bench"), "--benchmark_format=json",
-                    f"--benchmark_filter=BM_I2xTrajRtFloat_{bench}<I2xTrajRtN{n}>",
+                    f"--benchmark_filter=BM_I2xTrajRtFloat_{bench}{'Dense' if dense else ''}<I2xTrajRtN{n}>",
                     f"--benchmark_repetitions={runs}", "--benchmark_min_time=0.05"])
     its = [b for b in res["benchmarks"] if b.get("run_type") == "iteration"]
     mem = {k: its[0][k] for k in ("arena_MB", "peak_live_MB", "weights_MB", "stack_KB") if k in its[0]}
@@ -161,11 +166,11 @@ def matmul_ceiling(build):
 
 # --- The fixed-point model and the int8 GEMM ceiling (issue 15); kept apart from the
 # float peers so other columns (ONNX Runtime QDQ) merge beside them.
-def time_fixed(build, runs, n):
+def time_fixed(build, runs, n, dense=False):
     """Median wall and CPU ms of the fixed-point model's run() at N = n (the same bench binary and
     inputs as the float column)."""
     res = run_json([str(build / "bench/i2xtraj_rt_bench"), "--benchmark_format=json",
-                    f"--benchmark_filter=BM_I2xTrajRtFixed_Run<I2xTrajRtFixedN{n}>",
+                    f"--benchmark_filter=BM_I2xTrajRtFixed_Run{'Dense' if dense else ''}<I2xTrajRtFixedN{n}>",
                     f"--benchmark_repetitions={runs}", "--benchmark_min_time=0.05"])
     its = [b for b in res["benchmarks"] if b.get("run_type") == "iteration"]
     if not its:
@@ -199,7 +204,7 @@ def qgemm_ceiling(build):
 GEMM_OPS = ("MatMul", "I2xMatMul", "Gemm")
 
 
-def fixed_gemm_work(build, ceiling, runs=10):
+def fixed_gemm_work(build, ceiling, runs=10, scene="sparse"):
     """The fixed-point model's GEMM work at N = 256 against the int GEMM ceiling: the ops of every
     q_gemm_simd call in the generated run() (2 * M * N * K, by activation dtype), the CPU time of
     the GEMM operators in bench/i2xtraj_rt_fixed_profile, and the fraction of the int8 ceiling (the
@@ -215,7 +220,8 @@ def fixed_gemm_work(build, ceiling, runs=10):
     for ta, m, n, k in re.findall(r"q_gemm_simd<std::int(8|16)_t, std::int\d+_t>\((\d+), (\d+), (\d+),", run_part):
         ops["s" + ta] += 2 * int(m) * int(n) * int(k)
     with tempfile.TemporaryDirectory(prefix="i2x-peers-") as tmp:
-        subprocess.run([str(profile), str(runs), "--json", f"{tmp}/p.json"], check=True, capture_output=True)
+        subprocess.run([str(profile), str(runs), "--json", f"{tmp}/p.json", "--scene", scene], check=True,
+                       capture_output=True)
         report = json.loads(Path(f"{tmp}/p.json").read_text())
     gemm_ms = sum(o["ms"] for o in report["ops"] if o["op"] in GEMM_OPS)
     total = ops["s8"] + ops["s16"]
@@ -263,8 +269,13 @@ def main():
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--sizes", default=",".join(map(str, SIZES)))
     p.add_argument("--json", help="also write the numbers here")
+    p.add_argument("--scene", choices=("sparse", "dense"), default="sparse")
     a = p.parse_args()
     build = Path(a.build)
+    dense = a.scene == "dense"
+    scene_of = (lambda n: build / "bench" / "dense_scenes" / f"dense_{n}") if dense else (lambda n: SCENE)
+    if dense and not all((scene_of(int(x)) / "inputs.json").exists() for x in a.sizes.split(",")):
+        sys.exit(f"no dense scenes in {build}/bench/dense_scenes: cmake --build {build} --target bench_dense_scenes")
     torch.set_num_threads(1)
     net, _ = load_checkpoint(MODEL_DIR / export.WEIGHTS_FILE)
     ceiling, ceiling_name, fma_peak = matmul_ceiling(build)
@@ -273,14 +284,14 @@ def main():
         # The card's own size is the committed file; the others i2x-codegen --dim N_max=n wrote.
         model = (MODEL_DIR / "i2xtraj_rt.onnx" if n == CARD_N_MAX
                  else build / "models" / f"i2xtraj_rt_n{n}.onnx")
-        inputs = export.load_golden_inputs(SCENE, n)
+        inputs = export.load_golden_inputs(scene_of(n), n)
         flops, cycle_flops = matmul_flops(model)
-        wall, cpu, mem = time_generated(build, a.runs, n)
-        whole, whole_cpu, _ = time_generated(build, a.runs, n, "InitAndRun")
+        wall, cpu, mem = time_generated(build, a.runs, n, dense=dense)
+        whole, whole_cpu, _ = time_generated(build, a.runs, n, "InitAndRun", dense=dense)
         onnxruntime, ort_cpu = time_ort(model, inputs, a.runs)
         torch_ms, torch_cpu = time_torch(net, inputs, a.runs)
         qdq_ms, qdq_cpu, qdq = time_ort_qdq(model, n, inputs, a.runs)
-        fixed_ms, fixed_cpu = time_fixed(build, a.runs, n)
+        fixed_ms, fixed_cpu = time_fixed(build, a.runs, n, dense=dense)
         results.append({"N": n, "fixed_ms": fixed_ms, "fixed_cpu_ms": fixed_cpu,
                         "generated_ms": wall, "generated_cpu_ms": cpu,
                         "generated_whole_graph_ms": whole, "generated_whole_graph_cpu_ms": whole_cpu,
@@ -297,7 +308,8 @@ def main():
                         "ort_over_generated": onnxruntime / wall, "torch_over_generated": torch_ms / wall,
                         "ort_over_generated_cpu": ort_cpu / cpu, "torch_over_generated_cpu": torch_cpu / cpu, **mem})
     qceiling = qgemm_ceiling(build)
-    print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {SCENE.name}; "
+    print(f"I2XTraj-RT one cycle, single thread, median of {a.runs}; scene {a.scene} "
+          f"({SCENE.name if not dense else 'bench/dense_scene.py'}); "
           f"matmul ceiling {ceiling:.0f} GFLOP/s (the best GEMM measured, {ceiling_name}; "
           f"FMA peak with operands in registers {fma_peak:.0f} GFLOP/s)")
     for kind, suffix in (("wall time", ""), ("CPU time", "_cpu")):
@@ -316,7 +328,7 @@ def main():
     print("generated = run(), the runtime's cycle (the map's part of the graph runs once, in init()); "
           "whole graph = init() + run(), the work ONNX Runtime and PyTorch do in every call")
     print_fixed(results, qceiling)
-    gemm_work = fixed_gemm_work(build, qceiling)
+    gemm_work = fixed_gemm_work(build, qceiling, scene=a.scene)
     print_fixed_gemm_work(gemm_work)
     print_ort_qdq(results)
     print("memory of the generated model:")
@@ -329,7 +341,7 @@ def main():
                                             "fma_peak_gflops": fma_peak,
                                             "int_gemm_ceiling_gops": {d: v[0] for d, v in qceiling.items()},
                                             "fixed_gemm_work": gemm_work,
-                                            "scene": SCENE.name, "runs": a.runs,
+                                            "scene": SCENE.name if not dense else "dense", "runs": a.runs,
                                             "sizes": results}, indent=1) + "\n")
 
 
