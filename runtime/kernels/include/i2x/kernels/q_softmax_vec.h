@@ -77,10 +77,12 @@ inline QI32Vec q_vec_exp_neg_q4_12(QI32Vec t) {
   const QI32Vec hi_index = clamped >> 8, lo_index = clamped & 255;
   QI32Vec high, low;
 #if defined(__AVX512F__)
-  high = reinterpret_cast<QI32Vec>(
-      _mm512_i32gather_epi32(reinterpret_cast<__m512i>(hi_index), kQExpHigh, 4));
-  low = reinterpret_cast<QI32Vec>(
-      _mm512_i32gather_epi32(reinterpret_cast<__m512i>(lo_index), kQExpLow, 4));
+  // The merge-masked forms with every lane selected: the unmasked ones pass an "undefined"
+  // vector that -Wuninitialized reports where they are inlined (GCC PR 105593, as kQAll32).
+  high = reinterpret_cast<QI32Vec>(_mm512_mask_i32gather_epi32(
+      _mm512_setzero_si512(), kQAll32, reinterpret_cast<__m512i>(hi_index), kQExpHigh, 4));
+  low = reinterpret_cast<QI32Vec>(_mm512_mask_i32gather_epi32(
+      _mm512_setzero_si512(), kQAll32, reinterpret_cast<__m512i>(lo_index), kQExpLow, 4));
 #elif defined(__AVX2__)
   high = reinterpret_cast<QI32Vec>(
       _mm256_i32gather_epi32(kQExpHigh, reinterpret_cast<__m256i>(hi_index), 4));
@@ -221,12 +223,21 @@ void q_softmax_rows_interleaved(int64_t keys, int16_t* w, const uint8_t* keep, c
   const QLanePlan to_arg = q_lane_plan(p.to_arg);
   QI32Vec e[(kQSoftmaxRowOnceMax * H + kQLanes - 1) / kQLanes];
   QI32Vec sum_high{}, sum_low{};  // lane sums of e >> 16 and e & 0xFFFF: < 2^8 * 2^16
-  for (int64_t base = 0; base < padded; base += kQLanes) {
-    const QI32Vec t = q_vec_multiply(max - q_vec_load(w + base), to_arg);
-    const QI32Vec v = kept[base / kQLanes] ? q_vec_exp_neg_q4_12(t) : QI32Vec{};
-    e[base / kQLanes] = v;
-    sum_high += v >> 16;
-    sum_low += v & 0xFFFF;
+  // |max - w| <= 65535 on every lane (int16 scores and zeroed padding; a kept key in every head):
+  // where that proves the left shift cannot saturate, the cheaper multiply gives the same bits.
+  auto exps = [&](auto multiply) {
+    for (int64_t base = 0; base < padded; base += kQLanes) {
+      const QI32Vec t = multiply(max - q_vec_load(w + base));
+      const QI32Vec v = kept[base / kQLanes] ? q_vec_exp_neg_q4_12(t) : QI32Vec{};
+      e[base / kQLanes] = v;
+      sum_high += v >> 16;
+      sum_low += v & 0xFFFF;
+    }
+  };
+  if (q_lane_unsaturated(to_arg, -65535, 65535)) {
+    exps([&to_arg](QI32Vec x) { return q_vec_multiply_unsaturated(x, to_arg); });
+  } else {
+    exps([&to_arg](QI32Vec x) { return q_vec_multiply(x, to_arg); });
   }
   auto add = [](QI32Vec a, QI32Vec b) { return a + b; };
   sum_high = detail::q_vec_fold_heads<H>(sum_high, add);
