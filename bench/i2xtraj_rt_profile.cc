@@ -44,9 +44,9 @@ int main(int argc, char** argv) {
       runs = std::atoi(argv[i]);
     }
   }
-  std::filesystem::path scene = scene_arg == "sparse" ? i2x::bench::default_scene()
-                                : scene_arg == "dense"  ? i2x::bench::dense_scene(Model::kN_max)
-                                                        : std::filesystem::path(scene_arg);
+  std::filesystem::path scene = scene_arg == "sparse"  ? i2x::bench::default_scene()
+                                : scene_arg == "dense" ? i2x::bench::dense_scene(Model::kN_max)
+                                                       : std::filesystem::path(scene_arg);
   if (scene.empty() || !std::filesystem::exists(scene / "inputs.json")) {
     std::fprintf(stderr, "no scene '%s' (the dense one: build the target bench_dense_scenes)\n",
                  scene_arg.c_str());

@@ -176,8 +176,8 @@ TEST(I2X_SUITE(QGatv2AttentionVec), FusedLeakyNarrowingMatchesTheSteps) {
   std::mt19937 rng(11);
   int fused = 0;
   for (int i = 0; i < 3000; ++i) {
-    const QuantizedMultiplier m = i % 4 == 0 ? quantize_multiplier(0.2)
-                                               : random_multiplier(&rng, i % 2 == 0);
+    const QuantizedMultiplier m =
+        i % 4 == 0 ? quantize_multiplier(0.2) : random_multiplier(&rng, i % 2 == 0);
     const QLanePlan plan = q_lane_plan(m);
     // The kernel's bound on |w| (here from the lanes' own range, one per case).
     const int64_t bound = int64_t{1} << (rng() % 32);

@@ -221,8 +221,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       k0 = k0 != nullptr ? k0 : kKeyZeros;
       for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
       if (ops.key_count > 1 && k1 != nullptr) {
-        for (int c = 0; c < kChunks; ++c)
-          wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
+        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
       }
       return bad;
     };
