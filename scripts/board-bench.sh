@@ -44,6 +44,13 @@ bundle=$build/$name
 rm -rf "$bundle" && mkdir -p "$bundle/lib" "$bundle/scene" "$bundle/recording"
 cp "$build/bench/i2xtraj_rt_bench" "$build/runtime/i2x-rsu" "$bundle/"
 cp models/i2xtraj-rt/golden/scene_01/* "$bundle/scene/"  # bench/i2xtraj_scene.h: default_scene()
+# The dense scenes (bench/dense_scene.py, made on this host), the benchmark's RunDense case.
+if cmake --build --preset "$preset" --target bench_dense_scenes >/dev/null; then
+  mkdir -p "$bundle/dense_scenes"
+  for d in "$build"/bench/dense_scenes/dense_*; do cp -r "$d" "$bundle/dense_scenes/"; done
+else
+  echo "board-bench: no dense scenes (bench_dense_scenes failed): the bundle runs the sparse one" >&2
+fi
 cp "$profile" "$bundle/board.toml"
 cp io/signal_controller.dbc models/i2xtraj-rt/model_card.json "$bundle/"
 # Running it as a service (boards/README.md): the unit and the sample /etc config.
@@ -69,6 +76,7 @@ set -e
 cd "$(dirname "$0")"
 export LD_LIBRARY_PATH="$PWD/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 export I2X_GOLDEN_SCENE="$PWD/scene"
+[ -d dense_scenes ] && export I2X_DENSE_SCENES="$PWD/dense_scenes"
 run=${I2X_EMULATOR:-}
 mkdir -p results
 reps=5 min_time=1 cycles=0
