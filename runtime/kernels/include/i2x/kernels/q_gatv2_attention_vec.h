@@ -13,8 +13,15 @@
 // - the three-term sum is saturated in int64 in the reference; here it is
 //   plain int32 because the call first proves from the multipliers that no
 //   sum can leave (-2^31, 2^31) (q_lane_bound; otherwise the reference runs);
+// - on AVX-512 the LeakyReLU of a negative wide sum, its rounding and the narrowing shift by 8
+//   are one 64-bit product, addend and arithmetic shift (q_gatv2_leaky_z: nested floor
+//   divisions compose), where the multiplier allows it;
 // - the score dot product and the value sums are int32 vector MACs (every
 //   sum exact, so the order does not matter; VPMADDWD / VPDPWSSD on x86);
+// - where only one of two key sources depends on the query (the spatial attention: the
+//   neighbour's row per mode, the edge per batch row), the other's term once per batch row;
+// - the scores of kQLanes / H keys reduced into one vector, requantized and stored at once
+//   (one per-lane multiply for 4 keys on AVX-512, not one per key with 12 of 16 lanes idle);
 // - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved);
 // - a query with every key masked (a padding agent's) weighs every key the
 //   same: no score, one sum of its value rows times that weight, shared by
@@ -23,7 +30,6 @@
 
 #include <cstdint>
 #include <limits>
-#include <type_traits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_gatv2.h"
@@ -32,33 +38,6 @@
 namespace i2x::kernels {
 
 namespace detail {
-
-// q_vec_load for the int8 / int16 rows: GCC 12 lowers the generic int8
-// widening of a 16-lane vector to about 80 scalar instructions on AVX-512;
-// VPMOVSXBD / VPMOVSXWD (and NEON's SXTL, which GCC finds itself) are one.
-template <class T>
-inline QI32Vec q_gatv2_load(const T* p) {
-  static_assert(std::is_signed_v<T> && sizeof(T) <= 2, "int8 or int16 rows");
-#if defined(__AVX512F__)
-  if constexpr (sizeof(T) == 1) {
-    return reinterpret_cast<QI32Vec>(
-        _mm512_maskz_cvtepi8_epi32(kQAll32, _mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
-  } else {
-    return reinterpret_cast<QI32Vec>(_mm512_maskz_cvtepi16_epi32(
-        kQAll32, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))));
-  }
-#elif defined(__AVX2__)
-  if constexpr (sizeof(T) == 1) {
-    return reinterpret_cast<QI32Vec>(
-        _mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
-  } else {
-    return reinterpret_cast<QI32Vec>(
-        _mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
-  }
-#else
-  return q_vec_load(p);
-#endif
-}
 
 // The most magnitude an int8 / int16 row value has (-128 / -32768 included).
 template <class T>
@@ -138,6 +117,53 @@ inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) { return acc + a * b; }
 #endif
 
+// z = saturate16(rounding_divide_by_pot(w < 0 ? M_alpha(w) : w, 8)) (the reference's LeakyReLU
+// and narrowing of the wide sum) where a negative lane's SRDHM, M_alpha's rounding shift and the
+// shift by 8 are one 64-bit product, addend and arithmetic shift (AVX-512's VPSRAQ): nested floor
+// divisions by powers of two compose, floor((floor(a / 2^i) + c) / 2^j) = floor((a + c 2^i) /
+// 2^(i + j)), so with P = w m: floor((P + 2^(30-l) + [r > 0] 2^(30-l+r) + 2^(38-l+r)) /
+// 2^(39-l+r)). Only where the left shift l cannot saturate, m is not INT32_MIN and the shift is
+// in [32, 62] (|P| < 2^62 and the addend stay within int64); `fused` false elsewhere.
+struct QGatv2LeakyZ {
+  bool fused = false;
+  int32_t multiplier = 0;
+  int32_t shift = 0;
+  int64_t addend = 0;
+};
+
+inline QGatv2LeakyZ q_gatv2_leaky_z_plan(const QLanePlan& p, bool unsaturated) {
+  QGatv2LeakyZ z;
+#if defined(__AVX512F__)
+  const int32_t shift = 39 - p.left + p.right;
+  if (unsaturated && !p.min_times_min && p.left <= 30 && shift >= 32 && shift <= 62) {
+    z.fused = true;
+    z.multiplier = p.multiplier;
+    z.shift = shift;
+    z.addend = (int64_t{1} << (30 - p.left)) + (int64_t{1} << (shift - 1)) +
+               (p.right > 0 ? int64_t{1} << (30 - p.left + p.right) : 0);
+  }
+#else
+  static_cast<void>(p);
+  static_cast<void>(unsaturated);
+#endif
+  return z;
+}
+
+#if defined(__AVX512F__)
+inline QI32Vec q_gatv2_leaky_z(QI32Vec w, const QGatv2LeakyZ& z) {
+  const __m512i vx = reinterpret_cast<__m512i>(w);
+  const __m512i vm = _mm512_set1_epi32(z.multiplier);
+  const __m512i add = _mm512_set1_epi64(z.addend);
+  const __m512i even = _mm512_add_epi64(q_mm512_mul_epi32(vx, vm), add);
+  const __m512i odd = _mm512_add_epi64(q_mm512_mul_epi32(q_mm512_srli_epi64(vx, 32), vm), add);
+  // Even lanes: the quotient in the low half; odd lanes: shifted 32 less, in the high half.
+  const QI32Vec negative = reinterpret_cast<QI32Vec>(
+      _mm512_mask_blend_epi32(0xAAAA, q_mm512_sra_epi64(even, _mm_cvtsi32_si128(z.shift)),
+                              q_mm512_sra_epi64(odd, _mm_cvtsi32_si128(z.shift - 32))));
+  return q_vec_saturate<int16_t>(w < 0 ? negative : q_vec_rounding_shift_by<8>(w));
+}
+#endif
+
 // Whether source r's row for (b, q, e) is the same for every e.
 template <class T>
 bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
@@ -185,6 +211,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         weight16[h][c / 2] = detail::q_gatv2_pack16(weight[h][c], weight[h][c + 1]);
       }
     }
+    QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
     // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
     // out-of-range row, which is counted); the sum fits int32 (sum_bound).
     auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
@@ -192,10 +219,9 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
       const int64_t bad = (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
       k0 = k0 != nullptr ? k0 : kKeyZeros;
-      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(detail::q_gatv2_load(k0 + c * kQLanes));
+      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
       if (ops.key_count > 1 && k1 != nullptr) {
-        for (int c = 0; c < kChunks; ++c)
-          wide[c] += lane_k1(detail::q_gatv2_load(k1 + c * kQLanes));
+        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
       }
       return bad;
     };
@@ -208,17 +234,50 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     const bool cached = s.queries > 1 && keys <= kQGatv2VecCachedKeys &&
                         detail::q_gatv2_same_for_every_query(ops.key[0]) &&
                         (ops.key_count < 2 || detail::q_gatv2_same_for_every_query(ops.key[1]));
+    // Else, where one of two key sources does not depend on the query (the spatial attention's
+    // edge keys: the neighbour's row is per mode, the edge per batch row), that source's term
+    // alone is cached per batch row and key (`cache`), the other's made per (query, key).
+    int shared = -1;
+    if (!cached && s.queries > 1 && keys <= kQGatv2VecCachedKeys && ops.key_count > 1) {
+      if (detail::q_gatv2_same_for_every_query(ops.key[1])) {
+        shared = 1;
+      } else if (detail::q_gatv2_same_for_every_query(ops.key[0])) {
+        shared = 0;
+      }
+    }
+    const detail::QGatv2Lane& lane_shared = shared == 0 ? lane_k0 : lane_k1;
+    const detail::QGatv2Lane& lane_own = shared == 0 ? lane_k1 : lane_k0;
+    // The shared source's term of (b, e) (M(0) = 0 for an absent or out-of-range row).
+    auto shared_term = [&](int64_t b, int64_t e, QI32Vec* wide) {
+      const TK* k = detail::q_gatv2_row(ops.key[shared], b, 0, e);
+      for (int c = 0; c < kChunks; ++c) {
+        wide[c] = k != nullptr ? lane_shared(q_vec_load(k + c * kQLanes)) : QI32Vec{};
+      }
+    };
+    // key_term of (b, q, e) from the cached shared term (the same sum, integers in any order).
+    auto key_term_partial = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
+      const TK* own = detail::q_gatv2_row(ops.key[1 - shared], b, q, e);
+      const int64_t bad = (own == nullptr ? 1 : 0) +
+                          (detail::q_gatv2_row(ops.key[shared], b, q, e) == nullptr ? 1 : 0);
+      if (own == nullptr) {
+        for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
+      } else {
+        for (int c = 0; c < kChunks; ++c)
+          wide[c] = cache[e][c] + lane_own(q_vec_load(own + c * kQLanes));
+      }
+      return bad;
+    };
     // All H scores of a key in one vector where H is a power of two that fits.
     constexpr bool kScoreLanes = H <= kQLanes && (H & (H - 1)) == 0;
+    constexpr int kGroup = kScoreLanes ? kQLanes / H : 1;  // keys whose scores share a vector
     QuantizedMultiplier score_m[kQLanes] = {};
-    for (int h = 0; h < H && h < kQLanes; ++h) score_m[h] = p.score_requant[h];
+    for (int i = 0; i < kQLanes; ++i) score_m[i] = p.score_requant[kScoreLanes ? i % H : 0];
     const QLaneVecPlan score_plan = q_lane_vec_plan(score_m, 1);
     int64_t bad = 0;
     // weights[e * H + h]: the scores, then (in place) the softmax weights;
     // kQLanes of padding for the vector store of the last key's H scores.
     int16_t weights[kQGatv2MaxKeys * H + kQLanes];
     uint8_t keep[kQGatv2MaxKeys];
-    QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
     const int16_t uniform = q_softmax_uniform_weight(keys);
     // out_d from the value sums u.
     auto store_out = [&](const QI32Vec(&u)[2][kChunks], TO* o) {
@@ -239,7 +298,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         for (int64_t e = 0; e < (one_row ? 1 : keys); ++e) {
           const TV* row = detail::q_gatv2_row(ops.value[v], b, q, e);
           if (row == nullptr) continue;
-          for (int c = 0; c < kChunks; ++c) sum[c] += detail::q_gatv2_load(row + c * kQLanes);
+          for (int c = 0; c < kChunks; ++c) sum[c] += q_vec_load(row + c * kQLanes);
         }
         const int32_t weight = static_cast<int32_t>(one_row ? keys * uniform : uniform);
         for (int c = 0; c < kChunks; ++c) u[v][c] = sum[c] * weight;
@@ -255,7 +314,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     }
     // The loop nest, instantiated for the LeakyReLU multiply (a cheaper one
     // where the wide sums' range allows it; the same bits either way).
-    auto attend = [&](auto alpha) {
+    auto attend = [&](auto to_z) {
       for (int64_t b = 0; b < s.batch; ++b) {
         // The batch row's key terms, computed at its first query with a key
         // kept (padding agents have none); their index errors count per query.
@@ -299,64 +358,73 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
           if (cached && !cache_ready) {
             for (int64_t e = 0; e < keys; ++e) key_term(b, 0, e, cache[e]);
             cache_ready = true;
+          } else if (shared >= 0 && !cache_ready) {
+            for (int64_t e = 0; e < keys; ++e) shared_term(b, e, cache[e]);
+            cache_ready = true;
           }
           QI32Vec wide_q[kChunks];
           for (int c = 0; c < kChunks; ++c) {
-            wide_q[c] = lane_q(detail::q_gatv2_load(qrow + c * kQLanes));
+            wide_q[c] = lane_q(q_vec_load(qrow + c * kQLanes));
           }
-          for (int64_t e = 0; e < keys; ++e) {
-            if (!keep[e]) {
-              // A masked key's score changes nothing (it weighs 0): only its
-              // gather indices are counted, as the reference does.
-              if (!cached) bad += key_index_errors(b, q, e);
-              for (int h = 0; h < H; ++h) weights[e * H + h] = 0;
-              continue;
-            }
-            QI32Vec own[kChunks];
-            const QI32Vec* wide_k = cache[cached ? e : 0];
-            if (!cached) {
-              bad += key_term(b, q, e, own);
-              wide_k = own;
-            }
-            auto z_of = [&](int c) {
-              QI32Vec w = wide_q[c] + wide_k[c];
-              w = w < 0 ? alpha(w) : w;
-              return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w));
-            };
-            QI32Vec acc[H] = {};  // |z W| <= 2^22 per product
-            if constexpr (kPaired) {
-              for (int c = 0; c < kChunks; c += 2) {
-                const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
-                for (int h = 0; h < H; ++h) {
-                  acc[h] = detail::q_gatv2_dot16(acc[h], zz, weight16[h][c / 2]);
+          // kGroup keys' H scores at a time: their sums reduced into one vector (lane g * H + h:
+          // key e0 + g, head h), requantized, biased and stored together.
+          for (int64_t e0 = 0; e0 < keys; e0 += kGroup) {
+            QI32Vec acc[kGroup * H] = {};  // |z W| <= 2^22 per product
+            for (int g = 0; g < kGroup && e0 + g < keys; ++g) {
+              const int64_t e = e0 + g;
+              if (!keep[e]) {
+                // A masked key's score changes nothing (it weighs 0, whatever its score): only
+                // its gather indices are counted, as the reference does.
+                if (!cached) bad += key_index_errors(b, q, e);
+                continue;
+              }
+              QI32Vec own[kChunks];
+              const QI32Vec* wide_k = cache[cached ? e : 0];
+              if (shared >= 0) {
+                bad += key_term_partial(b, q, e, own);
+                wide_k = own;
+              } else if (!cached) {
+                bad += key_term(b, q, e, own);
+                wide_k = own;
+              }
+              auto z_of = [&](int c) { return to_z(wide_q[c] + wide_k[c]); };
+              QI32Vec* key_acc = acc + g * H;
+              if constexpr (kPaired) {
+                for (int c = 0; c < kChunks; c += 2) {
+                  const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
+                  for (int h = 0; h < H; ++h) {
+                    key_acc[h] = detail::q_gatv2_dot16(key_acc[h], zz, weight16[h][c / 2]);
+                  }
+                }
+              } else {
+                for (int c = 0; c < kChunks; ++c) {
+                  const QI32Vec z = z_of(c);
+                  for (int h = 0; h < H; ++h) key_acc[h] += z * weight[h][c];
                 }
               }
-            } else {
-              for (int c = 0; c < kChunks; ++c) {
-                const QI32Vec z = z_of(c);
-                for (int h = 0; h < H; ++h) acc[h] += z * weight[h][c];
-              }
             }
-            const int64_t bias_at =
-                b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            auto bias_at = [&](int64_t e) {
+              return b * s.bias_stride[0] + q * s.bias_stride[1] + e * s.bias_stride[2];
+            };
             if constexpr (kScoreLanes) {
-              QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<H>(acc), score_plan);
+              QI32Vec score = q_vec_multiply_lanes(q_vec_reduce_each<kGroup * H>(acc), score_plan);
               if (bias != nullptr) {
                 QI32Vec add{};
-                if (s.bias_stride[3] == 0) {  // one bias for every head (lanes past H unused)
-                  add = q_vec_splat(bias[bias_at]);
-                } else {
-                  for (int h = 0; h < H; ++h) add[h] = bias[bias_at + h * s.bias_stride[3]];
+                for (int g = 0; g < kGroup && e0 + g < keys; ++g) {
+                  for (int h = 0; h < H; ++h) {
+                    add[g * H + h] = bias[bias_at(e0 + g) + h * s.bias_stride[3]];
+                  }
                 }
                 score = q_vec_add_saturated(score, add);
               }
-              q_vec_store(weights + e * H, q_vec_saturate<int16_t>(score));
+              // Lanes past the last key land in weights' padding.
+              q_vec_store(weights + e0 * H, q_vec_saturate<int16_t>(score));
             } else {
               for (int h = 0; h < H; ++h) {
                 int64_t score =
                     multiply_by_quantized_multiplier(q_vec_sum(acc[h]), p.score_requant[h]);
-                if (bias != nullptr) score += bias[bias_at + h * s.bias_stride[3]];
-                weights[e * H + h] = saturate_symmetric<int16_t>(score);
+                if (bias != nullptr) score += bias[bias_at(e0) + h * s.bias_stride[3]];
+                weights[e0 * H + h] = keep[e0] ? saturate_symmetric<int16_t>(score) : int16_t{0};
               }
             }
           }
@@ -385,7 +453,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 } else {
                   for (int i = 0; i < kQLanes; ++i) a[i] = head_sum[(c * kQLanes + i) / kHeadDim];
                 }
-                u[v][c] = a * detail::q_gatv2_load(row + c * kQLanes);
+                u[v][c] = a * q_vec_load(row + c * kQLanes);
               }
               continue;
             }
@@ -404,7 +472,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                   for (int i = 0; i < kQLanes; ++i)
                     a[i] = weights[e * H + (c * kQLanes + i) / kHeadDim];
                 }
-                u[v][c] += a * detail::q_gatv2_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
+                u[v][c] += a * q_vec_load(row + c * kQLanes);  // exact: kQGatv2MaxKeys
               }
             }
           }
@@ -412,11 +480,23 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         }
       }
     };
+    // The wide sum w to z: LeakyReLU, then the rounding shift by 8 and saturation.
     const QLanePlan alpha_plan = lane_alpha.plan;
+    const detail::QGatv2LeakyZ leaky_z =
+        detail::q_gatv2_leaky_z_plan(alpha_plan, lane_alpha.unsaturated);
+    auto narrow = [](QI32Vec w) { return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w)); };
+#if defined(__AVX512F__)
+    if (leaky_z.fused) {
+      attend([leaky_z](QI32Vec w) { return detail::q_gatv2_leaky_z(w, leaky_z); });
+      return bad;
+    }
+#endif
     if (lane_alpha.unsaturated && !alpha_plan.min_times_min) {
-      attend([alpha_plan](QI32Vec w) { return q_vec_multiply_unsaturated<false>(w, alpha_plan); });
+      attend([alpha_plan, narrow](QI32Vec w) {
+        return narrow(w < 0 ? q_vec_multiply_unsaturated<false>(w, alpha_plan) : w);
+      });
     } else {
-      attend([&lane_alpha](QI32Vec w) { return lane_alpha(w); });
+      attend([&lane_alpha, narrow](QI32Vec w) { return narrow(w < 0 ? lane_alpha(w) : w); });
     }
     return bad;
   }
