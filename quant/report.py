@@ -37,6 +37,7 @@ def write(out_dir: Path, rep: dict) -> None:
         })
     out = {
         "onnx_sha256": params["onnx_sha256"], "calibration": params["calibration"], "budget": rep["budget"],
+        "promotion_target": rep["promotion_target"],
         "output_error": rep["output_error"], "metrics": rep["metrics"], "promotion_trace": rep["trace"],
         "range_stability": _stability_summary(rep),
         "tensors": rows,
