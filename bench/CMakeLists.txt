@@ -80,3 +80,11 @@ if(TARGET i2x_foreign_family)
                              I2X_FOREIGN_FAMILY="${CMAKE_BINARY_DIR}/codegen/tests/foreign/family")
   i2x_warnings(foreign_family_bench)
 endif()
+
+# Payload encode + fragment of 256 agents (the golden model outputs tiled) per
+# coding and budget, and one Curve agent stream per detail level.
+find_package(nlohmann_json REQUIRED)
+add_executable(payload_encode_bench payload_encode_bench.cc)
+target_link_libraries(payload_encode_bench PRIVATE benchmark::benchmark i2x_io_payload
+                      i2x_golden_tensors nlohmann_json::nlohmann_json i2x_test_paths)
+i2x_warnings(payload_encode_bench)
