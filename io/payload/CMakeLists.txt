@@ -15,8 +15,11 @@ add_custom_target(i2x_payload_schema DEPENDS "${generated_dir}/prediction_genera
 find_package(nlohmann_json REQUIRED)
 i2x_library(i2x_io_payload
   SOURCES src/prediction_encoder.cc src/prediction_receiver.cc src/capture.cc src/curve_coding.cc
+          src/curve_fit.cc
   DEPS nlohmann_json::nlohmann_json
   PUBLIC_DEPS i2x_signal_types)
+# The Curve fit's rounding steps are written out (curve_fit.h): no contraction.
+set_source_files_properties(src/curve_fit.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 add_dependencies(i2x_io_payload i2x_payload_schema)
 # Tests and the fuzz target build broken buffers with the generated API.
 target_include_directories(i2x_io_payload PUBLIC

@@ -4,12 +4,11 @@
 #include <cmath>
 #include <limits>
 
+#include "curve_fit.h"
+
 namespace i2x::payload::curve {
 namespace {
 
-// The encoder picks each mode's degree by a Rice estimate of its residual bits
-// (the range coder's cost is close and needs no trial run).
-constexpr int kMaxRiceK = 6;
 constexpr int kControlK = 2;      // Exp-Golomb order of the control-point steps
 constexpr int kMaxEgPrefix = 40;  // longer prefixes are malformed
 
@@ -22,9 +21,6 @@ uint64_t zigzag(int64_t v) {
 int64_t unzigzag(uint64_t z) { return static_cast<int64_t>(z >> 1) ^ -static_cast<int64_t>(z & 1); }
 
 int bit_length(uint64_t v) { return v == 0 ? 0 : 64 - __builtin_clzll(v); }
-
-// Bits of Exp-Golomb order k of v.
-int eg_bits(uint64_t v, int k) { return 2 * bit_length((v >> k) + 1) - 1 + k; }
 
 // An adaptive binary range coder (LZMA's): 11-bit probabilities, integer only,
 // so both sides compute the same bits on any CPU. Each agent's stream starts
@@ -54,16 +50,14 @@ struct Contexts {
 class RangeEncoder {
  public:
   explicit RangeEncoder(std::span<uint8_t> out) : out_(out) {}
+  // Selects instead of branching: the bits are data, and a mispredicted
+  // branch per bit cost more than the arithmetic.
   void bit(uint16_t* prob, bool b) {
-    const uint32_t bound = (range_ >> kProbBits) * *prob;
-    if (!b) {
-      range_ = bound;
-      *prob = static_cast<uint16_t>(*prob + ((kProbOne - *prob) >> kAdaptShift));
-    } else {
-      low_ += bound;
-      range_ -= bound;
-      *prob = static_cast<uint16_t>(*prob - (*prob >> kAdaptShift));
-    }
+    const uint32_t p = *prob;
+    const uint32_t bound = (range_ >> kProbBits) * p;
+    low_ += b ? bound : 0;
+    range_ = b ? range_ - bound : bound;
+    *prob = static_cast<uint16_t>(b ? p - (p >> kAdaptShift) : p + ((kProbOne - p) >> kAdaptShift));
     normalize();
   }
   void direct(uint64_t v, int n) {
@@ -88,6 +82,22 @@ class RangeEncoder {
     for (int i = 0; i < 5; ++i) shift_low();
     if (overflow_ || emitted_ < 4) return 0;
     return emitted_ - 4;  // less the leading 0 of the first shift and the 3 zero bytes
+  }
+  // What finish() would return after `direct_bits` more bits of probability
+  // 1/2 (the end marker), without coding them. Every shift_low() call adds
+  // one byte, sent or pending (emitted_ + cache_size_ - 1 calls so far), and
+  // finish() adds 5 and leaves 1 pending, so the size is the calls + 1.
+  size_t size_after(int direct_bits) const {
+    uint32_t range = range_;
+    size_t calls = emitted_ + static_cast<size_t>(cache_size_) - 1;
+    for (int i = 0; i < direct_bits; ++i) {
+      range >>= 1;
+      while (range < kTop) {
+        range <<= 8;
+        ++calls;
+      }
+    }
+    return calls + 1 > kMaxBytes ? 0 : calls + 1;
   }
 
  private:
@@ -239,14 +249,6 @@ int64_t ipow(int64_t b, int e) {
   return r;
 }
 
-// One axis of one mode at one degree: control points, residuals, their cost.
-struct AxisCode {
-  std::array<int64_t, kMaxDegree + 1> control{};  // control[0] = 0: the agent's position
-  std::array<int64_t, kMaxFutureSteps> residual{};
-  int bits = 0;  // estimate
-  bool ok = false;
-};
-
 // Inverts the d x d matrix `a` in place (Gauss-Jordan, partial pivoting);
 // false when it is singular.
 bool invert(std::array<std::array<double, 2 * kMaxDegree>, kMaxDegree>& a, int d) {
@@ -324,88 +326,21 @@ void make_basis(int n, Basis* out) {
 
 namespace {
 
-// bezier_mm from the precomputed weights: the same integers, the same result.
-int64_t curve_at_mm(const Basis& basis, const std::array<int64_t, kMaxDegree + 1>& control,
-                    int degree, int j, int resolution_mm) {
-  if (degree == 0) return 0;
-  const auto& w = basis.weight[static_cast<size_t>(degree)][static_cast<size_t>(j - 1)];
-  int64_t num = 0;
+// One axis: control-point steps, then each point's residual by context. On
+// a copy of the coder, so its state stays in registers (the byte stores of
+// the output could alias it in memory).
+void write_axis(RangeEncoder& coder, Contexts& c, std::span<const int64_t, kMaxDegree + 1> control,
+                std::span<const int64_t, kMaxFutureSteps> residual, int degree, int n) {
+  RangeEncoder e = coder;
   for (int i = 1; i <= degree; ++i) {
-    num += control[static_cast<size_t>(i)] * w[static_cast<size_t>(i - 1)];
-  }
-  return scale_round(num, basis.den[static_cast<size_t>(degree)], resolution_mm);
-}
-
-AxisCode code_axis(std::span<const double> target, const Basis& basis, int degree) {
-  AxisCode out;
-  const int n = basis.n;
-  const auto du = static_cast<size_t>(degree);
-  if (!basis.ok[du]) return out;
-  for (int i = 1; i <= degree; ++i) {
-    double c = 0.0;
-    for (int j = 0; j < n; ++j) {
-      c += basis.pinv[du][static_cast<size_t>(i - 1)][static_cast<size_t>(j)] *
-           target[static_cast<size_t>(j)];
-    }
-    const double v = std::floor(c + 0.5);
-    if (!(std::fabs(v) <= static_cast<double>(kMaxControl))) return out;
-    out.control[static_cast<size_t>(i)] = static_cast<int64_t>(v);
-    out.bits += eg_bits(
-        zigzag(out.control[static_cast<size_t>(i)] - out.control[static_cast<size_t>(i - 1)]),
-        kControlK);
-  }
-  // Residuals from the curve in doubles: within a unit of the exact ones
-  // (exact_residuals()), and enough to pick the degree.
-  const double inv_den = 1.0 / static_cast<double>(basis.den[du]);
-  uint64_t sum = 0;
-  for (int j = 1; j <= n; ++j) {
-    double curve = 0.0;
-    for (int i = 1; i <= degree; ++i) {
-      curve += static_cast<double>(out.control[static_cast<size_t>(i)]) *
-               static_cast<double>(
-                   basis.weight[du][static_cast<size_t>(j - 1)][static_cast<size_t>(i - 1)]);
-    }
-    const double r = std::floor(target[static_cast<size_t>(j - 1)] - curve * inv_den + 0.5);
-    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual) - 2.0)) return out;
-    out.residual[static_cast<size_t>(j - 1)] = static_cast<int64_t>(r);
-    sum += zigzag(out.residual[static_cast<size_t>(j - 1)]);
-  }
-  out.ok = true;
-  if (sum == 0) return out;  // a few bits in the range coder
-  // Rice bits at k = log2 of the mean, from the sum alone: n (1 + k) plus
-  // about sum / 2^k for the unary parts. An estimate for the degree choice.
-  const int k = std::min(kMaxRiceK, bit_length(sum / static_cast<uint64_t>(n)));
-  const auto best =
-      static_cast<int>(static_cast<uint64_t>(n) * static_cast<uint64_t>(1 + k) + (sum >> k));
-  out.bits += best;
-  return out;
-}
-
-// The residuals the receiver adds to the integer curve: each point's input
-// minus curve_at_mm, in units, rounded, so every point is within half a unit.
-bool exact_residuals(std::span<const double> target, const Basis& basis, int degree,
-                     int resolution_mm, AxisCode* a) {
-  for (int j = 1; j <= basis.n; ++j) {
-    const double curve_units =
-        static_cast<double>(curve_at_mm(basis, a->control, degree, j, resolution_mm)) /
-        resolution_mm;
-    const double r = std::floor(target[static_cast<size_t>(j - 1)] - curve_units + 0.5);
-    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return false;
-    a->residual[static_cast<size_t>(j - 1)] = static_cast<int64_t>(r);
-  }
-  return true;
-}
-
-void write_axis(RangeEncoder& e, Contexts& c, const AxisCode& a, int degree, int n) {
-  for (int i = 1; i <= degree; ++i) {
-    e.eg(zigzag(a.control[static_cast<size_t>(i)] - a.control[static_cast<size_t>(i - 1)]),
-         kControlK);
+    e.eg(zigzag(control[static_cast<size_t>(i)] - control[static_cast<size_t>(i - 1)]), kControlK);
   }
   int64_t prev = 0;
   for (int j = 0; j < n; ++j) {
-    encode_residual(e, c, prev, a.residual[static_cast<size_t>(j)]);
-    prev = a.residual[static_cast<size_t>(j)];
+    encode_residual(e, c, prev, residual[static_cast<size_t>(j)]);
+    prev = residual[static_cast<size_t>(j)];
   }
+  coder = e;
 }
 
 // Reads one axis into mm from the agent (curve + residual) per point; false
@@ -509,7 +444,14 @@ int64_t bezier_mm(std::span<const int64_t> control, int degree, int j, int n, in
   return scale_round(num, ipow(n, degree), resolution_mm);
 }
 
-size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, const Basis* shared) {
+size_t min_stream_bytes(int n_modes) {
+  const int bits = 3 + 8 + 8 + n_modes * (3 + 8 + 2) + 16;
+  return static_cast<size_t>((bits - 8 + 7) / 8) + 1;
+}
+
+size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, const Basis* shared,
+                    std::array<size_t, kMaxModes + 1>* prefix_bytes) {
+  if (prefix_bytes != nullptr) prefix_bytes->fill(0);
   if (in.n_modes < 1 || in.n_modes > kMaxModes || in.n_points < 1 ||
       in.n_points > kMaxFutureSteps || in.stride < 1 || in.stride > 255 || in.resolution_mm < 1) {
     return 0;
@@ -523,41 +465,16 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, con
   Basis local;
   if (shared == nullptr || shared->n != n) make_basis(n, &local);
   const Basis& basis = shared != nullptr && shared->n == n ? *shared : local;
+  ModeCode code;
   for (int m = 0; m < in.n_modes; ++m) {
     const ModeInput& mode = in.modes[static_cast<size_t>(m)];
-    std::array<std::array<double, kMaxFutureSteps>, 2> target{};
-    for (int j = 0; j < n; ++j) {
-      const Point& p = mode.points[static_cast<size_t>(j * mode.point_stride)];
-      target[0][static_cast<size_t>(j)] =
-          (double{p.x} * 1000.0 - static_cast<double>(in.origin_x_mm)) / in.resolution_mm;
-      target[1][static_cast<size_t>(j)] =
-          (double{p.y} * 1000.0 - static_cast<double>(in.origin_y_mm)) / in.resolution_mm;
-    }
-    // The degree that costs the fewest bits for both axes together.
-    int best_degree = -1;
-    std::array<AxisCode, 2> best{};
-    for (int d = 0; d <= kMaxDegree; ++d) {
-      const std::array<AxisCode, 2> c{
-          code_axis({target[0].data(), static_cast<size_t>(n)}, basis, d),
-          code_axis({target[1].data(), static_cast<size_t>(n)}, basis, d)};
-      if (!c[0].ok || !c[1].ok) continue;
-      if (best_degree < 0 || c[0].bits + c[1].bits < best[0].bits + best[1].bits) {
-        best_degree = d;
-        best = c;
-      }
-    }
-    if (best_degree < 0 ||
-        !exact_residuals({target[0].data(), static_cast<size_t>(n)}, basis, best_degree,
-                         in.resolution_mm, &best[0]) ||
-        !exact_residuals({target[1].data(), static_cast<size_t>(n)}, basis, best_degree,
-                         in.resolution_mm, &best[1])) {
-      return 0;
-    }
+    if (!fit_mode(in, mode, basis, &code)) return 0;
     w.direct(static_cast<uint64_t>(mode.scene), 3);
     w.direct(mode.probability, 8);
-    w.direct(static_cast<uint64_t>(best_degree), 2);
-    write_axis(w, contexts, best[0], best_degree, n);
-    write_axis(w, contexts, best[1], best_degree, n);
+    w.direct(static_cast<uint64_t>(code.degree), 2);
+    write_axis(w, contexts, code.control[0], code.residual[0], code.degree, n);
+    write_axis(w, contexts, code.control[1], code.residual[1], code.degree, n);
+    if (prefix_bytes != nullptr) (*prefix_bytes)[static_cast<size_t>(m + 1)] = w.size_after(16);
   }
   w.direct(kEndMarker, 16);
   return w.finish();

@@ -58,8 +58,22 @@ void make_basis(int n, Basis* out);
 // Writes the agent's stream to `out`; returns its size in bytes, or 0 when it
 // does not fit kMaxBytes or a value is out of the limits above. `basis` (for
 // in.n_points) saves making one; without it, or for another n, one is made.
+// With `prefix_bytes`, (*prefix_bytes)[m] for m = 1..n_modes is what this call
+// would return with n_modes = m (the same agent's first m modes; 0 when that
+// fails), without encoding them: the range coder's length depends only on the
+// probabilities of the coded bits, and a prefix codes the same bits but for
+// the value of the leading mode count (3 bits of probability 1/2 whatever
+// their value). The planner sizes the 3-mode level by it.
 size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out,
-                    const Basis* basis = nullptr);
+                    const Basis* basis = nullptr,
+                    std::array<size_t, kMaxModes + 1>* prefix_bytes = nullptr);
+
+// A lower bound on encode_agent's size for n_modes modes, from its bits of
+// probability 1/2 alone (header, per-mode scene, probability and degree, end
+// marker): each halves the coder's range, and a stream of S + 1 bytes
+// shifted the range S times by 8 bits, so S >= (bits - 8) / 8. The planner
+// skips a level this rules out without encoding it.
+size_t min_stream_bytes(int n_modes);
 
 struct DecodeContext {
   int64_t origin_x_mm = 0;

@@ -212,10 +212,11 @@ struct PredictionEncoder::Impl {
   }
 
   // The agent's modes at `detail` as one Curve stream in curve_bytes; 0 when
-  // the coding cannot carry them (curve::encode_agent).
+  // the coding cannot carry them (curve::encode_agent, which also gives the
+  // sizes of the first m modes' streams in `prefix`).
   size_t encode_curve(const AgentPrediction& a, DetailLevel detail,
-                      const std::array<int, kMaxModes>& by_probability, int32_t x_cm,
-                      int32_t y_cm) const {
+                      const std::array<int, kMaxModes>& by_probability, int32_t x_cm, int32_t y_cm,
+                      std::array<size_t, kMaxModes + 1>* prefix = nullptr) const {
     curve::AgentInput in;
     in.origin_x_mm = int64_t{x_cm} * 10;
     in.origin_y_mm = int64_t{y_cm} * 10;
@@ -234,7 +235,7 @@ struct PredictionEncoder::Impl {
     for (const curve::Basis& b : bases) {
       if (b.n == in.n_points) basis = &b;
     }
-    curve_stream_size = curve::encode_agent(in, curve_bytes, basis);
+    curve_stream_size = curve::encode_agent(in, curve_bytes, basis, prefix);
     return curve_stream_size;
   }
 
@@ -255,12 +256,13 @@ struct PredictionEncoder::Impl {
     return by_probability;
   }
 
-  // True when the coding can carry the agent at `detail`.
-  bool curve_fits(const AgentPrediction& a, DetailLevel detail) const {
-    const int32_t x_cm = wire::to_cm(a.pose.position.x);
-    const int32_t y_cm = wire::to_cm(a.pose.position.y);
-    scratch_owner = -1;
-    return encode_curve(a, detail, modes_by_probability(a), x_cm, y_cm) > 0;
+  // A lower bound on agent_size at `level_index` without encoding, or 0 when
+  // there is none to give (Modes).
+  size_t size_at_least(size_t level_index) const {
+    if (config.coding != PathCoding::kCurve) return 0;
+    const DetailLevel detail = effective(kDetailLevels[level_index]);
+    return curve::record_size(
+        curve::min_stream_bytes(std::min(detail.max_modes, config.num_modes)));
   }
 
   // Each step is taken from the previous *reconstructed* point, so the
@@ -319,9 +321,22 @@ struct PredictionEncoder::Impl {
   size_t agent_size(int agent, const AgentPrediction& a, size_t level_index) {
     const DetailLevel detail = effective(kDetailLevels[level_index]);
     if (config.coding == PathCoding::kCurve) {
-      const size_t n = encode_curve(a, detail, modes_by_probability(a),
-                                    wire::to_cm(a.pose.position.x), wire::to_cm(a.pose.position.y));
+      std::array<size_t, kMaxModes + 1> prefix{};
+      const size_t n =
+          encode_curve(a, detail, modes_by_probability(a), wire::to_cm(a.pose.position.x),
+                       wire::to_cm(a.pose.position.y), &prefix);
       scratch_owner = n == 0 ? -1 : agent * 8 + static_cast<int>(level_index);
+      // A level with the same points and fewer modes (L1 of L0) codes a
+      // prefix of this stream: its size is known exactly (encode_agent).
+      auto& sizes = size_at_level[static_cast<size_t>(agent)];
+      for (size_t l = level_index + 1; l < kDetailLevels.size(); ++l) {
+        const DetailLevel other = effective(kDetailLevels[l]);
+        if (other.stride != detail.stride || other.max_modes > detail.max_modes || sizes[l] != 0) {
+          continue;
+        }
+        const size_t m = prefix[static_cast<size_t>(other.max_modes)];
+        sizes[l] = m == 0 ? kUnsendable : curve::record_size(m);
+      }
       return n == 0 ? kUnsendable : curve::record_size(n);
     }
     sizing.Clear();
@@ -477,12 +492,17 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     // Thinned levels take longer steps; a fast agent may only fit the finer
     // ones (the levels' strides grow, so the feasible ones are a prefix).
     int feasible = -1;
+    s.size_at_level[static_cast<size_t>(i)].fill(0);
     if (s.config.coding == PathCoding::kCurve) {
       // Any step fits; the coarsest level has the fewest bits (a level that
-      // still does not encode is sized kUnsendable and never chosen).
-      feasible = s.curve_fits(a, s.effective(kDetailLevels.back()))
-                     ? static_cast<int>(kDetailLevels.size()) - 1
-                     : -1;
+      // still does not encode is sized kUnsendable and never chosen). Its
+      // size is kept for the reserve below.
+      const size_t coarsest = kDetailLevels.size() - 1;
+      const size_t size = s.agent_size(i, a, coarsest);
+      if (size != kUnsendable) {
+        feasible = static_cast<int>(coarsest);
+        s.size_at_level[static_cast<size_t>(i)][coarsest] = size;
+      }
     } else {
       while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
              s.steps_fit(a, s.effective(kDetailLevels[static_cast<size_t>(feasible + 1)]))) {
@@ -517,11 +537,8 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     }
     return size;
   };
-  for (int p = 0; p < n_valid; ++p) {
-    const int agent = s.order[static_cast<size_t>(p)];
-    s.size_at_level[static_cast<size_t>(agent)].fill(0);
-    size_of(agent, coarsest_of(agent));
-  }
+  for (int p = 0; p < n_valid; ++p)
+    size_of(s.order[static_cast<size_t>(p)], coarsest_of(s.order[static_cast<size_t>(p)]));
   const size_t header = s.build_fragment(frame, 0, 0, 0) + kPerFragmentSlack;
   const size_t mtu = s.config.mtu;
   // An agent too large for a fragment of its own at its coarsest level can
@@ -562,6 +579,13 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
     const size_t room_in_budget = budget > spent + open ? budget - spent - open : 0;
     int chosen = -1;
     for (size_t l = 0; l <= coarsest_of(agent); ++l) {
+      // A finer level even its smallest possible size rules out is not built.
+      const size_t least = s.size_at_least(l);
+      if (l < coarsest_of(agent) &&
+          (least + header > mtu ||
+           least + s.reserve_after[static_cast<size_t>(p + 1)] > room_in_budget)) {
+        continue;
+      }
       const size_t size = size_of(agent, l);
       const bool fits_mtu = size + header <= mtu;
       const bool leaves_reserve =

@@ -1,0 +1,227 @@
+// Built with -ffp-contract=off (CMakeLists.txt). The operations are those the
+// encoder before this file compiled to on x86-64-v3 (GCC 12, -O3, its default
+// contraction), step by step:
+// - target: p * 1000 - origin in one fused step, then / resolution_mm;
+// - fit: c = sum over j of pinv[j] * target[j] from 0.0, in j order, each
+//   product rounded before the add, except the last product of an odd n,
+//   which is fused (GCC vectorised the products and kept the adds in order;
+//   its scalar tail fused);
+// - estimated residual: curve = fma(c1, w1, 0.0), then fma(ci, wi, curve),
+//   residual = floor(fma(-1/den, curve, target) + 0.5);
+// - exact residual: floor(target - curve_mm / resolution_mm + 0.5).
+// The work is reordered only where that cannot change a bit: all six
+// (degree, control point) fits of both axes in one pass over the points (each
+// sum still in j order), and the estimated residuals only summed (the exact
+// ones replace them for the chosen degree).
+#include "curve_fit.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace i2x::payload::curve {
+namespace {
+
+// a * b + c in one rounding where the target has FMA (as GCC's default
+// contraction fused it), else in two (no FMA: the compiler could not fuse).
+inline double mul_add(double a, double b, double c) {
+#if defined(__FMA__) || defined(__ARM_FEATURE_FMA) || defined(__FP_FAST_FMA)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+
+constexpr int kMaxRiceK = 6;
+constexpr int kControlK = 2;
+constexpr int kChains = 6;  // (degree, control point): (1,1) (2,1) (2,2) (3,1) (3,2) (3,3)
+constexpr std::array<int, kMaxDegree + 1> kFirstChain{0, 0, 1, 3};
+
+uint64_t zigzag(int64_t v) {
+  return (static_cast<uint64_t>(v) << 1) ^ static_cast<uint64_t>(v >> 63);
+}
+int bit_length(uint64_t v) { return v == 0 ? 0 : 64 - __builtin_clzll(v); }
+int eg_bits(uint64_t v, int k) { return 2 * bit_length((v >> k) + 1) - 1 + k; }
+
+using Targets = std::array<std::array<double, kMaxFutureSteps>, 2>;
+using Fits = std::array<std::array<double, kChains>, 2>;
+
+// Every degree's least-squares control points of both axes, unrounded.
+Fits fit_all(const Targets& t, const Basis& basis) {
+  const int n = basis.n;
+  std::array<const double*, kChains> rows{};
+  for (int d = 1; d <= kMaxDegree; ++d) {
+    for (int i = 0; i < d; ++i) {
+      rows[static_cast<size_t>(kFirstChain[static_cast<size_t>(d)] + i)] =
+          basis.pinv[static_cast<size_t>(d)][static_cast<size_t>(i)].data();
+    }
+  }
+  Fits c{};
+  const int rounded = n - (n % 2);  // the products rounded before their add
+  for (int j = 0; j < rounded; ++j) {
+    for (size_t k = 0; k < kChains; ++k) {
+      const double x = rows[k][j] * t[0][static_cast<size_t>(j)];
+      const double y = rows[k][j] * t[1][static_cast<size_t>(j)];
+      c[0][k] = c[0][k] + x;
+      c[1][k] = c[1][k] + y;
+    }
+  }
+  if (rounded < n) {
+    const auto j = static_cast<size_t>(n - 1);
+    for (size_t k = 0; k < kChains; ++k) {
+      c[0][k] = mul_add(rows[k][j], t[0][j], c[0][k]);
+      c[1][k] = mul_add(rows[k][j], t[1][j], c[1][k]);
+    }
+  }
+  return c;
+}
+
+struct Degree {
+  std::array<std::array<int64_t, kMaxDegree + 1>, 2> control{};
+  int bits = 0;
+  bool ok = false;
+};
+
+// The estimated residuals' zigzag sum at degree D (a template: the loop
+// body is straight-line); false when one is out of the limits.
+template <int D>
+bool residual_sum(std::span<const double> target, const Basis& basis,
+                  const std::array<double, kMaxDegree>& cw, double inv_den, uint64_t* sum) {
+  constexpr double kLimit = static_cast<double>(kMaxResidual) - 2.0;
+  const auto& weights = basis.weight[static_cast<size_t>(D)];
+  bool in_range = true;
+  uint64_t total = 0;
+  for (size_t j = 0; j < target.size(); ++j) {
+    double curve = 0.0;
+    if constexpr (D >= 1) curve = mul_add(cw[0], static_cast<double>(weights[j][0]), 0.0);
+    if constexpr (D >= 2) curve = mul_add(cw[1], static_cast<double>(weights[j][1]), curve);
+    if constexpr (D >= 3) curve = mul_add(cw[2], static_cast<double>(weights[j][2]), curve);
+    const double r = std::floor(mul_add(-inv_den, curve, target[j]) + 0.5);
+    const bool ok = std::fabs(r) <= kLimit;  // false for NaN too
+    in_range = in_range && ok;
+    total += zigzag(static_cast<int64_t>(ok ? r : 0.0));  // selected, not branched
+  }
+  *sum = total;
+  return in_range;
+}
+
+// One axis at `degree`: rounds the controls and adds their bits and the
+// estimated residual bits to `bits`; false when a value is out of the limits.
+bool estimate_axis(std::span<const double> target, const Basis& basis, int degree,
+                   const double* fit, std::array<int64_t, kMaxDegree + 1>& control, int* bits) {
+  const int n = basis.n;
+  for (int i = 1; i <= degree; ++i) {
+    const double v = std::floor(fit[i - 1] + 0.5);
+    if (!(std::fabs(v) <= static_cast<double>(kMaxControl))) return false;
+    control[static_cast<size_t>(i)] = static_cast<int64_t>(v);
+    *bits += eg_bits(zigzag(control[static_cast<size_t>(i)] - control[static_cast<size_t>(i - 1)]),
+                     kControlK);
+  }
+  const double inv_den = 1.0 / static_cast<double>(basis.den[static_cast<size_t>(degree)]);
+  std::array<double, kMaxDegree> cw{};
+  for (int i = 1; i <= degree; ++i) {
+    cw[static_cast<size_t>(i - 1)] = static_cast<double>(control[static_cast<size_t>(i)]);
+  }
+  uint64_t sum = 0;
+  const bool in_range = degree == 0   ? residual_sum<0>(target, basis, cw, inv_den, &sum)
+                        : degree == 1 ? residual_sum<1>(target, basis, cw, inv_den, &sum)
+                        : degree == 2 ? residual_sum<2>(target, basis, cw, inv_den, &sum)
+                                      : residual_sum<3>(target, basis, cw, inv_den, &sum);
+  if (!in_range) return false;
+  if (sum == 0) return true;  // a few bits in the range coder
+  // Rice bits at k = log2 of the mean, from the sum alone: n (1 + k) plus
+  // about sum / 2^k for the unary parts. An estimate for the degree choice.
+  const int k = std::min(kMaxRiceK, bit_length(sum / static_cast<uint64_t>(n)));
+  *bits += static_cast<int>(static_cast<uint64_t>(n) * static_cast<uint64_t>(1 + k) + (sum >> k));
+  return true;
+}
+
+// The residuals the receiver adds to the integer curve (bezier_mm): each
+// point's input minus the curve, in units, rounded: within half a unit.
+bool exact_residuals(std::span<const double> target, const Basis& basis, int degree,
+                     int resolution_mm, const std::array<int64_t, kMaxDegree + 1>& control,
+                     std::span<int64_t, kMaxFutureSteps> residual) {
+  const auto du = static_cast<size_t>(degree);
+  const int64_t den = basis.den[du];
+  const double inv_den = 1.0 / static_cast<double>(den);
+  const double res = resolution_mm;
+  for (int j = 0; j < basis.n; ++j) {
+    int64_t num = 0;
+    for (int i = 1; i <= degree; ++i) {
+      num += control[static_cast<size_t>(i)] *
+             basis.weight[du][static_cast<size_t>(j)][static_cast<size_t>(i - 1)];
+    }
+    const int64_t mm = degree == 0 ? 0 : scale_round_fast(num, den, inv_den, resolution_mm);
+    const double r =
+        std::floor(target[static_cast<size_t>(j)] - static_cast<double>(mm) / res + 0.5);
+    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return false;
+    residual[static_cast<size_t>(j)] = static_cast<int64_t>(r);
+  }
+  return true;
+}
+
+}  // namespace
+
+int64_t scale_round_fast(int64_t num, int64_t den, double inv_den, int64_t resolution_mm) {
+  // floor(num / den): the double quotient is within 1/40 of the true one.
+  auto q = static_cast<int64_t>(std::floor(static_cast<double>(num) * inv_den));
+  if (q * den > num) {
+    --q;
+  } else if ((q + 1) * den <= num) {
+    ++q;
+  }
+  // div_round(rest * resolution_mm, den) = floor(a / b), 0 <= a < 2^39.
+  const int64_t a = 2 * (num - q * den) * resolution_mm + den, b = 2 * den;
+  auto t = static_cast<int64_t>(static_cast<double>(a) * (0.5 * inv_den));
+  if (t * b > a) {
+    --t;
+  } else if ((t + 1) * b <= a) {
+    ++t;
+  }
+  return q * resolution_mm + t;
+}
+
+bool fit_mode(const AgentInput& in, const ModeInput& mode, const Basis& basis, ModeCode* out) {
+  const int n = basis.n;
+  Targets t;
+  const double ox = static_cast<double>(in.origin_x_mm), oy = static_cast<double>(in.origin_y_mm);
+  const double res = in.resolution_mm;
+  for (int j = 0; j < n; ++j) {
+    const Point& p = mode.points[static_cast<size_t>(j * mode.point_stride)];
+    t[0][static_cast<size_t>(j)] = mul_add(double{p.x}, 1000.0, -ox) / res;
+    t[1][static_cast<size_t>(j)] = mul_add(double{p.y}, 1000.0, -oy) / res;
+  }
+  const Fits fits = fit_all(t, basis);
+  // The degree that costs the fewest bits for both axes together (the lowest
+  // of equal ones).
+  Degree best;
+  int best_degree = -1;
+  for (int d = 0; d <= kMaxDegree; ++d) {
+    if (!basis.ok[static_cast<size_t>(d)]) continue;
+    Degree c;
+    const size_t first = static_cast<size_t>(kFirstChain[static_cast<size_t>(d)]);
+    int bits_x = 0, bits_y = 0;
+    if (!estimate_axis({t[0].data(), static_cast<size_t>(n)}, basis, d, &fits[0][first],
+                       c.control[0], &bits_x) ||
+        !estimate_axis({t[1].data(), static_cast<size_t>(n)}, basis, d, &fits[1][first],
+                       c.control[1], &bits_y)) {
+      continue;
+    }
+    c.bits = bits_x + bits_y;
+    if (best_degree < 0 || c.bits < best.bits) {
+      best_degree = d;
+      best = c;
+    }
+  }
+  if (best_degree < 0) return false;
+  out->degree = best_degree;
+  out->control = best.control;
+  for (size_t axis = 0; axis < 2; ++axis) {
+    if (!exact_residuals({t[axis].data(), static_cast<size_t>(n)}, basis, best_degree,
+                         in.resolution_mm, best.control[axis], out->residual[axis])) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace i2x::payload::curve
