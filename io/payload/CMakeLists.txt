@@ -19,7 +19,9 @@ i2x_library(i2x_io_payload
   DEPS nlohmann_json::nlohmann_json
   PUBLIC_DEPS i2x_signal_types)
 # The Curve fit's rounding steps are written out (curve_fit.h): no contraction.
-set_source_files_properties(src/curve_fit.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# No FP exception traps either (values unchanged), so GCC vectorises its floor().
+set_source_files_properties(src/curve_fit.cc PROPERTIES COMPILE_OPTIONS
+                            "-ffp-contract=off;-fno-trapping-math")
 add_dependencies(i2x_io_payload i2x_payload_schema)
 # Tests and the fuzz target build broken buffers with the generated API.
 target_include_directories(i2x_io_payload PUBLIC

@@ -322,6 +322,23 @@ void make_basis(int n, Basis* out) {
       }
     }
   }
+  out->pinv_by_point = {};
+  for (int j = 0; j < n; ++j) {
+    auto& row = out->pinv_by_point[static_cast<size_t>(j)];
+    size_t k = 0;
+    for (size_t d = 1; d <= kMaxDegree; ++d) {
+      for (size_t i = 0; i < d; ++i, ++k) {
+        row[k] = out->ok[d] ? out->pinv[d][i][static_cast<size_t>(j)] : 0.0;
+      }
+    }
+  }
+  for (size_t d = 0; d <= kMaxDegree; ++d) {
+    for (size_t j = 0; j < kMaxFutureSteps; ++j) {
+      for (size_t i = 0; i < kMaxDegree; ++i) {
+        out->weight_d[d][i][j] = static_cast<double>(out->weight[d][j][i]);
+      }
+    }
+  }
 }
 
 namespace {

@@ -52,6 +52,14 @@ struct Basis {
   std::array<std::array<std::array<double, kMaxFutureSteps>, kMaxDegree>, kMaxDegree + 1> pinv{};
   std::array<std::array<std::array<int64_t, kMaxDegree>, kMaxFutureSteps>, kMaxDegree + 1> weight{};
   std::array<int64_t, kMaxDegree + 1> den{};
+  // pinv point by point, the encoder's fit reads it so: by_point[j][k] is
+  // pinv[d][i][j] for the k-th (d, i) of (1,1) (2,1) (2,2) (3,1) (3,2) (3,3)
+  // (0.0 for a degree that is not ok, and in the two spare columns).
+  std::array<std::array<double, 8>, kMaxFutureSteps> pinv_by_point{};
+  // weight[d][j][i] as doubles (exact: below 2^53) at weight_d[d][i][j], for
+  // the encoder's estimate.
+  std::array<std::array<std::array<double, kMaxFutureSteps>, kMaxDegree>, kMaxDegree + 1>
+      weight_d{};
 };
 void make_basis(int n, Basis* out);
 

@@ -33,7 +33,8 @@ inline double mul_add(double a, double b, double c) {
 
 constexpr int kMaxRiceK = 6;
 constexpr int kControlK = 2;
-constexpr int kChains = 6;  // (degree, control point): (1,1) (2,1) (2,2) (3,1) (3,2) (3,3)
+// Where a degree's control points start among the fits, ordered (degree,
+// control point): (1,1) (2,1) (2,2) (3,1) (3,2) (3,3), as Basis::pinv_by_point.
 constexpr std::array<int, kMaxDegree + 1> kFirstChain{0, 0, 1, 3};
 
 uint64_t zigzag(int64_t v) {
@@ -43,33 +44,29 @@ int bit_length(uint64_t v) { return v == 0 ? 0 : 64 - __builtin_clzll(v); }
 int eg_bits(uint64_t v, int k) { return 2 * bit_length((v >> k) + 1) - 1 + k; }
 
 using Targets = std::array<std::array<double, kMaxFutureSteps>, 2>;
-using Fits = std::array<std::array<double, kChains>, 2>;
+using Fits = std::array<std::array<double, 8>, 2>;  // [axis][chain], 2 spare
 
-// Every degree's least-squares control points of both axes, unrounded.
+// Every degree's least-squares control points of both axes, unrounded: per
+// point one row of the point-major pseudo-inverse times the point's target.
 Fits fit_all(const Targets& t, const Basis& basis) {
   const int n = basis.n;
-  std::array<const double*, kChains> rows{};
-  for (int d = 1; d <= kMaxDegree; ++d) {
-    for (int i = 0; i < d; ++i) {
-      rows[static_cast<size_t>(kFirstChain[static_cast<size_t>(d)] + i)] =
-          basis.pinv[static_cast<size_t>(d)][static_cast<size_t>(i)].data();
-    }
-  }
   Fits c{};
   const int rounded = n - (n % 2);  // the products rounded before their add
   for (int j = 0; j < rounded; ++j) {
-    for (size_t k = 0; k < kChains; ++k) {
-      const double x = rows[k][j] * t[0][static_cast<size_t>(j)];
-      const double y = rows[k][j] * t[1][static_cast<size_t>(j)];
+    const auto& row = basis.pinv_by_point[static_cast<size_t>(j)];
+    const double tx = t[0][static_cast<size_t>(j)], ty = t[1][static_cast<size_t>(j)];
+    for (size_t k = 0; k < row.size(); ++k) {
+      const double x = row[k] * tx;
+      const double y = row[k] * ty;
       c[0][k] = c[0][k] + x;
       c[1][k] = c[1][k] + y;
     }
   }
   if (rounded < n) {
-    const auto j = static_cast<size_t>(n - 1);
-    for (size_t k = 0; k < kChains; ++k) {
-      c[0][k] = mul_add(rows[k][j], t[0][j], c[0][k]);
-      c[1][k] = mul_add(rows[k][j], t[1][j], c[1][k]);
+    const auto& row = basis.pinv_by_point[static_cast<size_t>(n - 1)];
+    for (size_t k = 0; k < row.size(); ++k) {
+      c[0][k] = mul_add(row[k], t[0][static_cast<size_t>(n - 1)], c[0][k]);
+      c[1][k] = mul_add(row[k], t[1][static_cast<size_t>(n - 1)], c[1][k]);
     }
   }
   return c;
@@ -82,26 +79,41 @@ struct Degree {
 };
 
 // The estimated residuals' zigzag sum at degree D (a template: the loop
-// body is straight-line); false when one is out of the limits.
+// body is straight-line); false when one is beyond kMaxResidual - 2 or not
+// finite. The zigzag values z = |2r + 0.5| - 0.5 (2r, or -2r - 1 below 0)
+// are integers below 2^34 when in range, and their sum below 2^41, so
+// summing them as doubles in four lanes is exact in any order; one out of
+// range is above 2 (kMaxResidual - 2), a NaN makes the sum NaN.
 template <int D>
 bool residual_sum(std::span<const double> target, const Basis& basis,
                   const std::array<double, kMaxDegree>& cw, double inv_den, uint64_t* sum) {
-  constexpr double kLimit = static_cast<double>(kMaxResidual) - 2.0;
-  const auto& weights = basis.weight[static_cast<size_t>(D)];
-  bool in_range = true;
-  uint64_t total = 0;
-  for (size_t j = 0; j < target.size(); ++j) {
+  constexpr double kZigzagLimit = 2.0 * (static_cast<double>(kMaxResidual) - 2.0);
+  const auto& w = basis.weight_d[static_cast<size_t>(D)];
+  const double *w0 = w[0].data(), *w1 = w[1].data(), *w2 = w[2].data(), *t = target.data();
+  const double c0 = cw[0], c1 = cw[1], c2 = cw[2];
+  const size_t n = target.size();
+  std::array<double, kMaxFutureSteps + 3> z{};
+  double* zp = z.data();
+  for (size_t j = 0; j < n; ++j) {
     double curve = 0.0;
-    if constexpr (D >= 1) curve = mul_add(cw[0], static_cast<double>(weights[j][0]), 0.0);
-    if constexpr (D >= 2) curve = mul_add(cw[1], static_cast<double>(weights[j][1]), curve);
-    if constexpr (D >= 3) curve = mul_add(cw[2], static_cast<double>(weights[j][2]), curve);
-    const double r = std::floor(mul_add(-inv_den, curve, target[j]) + 0.5);
-    const bool ok = std::fabs(r) <= kLimit;  // false for NaN too
-    in_range = in_range && ok;
-    total += zigzag(static_cast<int64_t>(ok ? r : 0.0));  // selected, not branched
+    if constexpr (D >= 1) curve = mul_add(c0, w0[j], 0.0);
+    if constexpr (D >= 2) curve = mul_add(c1, w1[j], curve);
+    if constexpr (D >= 3) curve = mul_add(c2, w2[j], curve);
+    const double r = std::floor(mul_add(-inv_den, curve, t[j]) + 0.5);
+    zp[j] = std::fabs(r + r + 0.5) - 0.5;
   }
-  *sum = total;
-  return in_range;
+  std::array<double, 4> lanes{}, largest{};
+  for (size_t j = 0; j < n; j += 4) {
+    for (size_t l = 0; l < 4; ++l) {
+      lanes[l] += z[j + l];
+      largest[l] = largest[l] < z[j + l] ? z[j + l] : largest[l];
+    }
+  }
+  const double total = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+  const double top = std::max(std::max(largest[0], largest[1]), std::max(largest[2], largest[3]));
+  if (!(top <= kZigzagLimit) || !(total == total)) return false;
+  *sum = static_cast<uint64_t>(total);
+  return true;
 }
 
 // One axis at `degree`: rounds the controls and adds their bits and the
@@ -135,33 +147,9 @@ bool estimate_axis(std::span<const double> target, const Basis& basis, int degre
   return true;
 }
 
-// The residuals the receiver adds to the integer curve (bezier_mm): each
-// point's input minus the curve, in units, rounded: within half a unit.
-bool exact_residuals(std::span<const double> target, const Basis& basis, int degree,
-                     int resolution_mm, const std::array<int64_t, kMaxDegree + 1>& control,
-                     std::span<int64_t, kMaxFutureSteps> residual) {
-  const auto du = static_cast<size_t>(degree);
-  const int64_t den = basis.den[du];
-  const double inv_den = 1.0 / static_cast<double>(den);
-  const double res = resolution_mm;
-  for (int j = 0; j < basis.n; ++j) {
-    int64_t num = 0;
-    for (int i = 1; i <= degree; ++i) {
-      num += control[static_cast<size_t>(i)] *
-             basis.weight[du][static_cast<size_t>(j)][static_cast<size_t>(i - 1)];
-    }
-    const int64_t mm = degree == 0 ? 0 : scale_round_fast(num, den, inv_den, resolution_mm);
-    const double r =
-        std::floor(target[static_cast<size_t>(j)] - static_cast<double>(mm) / res + 0.5);
-    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return false;
-    residual[static_cast<size_t>(j)] = static_cast<int64_t>(r);
-  }
-  return true;
-}
-
-}  // namespace
-
-int64_t scale_round_fast(int64_t num, int64_t den, double inv_den, int64_t resolution_mm) {
+// scale_round_fast (curve_fit.h), inlined into the loop below.
+inline int64_t scale_round_by_reciprocal(int64_t num, int64_t den, double inv_den,
+                                         int64_t resolution_mm) {
   // floor(num / den): the double quotient is within 1/40 of the true one.
   auto q = static_cast<int64_t>(std::floor(static_cast<double>(num) * inv_den));
   if (q * den > num) {
@@ -178,6 +166,37 @@ int64_t scale_round_fast(int64_t num, int64_t den, double inv_den, int64_t resol
     ++t;
   }
   return q * resolution_mm + t;
+}
+
+// The residuals the receiver adds to the integer curve (bezier_mm): each
+// point's input minus the curve, in units, rounded: within half a unit.
+bool exact_residuals(std::span<const double> target, const Basis& basis, int degree,
+                     int resolution_mm, const std::array<int64_t, kMaxDegree + 1>& control,
+                     std::span<int64_t, kMaxFutureSteps> residual) {
+  const auto du = static_cast<size_t>(degree);
+  const int64_t den = basis.den[du];
+  const double inv_den = 1.0 / static_cast<double>(den);
+  const double res = resolution_mm;
+  for (int j = 0; j < basis.n; ++j) {
+    int64_t num = 0;
+    for (int i = 1; i <= degree; ++i) {
+      num += control[static_cast<size_t>(i)] *
+             basis.weight[du][static_cast<size_t>(j)][static_cast<size_t>(i - 1)];
+    }
+    const int64_t mm =
+        degree == 0 ? 0 : scale_round_by_reciprocal(num, den, inv_den, resolution_mm);
+    const double r =
+        std::floor(target[static_cast<size_t>(j)] - static_cast<double>(mm) / res + 0.5);
+    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return false;
+    residual[static_cast<size_t>(j)] = static_cast<int64_t>(r);
+  }
+  return true;
+}
+
+}  // namespace
+
+int64_t scale_round_fast(int64_t num, int64_t den, double inv_den, int64_t resolution_mm) {
+  return scale_round_by_reciprocal(num, den, inv_den, resolution_mm);
 }
 
 bool fit_mode(const AgentInput& in, const ModeInput& mode, const Basis& basis, ModeCode* out) {
