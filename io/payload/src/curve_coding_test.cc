@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "curve_fit.h"
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
 #include "prediction_generated.h"
@@ -267,6 +268,194 @@ TEST(CurveCoding, IntegerCurveMatchesItsDefinition) {
   const std::array<int64_t, 4> c{0, 30, 60, 90};  // a straight line: 90 units at j = n
   for (int j = 1; j <= 50; ++j) {
     EXPECT_EQ(curve::bezier_mm(c, 3, j, 50, 100), curve::div_round(9000 * j, 50));
+  }
+}
+
+// The encoder's output is pinned to what it was before the fit and the
+// planner were made cheaper (issue 16): FNV-1a over every fragment of
+// random walks, noisy and smooth paths at 1, 10 and 14 cm, in budgets that
+// send everything at L0, thin to every level, and drop. The value is the
+// encoder before that change, run on these frames on x86-64-v3.
+TEST(CurveCoding, EncoderOutputIsTheBytesItWasBeforeTheSpeedUp) {
+  uint64_t h = 1469598103934665603ull;
+  for (int shape = 0; shape < 3; ++shape) {
+    std::mt19937 rng(40u + static_cast<uint32_t>(shape));
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    std::vector<AgentPrediction> agents(60);
+    for (size_t i = 0; i < agents.size(); ++i) {
+      AgentPrediction& a = agents[i];
+      a.track_id = static_cast<uint32_t>(i + 1);
+      a.pose.position = {200.0f * u(rng), 200.0f * u(rng)};
+      for (ModePrediction& mode : std::span(a.modes).first(kModes)) {
+        mode.probability = 0.5f + 0.5f * u(rng);
+        Point p = a.pose.position;
+        const Point v{10.0f * u(rng), 10.0f * u(rng)};
+        for (int j = 0; j < kSteps; ++j) {
+          const float t = 0.1f * static_cast<float>(j + 1);
+          const Point o = a.pose.position;
+          if (shape == 0) {
+            p = {p.x + 2.0f * u(rng), p.y + 2.0f * u(rng)};
+          } else if (shape == 1) {
+            p = {o.x + v.x * t + 0.3f * u(rng), o.y + v.y * t + 0.3f * u(rng)};
+          } else {
+            p = {o.x + v.x * t + 0.3f * t * t, o.y + v.y * t};
+          }
+          mode.points[static_cast<size_t>(j)] = p;
+        }
+      }
+    }
+    for (const int res_mm : {10, 100, 140}) {
+      for (const int budget : {64, 8, 2}) {
+        EncoderConfig c;
+        c.coding = PathCoding::kCurve;
+        c.resolution_m = static_cast<float>(res_mm) / 1000.0f;
+        c.cycle_byte_budget = static_cast<size_t>(budget) * c.mtu;
+        PredictionEncoder encoder(c);
+        PredictionFrame f;
+        f.cycle = 3;
+        f.agents = agents;
+        ASSERT_EQ(encoder.encode(f, nullptr), EncodeError::kOk);
+        for (int i = 0; i < encoder.fragment_count(); ++i) {
+          for (const uint8_t b : encoder.fragment(i)) h = (h ^ b) * 1099511628211ull;
+          h = (h ^ 0xFF) * 1099511628211ull;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(h, 0x9405155d7f9228c6ull);
+}
+
+curve::AgentInput agent_input(const AgentPrediction& a, int n_modes, int stride, int n_points,
+                              int resolution_mm) {
+  curve::AgentInput in;
+  in.origin_x_mm = int64_t{std::lround(a.pose.position.x * 100.0f)} * 10;
+  in.origin_y_mm = int64_t{std::lround(a.pose.position.y * 100.0f)} * 10;
+  in.resolution_mm = resolution_mm;
+  in.stride = stride;
+  in.n_points = n_points;
+  in.n_modes = n_modes;
+  for (int m = 0; m < n_modes; ++m) {
+    in.modes[static_cast<size_t>(m)] = {
+        m, static_cast<uint8_t>(40 * m),
+        &a.modes[static_cast<size_t>(m)].points[static_cast<size_t>(stride - 1)], stride};
+  }
+  return in;
+}
+
+// The planner sizes L1 from L0's pass: each prefix size must be exactly the
+// size of the stream of that many modes, encoded on its own.
+TEST(CurveCoding, PrefixSizesAreTheSizesOfTheShorterStreams) {
+  std::array<uint8_t, curve::kMaxBytes> buffer{};
+  int compared = 0;
+  for (const Shape shape : {Shape::kRandomWalk, Shape::kZigZag, Shape::kJumps, Shape::kSmooth}) {
+    for (const AgentPrediction& a : agents_shaped(shape, 6, 21)) {
+      for (const int res_mm : {10, 100, 1000}) {
+        for (const int stride : {1, 2}) {
+          const curve::AgentInput full = agent_input(a, kModes, stride, kSteps / stride, res_mm);
+          std::array<size_t, kMaxModes + 1> prefix{};
+          const size_t all = curve::encode_agent(full, buffer, nullptr, &prefix);
+          EXPECT_EQ(prefix[kModes], all);
+          for (int m = 1; m <= kModes; ++m) {
+            const size_t alone =
+                curve::encode_agent(agent_input(a, m, stride, kSteps / stride, res_mm), buffer);
+            EXPECT_EQ(prefix[static_cast<size_t>(m)], alone) << m << " modes at " << res_mm;
+            ++compared;
+          }
+        }
+      }
+    }
+  }
+  // A mode that cannot be coded (a point 10,000 km away: beyond kMaxResidual
+  // at 1 mm) ends the prefixes that can.
+  auto far = agents_shaped(Shape::kSmooth, 1, 4)[0];
+  far.modes[3].points[17].x = 1e7f;
+  std::array<size_t, kMaxModes + 1> prefix{};
+  EXPECT_EQ(curve::encode_agent(agent_input(far, kModes, 1, kSteps, 1), buffer, nullptr, &prefix),
+            0u);
+  for (int m = 1; m <= kModes; ++m) {
+    const size_t alone = curve::encode_agent(agent_input(far, m, 1, kSteps, 1), buffer);
+    EXPECT_EQ(prefix[static_cast<size_t>(m)], alone) << m << " modes";
+    EXPECT_EQ(alone == 0, m > 3) << m << " modes";
+  }
+  EXPECT_EQ(compared, 4 * 6 * 3 * 2 * kModes);
+}
+
+// The planner skips a level min_stream_bytes rules out: it must never be
+// above a real stream, and is close to a standing agent's.
+TEST(CurveCoding, MinStreamBytesIsALowerBound) {
+  std::array<uint8_t, curve::kMaxBytes> buffer{};
+  AgentPrediction still;
+  still.pose.position = {12.34f, -5.6f};
+  for (ModePrediction& m : still.modes) m.points.fill(still.pose.position);
+  for (int m = 1; m <= kMaxModes; ++m) {
+    for (const int n : {1, 10, 25, 50, 80}) {
+      const size_t size = curve::encode_agent(agent_input(still, m, 1, n, 1000), buffer);
+      EXPECT_GE(size, curve::min_stream_bytes(m)) << m << " modes, " << n << " points";
+      if (n == 1) {
+        EXPECT_LE(size, curve::min_stream_bytes(m) + 2) << m << " modes";
+      }
+    }
+  }
+  for (const Shape shape : {Shape::kRandomWalk, Shape::kZigZag, Shape::kSmooth}) {
+    for (const AgentPrediction& a : agents_shaped(shape, 4, 8)) {
+      for (int m = 1; m <= kModes; ++m) {
+        EXPECT_GE(curve::encode_agent(agent_input(a, m, 5, 10, 1000), buffer),
+                  curve::min_stream_bytes(m));
+      }
+    }
+  }
+}
+
+TEST(CurveCoding, ScaleRoundFastIsScaleRound) {
+  std::mt19937_64 rng(5);
+  int checked = 0;
+  for (const int64_t res : {1, 10, 100, 140, 1000, 65535}) {
+    for (int n = 1; n <= kMaxFutureSteps; n += 7) {
+      for (int d = 1; d <= curve::kMaxDegree; ++d) {
+        int64_t den = 1;
+        for (int i = 0; i < d; ++i) den *= n;
+        const double inv = 1.0 / static_cast<double>(den);
+        const auto check = [&](int64_t num) {
+          ASSERT_EQ(curve::scale_round_fast(num, den, inv, res), curve::scale_round(num, den, res))
+              << num << " / " << den << " * " << res;
+          ++checked;
+        };
+        // Around multiples and half multiples of den, small and at the limits.
+        for (const int64_t q : {int64_t{0}, int64_t{1}, int64_t{-1}, int64_t{12345},
+                                int64_t{-98765}, int64_t{1} << 31, -(int64_t{1} << 31)}) {
+          for (int64_t e = -2; e <= 2; ++e) {
+            check(q * den + e);
+            check(q * den + den / 2 + e);
+          }
+        }
+        for (int i = 0; i < 200; ++i) {
+          check(static_cast<int64_t>(rng() % (uint64_t{1} << 32)) * den / 2 -
+                (int64_t{1} << 31) * den / 2 + static_cast<int64_t>(rng() % 7));
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 10000);
+}
+
+// The fit's point-major pseudo-inverse and double weights are copies.
+TEST(CurveCoding, BasisCopiesArePinvAndWeights) {
+  for (const int n : {1, 2, 3, 10, 25, 50, 80}) {
+    curve::Basis b;
+    curve::make_basis(n, &b);
+    for (int j = 0; j < n; ++j) {
+      const auto& row = b.pinv_by_point[static_cast<size_t>(j)];
+      size_t k = 0;
+      for (size_t d = 1; d <= curve::kMaxDegree; ++d) {
+        for (size_t i = 0; i < d; ++i, ++k) {
+          EXPECT_EQ(row[k], b.ok[d] ? b.pinv[d][i][static_cast<size_t>(j)] : 0.0);
+          EXPECT_EQ(b.weight_d[d][i][static_cast<size_t>(j)],
+                    static_cast<double>(b.weight[d][static_cast<size_t>(j)][i]));
+        }
+      }
+      EXPECT_EQ(row[6], 0.0);
+      EXPECT_EQ(row[7], 0.0);
+    }
   }
 }
 
