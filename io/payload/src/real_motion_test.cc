@@ -264,8 +264,10 @@ TEST(RealMotion, SindPedestriansCurve) {
   EXPECT_GT(m.sum_error_m / static_cast<double>(m.points), 0.0);
 }
 
-// The Curve encoder fits in doubles (no fused multiply-add: -std=c++20 keeps
-// -ffp-contract=off) and codes in integers: the same bits on every CPU.
+// The Curve encoder fits in doubles with every rounding step written out
+// (curve_fit.cc, built with -ffp-contract=off; a fused multiply-add only
+// where it says so, on CPUs with FMA) and codes in integers: the same bits on
+// every CPU with FMA.
 TEST(RealMotion, CurveEncodingMatchesTheCommittedFragmentsBitForBit) {
   const Measured m = measure(sind_pedestrians(), "curve_sind", PathCoding::kCurve);
   ASSERT_GE(m.first_fragments.size(), 1u);
