@@ -177,18 +177,22 @@ bool exact_residuals(std::span<const double> target, const Basis& basis, int deg
   const int64_t den = basis.den[du];
   const double inv_den = 1.0 / static_cast<double>(den);
   const double res = resolution_mm;
-  for (int j = 0; j < basis.n; ++j) {
+  const auto n = static_cast<size_t>(basis.n);
+  // The integer curve (in integers), then the residuals in doubles in a loop
+  // of its own, which vectorises (the divisions are most of its cost).
+  std::array<double, kMaxFutureSteps> curve_mm{}, r{};
+  for (size_t j = 0; j < n && degree > 0; ++j) {
     int64_t num = 0;
     for (int i = 1; i <= degree; ++i) {
-      num += control[static_cast<size_t>(i)] *
-             basis.weight[du][static_cast<size_t>(j)][static_cast<size_t>(i - 1)];
+      num += control[static_cast<size_t>(i)] * basis.weight[du][j][static_cast<size_t>(i - 1)];
     }
-    const int64_t mm =
-        degree == 0 ? 0 : scale_round_by_reciprocal(num, den, inv_den, resolution_mm);
-    const double r =
-        std::floor(target[static_cast<size_t>(j)] - static_cast<double>(mm) / res + 0.5);
-    if (!(std::fabs(r) <= static_cast<double>(kMaxResidual))) return false;
-    residual[static_cast<size_t>(j)] = static_cast<int64_t>(r);
+    // Exact as a double: |mm| < 2^31 units of < 2^16 mm.
+    curve_mm[j] = static_cast<double>(scale_round_by_reciprocal(num, den, inv_den, resolution_mm));
+  }
+  for (size_t j = 0; j < n; ++j) r[j] = std::floor(target[j] - curve_mm[j] / res + 0.5);
+  for (size_t j = 0; j < n; ++j) {
+    if (!(std::fabs(r[j]) <= static_cast<double>(kMaxResidual))) return false;
+    residual[j] = static_cast<int64_t>(r[j]);
   }
   return true;
 }
@@ -204,10 +208,15 @@ bool fit_mode(const AgentInput& in, const ModeInput& mode, const Basis& basis, M
   Targets t;
   const double ox = static_cast<double>(in.origin_x_mm), oy = static_cast<double>(in.origin_y_mm);
   const double res = in.resolution_mm;
+  std::array<std::array<float, kMaxFutureSteps>, 2> xy;  // gathered, so the loop below vectorises
   for (int j = 0; j < n; ++j) {
     const Point& p = mode.points[static_cast<size_t>(j * mode.point_stride)];
-    t[0][static_cast<size_t>(j)] = mul_add(double{p.x}, 1000.0, -ox) / res;
-    t[1][static_cast<size_t>(j)] = mul_add(double{p.y}, 1000.0, -oy) / res;
+    xy[0][static_cast<size_t>(j)] = p.x;
+    xy[1][static_cast<size_t>(j)] = p.y;
+  }
+  for (size_t j = 0; j < static_cast<size_t>(n); ++j) {
+    t[0][j] = mul_add(double{xy[0][j]}, 1000.0, -ox) / res;
+    t[1][j] = mul_add(double{xy[1][j]}, 1000.0, -oy) / res;
   }
   const Fits fits = fit_all(t, basis);
   // The degree that costs the fewest bits for both axes together (the lowest
