@@ -466,22 +466,15 @@ size_t min_stream_bytes(int n_modes) {
   return static_cast<size_t>((bits - 8 + 7) / 8) + 1;
 }
 
-size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, const Basis* shared,
-                    std::array<size_t, kMaxModes + 1>* prefix_bytes) {
-  if (prefix_bytes != nullptr) prefix_bytes->fill(0);
-  if (in.n_modes < 1 || in.n_modes > kMaxModes || in.n_points < 1 ||
-      in.n_points > kMaxFutureSteps || in.stride < 1 || in.stride > 255 || in.resolution_mm < 1) {
-    return 0;
-  }
+namespace {
+
+size_t encode_with(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, const Basis& basis,
+                   std::array<size_t, kMaxModes + 1>* prefix_bytes) {
   RangeEncoder w(out);
   Contexts contexts;
   w.direct(static_cast<uint64_t>(in.n_modes - 1), 3);
   w.direct(static_cast<uint64_t>(in.stride), 8);
   w.direct(static_cast<uint64_t>(in.n_points), 8);
-  const auto n = in.n_points;
-  Basis local;
-  if (shared == nullptr || shared->n != n) make_basis(n, &local);
-  const Basis& basis = shared != nullptr && shared->n == n ? *shared : local;
   ModeCode code;
   for (int m = 0; m < in.n_modes; ++m) {
     const ModeInput& mode = in.modes[static_cast<size_t>(m)];
@@ -489,12 +482,29 @@ size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, con
     w.direct(static_cast<uint64_t>(mode.scene), 3);
     w.direct(mode.probability, 8);
     w.direct(static_cast<uint64_t>(code.degree), 2);
-    write_axis(w, contexts, code.control[0], code.residual[0], code.degree, n);
-    write_axis(w, contexts, code.control[1], code.residual[1], code.degree, n);
+    write_axis(w, contexts, code.control[0], code.residual[0], code.degree, in.n_points);
+    write_axis(w, contexts, code.control[1], code.residual[1], code.degree, in.n_points);
     if (prefix_bytes != nullptr) (*prefix_bytes)[static_cast<size_t>(m + 1)] = w.size_after(16);
   }
   w.direct(kEndMarker, 16);
   return w.finish();
+}
+
+}  // namespace
+
+size_t encode_agent(const AgentInput& in, std::span<uint8_t, kMaxBytes> out, const Basis* shared,
+                    std::array<size_t, kMaxModes + 1>* prefix_bytes) {
+  if (prefix_bytes != nullptr) prefix_bytes->fill(0);
+  if (in.n_modes < 1 || in.n_modes > kMaxModes || in.n_points < 1 ||
+      in.n_points > kMaxFutureSteps || in.stride < 1 || in.stride > 255 || in.resolution_mm < 1) {
+    return 0;
+  }
+  if (shared != nullptr && shared->n == in.n_points)
+    return encode_with(in, out, *shared, prefix_bytes);
+  // A basis of its own (28 kB on the stack), only when none is given.
+  Basis local;
+  make_basis(in.n_points, &local);
+  return encode_with(in, out, local, prefix_bytes);
 }
 
 bool decode_agent(std::span<const uint8_t> bytes, const DecodeContext& ctx, ReceivedAgent* out) {

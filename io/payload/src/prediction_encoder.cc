@@ -33,6 +33,11 @@ bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 // Positions travel as int32 centimetres; anything farther is not a track.
 bool plausible(Point p) { return finite(p) && std::fabs(p.x) < 1e6f && std::fabs(p.y) < 1e6f; }
 
+// A Curve agent's coarsest-level stream up to this size is kept from the
+// reserve pass for its fragment (most are 10-30 bytes), so it is not encoded
+// again when the agent is sent at that level.
+constexpr size_t kCoarsestStreamCap = 64;
+
 // Size of a detail level the coding cannot carry: never fits a fragment.
 constexpr size_t kUnsendable = std::numeric_limits<size_t>::max() / 4;
 
@@ -84,6 +89,8 @@ struct PredictionEncoder::Impl {
   std::vector<size_t> stream_offset, stream_size;  // per agent
   std::vector<uint8_t> records;                    // one fragment
   std::vector<curve::Basis> bases;                 // per detail level
+  std::vector<uint8_t> coarsest_streams;           // per agent, kCoarsestStreamCap bytes
+  std::vector<uint8_t> coarsest_size;              // per agent; 0 = not kept
 
   explicit Impl(const EncoderConfig& c)
       : config(c),
@@ -116,6 +123,8 @@ struct PredictionEncoder::Impl {
       stream_offset.resize(n);
       stream_size.resize(n);
       records.resize(c.mtu);
+      coarsest_streams.resize(n * kCoarsestStreamCap);
+      coarsest_size.resize(n);
       bases.resize(kDetailLevels.size());
       for (size_t l = 0; l < kDetailLevels.size(); ++l) {
         curve::make_basis(c.future_steps / effective(kDetailLevels[l]).stride, &bases[l]);
@@ -349,14 +358,22 @@ struct PredictionEncoder::Impl {
   // False only if the planner's bound is wrong (the streams of planned agents
   // fit the budget).
   bool keep_stream(int agent, const AgentPrediction& a, size_t level_index) {
+    const auto ai = static_cast<size_t>(agent);
+    const uint8_t* bytes = curve_bytes.data();
+    size_t len = curve_stream_size;
     if (scratch_owner != agent * 8 + static_cast<int>(level_index)) {
-      agent_size(agent, a, level_index);
+      if (level_index == kDetailLevels.size() - 1 && coarsest_size[ai] != 0) {
+        bytes = &coarsest_streams[ai * kCoarsestStreamCap];
+        len = coarsest_size[ai];
+      } else {
+        agent_size(agent, a, level_index);
+        len = curve_stream_size;
+      }
     }
-    const size_t len = curve_stream_size;
     if (streams_used + len > streams.size()) return false;
-    stream_offset[static_cast<size_t>(agent)] = streams_used;
-    stream_size[static_cast<size_t>(agent)] = len;
-    std::memcpy(streams.data() + streams_used, curve_bytes.data(), len);
+    stream_offset[ai] = streams_used;
+    stream_size[ai] = len;
+    std::memcpy(streams.data() + streams_used, bytes, len);
     streams_used += len;
     return true;
   }
@@ -499,9 +516,16 @@ EncodeError PredictionEncoder::encode(const PredictionFrame& frame, EncodeStats*
       // size is kept for the reserve below.
       const size_t coarsest = kDetailLevels.size() - 1;
       const size_t size = s.agent_size(i, a, coarsest);
+      const auto ai = static_cast<size_t>(i);
+      s.coarsest_size[ai] = 0;
       if (size != kUnsendable) {
         feasible = static_cast<int>(coarsest);
-        s.size_at_level[static_cast<size_t>(i)][coarsest] = size;
+        s.size_at_level[ai][coarsest] = size;
+        if (s.curve_stream_size <= kCoarsestStreamCap) {
+          std::memcpy(&s.coarsest_streams[ai * kCoarsestStreamCap], s.curve_bytes.data(),
+                      s.curve_stream_size);
+          s.coarsest_size[ai] = static_cast<uint8_t>(s.curve_stream_size);
+        }
       }
     } else {
       while (feasible + 1 < static_cast<int>(kDetailLevels.size()) &&
