@@ -406,7 +406,10 @@ TEST(CurveCoding, MinStreamBytesIsALowerBound) {
   }
 }
 
-TEST(CurveCoding, ScaleRoundFastIsScaleRound) {
+// The fit computes the integer curve in doubles (scale_round_exact): the same
+// integers as the receiver's scale_round, over the whole range the coding
+// allows (|control| <= 2^31, n <= 80, degree <= 3, resolution < 2^16).
+TEST(CurveCoding, ScaleRoundExactIsScaleRound) {
   std::mt19937_64 rng(5);
   int checked = 0;
   for (const int64_t res : {1, 10, 100, 140, 1000, 65535}) {
@@ -416,13 +419,15 @@ TEST(CurveCoding, ScaleRoundFastIsScaleRound) {
         for (int i = 0; i < d; ++i) den *= n;
         const double inv = 1.0 / static_cast<double>(den);
         const auto check = [&](int64_t num) {
-          ASSERT_EQ(curve::scale_round_fast(num, den, inv, res), curve::scale_round(num, den, res))
+          ASSERT_EQ(curve::scale_round_exact(static_cast<double>(num), static_cast<double>(den),
+                                             inv, static_cast<double>(res)),
+                    static_cast<double>(curve::scale_round(num, den, res)))
               << num << " / " << den << " * " << res;
           ++checked;
         };
         // Around multiples and half multiples of den, small and at the limits.
         for (const int64_t q : {int64_t{0}, int64_t{1}, int64_t{-1}, int64_t{12345},
-                                int64_t{-98765}, int64_t{1} << 31, -(int64_t{1} << 31)}) {
+                                int64_t{-98765}, curve::kMaxControl - 1, -curve::kMaxControl}) {
           for (int64_t e = -2; e <= 2; ++e) {
             check(q * den + e);
             check(q * den + den / 2 + e);

@@ -147,25 +147,18 @@ bool estimate_axis(std::span<const double> target, const Basis& basis, int degre
   return true;
 }
 
-// scale_round_fast (curve_fit.h), inlined into the loop below.
-inline int64_t scale_round_by_reciprocal(int64_t num, int64_t den, double inv_den,
-                                         int64_t resolution_mm) {
-  // floor(num / den): the double quotient is within 1/40 of the true one.
-  auto q = static_cast<int64_t>(std::floor(static_cast<double>(num) * inv_den));
-  if (q * den > num) {
-    --q;
-  } else if ((q + 1) * den <= num) {
-    ++q;
-  }
-  // div_round(rest * resolution_mm, den) = floor(a / b), 0 <= a < 2^39.
-  const int64_t a = 2 * (num - q * den) * resolution_mm + den, b = 2 * den;
-  auto t = static_cast<int64_t>(static_cast<double>(a) * (0.5 * inv_den));
-  if (t * b > a) {
-    --t;
-  } else if ((t + 1) * b <= a) {
-    ++t;
-  }
-  return q * resolution_mm + t;
+// scale_round_exact (curve_fit.h), inlined into the loop below: every value
+// is an integer below 2^53, so each step is exact (fused or not) and the
+// corrections are selects.
+inline double scale_round_in_doubles(double num, double den, double inv_den, double res) {
+  double q = std::floor(num * inv_den);  // within one of floor(num / den)
+  q -= q * den > num ? 1.0 : 0.0;
+  q += (q + 1.0) * den <= num ? 1.0 : 0.0;
+  const double a = 2.0 * (num - q * den) * res + den, b = 2.0 * den;
+  double t = std::floor(a * (0.5 * inv_den));  // div_round(rest * res, den)
+  t -= t * b > a ? 1.0 : 0.0;
+  t += (t + 1.0) * b <= a ? 1.0 : 0.0;
+  return q * res + t;
 }
 
 // The residuals the receiver adds to the integer curve (bezier_mm): each
@@ -178,16 +171,18 @@ bool exact_residuals(std::span<const double> target, const Basis& basis, int deg
   const double inv_den = 1.0 / static_cast<double>(den);
   const double res = resolution_mm;
   const auto n = static_cast<size_t>(basis.n);
-  // The integer curve (in integers), then the residuals in doubles in a loop
-  // of its own, which vectorises (the divisions are most of its cost).
+  // The integer curve and the residuals in doubles (exact: scale_round_exact),
+  // which vectorises. |num| <= kMaxControl * den < 2^50: the weights of one
+  // point sum to at most den = n^d < 2^19.
   std::array<double, kMaxFutureSteps> curve_mm{}, r{};
+  const auto& w = basis.weight_d[du];
+  const double c1 = static_cast<double>(control[1]), c2 = static_cast<double>(control[2]),
+               c3 = static_cast<double>(control[3]), den_d = static_cast<double>(den);
   for (size_t j = 0; j < n && degree > 0; ++j) {
-    int64_t num = 0;
-    for (int i = 1; i <= degree; ++i) {
-      num += control[static_cast<size_t>(i)] * basis.weight[du][j][static_cast<size_t>(i - 1)];
-    }
-    // Exact as a double: |mm| < 2^31 units of < 2^16 mm.
-    curve_mm[j] = static_cast<double>(scale_round_by_reciprocal(num, den, inv_den, resolution_mm));
+    double num = c1 * w[0][j];
+    if (degree >= 2) num += c2 * w[1][j];
+    if (degree >= 3) num += c3 * w[2][j];
+    curve_mm[j] = scale_round_in_doubles(num, den_d, inv_den, res);
   }
   for (size_t j = 0; j < n; ++j) r[j] = std::floor(target[j] - curve_mm[j] / res + 0.5);
   for (size_t j = 0; j < n; ++j) {
@@ -199,8 +194,8 @@ bool exact_residuals(std::span<const double> target, const Basis& basis, int deg
 
 }  // namespace
 
-int64_t scale_round_fast(int64_t num, int64_t den, double inv_den, int64_t resolution_mm) {
-  return scale_round_by_reciprocal(num, den, inv_den, resolution_mm);
+double scale_round_exact(double num, double den, double inv_den, double resolution_mm) {
+  return scale_round_in_doubles(num, den, inv_den, resolution_mm);
 }
 
 bool fit_mode(const AgentInput& in, const ModeInput& mode, const Basis& basis, ModeCode* out) {

@@ -28,9 +28,11 @@ struct ModeCode {
 // value beyond kMaxControl / kMaxResidual, or not finite).
 bool fit_mode(const AgentInput& in, const ModeInput& mode, const Basis& basis, ModeCode* out);
 
-// scale_round(num, den, resolution_mm) without an integer division: the
-// quotients from doubles (inv_den = 1.0 / den), each corrected by one step,
-// which is exact while |num / den| < 2^46 and den < 2^21 (scale_round's domain).
-int64_t scale_round_fast(int64_t num, int64_t den, double inv_den, int64_t resolution_mm);
+// scale_round(num, den, resolution_mm) in doubles, for integer-valued num,
+// den and resolution_mm with |num| < 2^50, 0 < den < 2^19 and resolution_mm
+// < 2^16 (every control point and weight of the Curve coding): every step
+// stays an integer below 2^53, so it is exact on any FPU, fused or not; the
+// quotients come from inv_den = 1.0 / den and are corrected by one step.
+double scale_round_exact(double num, double den, double inv_den, double resolution_mm);
 
 }  // namespace i2x::payload::curve
