@@ -92,7 +92,7 @@ bool residual_sum(std::span<const double> target, const Basis& basis,
   const double *w0 = w[0].data(), *w1 = w[1].data(), *w2 = w[2].data(), *t = target.data();
   const double c0 = cw[0], c1 = cw[1], c2 = cw[2];
   const size_t n = target.size();
-  std::array<double, kMaxFutureSteps + 3> z{};
+  std::array<double, kMaxFutureSteps + 3> z;  // n used, then zeros to a multiple of 4
   double* zp = z.data();
   for (size_t j = 0; j < n; ++j) {
     double curve = 0.0;
@@ -102,6 +102,7 @@ bool residual_sum(std::span<const double> target, const Basis& basis,
     const double r = std::floor(mul_add(-inv_den, curve, t[j]) + 0.5);
     zp[j] = std::fabs(r + r + 0.5) - 0.5;
   }
+  std::fill_n(z.begin() + static_cast<std::ptrdiff_t>(n), 3, 0.0);
   std::array<double, 4> lanes{}, largest{};
   for (size_t j = 0; j < n; j += 4) {
     for (size_t l = 0; l < 4; ++l) {
@@ -174,7 +175,8 @@ bool exact_residuals(std::span<const double> target, const Basis& basis, int deg
   // The integer curve and the residuals in doubles (exact: scale_round_exact),
   // which vectorises. |num| <= kMaxControl * den < 2^50: the weights of one
   // point sum to at most den = n^d < 2^19.
-  std::array<double, kMaxFutureSteps> curve_mm{}, r{};
+  std::array<double, kMaxFutureSteps> curve_mm, r;  // n used
+  if (degree == 0) std::fill_n(curve_mm.begin(), n, 0.0);
   const auto& w = basis.weight_d[du];
   const double c1 = static_cast<double>(control[1]), c2 = static_cast<double>(control[2]),
                c3 = static_cast<double>(control[3]), den_d = static_cast<double>(den);
