@@ -107,6 +107,6 @@ endif()
 # coding and budget, and one Curve agent stream per detail level.
 find_package(nlohmann_json REQUIRED)
 add_executable(payload_encode_bench payload_encode_bench.cc)
-target_link_libraries(payload_encode_bench PRIVATE benchmark::benchmark i2x_io_payload
-                      i2x_golden_tensors nlohmann_json::nlohmann_json i2x_test_paths)
+target_link_libraries(payload_encode_bench PRIVATE benchmark::benchmark i2x_payload_golden
+                      i2x_test_paths)
 i2x_warnings(payload_encode_bench)

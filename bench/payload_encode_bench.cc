@@ -1,56 +1,31 @@
 // Payload encode + fragment of one cycle of 256 agents (K = 6, T_f = 50), per
 // coding and byte budget. The agents are the committed model's golden outputs
-// (models/i2xtraj-rt/golden: 72 agents of 8 scenes, zig-zagging as the model's
-// paths do) tiled to 256, each copy moved 300 m further out so the priority
-// order and the detail levels are what a real cycle sees. Budgets: the default
-// 16 x 1200 B, 8 x 1200 B (forces every level and drops), 64 x 1200 B (every
-// agent at L0). BM_CurveAgent is one agent's stream at each detail level.
+// (models/i2xtraj-rt/golden: the 8 scenes' agents) tiled to 256, each copy moved 300 m further out
+// so the priority order and the detail levels are what a real cycle sees. Budgets: the default 16 x
+// 1200 B, 8 x 1200 B (forces every level and drops), 64 x 1200 B (every agent at L0). BM_CurveAgent
+// is one agent's stream at each detail level.
 #include <benchmark/benchmark.h>
 
 #include <array>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "curve_coding.h"
+#include "golden_predictions.h"
 #include "i2x/payload/prediction_encoder.h"
-#include "i2x/testing/golden_tensors.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 using namespace i2x::payload;
 
-constexpr int kModes = 6, kSteps = 50, kNMax = 256;
+constexpr int kModes = testing::kGoldenModes, kSteps = testing::kGoldenSteps;
 
 void load_scene(const fs::path& dir, std::vector<AgentPrediction>* out) {
-  const auto ids = nlohmann::json::parse(std::ifstream(dir / "info.json"))["agent_ids"]
-                       .get<std::vector<uint32_t>>();
-  int n = 0;
-  const auto traj = i2x::testing::load_golden_tensor<float>(dir, "outputs.json", "traj_map",
-                                                            kNMax * kModes * kSteps * 2, &n);
-  const auto probs =
-      i2x::testing::load_golden_tensor<float>(dir, "outputs.json", "agent_probs", kNMax * kModes);
-  const auto pose =
-      i2x::testing::load_golden_tensor<float>(dir, "inputs.json", "agent_pose", kNMax * 4);
-  for (int a = 0; a < n; ++a) {
-    AgentPrediction p;
-    p.track_id = ids.at(static_cast<size_t>(a));
-    p.type = AgentType::kCar;
-    const float* q = &pose[static_cast<size_t>(a) * 4];
-    p.pose.position = {q[0], q[1]};
-    p.pose.heading_rad = std::atan2(q[3], q[2]);
-    for (int m = 0; m < kModes; ++m) {
-      p.modes[static_cast<size_t>(m)].probability = probs[static_cast<size_t>(a * kModes + m)];
-      for (int j = 0; j < kSteps; ++j) {
-        const float* xy = &traj[((static_cast<size_t>(a) * kModes + m) * kSteps + j) * 2];
-        p.modes[static_cast<size_t>(m)].points[static_cast<size_t>(j)] = {xy[0], xy[1]};
-      }
-    }
-    out->push_back(p);
-  }
+  testing::GoldenPredictions g;
+  if (testing::load_golden_predictions(dir, &g))
+    out->insert(out->end(), g.agents.begin(), g.agents.end());
 }
 
 // The golden agents tiled to `count`.

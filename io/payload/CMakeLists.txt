@@ -43,12 +43,15 @@ i2x_test(payload_alloc_test SOURCES src/encoder_alloc_test.cc src/test_frames.cc
 i2x_fuzz_target(payload_receiver_fuzz SOURCES src/payload_receiver_fuzz.cc DEPS i2x_io_payload
   SECONDS 30)
 
+# Model outputs in the golden-file layout as encoder input (tests, tool, bench).
+i2x_library(i2x_payload_golden SOURCES src/golden_predictions.cc
+  DEPS nlohmann_json::nlohmann_json PUBLIC_DEPS i2x_io_payload i2x_golden_tensors)
+
 # The payload on the committed model's golden outputs: bytes per agent, error.
 i2x_test(payload_model_output_test SOURCES src/model_output_test.cc
-  DEPS i2x_io_payload i2x_golden_tensors LABELS golden)
+  DEPS i2x_payload_golden LABELS golden)
 
 # The rate-distortion table of io/payload/README.md (bytes per agent, error).
 add_executable(payload-rate-distortion src/rate_distortion_main.cc)
-target_link_libraries(payload-rate-distortion PRIVATE i2x_io_payload i2x_golden_tensors
-  CLI11::CLI11)
+target_link_libraries(payload-rate-distortion PRIVATE i2x_payload_golden CLI11::CLI11)
 i2x_warnings(payload-rate-distortion)

@@ -7,14 +7,12 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <vector>
 
+#include "golden_predictions.h"
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
-#include "i2x/testing/golden_tensors.h"
 
 namespace i2x::payload {
 namespace {
@@ -22,41 +20,11 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kGolden = fs::path(I2X_SOURCE_DIR) / "models/i2xtraj-rt/golden";
 
-struct Scene {
-  std::vector<AgentPrediction> agents;
-  std::array<float, kMaxModes> scene_probabilities{};
-};
+using Scene = testing::GoldenPredictions;
 
 Scene load_scene(const fs::path& dir) {
-  const auto info = nlohmann::json::parse(std::ifstream(dir / "info.json"));
-  constexpr int k = 6, t = 50, n_max = 256;  // the committed model's K, T_f, N_max
-  int n = 0;
-  const auto traj =
-      testing::load_golden_tensor<float>(dir, "outputs.json", "traj_map", n_max * k * t * 2, &n);
-  const auto probs =
-      testing::load_golden_tensor<float>(dir, "outputs.json", "agent_probs", n_max * k);
-  const auto scene_probs =
-      testing::load_golden_tensor<float>(dir, "outputs.json", "scene_probs", k);
-  const auto pose = testing::load_golden_tensor<float>(dir, "inputs.json", "agent_pose", n_max * 4);
   Scene s;
-  const auto ids = info["agent_ids"].get<std::vector<uint32_t>>();
-  for (int a = 0; a < n; ++a) {
-    AgentPrediction p;
-    p.track_id = ids[static_cast<size_t>(a)];
-    p.type = AgentType::kCar;
-    const float* q = &pose[static_cast<size_t>(a) * 4];
-    p.pose.position = {q[0], q[1]};
-    p.pose.heading_rad = std::atan2(q[3], q[2]);
-    for (int m = 0; m < k; ++m) {
-      p.modes[static_cast<size_t>(m)].probability = probs[static_cast<size_t>(a * k + m)];
-      for (int j = 0; j < t; ++j) {
-        const float* xy = &traj[((static_cast<size_t>(a) * k + m) * t + j) * 2];
-        p.modes[static_cast<size_t>(m)].points[static_cast<size_t>(j)] = {xy[0], xy[1]};
-      }
-    }
-    s.agents.push_back(p);
-  }
-  for (int m = 0; m < k; ++m) s.scene_probabilities[static_cast<size_t>(m)] = scene_probs[m];
+  EXPECT_TRUE(testing::load_golden_predictions(dir, &s)) << dir;
   return s;
 }
 

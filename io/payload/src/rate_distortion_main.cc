@@ -9,63 +9,24 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "golden_predictions.h"
 #include "i2x/payload/prediction_encoder.h"
 #include "i2x/payload/prediction_receiver.h"
-#include "i2x/testing/golden_tensors.h"
 
 namespace fs = std::filesystem;
 using namespace i2x::payload;
 
 namespace {
 
-constexpr int kModes = 6, kSteps = 50, kNMax = 256;  // the committed model's K, T_f, N_max
-
-struct Scene {
-  std::vector<AgentPrediction> agents;
-  std::array<float, kMaxModes> scene_probabilities{};
-};
+constexpr int kModes = testing::kGoldenModes, kSteps = testing::kGoldenSteps;
+using Scene = testing::GoldenPredictions;
 
 // A golden scene (info.json) or a dumped cycle (cycle.json); false if neither.
-bool load_scene(const fs::path& dir, Scene* s) {
-  const fs::path meta = fs::exists(dir / "info.json") ? dir / "info.json" : dir / "cycle.json";
-  if (!fs::exists(meta) || !fs::exists(dir / "outputs.json")) return false;
-  const auto ids =
-      nlohmann::json::parse(std::ifstream(meta))["agent_ids"].get<std::vector<uint32_t>>();
-  int n = 0;
-  const auto traj = i2x::testing::load_golden_tensor<float>(dir, "outputs.json", "traj_map",
-                                                            kNMax * kModes * kSteps * 2, &n);
-  const auto probs =
-      i2x::testing::load_golden_tensor<float>(dir, "outputs.json", "agent_probs", kNMax * kModes);
-  const auto scene_probs =
-      i2x::testing::load_golden_tensor<float>(dir, "outputs.json", "scene_probs", kModes);
-  const auto pose =
-      i2x::testing::load_golden_tensor<float>(dir, "inputs.json", "agent_pose", kNMax * 4);
-  *s = Scene{};
-  for (int a = 0; a < n; ++a) {
-    AgentPrediction p;
-    p.track_id = ids.at(static_cast<size_t>(a));
-    p.type = AgentType::kCar;
-    const float* q = &pose[static_cast<size_t>(a) * 4];
-    p.pose.position = {q[0], q[1]};
-    p.pose.heading_rad = std::atan2(q[3], q[2]);
-    for (int m = 0; m < kModes; ++m) {
-      p.modes[static_cast<size_t>(m)].probability = probs[static_cast<size_t>(a * kModes + m)];
-      for (int j = 0; j < kSteps; ++j) {
-        const float* xy = &traj[((static_cast<size_t>(a) * kModes + m) * kSteps + j) * 2];
-        p.modes[static_cast<size_t>(m)].points[static_cast<size_t>(j)] = {xy[0], xy[1]};
-      }
-    }
-    s->agents.push_back(p);
-  }
-  for (int m = 0; m < kModes; ++m) s->scene_probabilities[static_cast<size_t>(m)] = scene_probs[m];
-  return true;
-}
+bool load_scene(const fs::path& dir, Scene* s) { return testing::load_golden_predictions(dir, s); }
 
 struct Result {
   size_t scenes = 0, agents = 0, bytes = 0, fragments = 0, points = 0, not_at_l0 = 0, lost = 0;
