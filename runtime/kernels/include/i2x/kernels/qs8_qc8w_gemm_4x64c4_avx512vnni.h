@@ -117,7 +117,30 @@ inline __m512i epilogue16(__m512i acc, const int32_t* bias, int64_t jj, const QG
   return _mm512_max_epi32(y, _mm512_set1_epi32(-kQMax<TC>));
 }
 
-// The epilogue of one row of a chunk, 16 columns at a time, the tail masked.
+inline __mmask16 block_mask(int64_t cols, int jb) {
+  const int64_t left = cols - jb * 16;
+  return left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
+}
+
+// The store loop of both epilogues, over the blocks of one row of a chunk
+// (cols columns): block(jb) gives columns 16 jb .. 16 jb + 15 requantized,
+// activated and at least -kQMax<TC>; VPMOVSDB / VPMOVSDW narrow them into
+// c_row, the tail masked, saturating at kQMax<TC> (the fast epilogue's upper
+// clamp; exact after epilogue16's own). The fast path's blocks is a
+// compile-time constant, so the loop unrolls there.
+template <class TC, class Block>
+inline void store_row16(int blocks, int64_t cols, TC* c_row, Block block) {
+  for (int jb = 0; jb < blocks; ++jb) {
+    const __m512i y = block(jb);
+    if constexpr (sizeof(TC) == 1) {
+      _mm512_mask_cvtsepi32_storeu_epi8(c_row + jb * 16, block_mask(cols, jb), y);
+    } else {
+      _mm512_mask_cvtsepi32_storeu_epi16(c_row + jb * 16, block_mask(cols, jb), y);
+    }
+  }
+}
+
+// The general epilogue of one row of a chunk (its sums, exact).
 template <class TC>
 inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j0,
                          const QGemmColumns& p, const QGemmEpilogue& e, TC* c_row) {
@@ -127,17 +150,9 @@ inline void finish_row16(const int32_t* sums, int64_t cols, int64_t i, int64_t j
     q_gemm_row_bias(i, j0, cols, e, row_bias);
     bias = row_bias;
   }
-  for (int64_t jj = 0; jj < cols; jj += 16) {
-    const __m512i y = epilogue16<TC>(_mm512_load_si512(sums + jj), bias, jj, p, e);
-    const int64_t left = cols - jj;
-    const __mmask16 mask =
-        left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
-    if constexpr (sizeof(TC) == 1) {
-      _mm512_mask_cvtsepi32_storeu_epi8(c_row + jj, mask, y);  // exact: in range already
-    } else {
-      _mm512_mask_cvtsepi32_storeu_epi16(c_row + jj, mask, y);
-    }
-  }
+  store_row16(static_cast<int>((cols + 15) / 16), cols, c_row, [&](int jb) {
+    return epilogue16<TC>(_mm512_load_si512(sums + jb * 16), bias, jb * 16, p, e);
+  });
 }
 
 // The fast epilogue of one block of 16 columns, where the chunk allows it
@@ -186,9 +201,10 @@ inline void make_fast_epilogue(const QGemmColumns& p, int blocks, bool correctio
   }
 }
 
-// The epilogue of 16 sums (VPDPBUSD's offset not yet taken off) into c, masked.
+// The fast epilogue of 16 sums (VPDPBUSD's offset not yet taken off), at
+// least -kQMax<TC> (store_row16 saturates above).
 template <bool kHigh, class TC>
-inline void store_fast16(__m512i acc, const FastEpilogue16& f, bool relu, TC* c, __mmask16 mask) {
+inline __m512i fast_epilogue16(__m512i acc, const FastEpilogue16& f, bool relu) {
   const __m512i y = _mm512_add_epi32(acc, f.bias);
   const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(y, f.multiplier_even), f.add_even);
   const __m512i odd =
@@ -201,17 +217,7 @@ inline void store_fast16(__m512i acc, const FastEpilogue16& f, bool relu, TC* c,
     r = _mm512_mask_blend_epi32(0xAAAA, _mm512_srav_epi64(even, f.shift_even),
                                 _mm512_slli_epi64(_mm512_srav_epi64(odd, f.shift_odd), 32));
   }
-  r = _mm512_max_epi32(r, relu ? _mm512_setzero_si512() : _mm512_set1_epi32(-kQMax<TC>));
-  if constexpr (sizeof(TC) == 1) {
-    _mm512_mask_cvtsepi32_storeu_epi8(c, mask, r);
-  } else {
-    _mm512_mask_cvtsepi32_storeu_epi16(c, mask, r);
-  }
-}
-
-inline __mmask16 block_mask(int64_t cols, int jb) {
-  const int64_t left = cols - jb * 16;
-  return left >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << left) - 1);
+  return _mm512_max_epi32(r, relu ? _mm512_setzero_si512() : _mm512_set1_epi32(-kQMax<TC>));
 }
 
 // The tiles of MR rows of one chunk through the fast epilogue: tile(i0,
@@ -227,11 +233,8 @@ inline void fast_chunk(int64_t m, const TA* a, int64_t lda, const FastEpilogue16
 #pragma GCC unroll 4
     for (int r = 0; r < MR; ++r) {
       if (i0 + r >= m) break;
-#pragma GCC unroll 4
-      for (int jb = 0; jb < blocks; ++jb) {
-        store_fast16<kHigh, TC>(acc[r][jb], f[jb], relu, c + (i0 + r) * ldc + jb * 16,
-                                block_mask(cols, jb));
-      }
+      store_row16(blocks, cols, c + (i0 + r) * ldc,
+                  [&](int jb) { return fast_epilogue16<kHigh, TC>(acc[r][jb], f[jb], relu); });
     }
   }
 }
