@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "i2x/payload/prediction_encoder.h"
+#include "i2x/runtime/model_binding.h"
 #include "i2x/runtime/model_predictor.h"
 #include "i2x/runtime/scene_builder.h"
 #include "i2x/runtime/signal_heads.h"
@@ -121,30 +122,12 @@ void BM_ModelRun(benchmark::State& state) {
   auto model = std::make_unique<Model>();
   auto scratch = std::make_unique<Model::Workspace>();
   const runtime::SceneBuilder& b = *s.model.builder;
-  model->init({.lane_attr = b.lane_attr(),
-               .lane_nbr_index = b.lane_nbr_index(),
-               .lane_nbr_edge = b.lane_nbr_edge(),
-               .lane_nbr_mask = b.lane_nbr_mask(),
-               .light_dir = b.light_dir(),
-               .mode_bounds = b.mode_bounds()},
-              scratch->bytes);
+  model->init(runtime::bind_map_inputs<Model>(b), scratch->bytes);
   s.model.builder->build_frame(*s.table, s.model.heads->lights(), s.card.sizes.n_max);
   std::vector<float> traj_map(Model::k_traj_map_elements), traj_local(Model::k_traj_local_elements),
       agent_probs(Model::k_agent_probs_elements), scene_probs(Model::k_scene_probs_elements);
   std::vector<int64_t> mode_order(Model::k_mode_order_elements);
-  const Model::Inputs in{.agent_feat = b.agent_feat(),
-                         .agent_mask = b.agent_mask(),
-                         .hist_edge = b.hist_edge(),
-                         .agent_nbr_index = b.agent_nbr_index(),
-                         .agent_nbr_edge = b.agent_nbr_edge(),
-                         .agent_nbr_mask = b.agent_nbr_mask(),
-                         .lane_index = b.lane_index(),
-                         .lane_edge = b.lane_edge(),
-                         .lane_edge_mask = b.lane_edge_mask(),
-                         .light_edge = b.light_edge(),
-                         .light_time = b.light_time(),
-                         .light_mask = b.light_mask(),
-                         .agent_pose = b.agent_pose()};
+  const Model::Inputs in = runtime::bind_cycle_inputs<Model>(b);
   const Model::Outputs out{.traj_map = traj_map.data(),
                            .traj_local = traj_local.data(),
                            .agent_probs = agent_probs.data(),

@@ -13,6 +13,12 @@ target_link_libraries(i2x_runtime PUBLIC i2x_io_tracks i2x_io_signal i2x_io_payl
 find_path(TOMLPLUSPLUS_INCLUDE_DIR toml++/toml.h REQUIRED)
 target_include_directories(i2x_runtime SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 
+# The generated models' input binding (model_binding.h, header-only) for
+# test support and benchmarks that do not link the runtime.
+add_library(i2x_model_binding INTERFACE)
+target_include_directories(i2x_model_binding INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+
 i2x_test(cv_predictor_test SOURCES src/cv_predictor_test.cc DEPS i2x_runtime LABELS unit)
 i2x_test(cycle_timing_test SOURCES src/cycle_timing_test.cc
          DEPS i2x_runtime i2x_allocation_counter LABELS unit)

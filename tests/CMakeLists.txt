@@ -12,12 +12,13 @@ target_include_directories(i2x_udp_receive PUBLIC
 target_link_libraries(i2x_udp_receive PUBLIC i2x_io_net)
 i2x_warnings(i2x_udp_receive)
 
-# Reading the exporter's golden tensors (header-only), for tests and benchmarks.
+# Reading the exporter's golden tensors (header-only), for tests and benchmarks;
+# golden_scene.h binds them to a model as the runtime does (i2x_model_binding).
 find_package(nlohmann_json 3 REQUIRED)
 add_library(i2x_golden_tensors INTERFACE)
 target_include_directories(i2x_golden_tensors INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/support/include>)
-target_link_libraries(i2x_golden_tensors INTERFACE nlohmann_json::nlohmann_json)
+target_link_libraries(i2x_golden_tensors INTERFACE nlohmann_json::nlohmann_json i2x_model_binding)
 
 i2x_test(allocation_counter_test SOURCES support/allocation_counter_test.cc
          DEPS i2x_allocation_counter LABELS unit)

@@ -40,6 +40,7 @@
 #include <utility>
 #include <vector>
 
+#include "i2x/runtime/model_binding.h"
 #include "i2x/runtime/predictor.h"
 #include "i2x/runtime/scene_builder.h"
 #include "i2x/runtime/signal_heads.h"
@@ -225,16 +226,9 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
   // The map stage: the builder's static tensors through m's init().
   template <class M>
   void init_static(M& m) {
-    const SceneBuilder& b = *builder_;
     int64_t saturated_before = 0;
     if constexpr (kFixedPoint) saturated_before = m.saturated_inputs();
-    m.init({.lane_attr = b.lane_attr(),
-            .lane_nbr_index = b.lane_nbr_index(),
-            .lane_nbr_edge = b.lane_nbr_edge(),
-            .lane_nbr_mask = b.lane_nbr_mask(),
-            .light_dir = b.light_dir(),
-            .mode_bounds = b.mode_bounds()},
-           scratch_.data());
+    m.init(bind_map_inputs<M>(*builder_), scratch_.data());
     if constexpr (kFixedPoint)
       counters_.saturated_map_inputs +=
           static_cast<uint64_t>(m.saturated_inputs() - saturated_before);
@@ -247,20 +241,7 @@ class GeneratedModelPredictor final : public Predictor, public ModelPredictorCor
 
   template <class M>
   void run_one(M& m) {
-    const SceneBuilder& b = *builder_;
-    const typename M::Inputs in{.agent_feat = b.agent_feat(),
-                                .agent_mask = b.agent_mask(),
-                                .hist_edge = b.hist_edge(),
-                                .agent_nbr_index = b.agent_nbr_index(),
-                                .agent_nbr_edge = b.agent_nbr_edge(),
-                                .agent_nbr_mask = b.agent_nbr_mask(),
-                                .lane_index = b.lane_index(),
-                                .lane_edge = b.lane_edge(),
-                                .lane_edge_mask = b.lane_edge_mask(),
-                                .light_edge = b.light_edge(),
-                                .light_time = b.light_time(),
-                                .light_mask = b.light_mask(),
-                                .agent_pose = b.agent_pose()};
+    const typename M::Inputs in = bind_cycle_inputs<M>(*builder_);
     const typename M::Outputs o{.traj_map = traj_map_.data(),
                                 .traj_local = traj_local_.data(),
                                 .agent_probs = agent_probs_.data(),

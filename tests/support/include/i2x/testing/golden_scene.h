@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "i2x/runtime/model_binding.h"
 #include "i2x/testing/golden_tensors.h"
 
 namespace i2x::golden {
@@ -104,32 +105,40 @@ Result read_expected(const fs::path& d, int* rows) {
   return r;
 }
 
+// A scene as the source i2x::runtime::bind_map_inputs / bind_cycle_inputs
+// bind a generated class's input structs from (its vectors' data).
+struct SceneTensors {
+  const Scene& s;
+  const float* lane_attr() const { return s.lane_attr.data(); }
+  const int64_t* lane_nbr_index() const { return s.lane_nbr_index.data(); }
+  const float* lane_nbr_edge() const { return s.lane_nbr_edge.data(); }
+  const float* lane_nbr_mask() const { return s.lane_nbr_mask.data(); }
+  const float* light_dir() const { return s.light_dir.data(); }
+  const float* mode_bounds() const { return s.mode_bounds.data(); }
+  const float* agent_feat() const { return s.agent_feat.data(); }
+  const float* agent_mask() const { return s.agent_mask.data(); }
+  const float* hist_edge() const { return s.hist_edge.data(); }
+  const int64_t* agent_nbr_index() const { return s.agent_nbr_index.data(); }
+  const float* agent_nbr_edge() const { return s.agent_nbr_edge.data(); }
+  const float* agent_nbr_mask() const { return s.agent_nbr_mask.data(); }
+  const int64_t* lane_index() const { return s.lane_index.data(); }
+  const float* lane_edge() const { return s.lane_edge.data(); }
+  const float* lane_edge_mask() const { return s.lane_edge_mask.data(); }
+  const float* light_edge() const { return s.light_edge.data(); }
+  const float* light_time() const { return s.light_time.data(); }
+  const float* light_mask() const { return s.light_mask.data(); }
+  const float* agent_pose() const { return s.agent_pose.data(); }
+};
+
 // The generated class's argument structs over a scene and a result.
 template <class Model>
 typename Model::StaticInputs map_inputs(const Scene& s) {
-  return {.lane_attr = s.lane_attr.data(),
-          .lane_nbr_index = s.lane_nbr_index.data(),
-          .lane_nbr_edge = s.lane_nbr_edge.data(),
-          .lane_nbr_mask = s.lane_nbr_mask.data(),
-          .light_dir = s.light_dir.data(),
-          .mode_bounds = s.mode_bounds.data()};
+  return runtime::bind_map_inputs<Model>(SceneTensors{s});
 }
 
 template <class Model>
 typename Model::Inputs cycle_inputs(const Scene& s) {
-  return {.agent_feat = s.agent_feat.data(),
-          .agent_mask = s.agent_mask.data(),
-          .hist_edge = s.hist_edge.data(),
-          .agent_nbr_index = s.agent_nbr_index.data(),
-          .agent_nbr_edge = s.agent_nbr_edge.data(),
-          .agent_nbr_mask = s.agent_nbr_mask.data(),
-          .lane_index = s.lane_index.data(),
-          .lane_edge = s.lane_edge.data(),
-          .lane_edge_mask = s.lane_edge_mask.data(),
-          .light_edge = s.light_edge.data(),
-          .light_time = s.light_time.data(),
-          .light_mask = s.light_mask.data(),
-          .agent_pose = s.agent_pose.data()};
+  return runtime::bind_cycle_inputs<Model>(SceneTensors{s});
 }
 
 template <class Model>
