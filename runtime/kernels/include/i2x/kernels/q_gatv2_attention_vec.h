@@ -482,10 +482,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     };
     // The wide sum w to z: LeakyReLU, then the rounding shift by 8 and saturation.
     const QLanePlan alpha_plan = lane_alpha.plan;
-    const detail::QGatv2LeakyZ leaky_z =
-        detail::q_gatv2_leaky_z_plan(alpha_plan, lane_alpha.unsaturated);
     auto narrow = [](QI32Vec w) { return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w)); };
 #if defined(__AVX512F__)
+    const detail::QGatv2LeakyZ leaky_z =
+        detail::q_gatv2_leaky_z_plan(alpha_plan, lane_alpha.unsaturated);
     if (leaky_z.fused) {
       attend([leaky_z](QI32Vec w) { return detail::q_gatv2_leaky_z(w, leaky_z); });
       return bad;
