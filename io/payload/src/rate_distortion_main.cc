@@ -22,7 +22,7 @@ using namespace i2x::payload;
 
 namespace {
 
-constexpr int kModes = testing::kGoldenModes, kSteps = testing::kGoldenSteps;
+constexpr int kModes = testing::kGoldenModes;
 using Scene = testing::GoldenPredictions;
 
 // A golden scene (info.json) or a dumped cycle (cycle.json); false if neither.
