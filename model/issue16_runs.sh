@@ -6,7 +6,7 @@
 #   ablation   300-step runs of each change on every 4th training window (S=../sim/out/dataset);
 #   real       the real-recording rows (SinD across cities, SinD and VTP-TL last 30 %);
 #   evaluate   the real rows' evaluations and the ablation report;
-#   real_long  SinD Changchun -> Chongqing with 2400 cosine steps (models/real/*_2400steps).
+#   real_long  SinD with 2400 cosine steps: Changchun's last 30 % and -> Chongqing (models/real/*_2400steps).
 # Usage (from model/): sh issue16_runs.sh final|ablation|real|evaluate|real_long   [OUT=../build/issue16] [S=dataset]
 # The default dataset: (cd ../sim && /usr/bin/python3 -m i2xsim.build_dataset --seed 1 --out out/dataset)
 set -eu
@@ -51,8 +51,12 @@ real)
   train sind_cc_all_before $R --data $CC --t-h 12 --t-f 18 --no-csi --train-fraction 1.0 &
   train vtp_70 $R --data $V --t-h 8 --t-f 12 --no-map $NEW &
   wait ;;
-real_long)  # the cross-city SinD row with a longer cosine budget (6000 steps overfit: 1.09x)
+real_long)  # SinD with a longer cosine budget, chosen on Changchun's own last 30 % (6000 overfit)
   mkdir -p "$OUT"
+  train sind_cc_70_2400 --data $CC --t-h 12 --t-f 18 --no-csi --epochs 800 \
+    --batch-scenes 4 --quiet --max-steps 2400 --lr 1e-3 --lr-schedule cosine --warmup-steps 50 $NEW
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_70_2400/checkpoint.pt" --data $CC \
+    --out "$OUT/eval_sind_cc_test_2400" --no-robustness --quiet
   train sind_cc_all_2400 --data $CC --t-h 12 --t-f 18 --no-csi --train-fraction 1.0 --epochs 800 \
     --batch-scenes 4 --quiet --max-steps 2400 --lr 1e-3 --lr-schedule cosine --warmup-steps 50 $NEW
   $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all_2400/checkpoint.pt" --data $CQ --split all \
