@@ -103,7 +103,7 @@ void BM_CurveAgent(benchmark::State& state) {
   std::array<uint8_t, curve::kMaxBytes> out{};
   size_t i = 0, bytes = 0;
   for (auto _ : state) {
-    const AgentPrediction& a = agents[i++ % 72];
+    const AgentPrediction& a = agents[i++ % agents.size()];  // the tiled copies too
     curve::AgentInput in;
     in.origin_x_mm = int64_t{std::lround(a.pose.position.x * 100.0f)} * 10;
     in.origin_y_mm = int64_t{std::lround(a.pose.position.y * 100.0f)} * 10;
