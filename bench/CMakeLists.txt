@@ -110,3 +110,12 @@ add_executable(payload_encode_bench payload_encode_bench.cc)
 target_link_libraries(payload_encode_bench PRIVATE benchmark::benchmark i2x_payload_golden
                       i2x_test_paths)
 i2x_warnings(payload_encode_bench)
+
+# One /snapshot of i2x-rsu --http rendered at 16, 64 and 256 agents.
+add_executable(http_snapshot_bench http_snapshot_bench.cc ${CMAKE_SOURCE_DIR}/runtime/app/http_view.cc
+               ${CMAKE_SOURCE_DIR}/runtime/app/input_counts.cc
+               ${CMAKE_SOURCE_DIR}/runtime/app/http_endpoint_none.cc)
+target_include_directories(http_snapshot_bench PRIVATE ${CMAKE_SOURCE_DIR}/runtime/app)
+target_link_libraries(http_snapshot_bench PRIVATE benchmark::benchmark i2x_runtime
+                      nlohmann_json::nlohmann_json)
+i2x_warnings(http_snapshot_bench)

@@ -34,6 +34,31 @@ from chromium_cdp import CHROMIUM, Browser  # noqa: E402
 DEMO = SOURCE / "sim/sample/recordings/demo_medium_0_sparse_r0"
 
 
+def tree_cpu_seconds(root_pid):
+    """User + system CPU of a process and its live descendants (their reaped
+    children included): what Chromium's browser, renderer and GPU processes
+    cost the host's cores."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    children = {}
+    stats = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        pid, ppid = int(entry.name), int(fields[1])
+        children.setdefault(ppid, []).append(pid)
+        stats[pid] = sum(int(f) for f in fields[11:15])  # utime stime cutime cstime
+    total, todo = 0, [root_pid]
+    while todo:
+        pid = todo.pop()
+        total += stats.get(pid, 0)
+        todo += children.get(pid, [])
+    return total / ticks
+
+
 def scrape(base, stop, counts, nice):
     """/metrics and /snapshot, 10 times a second, as a Prometheus server and a second client would."""
     if nice:
@@ -48,6 +73,7 @@ def scrape(base, stop, counts, nice):
             except OSError:
                 pass
         stop.wait(max(0.0, 0.1 - (time.monotonic() - started)))
+    counts["cpu_s"] = time.thread_time()
 
 
 def run(rsu, cycles, stats_path, browser=None, http=False, nice=0, fifo=0):
@@ -57,6 +83,7 @@ def run(rsu, cycles, stats_path, browser=None, http=False, nice=0, fifo=0):
         args += ["--http", "127.0.0.1:0", "--http-hold"]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     counts, stop, scraper, page_cycles = {}, threading.Event(), None, None
+    browser_cpu_before = tree_cpu_seconds(browser.proc.pid)
     if http:
         for line in proc.stderr:
             m = re.search(r"serving (http://[0-9.]+:[0-9]+)/", line)
@@ -74,13 +101,16 @@ def run(rsu, cycles, stats_path, browser=None, http=False, nice=0, fifo=0):
         stop.set()
         scraper.join()
         page_cycles = browser.evaluate("document.body.dataset.cycle")
+        counts["browser_cpu_s"] = tree_cpu_seconds(browser.proc.pid) - browser_cpu_before
         browser.call("Page.navigate", url="about:blank")
         with urllib.request.urlopen(base + "/metrics", timeout=5) as r:
             m = re.search(r"^i2x_http_publish_max_seconds (\S+)$", r.read().decode(), re.M)
         publish_max_ms = float(m.group(1)) * 1e3
         proc.send_signal(signal.SIGTERM)
     proc.stderr.read()
-    proc.wait()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    counts["rsu_cpu_s"] = usage.ru_utime + usage.ru_stime
     stats = json.loads(Path(stats_path).read_text())
     assert stats["model_cycles"] == stats["cycles"] == cycles, stats
     return stats, counts, page_cycles, publish_max_ms
@@ -114,7 +144,9 @@ def main():
                 p99[http].append(t["p99_ms"])
                 extra = (f"  scrapes /metrics {counts.get('/metrics', 0)} /snapshot "
                          f"{counts.get('/snapshot', 0)}, page at cycle {shown}, publish max "
-                         f"{publish_ms:.3f} ms") if http else ""
+                         f"{publish_ms:.3f} ms; Chromium CPU {counts['browser_cpu_s']:.1f} s, "
+                         f"scraper CPU {counts['cpu_s']:.1f} s") if http else ""
+                extra = f" (i2x-rsu CPU {counts['rsu_cpu_s']:.2f} s){extra}"
                 print(f"round {r} {'endpoint+page' if http else 'no endpoint  '}: total p50 "
                       f"{t['p50_ms']:.3f} p99 {t['p99_ms']:.3f} max {t['max_ms']:.3f} ms; predict "
                       f"p99 {p['p99_ms']:.3f} ms{extra}", flush=True)

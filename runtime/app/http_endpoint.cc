@@ -29,6 +29,15 @@ void give_way_to_the_cycle() {
   setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kServerNice);
 }
 
+// Debian's cpp-httplib (0.11.4) compresses a response whose type is exactly
+// "application/json" with Brotli at quality 11 when the client accepts br, as
+// every browser does: the live view's 80 kB snapshot then cost the endpoint's
+// workers about 60 % of a core at 10 Hz, on the cores the cycle runs on. JSON
+// goes uncompressed (a cheap gzip is not on offer): the library compresses
+// only the exact type, so the charset parameter keeps it out
+// (http_view_test checks that a br-accepting client gets no Content-Encoding).
+constexpr const char* kJsonUncompressed = "application/json; charset=utf-8";
+
 int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
@@ -68,13 +77,11 @@ void HttpEndpoint::route() {
     res.set_content(h.body, "text/plain; charset=utf-8");
   });
   server_->Get("/snapshot", [view](const httplib::Request&, httplib::Response& res) {
-    res.set_content(
-        view->with_frame([view](const ViewFrame& f) { return render_snapshot(f, view->site()); }),
-        "application/json");
+    res.set_content(view->snapshot(), kJsonUncompressed);
     res.set_header("Cache-Control", "no-store");
   });
   server_->Get("/map", [view](const httplib::Request&, httplib::Response& res) {
-    res.set_content(view->site().map_json, "application/json");
+    res.set_content(view->site().map_json, kJsonUncompressed);
   });
   server_->Get("/", [](const httplib::Request&, httplib::Response& res) {
     const std::string_view page = live_view_page();

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "http_endpoint.h"
+#include "json_text.h"
 
 namespace i2x::rsu_app {
 
@@ -14,8 +15,6 @@ namespace {
 
 // Millimetres are plenty for a picture and keep the JSON short.
 double mm(float v) { return std::round(static_cast<double>(v) * 1000.0) / 1000.0; }
-// Microseconds, in milliseconds.
-double ms(int64_t ns) { return std::round(static_cast<double>(ns) * 1e-3) / 1000.0; }
 
 // The Prometheus text exposition format, one family at a time.
 class Exposition {
@@ -232,58 +231,117 @@ std::string render_metrics(const ViewFrame& f, const ViewStatic& site) {
   return e.take();
 }
 
-std::string render_snapshot(const ViewFrame& f, const ViewStatic& site) {
-  nlohmann::json j;
-  j["board"] = site.board;
-  j["numeric"] = site.numeric.empty() ? nlohmann::json() : nlohmann::json(site.numeric);
-  j["published"] = f.any;
-  j["cycle"] = f.cycle;
-  j["time_ms"] = f.time_ms;
-  j["predictor"] = f.predictor;
-  j["used_model"] = f.used_model;
-  j["modes"] = f.modes;
-  j["future_steps"] = f.future_steps;
-  nlohmann::json latency = nlohmann::json::object();
+namespace {
+
+// Millimetres (and microseconds) are plenty for a picture.
+constexpr int kMm = 3;
+
+void snapshot_header(const ViewFrame& f, const ViewStatic& site, JsonText* j) {
+  j->key("board");
+  j->string(site.board);
+  j->key("numeric");
+  site.numeric.empty() ? j->null() : j->string(site.numeric);
+  j->key("published");
+  j->boolean(f.any);
+  j->key("cycle");
+  j->integer(static_cast<int64_t>(f.cycle));
+  j->key("time_ms");
+  j->integer(static_cast<int64_t>(f.time_ms));
+  j->key("predictor");
+  j->string(f.predictor);
+  j->key("used_model");
+  j->boolean(f.used_model);
+  j->key("modes");
+  j->integer(f.modes);
+  j->key("future_steps");
+  j->integer(f.future_steps);
+  j->key("latency_ms");
+  j->begin_object();
   for (size_t s = 0; s < kStages; ++s) {
-    latency[runtime::to_string(static_cast<runtime::CycleStage>(s))] = ms(f.stage_ns[s]);
+    j->key(runtime::to_string(static_cast<runtime::CycleStage>(s)));
+    j->decimal(static_cast<double>(f.stage_ns[s]) * 1e-6, kMm);
   }
-  j["latency_ms"] = latency;
-  j["scene_probabilities"] = nlohmann::json::array();
-  for (int k = 0; k < f.modes; ++k) j["scene_probabilities"].push_back(mm(f.scene_probability[k]));
-  j["controller"] = {{"stale", f.controller_stale},
-                     {"age_s", f.controller_age_ns < 0 ? -1.0 : ms(f.controller_age_ns) / 1000.0}};
-  nlohmann::json heads = nlohmann::json::array();
-  for (size_t h = 0; h < f.heads.size(); ++h) {
-    heads.push_back({{"color", f.heads[h].color}, {"remaining_s", mm(f.heads[h].remaining_s)}});
+  j->end_object();
+  j->key("scene_probabilities");
+  j->begin_array();
+  for (int k = 0; k < f.modes; ++k) j->decimal(f.scene_probability[static_cast<size_t>(k)], kMm);
+  j->end_array();
+  j->key("controller");
+  j->begin_object();
+  j->key("stale");
+  j->boolean(f.controller_stale);
+  j->key("age_s");
+  j->decimal(f.controller_age_ns < 0 ? -1.0 : static_cast<double>(f.controller_age_ns) * 1e-9,
+             2 * kMm);
+  j->end_object();
+  j->key("heads");
+  j->begin_array();
+  for (const HeadView& h : f.heads) {
+    j->begin_object();
+    j->key("color");
+    j->integer(h.color);
+    j->key("remaining_s");
+    j->decimal(h.remaining_s, kMm);
+    j->end_object();
   }
-  j["heads"] = heads;
-  nlohmann::json agents = nlohmann::json::array();
-  for (int a = 0; a < f.agents; ++a) {
-    const AgentView& v = f.agent[static_cast<size_t>(a)];
-    nlohmann::json history = nlohmann::json::array();
-    for (int h = 0; h < v.history; ++h) {
-      history.push_back({mm(f.history_row(a)[h].x), mm(f.history_row(a)[h].y)});
-    }
-    nlohmann::json modes = nlohmann::json::array();
-    for (int k = 0; k < f.modes; ++k) {
-      nlohmann::json pts = nlohmann::json::array();
-      for (int t = 0; t < f.future_steps; ++t) {
-        pts.push_back({mm(f.mode_row(a, k)[t].x), mm(f.mode_row(a, k)[t].y)});
-      }
-      modes.push_back(
-          {{"probability", mm(v.probability[static_cast<size_t>(k)])}, {"points", pts}});
-    }
-    agents.push_back({{"id", v.id},
-                      {"type", v.type},
-                      {"x", mm(v.x)},
-                      {"y", mm(v.y)},
-                      {"heading", mm(v.heading)},
-                      {"speed", mm(v.speed)},
-                      {"history", history},
-                      {"modes", modes}});
+  j->end_array();
+}
+
+void points(const payload::Point* p, int n, JsonText* j) {
+  j->begin_array();
+  for (int i = 0; i < n; ++i) {
+    j->begin_array();
+    j->decimal(p[i].x, kMm);
+    j->decimal(p[i].y, kMm);
+    j->end_array();
   }
-  j["agents"] = agents;
-  return j.dump();
+  j->end_array();
+}
+
+void snapshot_agent(const ViewFrame& f, int a, JsonText* j) {
+  const AgentView& v = f.agent[static_cast<size_t>(a)];
+  j->begin_object();
+  j->key("id");
+  j->integer(v.id);
+  j->key("type");
+  j->integer(v.type);
+  const std::pair<const char*, float> state[] = {
+      {"x", v.x}, {"y", v.y}, {"heading", v.heading}, {"speed", v.speed}};
+  for (const auto& [name, value] : state) {
+    j->key(name);
+    j->decimal(value, kMm);
+  }
+  j->key("history");
+  points(f.history_row(a), v.history, j);
+  j->key("modes");
+  j->begin_array();
+  for (int k = 0; k < f.modes; ++k) {
+    j->begin_object();
+    j->key("probability");
+    j->decimal(v.probability[static_cast<size_t>(k)], kMm);
+    j->key("points");
+    points(f.mode_row(a, k), f.future_steps, j);
+    j->end_object();
+  }
+  j->end_array();
+  j->end_object();
+}
+
+}  // namespace
+
+std::string render_snapshot(const ViewFrame& f, const ViewStatic& site) {
+  // About 13 bytes a point: sized once, no regrowth.
+  const size_t points_total = static_cast<size_t>(f.agents) *
+                              (kViewHistorySteps + static_cast<size_t>(f.modes * f.future_steps));
+  JsonText j(1024 + 16 * points_total);
+  j.begin_object();
+  snapshot_header(f, site, &j);
+  j.key("agents");
+  j.begin_array();
+  for (int a = 0; a < f.agents; ++a) snapshot_agent(f, a, &j);
+  j.end_array();
+  j.end_object();
+  return j.take();
 }
 
 Health check_health(const ViewFrame& f, const ViewStatic& site, int64_t now_ns, bool finished) {
@@ -351,6 +409,16 @@ HttpView::HttpView(const ViewLimits& limits, ViewStatic site)
     : buffer_(limits), site_(std::move(site)) {}
 
 HttpView::~HttpView() = default;
+
+std::string HttpView::snapshot() {
+  std::lock_guard<std::mutex> lock(read_mutex_);
+  const ViewFrame& f = buffer_.read();
+  if (f.published_ns != snapshot_ns_) {
+    snapshot_ = render_snapshot(f, site_);
+    snapshot_ns_ = f.published_ns;
+  }
+  return snapshot_;
+}
 
 void HttpView::record_latency(const runtime::CycleResult& r) {
   for (size_t s = 0; s < kStages; ++s) latency_[s].record(r.stage_ns[s]);

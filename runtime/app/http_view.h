@@ -200,6 +200,10 @@ class HttpView {
     std::lock_guard<std::mutex> lock(read_mutex_);
     return f(buffer_.read());
   }
+  // Server threads: /snapshot of the newest frame, rendered once per
+  // published frame however many clients ask for it (the page and a second
+  // client each ask every cycle).
+  std::string snapshot();
   const ViewStatic& site() const { return site_; }
   bool finished() const { return finished_.load(std::memory_order_acquire); }
 
@@ -209,6 +213,8 @@ class HttpView {
   std::array<StageHistogram, kStages> latency_{};
   int64_t publish_last_ns_ = 0, publish_max_ns_ = 0;
   std::mutex read_mutex_;  // readers only: the cycle never takes it
+  std::string snapshot_;   // of the frame published at snapshot_ns_ (under read_mutex_)
+  int64_t snapshot_ns_ = -1;
   std::atomic<bool> finished_{false};
   std::unique_ptr<HttpEndpoint> endpoint_;
   uint16_t port_ = 0;

@@ -3,11 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <regex>
 #include <sstream>
 #include <thread>
 
 #include "i2x/testing/allocation_counter.h"
+#include "json_text.h"
 
 namespace i2x::rsu_app {
 namespace {
@@ -212,6 +214,70 @@ TEST(RenderSnapshot, AgentsModesAndHeadsOfTheFrame) {
   EXPECT_EQ(j["heads"][1]["color"], 3);
   EXPECT_EQ(j["heads"][1]["remaining_s"], 4.5);
   EXPECT_EQ(j["latency_ms"]["total"], 3.0);
+}
+
+TEST(HttpView, SnapshotIsTheNewestPublishedFrame) {
+  HttpView view(limits(), ViewStatic{});
+  EXPECT_FALSE(nlohmann::json::parse(view.snapshot())["published"]);
+  for (uint64_t c = 1; c <= 3; ++c) {
+    ViewFrame& f = view.back();
+    f.any = true;
+    f.cycle = c;
+    f.published_ns = static_cast<int64_t>(c) * 100 * kMs;
+    view.publish();
+    const std::string first = view.snapshot();
+    EXPECT_EQ(nlohmann::json::parse(first)["cycle"], c);
+    EXPECT_EQ(view.snapshot(), first);  // a second client: the same text
+  }
+}
+
+TEST(JsonText, DecimalsRoundHalfAwayFromZeroAndDropTrailingZeros) {
+  JsonText j;
+  j.begin_array();
+  for (const double v : {12.5, 4.0, -0.0004, -0.0005, 0.0015, 1.23456789, -7.1, 1e20}) {
+    j.decimal(v, 3);
+  }
+  j.decimal(0.25, 0);
+  j.decimal(std::nan(""), 3);
+  j.decimal(-INFINITY, 3);
+  j.end_array();
+  EXPECT_EQ(j.take(), "[12.5,4,0,-0.001,0.002,1.235,-7.1,1e+20,0,null,null]");
+}
+
+TEST(JsonText, NestingCommasAndEscapes) {
+  JsonText j;
+  j.begin_object();
+  j.key("a\"b");
+  j.begin_array();
+  j.begin_array();
+  j.end_array();
+  j.integer(-3);
+  j.boolean(true);
+  j.null();
+  j.end_array();
+  j.key("s");
+  j.string("tab\there\\\x01");
+  j.key("o");
+  j.begin_object();
+  j.end_object();
+  j.end_object();
+  const std::string text = j.take();
+  EXPECT_EQ(text, R"({"a\"b":[[],-3,true,null],"s":"tab\u0009here\\\u0001","o":{}})");
+  EXPECT_EQ(nlohmann::json::parse(text)["s"], "tab\there\\\x01");
+}
+
+TEST(RenderSnapshot, NonFinitePointsAreNullAndTheTextStillParses) {
+  ViewFrame f = healthy_frame(0);
+  f.modes = 1;
+  f.future_steps = 2;
+  f.agents = 1;
+  f.mode_row(0, 0)[0] = {std::nanf(""), INFINITY};
+  ViewStatic site;
+  site.board = "rsu \"north\"";
+  const nlohmann::json j = nlohmann::json::parse(render_snapshot(f, site));
+  EXPECT_TRUE(j["agents"][0]["modes"][0]["points"][0][0].is_null());
+  EXPECT_TRUE(j["agents"][0]["modes"][0]["points"][0][1].is_null());
+  EXPECT_EQ(j["board"], "rsu \"north\"");
 }
 
 }  // namespace

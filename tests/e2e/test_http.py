@@ -3,6 +3,9 @@
 - Every counter in /metrics after a replay equals the end-of-run summary's
   value (--stats-json), and nothing in /metrics goes unchecked; /metrics
   scraped during the run only ever counts up.
+- /snapshot and /map go uncompressed even to a client that accepts Brotli
+  and gzip, as every browser does (the library's Brotli runs at quality 11:
+  tens of milliseconds of a core per snapshot, ten times a second).
 - /healthz is 200 while the controller talks and the cycle keeps its period,
   503 (saying why) when the controller goes silent, and 503 once no cycle
   runs any more (the missed-period rules: http_view_test.cc).
@@ -268,3 +271,22 @@ def test_live_after_its_recording_ends(tmp_path):
     finally:
         code, _ = rsu.stop()
     assert code == 0
+
+
+def test_json_goes_uncompressed_to_a_browser(tmp_path):
+    rsu = Rsu(["replay", "--recording", DEMO, "--realtime", "--max-cycles", "20", "--http-hold"],
+              tmp_path)
+    try:
+        rsu.wait_finished()
+        for path in ("/snapshot", "/map"):
+            request = urllib.request.Request(rsu.base + path,
+                                             headers={"Accept-Encoding": "gzip, deflate, br"})
+            with urllib.request.urlopen(request, timeout=5) as r:
+                assert r.headers.get("Content-Encoding") is None, (path, dict(r.headers))
+                assert r.headers["Content-Type"].startswith("application/json"), path
+                body = json.loads(r.read())
+            assert body, path
+        assert body["lanes"]
+    finally:
+        code, _ = rsu.stop()
+    assert code == 0, rsu.err_path.read_text()
