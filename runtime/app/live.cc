@@ -1,6 +1,9 @@
 // i2x-rsu live: ticks at the board's period on the monotonic clock, taking the
 // newest perception frame and the signal controller's state at each tick.
 // `--recording-clock` is recording_clock.cc.
+#include <poll.h>
+
+#include <array>
 #include <chrono>
 #include <filesystem>
 #include <thread>
@@ -17,6 +20,49 @@
 namespace i2x::rsu_app {
 
 namespace {
+
+// Until the next tick the cycle thread sleeps in poll(2) on the socket inputs
+// (SocketCAN, TSCBM, the track feed) and drains them as soon as one has data:
+// a burst beyond a kernel receive buffer within one period is read, not
+// dropped, and a quiet input costs no wake-up (polling every millisecond
+// cost a thousand a second, each preempting whatever shared the core).
+// Drains are at least kMinDrainGap apart, so a flood holds the thread no more
+// than that polling did.
+class InputWait {
+ public:
+  using Clock = std::chrono::steady_clock;
+  static constexpr auto kMinDrainGap = std::chrono::milliseconds(1);
+
+  void add(int fd) {
+    if (fd >= 0 && count_ < fds_.size())
+      fds_[count_++] = {.fd = fd, .events = POLLIN, .revents = 0};
+  }
+  // Returns at `tick`, or early once a stop is requested.
+  template <class Drain>
+  void wait_until(Clock::time_point tick, Drain&& drain) {
+    auto next_drain = Clock::now();
+    while (!stop_requested()) {
+      const auto now = Clock::now();
+      if (now >= tick) return;
+      if (count_ == 0 || now < next_drain) {
+        std::this_thread::sleep_until(count_ == 0 ? tick : std::min(next_drain, tick));
+        continue;
+      }
+      const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(tick - now).count();
+      const timespec timeout{.tv_sec = left / 1'000'000'000, .tv_nsec = left % 1'000'000'000};
+      // EINTR (a stop signal) and errors end the wait like a timeout: the
+      // tick's own poll of each input counts what failed.
+      if (::ppoll(fds_.data(), count_, &timeout, nullptr) > 0) {
+        drain();
+        next_drain = Clock::now() + kMinDrainGap;
+      }
+    }
+  }
+
+ private:
+  std::array<pollfd, 3> fds_{};
+  nfds_t count_ = 0;
+};
 
 // The signal controller, whichever way it is connected.
 struct LiveSignals {
@@ -225,23 +271,23 @@ int run_live(const LiveOptions& o) {
   // The newest perception frame of this period: read while waiting for the tick
   // (TrackFeedReceiver keeps it valid until a newer one is accepted).
   const tracks::TrackFrame* newest = nullptr;
-  const auto wait_for_tick = [&](std::chrono::steady_clock::time_point tick) {
-    constexpr auto kDrainEvery = std::chrono::milliseconds(1);
-    while (std::chrono::steady_clock::now() + kDrainEvery < tick && !stop_requested()) {
-      signals.drain(monotonic_ns());
-      if (feed) {
-        if (const tracks::TrackFrame* f = feed->poll()) newest = f;
-      }
-      std::this_thread::sleep_for(kDrainEvery);
+  InputWait inputs;
+  if (signals.socketcan) inputs.add(signals.socketcan->fd());
+  if (signals.tscbm) inputs.add(signals.tscbm_socket.fd());
+  if (feed) inputs.add(feed_socket.fd());
+  const auto drain = [&] {
+    signals.drain(monotonic_ns());
+    if (feed) {
+      if (const tracks::TrackFrame* f = feed->poll()) newest = f;
     }
-    std::this_thread::sleep_until(tick);
   };
   SystemdNotifier systemd;  // Type=notify: ready now, a watchdog ping per completed cycle
   systemd.ready();
   for (size_t i = 0; !stop_requested(); ++i) {
     const auto tick = start + period * static_cast<int64_t>(i);
     if (o.duration_s > 0 && tick - start > std::chrono::duration<double>(o.duration_s)) break;
-    wait_for_tick(tick);
+    inputs.wait_until(tick, drain);
+    if (stop_requested()) break;
     const int64_t now_ns = monotonic_ns();
     signals.poll(now_ns);
     signals.tracker.snapshot(now_ns, &snapshot);

@@ -66,6 +66,8 @@ class UdpSocket {
   // Listens on host:port; port 0 picks a free port (see local_port()).
   bool open_receiver(const std::string& host, uint16_t port, std::string* error);
   bool is_open() const { return fd_ >= 0; }
+  // For a poll(2) wait on several inputs; reading stays with read()/receive().
+  int fd() const { return fd_; }
   uint16_t local_port() const;
 
   bool send(std::span<const uint8_t> datagram);
