@@ -240,17 +240,27 @@ def weight_scales(w: np.ndarray, axis: int) -> np.ndarray:
     return np.where(absmax > 0, absmax / QMAX["int8"], 1.0).astype(F32).astype(np.float64)
 
 
+def per_channel(scales, ndim: int, axis: int) -> np.ndarray:
+    """Per-channel scales shaped to broadcast along `axis` of an ndim-dimensional weight."""
+    shape = [1] * ndim
+    shape[axis % ndim] = -1
+    return np.asarray(scales).reshape(shape)
+
+
+def dequantize(codes: np.ndarray, scales: np.ndarray, axis: int) -> np.ndarray:
+    """int8 codes times their per-channel scales (in float64, rounded once to float32)."""
+    return (codes.astype(np.float64) * per_channel(scales, codes.ndim, axis)).astype(F32)
+
+
 def quantize_weight(w: np.ndarray, axis: int, codes: Optional[np.ndarray] = None):
     """(fake-quantized weight, per-channel scales): round-to-nearest, or the given int8 codes
     (quant.gptq) at the same scales."""
     s = weight_scales(w, axis)
-    shape = [1] * w.ndim
-    shape[axis % w.ndim] = -1
     if codes is None:
-        return fake_quant(w, s.reshape(shape), "int8"), s
+        return fake_quant(w, per_channel(s, w.ndim, axis), "int8"), s
     if codes.shape != w.shape or np.abs(codes.astype(np.int32)).max(initial=0) > QMAX["int8"]:
         raise ValueError(f"weight codes of shape {codes.shape} for a weight of shape {w.shape}")
-    return (codes.astype(np.float64) * s.reshape(shape)).astype(F32), s
+    return dequantize(codes, s, axis), s
 
 
 def roles(graph: Graph, tensors: Dict[str, Tensor]) -> Dict[str, List[str]]:

@@ -157,15 +157,13 @@ def from_params(graph: Graph, params: dict) -> tuple[Graph, Plan]:
     for name, e in entries.items():
         if e["kind"] == "weight":
             w = graph.constants[name]
-            shape = [1] * w.ndim
-            shape[e["axis"] % w.ndim] = -1
-            scales = np.asarray(e["scales"]).reshape(shape)
-            if "codes" in e:
+            if "codes" in e:  # the file's own scales, not recomputed from the weight
                 codes = decode_codes(e["codes"], w.shape, name)
                 plan.weight_codes[name] = codes
-                consts[name] = (codes.astype(np.float64) * scales).astype(np.float32)
+                consts[name] = scheme.dequantize(codes, np.asarray(e["scales"]), e["axis"])
             else:
-                consts[name] = scheme.fake_quant(w, scales, "int8")
+                consts[name] = scheme.fake_quant(
+                    w, scheme.per_channel(e["scales"], w.ndim, e["axis"]), "int8")
         elif e["kind"] == "bias":
             consts[name] = scheme.fake_quant(graph.constants[name], np.asarray(e["scales"]), "int32")
         elif e["kind"] in ("norm_weight", "norm_bias"):
