@@ -229,3 +229,32 @@ def load_split(spec: str, split: str, task: str = "50+50", every: int = 1,
             raise ValueError(f"data {spec}, split {split}: {err}") from err
         scenes.append(scene)
     return Split(split, scenes)
+
+
+def load_training(specs: Sequence[str], every: int = 1, train_fraction: float = TRAIN_FRACTION,
+                  map_path: str = "") -> Split:
+    """The training split of one or several data specs, concatenated in the order given. Several
+    must be of one kind and time step (their windows go through one model); --map names one
+    recording's map, so it goes with one spec only. The load report of several real recordings
+    lists each one's and carries the longest signal cycle of all."""
+    specs = [str(s) for s in specs]
+    if not specs:
+        raise ValueError("no --data given")
+    if len(specs) == 1:
+        return load_split(specs[0], "train", every=every, train_fraction=train_fraction, map_path=map_path)
+    if map_path:
+        raise ValueError("--map names one recording's map; give it with a single --data")
+    kinds = {parse_spec(s).kind for s in specs}
+    if len(kinds) > 1:
+        raise ValueError(f"--data {', '.join(specs)}: one kind of data per run, got {', '.join(sorted(kinds))}")
+    parts = [load_split(s, "train", every=every, train_fraction=train_fraction) for s in specs]
+    dts = {round(float(sc.dt), 6) for p in parts for sc in p.scenes}
+    if len(dts) > 1:
+        raise ValueError(f"--data {', '.join(specs)}: time steps differ ({', '.join(map(str, sorted(dts)))} s)")
+    scenes = [sc for p in parts for sc in p.scenes]
+    report = None
+    if all(p.load_report is not None for p in parts):
+        report = {"recordings": [{"data": s, **p.load_report} for s, p in zip(specs, parts)],
+                  "longest_cycle_s": max(float(p.load_report.get("longest_cycle_s", 0.0)) for p in parts),
+                  "train_fraction": train_fraction}
+    return Split("train", scenes, report)

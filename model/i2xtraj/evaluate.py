@@ -297,7 +297,10 @@ def check_loader(ckpt: dict, spec: datasets.LoaderSpec, split: str, train_fracti
                       ("frame_step", "frame step")):
         if trained.get(key) != getattr(spec, key):
             raise ValueError(f"checkpoint trained with {what} {trained.get(key)!r}, data has {getattr(spec, key)!r}")
-    if Path(trained["path"]).resolve() == Path(spec.path).resolve() and split != "train":
+    # A checkpoint trained on several recordings (train --data given more than once) lists them all.
+    for one in ckpt.get("loaders") or [trained]:
+        if Path(one["path"]).resolve() != Path(spec.path).resolve() or split == "train":
+            continue
         fraction = float(ckpt.get("train_fraction", datasets.TRAIN_FRACTION))
         first = 0.0 if split == "all" else train_fraction
         if first < fraction:

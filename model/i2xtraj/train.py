@@ -23,7 +23,7 @@ import torch
 import torch.distributed as dist
 from tqdm import tqdm
 
-from . import data, datasets, losses
+from . import augment, data, datasets, losses
 from .config import Geometry, Sizes, Switches
 from .model import I2XTrajRT, parameter_count
 
@@ -31,7 +31,9 @@ CHECKPOINT = "checkpoint.pt"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--data", required=True, help="scene folder, or synthetic:N for hand-made scenes")
+    p.add_argument("--data", required=True, action="append",
+                   help="scene folder, synthetic:N, or a real recording (sind:DIR:H+F, vtp:FILE:H+F[:M_PER_PX]); "
+                        "give it several times to train on all of them (their training splits concatenated)")
     p.add_argument("--out", required=True, help="run folder (checkpoint, log)")
     p.add_argument("--epochs", type=int, default=20)
     p.add_argument("--train-fraction", type=float, default=datasets.TRAIN_FRACTION,
@@ -79,6 +81,13 @@ def add_arguments(p) -> None:
     p.add_argument("--hidden", type=int, default=Sizes.hidden)
     p.add_argument("--t-h", type=int, default=Sizes.t_h, help="history steps (12 for SinD's 12 -> 12)")
     p.add_argument("--t-f", type=int, default=Sizes.t_f, help="future steps")
+    p.add_argument("--augment", default="",
+                   help="training-time scene augmentation, a comma-separated subset of "
+                        f"{','.join(augment.AUGMENTATIONS)} (augment.py: rotate is a no-op for this model's "
+                        "frame-free inputs, mirror and scale add data)")
+    p.add_argument("--augment-scale-range", type=float, default=0.1,
+                   help="scale: the scene (and so every speed) times a factor in [1 - r, 1 + r]")
+    p.add_argument("--weight-decay", type=float, default=1e-4, help="AdamW's decoupled weight decay")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -101,7 +110,7 @@ def geometry_for(args, split) -> Geometry:
     T_Omega: the longest signal cycle of the training data unless --t-omega gives it."""
     dt = split.scenes[0].dt if split.load_report is not None and split.scenes else Geometry.dt_s
     if args.t_omega == "data":
-        cycle = datasets.longest_cycle_s(str(args.data), split)
+        cycle = datasets.longest_cycle_s(data_label(args), split)
         t_omega = max(Geometry.t_omega_s, math.ceil(cycle)) if cycle else Geometry.t_omega_s
     else:
         t_omega = float(args.t_omega)
@@ -127,14 +136,28 @@ def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, spli
     return {"init_from": init_from, "model": net.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
             "batch": batch, "step": step,
             "elapsed_s": elapsed_s, "sizes": asdict(sizes), "geometry": asdict(geo), "switches": asdict(sw),
-            "data": str(args.data), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world,
-            "loader": datasets.parse_spec(str(args.data), args.map).to_dict(),
+            "data": data_label(args), "train_samples": len(samples), "train_scenes": len(split.scenes), "world": world,
+            "loader": datasets.parse_spec(data_specs(args)[0], args.map).to_dict(),
+            "data_specs": data_specs(args),
+            "loaders": [datasets.parse_spec(d, args.map).to_dict() for d in data_specs(args)],
             "task": {"t_h": sizes.t_h, "t_f": sizes.t_f, "dt_s": geo.dt_s},
             "train_fraction": args.train_fraction, "load_report": split.load_report,
-            "longest_cycle_s": datasets.longest_cycle_s(str(args.data), split),
+            "longest_cycle_s": datasets.longest_cycle_s(data_label(args), split),
+            "augment": {"names": list(augment.parse_augment(args.augment)), "scale_range": args.augment_scale_range},
+            "regularisation": {"weight_decay": args.weight_decay, "hidden": sizes.hidden},
             "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
                        "seed": args.seed},
             "losses": {"red_line_weight": args.red_line_weight}}
+
+
+def data_specs(args) -> List[str]:
+    """--data as a list (argparse's append; a caller may pass one string)."""
+    return [str(d) for d in args.data] if isinstance(args.data, (list, tuple)) else [str(args.data)]
+
+
+def data_label(args) -> str:
+    """One spec as given; several joined by " + " (the checkpoint's "data", for display)."""
+    return " + ".join(data_specs(args))
 
 
 def check_task(spec: datasets.LoaderSpec, sizes: Sizes) -> None:
@@ -160,9 +183,11 @@ def run(args) -> Dict[str, float]:
     sizes = Sizes(hidden=args.hidden, t_h=args.t_h, t_f=args.t_f, basis_degree=args.basis_degree,
                   topology_slots=4 if args.lane_topology else 0)
     sw = switches_from(args)
-    check_task(datasets.parse_spec(str(args.data), args.map), sizes)
-    split = datasets.load_split(args.data, "train", every=max(args.data_every, 1),
-                                train_fraction=args.train_fraction, map_path=args.map)
+    names = augment.parse_augment(args.augment)  # before any data is read: an unknown name is an error
+    for spec in data_specs(args):
+        check_task(datasets.parse_spec(spec, args.map), sizes)
+    split = datasets.load_training(data_specs(args), every=max(args.data_every, 1),
+                                   train_fraction=args.train_fraction, map_path=args.map)
     geo = geometry_for(args, split)
 
     start_epoch, start_batch, step, elapsed_before = 0, 0, 0, 0.0
@@ -185,7 +210,7 @@ def run(args) -> Dict[str, float]:
     from .evaluate import stop_lines  # evaluate imports this module
     torch.manual_seed(args.seed)  # same initial weights on every rank
     net = I2XTrajRT(sizes, geo, sw)
-    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
+    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     if ckpt is not None:
         net.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
@@ -194,7 +219,8 @@ def run(args) -> Dict[str, float]:
     samples = data.make_samples(split.scenes, sizes, geo, stride=args.stride)
     mine = samples[rank::world]
     if not mine:
-        raise ValueError(f"rank {rank}: no training samples in {args.data}")
+        raise ValueError(f"rank {rank}: no training samples in {data_label(args)}")
+    aug = augment.Augmenter(names, sizes, geo, scale_range=args.augment_scale_range) if names else None
     batches_per_epoch = max(1, min(len(samples[r::world]) for r in range(world)) // args.batch_scenes)
 
     log = open(out / "train_log.jsonl", "a") if rank == 0 else None
@@ -203,7 +229,8 @@ def run(args) -> Dict[str, float]:
                 "parameters": parameter_count(net), "resumed_from_epoch": start_epoch if ckpt and not args.init else None,
                 "init_from": init_from,
                 "switches": asdict(sw), "lr": args.lr, "lr_schedule": args.lr_schedule,
-                "batch_scenes": args.batch_scenes, "threads": args.threads, "load_report": split.load_report}
+                "batch_scenes": args.batch_scenes, "threads": args.threads, "load_report": split.load_report,
+                "augment": list(names), "weight_decay": args.weight_decay, "data": data_specs(args)}
         log.write(json.dumps(meta) + "\n")
         log.flush()
     t0 = time.time()
@@ -237,6 +264,8 @@ def run(args) -> Dict[str, float]:
                     group["lr"] = args.lr * lr_factor(args.lr_schedule, step, float(progress), args.warmup_steps,
                                                       args.lr_floor)
             chosen: List[data.Sample] = [mine[i] for i in order[b * args.batch_scenes:(b + 1) * args.batch_scenes]]
+            if aug is not None:  # one draw per (seed, rank, step, slot): a resumed run draws the same
+                chosen = [aug.apply(smp, aug.draw((args.seed, rank, step, j))) for j, smp in enumerate(chosen)]
             batch = data.collate(chosen)
             traj, logits, slots = model(batch, with_order=True)
             stops = [stop_lines(s, sizes.t_f) for s in chosen] if args.red_line_weight > 0 else None
