@@ -142,3 +142,23 @@ def test_several_data_values_load_concatenate_and_are_recorded(tmp_path):
         datasets.load_training(["synthetic:2", CC])
     with pytest.raises(ValueError, match="--map"):
         datasets.load_training(["synthetic:2", "synthetic:3"], map_path="x.osm")
+
+
+def test_early_stopping_holds_out_the_end_of_the_training_time(tmp_path):
+    from i2xtraj.train import hold_out
+    split = datasets.load_split(CC, "train", train_fraction=1.0)
+    train, val = hold_out(split.scenes, 0.2)
+    assert max(sc.timestamps[-1] for sc in train) < min(sc.timestamps[0] for sc in val)
+    assert 0.1 < len(val) / len(split.scenes) < 0.3 and len(train) + len(val) <= len(split.scenes)
+    with pytest.raises(ValueError, match="val-fraction"):
+        hold_out(split.scenes, 1.5)
+    out = tmp_path / "run"
+    assert main(["train", "--data", "synthetic:6", "--out", str(out), "--max-steps", "4", "--batch-scenes", "1",
+                 "--quiet", "--val-fraction", "0.5", "--val-every", "2"]) == 1  # synthetic scenes: one time span each
+    assert main(["train", "--data", CC, "--t-h", "12", "--t-f", "18", "--no-csi", "--out", str(out), "--max-steps",
+                 "4", "--batch-scenes", "4", "--quiet", "--data-every", "8", "--val-fraction", "0.3",
+                 "--val-every", "2"]) == 0
+    best = torch.load(out / "checkpoint_best.pt", map_location="cpu")
+    assert best["validation"]["step"] in (2, 4) and best["validation"]["windows"] > 0
+    events = [l for l in (out / "train_log.jsonl").read_text().splitlines() if '"validation"' in l]
+    assert len(events) == 2

@@ -75,6 +75,9 @@ def add_arguments(p) -> None:
     p.add_argument("--red-line-weight", type=float, default=0.0,
                    help="weight of L_red (losses.py): modes past a stop line while it is red, for agents whose "
                         "ground truth stops (0 = off, the models before issue 16)")
+    p.add_argument("--offmap-weight", type=float, default=1.0,
+                   help="weight of the off-map loss (distance of the modes to the lanes; pedestrians walk off them: "
+                        "on Changchun's last 30 %% the ground truth is 21 %% off the widened lanes)")
     p.add_argument("--t-omega", default="data",
                    help="the light PE period T_Omega in s, or 'data': the longest signal cycle of the training data "
                         f"(at least {Geometry.t_omega_s} s)")
@@ -88,6 +91,11 @@ def add_arguments(p) -> None:
     p.add_argument("--augment-scale-range", type=float, default=0.1,
                    help="scale: the scene (and so every speed) times a factor in [1 - r, 1 + r]")
     p.add_argument("--weight-decay", type=float, default=1e-4, help="AdamW's decoupled weight decay")
+    p.add_argument("--val-fraction", type=float, default=0.0,
+                   help="early stopping: hold out the last this fraction of each training recording's time "
+                        "(windows wholly after the cut; those straddling it are dropped) and keep the "
+                        "checkpoint of the lowest validation minFDE as RUN/checkpoint_best.pt (0 = off)")
+    p.add_argument("--val-every", type=int, default=100, help="optimiser steps between validation passes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -144,10 +152,11 @@ def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, spli
             "train_fraction": args.train_fraction, "load_report": split.load_report,
             "longest_cycle_s": datasets.longest_cycle_s(data_label(args), split),
             "augment": {"names": list(augment.parse_augment(args.augment)), "scale_range": args.augment_scale_range},
-            "regularisation": {"weight_decay": args.weight_decay, "hidden": sizes.hidden},
+            "regularisation": {"weight_decay": args.weight_decay, "hidden": sizes.hidden,
+                               "val_fraction": args.val_fraction, "val_every": args.val_every},
             "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
                        "seed": args.seed},
-            "losses": {"red_line_weight": args.red_line_weight}}
+            "losses": {"red_line_weight": args.red_line_weight, "offmap_weight": args.offmap_weight}}
 
 
 def data_specs(args) -> List[str]:
@@ -158,6 +167,39 @@ def data_specs(args) -> List[str]:
 def data_label(args) -> str:
     """One spec as given; several joined by " + " (the checkpoint's "data", for display)."""
     return " + ".join(data_specs(args))
+
+
+def hold_out(scenes: List, fraction: float):
+    """(train, validation) by time within each intersection: validation = windows starting at or after
+    the last `fraction` of its time span, train = windows ending before it (no window in both)."""
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"--val-fraction {fraction}: expected a value in (0, 1)")
+    spans: Dict[str, List[float]] = {}
+    for sc in scenes:
+        lo, hi = spans.setdefault(sc.intersection_id, [math.inf, -math.inf])
+        spans[sc.intersection_id] = [min(lo, float(sc.timestamps[0])), max(hi, float(sc.timestamps[-1]))]
+    cut = {k: lo + (1.0 - fraction) * (hi - lo) for k, (lo, hi) in spans.items()}
+    train = [sc for sc in scenes if float(sc.timestamps[-1]) < cut[sc.intersection_id]]
+    val = [sc for sc in scenes if float(sc.timestamps[0]) >= cut[sc.intersection_id]]
+    if not train or not val:
+        raise ValueError(f"--val-fraction {fraction}: {len(train)} training and {len(val)} validation windows")
+    return train, val
+
+
+def validation_fde(net, samples: List, batch: int = 16) -> float:
+    """Mean over scored agents (full future known) of the best mode's final displacement error (m)."""
+    net.eval()
+    total, count = 0.0, 0
+    with torch.no_grad():
+        for i in range(0, len(samples), batch):
+            b = data.collate(samples[i:i + batch])
+            traj, _ = net(b)
+            ok = b["target_mask"][:, -1] > 0
+            err = (traj[ok][:, :, -1] - b["target_local"][ok][:, None, -1]).norm(dim=-1).min(dim=1).values
+            total += float(err.sum())
+            count += int(ok.sum())
+    net.train()
+    return total / max(count, 1)
 
 
 def check_task(spec: datasets.LoaderSpec, sizes: Sizes) -> None:
@@ -189,6 +231,10 @@ def run(args) -> Dict[str, float]:
     split = datasets.load_training(data_specs(args), every=max(args.data_every, 1),
                                    train_fraction=args.train_fraction, map_path=args.map)
     geo = geometry_for(args, split)
+    val_scenes = []
+    if args.val_fraction > 0:
+        train_scenes, val_scenes = hold_out(split.scenes, args.val_fraction)
+        split = datasets.Split(split.name, train_scenes, split.load_report)
 
     start_epoch, start_batch, step, elapsed_before = 0, 0, 0, 0.0
     ckpt_path = out / CHECKPOINT
@@ -220,6 +266,8 @@ def run(args) -> Dict[str, float]:
     mine = samples[rank::world]
     if not mine:
         raise ValueError(f"rank {rank}: no training samples in {data_label(args)}")
+    val_samples = data.make_samples(val_scenes, sizes, geo, stride=args.stride) if val_scenes else []
+    best = {"fde": math.inf, "step": 0}
     aug = augment.Augmenter(names, sizes, geo, scale_range=args.augment_scale_range) if names else None
     batches_per_epoch = max(1, min(len(samples[r::world]) for r in range(world)) // args.batch_scenes)
 
@@ -269,7 +317,8 @@ def run(args) -> Dict[str, float]:
             batch = data.collate(chosen)
             traj, logits, slots = model(batch, with_order=True)
             stops = [stop_lines(s, sizes.t_f) for s in chosen] if args.red_line_weight > 0 else None
-            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa, order=slots,
+            parts = losses.total_loss(traj, logits, batch, [s.raster for s in chosen], sw.dsa,
+                                      offmap_weight=args.offmap_weight, order=slots,
                                       stops=stops, red_weight=args.red_line_weight)
             opt.zero_grad()
             parts["loss"].backward()
@@ -279,6 +328,16 @@ def run(args) -> Dict[str, float]:
             if rank == 0 and args.snapshot_steps and step == args.snapshot_steps:
                 torch.save(_state(net, opt, epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
                                   samples, split, world, init_from=init_from), out / f"checkpoint_step{step}.pt")
+            if rank == 0 and val_samples and (step % args.val_every == 0 or step == args.max_steps):
+                fde = validation_fde(net, val_samples)
+                log.write(json.dumps({"event": "validation", "step": step, "min_fde": round(fde, 5)}) + "\n")
+                if fde < best["fde"]:
+                    best = {"fde": fde, "step": step}
+                    save = _state(net, opt, epoch, step, elapsed_before + time.time() - t0, sizes, geo, sw, args,
+                                  samples, split, world, init_from=init_from)
+                    save["validation"] = {"min_fde": fde, "step": step, "windows": len(val_scenes),
+                                          "fraction": args.val_fraction}
+                    torch.save(save, out / "checkpoint_best.pt")
             for k, v in parts.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
             bar.set_postfix(loss=f"{float(parts['loss']):.3f}", reg=f"{float(parts['reg']):.3f}",
@@ -319,6 +378,9 @@ def run(args) -> Dict[str, float]:
     if world > 1:
         dist.barrier()
     if rank == 0:
-        log.write(json.dumps({"event": "end", "step": step, "elapsed_s": round(elapsed_before + time.time() - t0, 1)}) + "\n")
+        end = {"event": "end", "step": step, "elapsed_s": round(elapsed_before + time.time() - t0, 1)}
+        if val_samples:
+            end["best_validation"] = {"step": best["step"], "min_fde": round(best["fde"], 5)}
+        log.write(json.dumps(end) + "\n")
         log.close()
     return {"step": step, **last}
