@@ -162,3 +162,14 @@ def test_early_stopping_holds_out_the_end_of_the_training_time(tmp_path):
     assert best["validation"]["step"] in (2, 4) and best["validation"]["windows"] > 0
     events = [l for l in (out / "train_log.jsonl").read_text().splitlines() if '"validation"' in l]
     assert len(events) == 2
+
+
+def test_window_step_cuts_denser_training_windows_inside_the_split():
+    one = datasets.load_split(CC, "train")
+    dense = datasets.load_split(CC, "train", window_step=2)
+    assert 4 * len(one.scenes) < len(dense.scenes) < 6 * len(one.scenes)  # windows without agents are dropped
+    boundary = one.load_report["steps"][1]
+    starts = [int(sc.scene_id.rsplit("@", 1)[1]) for sc in dense.scenes]
+    assert starts == sorted(starts) and all(s % 2 == 0 for s in starts)
+    assert max(starts) + SIZES.t_h + SIZES.t_f <= boundary  # no window reaches the test steps
+    assert len(datasets.load_training([CC], window_step=2).scenes) == len(dense.scenes)

@@ -153,7 +153,7 @@ def real_steps(num_steps: int, split: str, train_fraction: float) -> tuple:
     return {"train": (0, boundary), "test": (boundary, num_steps), "all": (0, num_steps)}[split]
 
 
-def _real(spec: LoaderSpec, split: str, train_fraction: float) -> Split:
+def _real(spec: LoaderSpec, split: str, train_fraction: float, window_step: int = 0) -> Split:
     """One real recording cut into windows every second, split by time (no window
     straddles the boundary): train = the first train_fraction of the steps, test =
     the rest, all = every window. VTP-TL keeps every 9th video frame (D2-TPred's protocol)."""
@@ -162,7 +162,7 @@ def _real(spec: LoaderSpec, split: str, train_fraction: float) -> Split:
         raise ValueError(f"--train-fraction {train_fraction}: expected a value in [0, 1]")
     slicing = importlib.import_module("i2xsim.slicing")
     scene, summary = load_recording(spec)
-    stride = max(1, int(round(1.0 / scene.dt)))
+    stride = window_step if window_step > 0 else max(1, int(round(1.0 / scene.dt)))  # default: one a second
     first, last = real_steps(scene.num_steps, split, train_fraction)
     starts = slicing.window_starts(scene.num_steps, spec.history, spec.future, stride, first, last)
     windows = [slicing.window(scene, s, spec.history, spec.future) for s in starts]
@@ -209,14 +209,15 @@ def _sim_windows(root: Path, split: str, task: str, every: int):
 
 
 def load_split(spec: str, split: str, task: str = "50+50", every: int = 1,
-               train_fraction: float = TRAIN_FRACTION, map_path: str = "") -> Split:
+               train_fraction: float = TRAIN_FRACTION, map_path: str = "", window_step: int = 0) -> Split:
     """every: keep the split's every N-th window (the same ones as slicing the full list);
-    train_fraction, map_path: real recordings only (see _real, parse_spec)."""
+    train_fraction, map_path, window_step (steps between window starts, 0 = one a second):
+    real recordings only (see _real, parse_spec)."""
     if spec.startswith("synthetic:"):
         sp = _synthetic(spec, split)
         return Split(split, sp.scenes[:: max(every, 1)])
     if spec.startswith(("sind:", "vtp:")):
-        sp = _real(parse_spec(spec, map_path), split, train_fraction)
+        sp = _real(parse_spec(spec, map_path), split, train_fraction, window_step)
         return Split(split, sp.scenes[:: max(every, 1)], sp.load_report)
     root = Path(spec)
     if not root.exists():
@@ -232,7 +233,7 @@ def load_split(spec: str, split: str, task: str = "50+50", every: int = 1,
 
 
 def load_training(specs: Sequence[str], every: int = 1, train_fraction: float = TRAIN_FRACTION,
-                  map_path: str = "") -> Split:
+                  map_path: str = "", window_step: int = 0) -> Split:
     """The training split of one or several data specs, concatenated in the order given. Several
     must be of one kind and time step (their windows go through one model); --map names one
     recording's map, so it goes with one spec only. The load report of several real recordings
@@ -241,13 +242,15 @@ def load_training(specs: Sequence[str], every: int = 1, train_fraction: float = 
     if not specs:
         raise ValueError("no --data given")
     if len(specs) == 1:
-        return load_split(specs[0], "train", every=every, train_fraction=train_fraction, map_path=map_path)
+        return load_split(specs[0], "train", every=every, train_fraction=train_fraction, map_path=map_path,
+                          window_step=window_step)
     if map_path:
         raise ValueError("--map names one recording's map; give it with a single --data")
     kinds = {parse_spec(s).kind for s in specs}
     if len(kinds) > 1:
         raise ValueError(f"--data {', '.join(specs)}: one kind of data per run, got {', '.join(sorted(kinds))}")
-    parts = [load_split(s, "train", every=every, train_fraction=train_fraction) for s in specs]
+    parts = [load_split(s, "train", every=every, train_fraction=train_fraction, window_step=window_step)
+             for s in specs]
     dts = {round(float(sc.dt), 6) for p in parts for sc in p.scenes}
     if len(dts) > 1:
         raise ValueError(f"--data {', '.join(specs)}: time steps differ ({', '.join(map(str, sorted(dts)))} s)")

@@ -96,6 +96,9 @@ def add_arguments(p) -> None:
                         "(windows wholly after the cut; those straddling it are dropped) and keep the "
                         "checkpoint of the lowest validation minFDE as RUN/checkpoint_best.pt (0 = off)")
     p.add_argument("--val-every", type=int, default=100, help="optimiser steps between validation passes")
+    p.add_argument("--window-step", type=int, default=0,
+                   help="real recordings: steps between training windows' starts (0 = one a second, as evaluation "
+                        "cuts them; 1 = every step: each time shift of the recording is a window)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -153,7 +156,8 @@ def _state(net, opt, epoch, step, elapsed_s, sizes, geo, sw, args, samples, spli
             "longest_cycle_s": datasets.longest_cycle_s(data_label(args), split),
             "augment": {"names": list(augment.parse_augment(args.augment)), "scale_range": args.augment_scale_range},
             "regularisation": {"weight_decay": args.weight_decay, "hidden": sizes.hidden,
-                               "val_fraction": args.val_fraction, "val_every": args.val_every},
+                               "val_fraction": args.val_fraction, "val_every": args.val_every,
+                               "window_step": args.window_step},
             "budget": {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "batch_scenes": args.batch_scenes,
                        "seed": args.seed},
             "losses": {"red_line_weight": args.red_line_weight, "offmap_weight": args.offmap_weight}}
@@ -229,7 +233,8 @@ def run(args) -> Dict[str, float]:
     for spec in data_specs(args):
         check_task(datasets.parse_spec(spec, args.map), sizes)
     split = datasets.load_training(data_specs(args), every=max(args.data_every, 1),
-                                   train_fraction=args.train_fraction, map_path=args.map)
+                                   train_fraction=args.train_fraction, map_path=args.map,
+                                   window_step=args.window_step)
     geo = geometry_for(args, split)
     val_scenes = []
     if args.val_fraction > 0:
