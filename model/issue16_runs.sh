@@ -6,8 +6,14 @@
 #   ablation   300-step runs of each change on every 4th training window (S=../sim/out/dataset);
 #   real       the real-recording rows (SinD across cities, SinD and VTP-TL last 30 %);
 #   evaluate   the real rows' evaluations and the ablation report;
-#   real_long  SinD with 2400 cosine steps: Changchun's last 30 % and -> Chongqing (models/real/*_2400steps).
-# Usage (from model/): sh issue16_runs.sh final|ablation|real|evaluate|real_long   [OUT=../build/issue16] [S=dataset]
+#   real_long  SinD with 2400 cosine steps: Changchun's last 30 % and -> Chongqing (models/real/*_2400steps);
+#   sind_select  the SinD recipe grid (augmentation, regularisation, window step), seeds 0-2, each trained
+#              on Changchun's first 70 % and scored on its last 30 %: the only data a choice is made on
+#              (Chongqing is the test set; Tianjin has no tracks here); prints the mean ratio per recipe;
+#   sind_cross the recipe sind_select chose (SIND_PICK), trained on all of Changchun, scored on all of
+#              Chongqing, seeds 0-2; and today's recipe (real_long) with seeds 1 and 2 for its spread.
+# Usage (from model/): sh issue16_runs.sh final|ablation|real|evaluate|real_long|sind_select|sind_cross
+#   [OUT=../build/issue16] [S=dataset]
 # The default dataset: (cd ../sim && /usr/bin/python3 -m i2xsim.build_dataset --seed 1 --out out/dataset)
 set -eu
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
@@ -21,6 +27,10 @@ SIND=../../shared/data/real/sind
 CC=sind:$SIND/Changchun/changchun_pudong_507_009:12+18
 CQ=sind:$SIND/Chongqing/6_22_NR_1:12+18
 V=vtp:../../shared/data/real/vtp-tl/DJI_0590_0.txt:8+12:0.1
+# real_long's SinD recipe (2400 cosine steps from 1e-3) and the one sind_select chose on Changchun alone
+SIND_LONG="--t-h 12 --t-f 18 --no-csi --epochs 800 --batch-scenes 4 --quiet --max-steps 2400 --lr 1e-3 \
+  --lr-schedule cosine --warmup-steps 50 $NEW"
+SIND_PICK=${SIND_PICK:-"--window-step 2 --hidden 32"}  # sind_select: the lowest mean of 3 seeds (0.703x)
 
 train() {  # name, flags...
   name=$1; shift
@@ -61,6 +71,52 @@ real_long)  # SinD with a longer cosine budget, chosen on Changchun's own last 3
     --batch-scenes 4 --quiet --max-steps 2400 --lr 1e-3 --lr-schedule cosine --warmup-steps 50 $NEW
   $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all_2400/checkpoint.pt" --data $CQ --split all \
     --out "$OUT/eval_sind_cc_to_cq_2400" --no-robustness --quiet ;;
+sind_select)  # every run 2400 cosine steps as real_long; a recipe = extra train flags
+  mkdir -p "$OUT"
+  for seed in 0 1 2; do
+    for recipe in "base=" "rotmir=--augment rotate,mirror" "rms=--augment rotate,mirror,scale" "h32=--hidden 32" \
+        "ws2=--window-step 2" "off0=--offmap-weight 0" "ws2h32=--window-step 2 --hidden 32" \
+        "ws2rms=--window-step 2 --augment rotate,mirror,scale"; do
+      name=sel_${recipe%%=*}_s$seed
+      # shellcheck disable=SC2086
+      train $name --data $CC $SIND_LONG --seed $seed ${recipe#*=}
+      $PY -m i2xtraj evaluate --checkpoint "$OUT/$name/checkpoint.pt" --data $CC --out "$OUT/eval_$name" \
+        --no-robustness --quiet > /dev/null
+    done
+  done
+  # seed 0 only: weight decay 0.05, mirror alone, early stopping on the last 20 % of the 70 %
+  for recipe in "wd05=--weight-decay 0.05" "mir=--augment mirror" "val20=--val-fraction 0.2"; do
+    name=sel_${recipe%%=*}_s0
+    # shellcheck disable=SC2086
+    train $name --data $CC $SIND_LONG --seed 0 ${recipe#*=}
+    $PY -m i2xtraj evaluate --checkpoint "$OUT/$name/checkpoint.pt" --data $CC --out "$OUT/eval_$name" \
+      --no-robustness --quiet > /dev/null
+  done
+  $PY -m i2xtraj evaluate --checkpoint "$OUT/sel_val20_s0/checkpoint_best.pt" --data $CC \
+    --out "$OUT/eval_sel_val20best_s0" --no-robustness --quiet > /dev/null
+  $PY - "$OUT" <<'PYEOF'
+import collections, glob, json, os, re, sys
+g = collections.defaultdict(list)
+for p in sorted(glob.glob(os.path.join(sys.argv[1], "eval_sel_*", "report.json"))):
+    name = re.sub(r"_s\d$", "", os.path.basename(os.path.dirname(p))[len("eval_sel_"):])
+    g[name].append(json.load(open(p))["ratios"]["CV-recorded"]["ratio"])
+for k, v in sorted(g.items(), key=lambda kv: sum(kv[1]) / len(kv[1])):
+    print(f"{k:10s} seeds {len(v)} mean {sum(v) / len(v):.3f}  " + " ".join(f"{x:.3f}" for x in v))
+PYEOF
+  ;;
+sind_cross)
+  mkdir -p "$OUT"
+  for seed in 0 1 2; do
+    # shellcheck disable=SC2086
+    train sind_cc_all_pick_s$seed --data $CC --train-fraction 1.0 $SIND_LONG --seed $seed $SIND_PICK
+    $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all_pick_s$seed/checkpoint.pt" --data $CQ --split all \
+      --out "$OUT/eval_sind_cc_to_cq_pick_s$seed" --no-robustness --quiet
+  done
+  for seed in 1 2; do
+    train sind_cc_all_2400_s$seed --data $CC --train-fraction 1.0 $SIND_LONG --seed $seed
+    $PY -m i2xtraj evaluate --checkpoint "$OUT/sind_cc_all_2400_s$seed/checkpoint.pt" --data $CQ --split all \
+      --out "$OUT/eval_sind_cc_to_cq_2400_s$seed" --no-robustness --quiet
+  done ;;
 final)
   mkdir -p "$OUT"
   F="--data $S --epochs 100 --batch-scenes 2 --lr 1.2e-3 --lr-schedule cosine --quiet"
@@ -89,5 +145,5 @@ evaluate)
     --real "SinD Changchun last 30 %, 12 -> 18=$OUT/eval_sind_cc_test/report.json" \
     --real "VTP-TL DJI_0590_0 last 30 %, 8 -> 12 (0.1 m/px assumed)=$OUT/eval_vtp_test/report.json" ;;
 *)
-  echo "usage: sh issue16_runs.sh final|ablation|real|evaluate" >&2; exit 2 ;;
+  echo "usage: sh issue16_runs.sh final|ablation|real|evaluate|real_long|sind_select|sind_cross" >&2; exit 2 ;;
 esac
