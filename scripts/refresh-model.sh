@@ -67,9 +67,11 @@ step "evaluate (every 20th window of the test split) -> $model/report.md"
 real=()
 for r in "SinD pedestrians, trained on Changchun, scored on all of Chongqing, 12 -> 18=sind_changchun_to_chongqing_12+18" \
   "the same, 2400 cosine steps=sind_changchun_to_chongqing_12+18_2400steps" \
+  "the same, windows every 2 steps, hidden 32 (chosen on Changchun alone)=sind_changchun_to_chongqing_12+18_window2_hidden32" \
   "the same before issue 16 (points, interval slots, nearest lanes)=sind_changchun_to_chongqing_12+18_before16" \
   "SinD Changchun pedestrians, last 30 %, 12 -> 18=sind_changchun_12+18" \
   "SinD Changchun last 30 %, 2400 cosine steps=sind_changchun_12+18_2400steps" \
+  "SinD Changchun last 30 %, windows every 2 steps, hidden 32=sind_changchun_12+18_window2_hidden32" \
   "VTP-TL DJI_0590_0 vehicles, last 30 %, 8 -> 12 (every 9th frame; 0.1 m/px assumed)=vtp_tl_8+12"; do
   f="models/real/${r#*=}/report.json"
   [ -f "$f" ] && real+=(--real "${r%%=*}=../$f")
