@@ -76,7 +76,9 @@ sind_select)  # every run 2400 cosine steps as real_long; a recipe = extra train
   for seed in 0 1 2; do
     for recipe in "base=" "rotmir=--augment rotate,mirror" "rms=--augment rotate,mirror,scale" "h32=--hidden 32" \
         "ws2=--window-step 2" "off0=--offmap-weight 0" "ws2h32=--window-step 2 --hidden 32" \
-        "ws2rms=--window-step 2 --augment rotate,mirror,scale"; do
+        "ws2rms=--window-step 2 --augment rotate,mirror,scale" \
+        "ws2h16=--window-step 2 --hidden 16" "ws1h32=--window-step 1 --hidden 32"; do
+      # (the last two were tried after the chosen recipe's Chongqing rows; not scored there)
       name=sel_${recipe%%=*}_s$seed
       # shellcheck disable=SC2086
       train $name --data $CC $SIND_LONG --seed $seed ${recipe#*=}
