@@ -140,6 +140,45 @@ TEST(I2X_SUITE(QFixedpointLanes), FusedMultiplyMatchesWhereItApplies) {
   EXPECT_FALSE(q_lane_fused_plan(min, false, 1).ok);  // SRDHM's saturating case
 }
 
+// Multipliers of exactly 2^30 (a Mul by 1, an Add's larger operand) take the
+// fused plan's one-shift form where the shift allows it; the bits stay the
+// scalar helpers' at every shift, on inputs up to the bound and at it.
+TEST(I2X_SUITE(QFixedpointLanes), FusedPowerOfTwoMultiplierIsExact) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
+  std::mt19937 rng(17);
+  int shifted = 0;
+  for (int i = 0; i < 4000; ++i) {
+    const bool small = i % 2 == 1;
+    const int64_t x_max = int64_t{1} << (rng() % 31);
+    const QuantizedMultiplier m{int32_t{1} << 30, static_cast<int32_t>(rng() % 62) - 31};
+    const QLaneFusedPlan f = q_lane_fused_plan(m, small, x_max);
+    if (!f.ok) continue;
+    shifted += f.exact_shift >= 0 ? 1 : 0;
+    QI32Vec x;
+    for (int l = 0; l < kQLanes; ++l) {
+      const uint32_t kind = rng() % 4;
+      const int64_t v = kind == 0 ? x_max : (kind == 1 ? -x_max : int64_t(rng()) % (x_max + 1));
+      x[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
+    }
+    const QI32Vec y = q_vec_multiply_fused(x, f);
+    for (int l = 0; l < kQLanes; ++l) {
+      const int32_t want = small ? multiply_small_by_quantized_multiplier(x[l], m)
+                                 : multiply_by_quantized_multiplier(x[l], m);
+      ASSERT_EQ(y[l], want) << x[l] << " * {2^30, " << m.shift << "}" << (small ? " small" : "")
+                            << " exact_shift " << f.exact_shift;
+    }
+  }
+#if defined(__AVX512F__) || defined(__AVX2__)
+  EXPECT_GT(shifted, 100);
+  EXPECT_EQ(q_lane_fused_plan(QuantizedMultiplier{1 << 30, 1}, false, 1 << 23).exact_shift, 0);
+#endif
+  // A lane with another multiplier: the product form for all lanes.
+  QuantizedMultiplier mixed[kQLanes];
+  for (auto& m : mixed) m = {1 << 30, 1};
+  mixed[kQLanes - 1] = {(1 << 30) + 1, 1};
+  EXPECT_EQ(q_lane_fused_plan(mixed, 1, false, 1 << 15).exact_shift, -1);
+}
+
 template <int N>
 void check_reduce_each(std::mt19937* rng) {
   QI32Vec v[N];

@@ -4,9 +4,9 @@
 // (q_elementwise.h). The same arguments
 // and exactly the reference's bits (q_elementwise_vec_test.cc): each
 // multiplier is fixed per call, so it is planned once and applied kQLanes
-// lanes at a time; rows whose inner strides are 0 or 1 take the vector loop,
-// any other walk (and the tail of each row) the reference's one-element
-// function.
+// lanes at a time; rows whose inner strides are 0 or 1 take the vector loop
+// (a row's tail gathered into one more vector), any other walk (short rows,
+// other strides) is gathered kQLanes elements at a time across rows.
 #pragma once
 
 #include <cstdint>
@@ -25,10 +25,24 @@ template <class T>
 inline constexpr bool kQVecStorable =
     std::is_same_v<T, int8_t> || std::is_same_v<T, int16_t> || std::is_same_v<T, int32_t>;
 
+// vf on kQLanes (a, b) pairs gathered into int32 lanes; the first `count`
+// results stored to y (the other lanes hold earlier or zero operands of
+// the same types: computed, never stored).
+template <class R, class VecFn>
+inline void q_store_gathered(const int32_t* ga, const int32_t* gb, int count, R* y,
+                             const VecFn& vf) {
+  const QI32Vec r = vf(q_vec_load(ga), q_vec_load(gb));
+  if (count == kQLanes) {
+    q_vec_store(y, r);
+    return;
+  }
+  for (int l = 0; l < count; ++l) y[l] = static_cast<R>(r[l]);
+}
+
 // One row of n outputs y[i] = f(a[i * SA], b[i * SB]) with SA, SB in {0, 1}:
-// vf on kQLanes lanes at a time, f on the tail.
-template <int SA, int SB, class A, class B, class R, class VecFn, class OneFn>
-void q_row2_vec(int64_t n, const A* a, const B* b, R* y, const VecFn& vf, const OneFn& f) {
+// vf on kQLanes lanes at a time, the tail's elements gathered into one more.
+template <int SA, int SB, class A, class B, class R, class VecFn>
+void q_row2_vec(int64_t n, const A* a, const B* b, R* y, const VecFn& vf) {
   int64_t i = 0;
   const QI32Vec ca = q_vec_splat(int32_t{a[0]}), cb = q_vec_splat(int32_t{b[0]});
   for (; i + kQLanes <= n; i += kQLanes) {
@@ -36,29 +50,52 @@ void q_row2_vec(int64_t n, const A* a, const B* b, R* y, const VecFn& vf, const 
     const QI32Vec vb = SB == 1 ? q_vec_load(b + i) : cb;
     q_vec_store(y + i, vf(va, vb));
   }
-  for (; i < n; ++i) y[i] = f(a[i * SA], b[i * SB]);
+  if (i == n) return;
+  alignas(64) int32_t ga[kQLanes] = {}, gb[kQLanes] = {};
+  for (int l = 0; i + l < n; ++l) {
+    ga[l] = a[(i + l) * SA];
+    gb[l] = b[(i + l) * SB];
+  }
+  q_store_gathered(ga, gb, static_cast<int>(n - i), y + i, vf);
 }
 
-// broadcast2's walk (contiguous y) with the vector rows above.
-template <class A, class B, class R, class VecFn, class OneFn>
-void q_broadcast2_vec(const BroadcastShape& s, const A* a, const B* b, R* y, const VecFn& vf,
-                      const OneFn& f) {
+// broadcast2's walk (contiguous y) with the vector rows above; rows shorter
+// than the lanes or with other inner strides (the decoder's [.., 50, 2]
+// products) gathered kQLanes elements at a time across rows, in y's order.
+template <class A, class B, class R, class VecFn>
+void q_broadcast2_vec(const BroadcastShape& s, const A* a, const B* b, R* y, const VecFn& vf) {
   const int64_t n = inner_dim(s);
   const int64_t sa = inner_stride(s, 0);
   const int64_t sb = inner_stride(s, 1);
   R* out = y;
+  if (n < kQLanes || sa < 0 || sa > 1 || sb < 0 || sb > 1) {
+    alignas(64) int32_t ga[kQLanes] = {}, gb[kQLanes] = {};
+    int count = 0;
+    for_each_row<2>(s, [&](const int64_t* off) {
+      for (int64_t i = 0; i < n; ++i) {
+        ga[count] = a[off[0] + i * sa];
+        gb[count] = b[off[1] + i * sb];
+        if (++count == kQLanes) {
+          q_store_gathered(ga, gb, kQLanes, out, vf);
+          out += kQLanes;
+          count = 0;
+        }
+      }
+    });
+    if (count > 0) q_store_gathered(ga, gb, count, out, vf);
+    return;
+  }
   for_each_row<2>(s, [&](const int64_t* off) {
     const A* pa = a + off[0];
     const B* pb = b + off[1];
-    if (n <= 0) return;
     if (sa == 1 && sb == 1) {
-      q_row2_vec<1, 1>(n, pa, pb, out, vf, f);
+      q_row2_vec<1, 1>(n, pa, pb, out, vf);
     } else if (sa == 1 && sb == 0) {
-      q_row2_vec<1, 0>(n, pa, pb, out, vf, f);
+      q_row2_vec<1, 0>(n, pa, pb, out, vf);
     } else if (sa == 0 && sb == 1) {
-      q_row2_vec<0, 1>(n, pa, pb, out, vf, f);
+      q_row2_vec<0, 1>(n, pa, pb, out, vf);
     } else {
-      for (int64_t i = 0; i < n; ++i) out[i] = f(pa[i * sa], pb[i * sb]);
+      q_row2_vec<0, 0>(n, pa, pb, out, vf);
     }
     out += n;
   });
@@ -118,8 +155,7 @@ void q_add_vec(const BroadcastShape& s, const TA* a, const TB* b, const QAdd& p,
       const QI32Vec sb = q_vec_multiply(q_vec_left_shift(z, shift), pb);
       return q_vec_saturate<TY>(q_vec_multiply(q_vec_add_saturated(sa, sb), po));
     };
-    auto f = [&p](TA x, TB z) { return q_add_one<TY>(int32_t{x}, int32_t{z}, p); };
-    detail::q_broadcast2_vec(s, a, b, y, vf, f);
+    detail::q_broadcast2_vec(s, a, b, y, vf);
   }
 }
 
@@ -139,11 +175,7 @@ void q_mul_vec(const BroadcastShape& s, const TA* a, const TB* b, const QMul& p,
       return q_vec_saturate<TY>(fast.ok ? q_vec_multiply_fused(x * z, fast)
                                         : q_vec_multiply(x * z, po));
     };
-    auto f = [&p](TA x, TB z) {
-      return saturate_symmetric<TY>(
-          multiply_by_quantized_multiplier(int32_t{x} * int32_t{z}, p.out));
-    };
-    detail::q_broadcast2_vec(s, a, b, y, vf, f);
+    detail::q_broadcast2_vec(s, a, b, y, vf);
   }
 }
 

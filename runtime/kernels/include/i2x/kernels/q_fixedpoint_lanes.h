@@ -436,6 +436,11 @@ inline QI32Vec q_vec_multiply_lanes(QI32Vec x, const QLaneVecPlan& p) {
 // NEON has VQRDMULH + VRSHL, two instructions already.
 struct QLaneFusedPlan {
   bool ok = false;
+  // >= 0 where every lane's multiplier is 2^30 and its shift s = 31 - l + e
+  // is at most 30: then 2^s divides x 2^30 and the addend is below 2^s, so
+  // the result is exactly x 2^(30 - s), one shift (a Mul by 1, an Add's
+  // larger operand).
+  int32_t exact_shift = -1;
   QI32Vec multiplier{};
 #if defined(__AVX512F__)
   __m512i add[2], shift[2];  // even, odd lanes
@@ -456,6 +461,7 @@ inline QLaneFusedPlan q_lane_fused_plan_of(const PlanOf& plan_of, int64_t x_max)
 #if !defined(__AVX512F__)
   alignas(64) int64_t less[2][kQLanes / 2];
 #endif
+  int64_t exact = -2;  // -2: no lane yet; -1: some lane is not a power of two
   for (int i = 0; i < kQLanes; ++i) {
     const QLanePlan p = plan_of(i);
     if (p.min_times_min || p.left > 30 || (x_max << p.left) > std::numeric_limits<int32_t>::max())
@@ -464,6 +470,8 @@ inline QLaneFusedPlan q_lane_fused_plan_of(const PlanOf& plan_of, int64_t x_max)
     const int64_t a = (int64_t{1} << (30 - p.left)) +
                       (p.right > 0 ? int64_t{1} << (30 - p.left + p.right) : int64_t{0});
     const int64_t s = 31 - p.left + p.right;
+    const int64_t lane_exact = p.multiplier == (int32_t{1} << 30) && s <= 30 ? 30 - s : -1;
+    exact = exact == -2 || exact == lane_exact ? lane_exact : -1;
 #if defined(__AVX512F__)
     add[i % 2][i / 2] = a;
 #else
@@ -482,6 +490,7 @@ inline QLaneFusedPlan q_lane_fused_plan_of(const PlanOf& plan_of, int64_t x_max)
     f.less[h] = _mm256_load_si256(reinterpret_cast<const __m256i*>(less[h]));
 #endif
   }
+  f.exact_shift = static_cast<int32_t>(exact < 0 ? -1 : exact);
   f.ok = true;
 #else
   static_cast<void>(plan_of);
@@ -514,6 +523,7 @@ inline QLaneFusedPlan q_lane_fused_plan(const QLanePlan& p, int64_t x_max) {
 
 // The plan's multiply (f.ok must hold).
 inline QI32Vec q_vec_multiply_fused(QI32Vec x, const QLaneFusedPlan& f) {
+  if (f.exact_shift >= 0) return x << f.exact_shift;
 #if defined(__AVX512F__)
   const __m512i vx = reinterpret_cast<__m512i>(x), vm = reinterpret_cast<__m512i>(f.multiplier);
   const __m512i even = _mm512_maskz_srav_epi64(
