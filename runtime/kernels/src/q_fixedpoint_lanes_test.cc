@@ -140,9 +140,9 @@ TEST(I2X_SUITE(QFixedpointLanes), FusedMultiplyMatchesWhereItApplies) {
   EXPECT_FALSE(q_lane_fused_plan(min, false, 1).ok);  // SRDHM's saturating case
 }
 
-// Multipliers of exactly 2^30 (a Mul by 1, an Add's larger operand) take the
-// fused plan's one-shift form where the shift allows it; the bits stay the
-// scalar helpers' at every shift, on inputs up to the bound and at it.
+// Multipliers of exactly 2^30 (a Mul by 1, an Add's larger operand): where
+// the plan says exact_shift, x << exact_shift is the scalar helpers' value
+// (as is the product form), on inputs up to the bound and at it.
 TEST(I2X_SUITE(QFixedpointLanes), FusedPowerOfTwoMultiplierIsExact) {
   I2X_SKIP_WITHOUT_BUILD_ISA();
   std::mt19937 rng(17);
@@ -161,11 +161,13 @@ TEST(I2X_SUITE(QFixedpointLanes), FusedPowerOfTwoMultiplierIsExact) {
       x[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
     }
     const QI32Vec y = q_vec_multiply_fused(x, f);
+    const QI32Vec shifted_x = f.exact_shift >= 0 ? x << f.exact_shift : y;
     for (int l = 0; l < kQLanes; ++l) {
       const int32_t want = small ? multiply_small_by_quantized_multiplier(x[l], m)
                                  : multiply_by_quantized_multiplier(x[l], m);
-      ASSERT_EQ(y[l], want) << x[l] << " * {2^30, " << m.shift << "}" << (small ? " small" : "")
-                            << " exact_shift " << f.exact_shift;
+      ASSERT_EQ(y[l], want) << x[l] << " * {2^30, " << m.shift << "}" << (small ? " small" : "");
+      ASSERT_EQ(shifted_x[l], want) << x[l] << " * {2^30, " << m.shift << "}"
+                                    << (small ? " small" : "") << " << " << f.exact_shift;
     }
   }
 #if defined(__AVX512F__) || defined(__AVX2__)

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 
 #include "i2x/kernels/q_elementwise.h"
 #include "i2x/kernels/q_fixedpoint_lanes.h"
@@ -145,6 +146,22 @@ void q_add_vec(const BroadcastShape& s, const TA* a, const TB* b, const QAdd& p,
     // The fast form (detail::q_add_fused_plans): each operand's left shift
     // and multiplier one 64-bit product and shift, the sum without saturation.
     const detail::QAddFused fast = detail::q_add_fused_plans<TA, TB>(p);
+    if (fast.terms && fast.out.ok && (fast.a.exact_shift >= 0 || fast.b.exact_shift >= 0)) {
+      // One operand at the common scale's power of two (q_add_params makes the
+      // larger-scale one 2^30): its term is one shift.
+      auto run = [&](auto a_exact) {
+        const int32_t e = a_exact ? fast.a.exact_shift : fast.b.exact_shift;
+        const QLaneFusedPlan& other = a_exact ? fast.b : fast.a;
+        auto vf = [&](QI32Vec x, QI32Vec z) {
+          const QI32Vec sum = a_exact ? (x << e) + q_vec_multiply_fused(z, other)
+                                      : q_vec_multiply_fused(x, other) + (z << e);
+          return q_vec_saturate<TY>(q_vec_multiply_fused(sum, fast.out));
+        };
+        detail::q_broadcast2_vec(s, a, b, y, vf);
+      };
+      if (fast.a.exact_shift >= 0) return run(std::true_type{});
+      return run(std::false_type{});
+    }
     auto vf = [&](QI32Vec x, QI32Vec z) {
       if (fast.terms) {
         const QI32Vec sum = q_vec_multiply_fused(x, fast.a) + q_vec_multiply_fused(z, fast.b);
@@ -171,6 +188,11 @@ void q_mul_vec(const BroadcastShape& s, const TA* a, const TB* b, const QMul& p,
         q_lane_fused_plan(p.out, false,
                           (int64_t{std::numeric_limits<TA>::max()} + 1) *
                               (int64_t{std::numeric_limits<TB>::max()} + 1));
+    if (fast.ok && fast.exact_shift >= 0) {  // a multiplier of 2^30 (a mask product): one shift
+      const int32_t e = fast.exact_shift;
+      auto vf = [e](QI32Vec x, QI32Vec z) { return q_vec_saturate<TY>((x * z) << e); };
+      return detail::q_broadcast2_vec(s, a, b, y, vf);
+    }
     auto vf = [&](QI32Vec x, QI32Vec z) {
       return q_vec_saturate<TY>(fast.ok ? q_vec_multiply_fused(x * z, fast)
                                         : q_vec_multiply(x * z, po));

@@ -521,9 +521,9 @@ inline QLaneFusedPlan q_lane_fused_plan(const QLanePlan& p, int64_t x_max) {
   return q_lane_fused_plan_of([&](int) { return p; }, x_max);
 }
 
-// The plan's multiply (f.ok must hold).
+// The plan's multiply (f.ok must hold). The exact shift is the caller's to
+// take (a branch here, inlined into a row loop, became a select of both).
 inline QI32Vec q_vec_multiply_fused(QI32Vec x, const QLaneFusedPlan& f) {
-  if (f.exact_shift >= 0) return x << f.exact_shift;
 #if defined(__AVX512F__)
   const __m512i vx = reinterpret_cast<__m512i>(x), vm = reinterpret_cast<__m512i>(f.multiplier);
   const __m512i even = _mm512_maskz_srav_epi64(
