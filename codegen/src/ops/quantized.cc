@@ -416,10 +416,12 @@ void lower_q_quantize(Graph& g, Node& n) {
     };
   } else {
     // inv_scale rounded once to float here; at run time one IEEE product and
-    // nearbyint (ties to even): the same bits on every IEEE-754 target.
+    // nearbyint (ties to even): the same bits on every IEEE-754 target (the
+    // vec variant: the same product and rounding on lanes where the ISA has them).
     const float inv = static_cast<float>(1.0 / qscale(n, o));
+    n.call.headers = q_headers({"q_requantize", "q_elementwise_vec"});
     n.call.emit = [=](const Strings& in, const Strings& out) {
-      return fmt::format("i2x::kernels::q_quantize<{}>({}, {}, {}, {})", t1(ty), count, in[0],
+      return fmt::format("i2x::kernels::q_quantize_vec<{}>({}, {}, {}, {})", t1(ty), count, in[0],
                          value_literal(DType::kFloat, static_cast<double>(inv)), out[0]);
     };
   }

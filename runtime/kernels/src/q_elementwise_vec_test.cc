@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -132,6 +134,58 @@ TEST(QElementwiseVec, LeakyReluAndRescaleMatchTheReference) {
   check_unary<int16_t, int16_t>(9);
   check_unary<int16_t, int8_t>(10);
   check_unary<int8_t, int16_t>(11);
+}
+
+// The input boundary: every float class (NaN, +-inf, subnormals, ties at
+// k + 0.5, the saturation edges at +-(max + 0.5) and their neighbours) and
+// sizes with tails: the reference's codes and its saturation count.
+template <class T>
+void check_quantize(uint32_t seed) {
+  std::mt19937 rng(seed);
+  const float lim = static_cast<float>(kQMax<T>) + 0.5f;
+  const float specials[] = {0.0f,
+                            -0.0f,
+                            std::numeric_limits<float>::quiet_NaN(),
+                            -std::numeric_limits<float>::quiet_NaN(),
+                            std::numeric_limits<float>::infinity(),
+                            -std::numeric_limits<float>::infinity(),
+                            std::numeric_limits<float>::denorm_min(),
+                            -std::numeric_limits<float>::min(),
+                            std::numeric_limits<float>::max(),
+                            lim,
+                            -lim,
+                            std::nextafter(lim, 0.0f),
+                            std::nextafter(-lim, 0.0f),
+                            std::nextafter(lim, 1e9f),
+                            0.5f,
+                            -0.5f,
+                            1.5f,
+                            -2.5f,
+                            126.5f,
+                            -32766.5f};
+  for (int i = 0; i < 300; ++i) {
+    const int64_t n = static_cast<int64_t>(rng() % 90);
+    const float inv =
+        i % 3 == 0 ? 1.0f : std::ldexp(1.0f + (rng() % 1000) / 999.0f, rng() % 16 - 6);
+    std::vector<float> x(static_cast<size_t>(n));
+    for (auto& v : x) {
+      const uint32_t kind = rng() % 4;
+      v = kind == 0   ? specials[rng() % std::size(specials)]
+          : kind == 1 ? static_cast<float>(static_cast<int32_t>(rng() % 70000) - 35000) * 0.5f / inv
+                      : std::uniform_real_distribution<float>(-1.3f * lim, 1.3f * lim)(rng) / inv;
+    }
+    std::vector<T> want(static_cast<size_t>(n) + 1, T{1}), got(want.size(), T{2});
+    const int64_t want_count = q_quantize(n, x.data(), inv, want.data());
+    const int64_t got_count = q_quantize_vec(n, x.data(), inv, got.data());
+    ASSERT_EQ(got_count, want_count) << "case " << i;
+    ASSERT_TRUE(std::equal(got.begin(), got.begin() + n, want.begin())) << "case " << i;
+    ASSERT_EQ(got[static_cast<size_t>(n)], T{2}) << "wrote past the end, case " << i;
+  }
+}
+
+TEST(QElementwiseVec, QuantizeMatchesTheReference) {
+  check_quantize<int8_t>(12);
+  check_quantize<int16_t>(13);
 }
 
 // Every part width (1 to beyond the lanes), outer 0 / 1 / many, any column.

@@ -1,7 +1,7 @@
 // SIMD variants (ISA tag `vec`, q_fixedpoint_lanes.h) of the elementwise
 // integer kernels: q_add_vec, q_mul_vec (q_elementwise.h), q_leaky_relu_vec
-// (q_leaky_relu.h), q_rescale_vec (q_requantize.h) and q_concat_part_vec
-// (q_elementwise.h). The same arguments
+// (q_leaky_relu.h), q_rescale_vec and q_quantize_vec (q_requantize.h) and
+// q_concat_part_vec (q_elementwise.h). The same arguments
 // and exactly the reference's bits (q_elementwise_vec_test.cc): each
 // multiplier is fixed per call, so it is planned once and applied kQLanes
 // lanes at a time; rows whose inner strides are 0 or 1 take the vector loop
@@ -234,6 +234,83 @@ void q_rescale_vec(int64_t n, const TIn* x, QuantizedMultiplier m, TOut* y) {
     for (; i < n; ++i) {
       y[i] = saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[i]}, m));
     }
+  }
+}
+
+namespace detail {
+
+#if defined(__AVX512F__) || defined(__AVX2__) || defined(__aarch64__)
+inline constexpr bool kQQuantizeLanes = true;
+#else
+inline constexpr bool kQQuantizeLanes = false;  // armv7 NEON is not IEEE: the reference
+#endif
+
+// q_quantize of kQLanes floats: the same IEEE product; in-range lanes
+// rounded in the current mode as nearbyint (VCVTPS2DQ, AArch64 FRINTI), the
+// others saturated (NaN 0) and counted in *saturated.
+template <class T>
+inline QI32Vec q_quantize_lanes(const float* x, float inv_scale, int64_t* saturated) {
+  constexpr float kLimit = static_cast<float>(kQMax<T>) + 0.5f;
+  constexpr int32_t kMax = kQMax<T>;
+#if defined(__AVX512F__)
+  const __m512 v = _mm512_mul_ps(_mm512_loadu_ps(x), _mm512_set1_ps(inv_scale));
+  const __mmask16 in = _mm512_cmp_ps_mask(v, _mm512_set1_ps(-kLimit), _CMP_GT_OQ) &
+                       _mm512_cmp_ps_mask(v, _mm512_set1_ps(kLimit), _CMP_LT_OQ);
+  const __mmask16 positive = _mm512_cmp_ps_mask(v, _mm512_setzero_ps(), _CMP_GT_OQ);
+  const __mmask16 nan = _mm512_cmp_ps_mask(v, v, _CMP_UNORD_Q);
+  __m512i r = _mm512_maskz_cvtps_epi32(in, v);  // NaN and other lanes: 0
+  r = _mm512_mask_mov_epi32(r, static_cast<__mmask16>(~in & positive), _mm512_set1_epi32(kMax));
+  r = _mm512_mask_mov_epi32(r, static_cast<__mmask16>(~in & ~positive & ~nan),
+                            _mm512_set1_epi32(-kMax));
+  *saturated += __builtin_popcount(static_cast<unsigned>(~in) & 0xFFFFu);
+  return reinterpret_cast<QI32Vec>(r);
+#elif defined(__AVX2__)
+  const __m256 v = _mm256_mul_ps(_mm256_loadu_ps(x), _mm256_set1_ps(inv_scale));
+  const __m256 in = _mm256_and_ps(_mm256_cmp_ps(v, _mm256_set1_ps(-kLimit), _CMP_GT_OQ),
+                                  _mm256_cmp_ps(v, _mm256_set1_ps(kLimit), _CMP_LT_OQ));
+  const __m256i positive = _mm256_castps_si256(_mm256_cmp_ps(v, _mm256_setzero_ps(), _CMP_GT_OQ));
+  const __m256i nan = _mm256_castps_si256(_mm256_cmp_ps(v, v, _CMP_UNORD_Q));
+  const __m256i sat = _mm256_andnot_si256(
+      nan, _mm256_blendv_epi8(_mm256_set1_epi32(-kMax), _mm256_set1_epi32(kMax), positive));
+  const __m256i r = _mm256_blendv_epi8(sat, _mm256_cvtps_epi32(v), _mm256_castps_si256(in));
+  *saturated += __builtin_popcount(~static_cast<unsigned>(_mm256_movemask_ps(in)) & 0xFFu);
+  return reinterpret_cast<QI32Vec>(r);
+#elif defined(__aarch64__)
+  static_assert(kQLanes == 4);
+  const float32x4_t v = vmulq_f32(vld1q_f32(x), vdupq_n_f32(inv_scale));
+  const uint32x4_t in =
+      vandq_u32(vcgtq_f32(v, vdupq_n_f32(-kLimit)), vcltq_f32(v, vdupq_n_f32(kLimit)));
+  const uint32x4_t positive = vcgtq_f32(v, vdupq_n_f32(0.0f));
+  const uint32x4_t number = vceqq_f32(v, v);
+  const int32x4_t sat = vandq_s32(vreinterpretq_s32_u32(number),
+                                  vbslq_s32(positive, vdupq_n_s32(kMax), vdupq_n_s32(-kMax)));
+  const int32x4_t r = vbslq_s32(in, vcvtq_s32_f32(vrndiq_f32(v)), sat);
+  *saturated += 4 - static_cast<int64_t>(vaddvq_u32(vshrq_n_u32(in, 31)));
+  return reinterpret_cast<QI32Vec>(r);
+#else
+  static_cast<void>(x);
+  static_cast<void>(inv_scale);
+  static_cast<void>(saturated);
+  return QI32Vec{};  // unreachable: kQQuantizeLanes is false
+#endif
+}
+
+}  // namespace detail
+
+// q_quantize (the model's float input boundary), kQLanes floats at a time
+// where the ISA has an IEEE vector multiply and rounding (x86, AArch64), the
+// reference elsewhere and on the tail: the same bits and the same count.
+template <class T>
+int64_t q_quantize_vec(int64_t n, const float* x, float inv_scale, T* y) {
+  if constexpr (!detail::kQQuantizeLanes || !detail::kQVecStorable<T>) {
+    return q_quantize(n, x, inv_scale, y);
+  } else {
+    int64_t saturated = 0;
+    const int64_t bulk = n - n % kQLanes;
+    for (int64_t i = 0; i < bulk; i += kQLanes) {
+      q_vec_store(y + i, detail::q_quantize_lanes<T>(x + i, inv_scale, &saturated));
+    }
+    return saturated + q_quantize(n - bulk, x + bulk, inv_scale, y + bulk);
   }
 }
 
