@@ -153,6 +153,27 @@ using QU64Rows = uint64_t __attribute__((vector_size(kQLayerNormSqrtLanes * size
 // place (by reference: a 64-byte vector by value changes the ABI without
 // AVX-512). The vectors' steps alternate: independent chains side by side.
 inline void q_isqrt_lanes(QU64Rows (&value)[kQLayerNormSqrtVectors]) {
+#if defined(__AVX512F__)
+  // The same steps with AVX-512 masks: the take of a step is a mask that
+  // predicates the subtraction and the bit's addition (5 instructions).
+  __m512i v[kQLayerNormSqrtVectors], root[kQLayerNormSqrtVectors];
+  for (int h = 0; h < kQLayerNormSqrtVectors; ++h) {
+    std::memcpy(&v[h], &value[h], sizeof(v[h]));
+    root[h] = _mm512_setzero_si512();
+  }
+  for (int step = 31; step >= 0; --step) {
+    const __m512i bit = _mm512_set1_epi64(static_cast<int64_t>(uint64_t{1} << (2 * step)));
+    for (int h = 0; h < kQLayerNormSqrtVectors; ++h) {
+      const __m512i trial = _mm512_add_epi64(root[h], bit);
+      const __mmask8 take = _mm512_cmpge_epu64_mask(v[h], trial);
+      v[h] = _mm512_mask_sub_epi64(v[h], take, v[h], trial);
+      const __m512i half = q_mm512_srli_epi64(root[h], 1);
+      root[h] = _mm512_mask_add_epi64(half, take, half, bit);
+    }
+  }
+  for (int h = 0; h < kQLayerNormSqrtVectors; ++h)
+    std::memcpy(&value[h], &root[h], sizeof(root[h]));
+#else
   QU64Rows v[kQLayerNormSqrtVectors], root[kQLayerNormSqrtVectors] = {};
   for (int h = 0; h < kQLayerNormSqrtVectors; ++h) v[h] = value[h];
   for (int step = 31; step >= 0; --step) {
@@ -165,6 +186,7 @@ inline void q_isqrt_lanes(QU64Rows (&value)[kQLayerNormSqrtVectors]) {
     }
   }
   for (int h = 0; h < kQLayerNormSqrtVectors; ++h) value[h] = root[h];
+#endif
 }
 
 // What a row's normalisation needs: its sum, and z = round_half_up(d inv /
@@ -249,16 +271,21 @@ inline QLayerNormAct q_layer_norm_act(const QLeakyRelu* act) {
 // multiply_small(x, negative) is 0 for a zero multiplier, and the positive
 // side of a non-negative multiplier is >= 0 with 0 at x = 0: so ReLU is
 // the positive side of max(x, 0).
+// With ReLU, max(saturate<TMid>(s), 0) is max(min(s, max(TMid)), 0), and
+// that non-negative value times a non-negative multiplier stays
+// non-negative (every rounding step of a non-negative product is): only
+// TOut's upper saturation is left to do.
 template <class TMid, class TOut>
 inline QI32Vec q_layer_norm_finish(QI32Vec scaled, const QLayerNormAct& a) {
+  const bool fused = a.fused_positive.ok && a.fused_negative.ok;
+  if (a.on && a.relu) {
+    const QI32Vec positive = q_vec_max(q_vec_min(scaled, q_vec_splat(kQMax<TMid>)), QI32Vec{});
+    return q_vec_min(fused ? q_vec_multiply_fused(positive, a.fused_positive)
+                           : q_vec_multiply(positive, a.positive),
+                     q_vec_splat(kQMax<TOut>));
+  }
   const QI32Vec mid = q_vec_saturate<TMid>(scaled);
   if (!a.on) return q_vec_saturate<TOut>(mid);
-  const bool fused = a.fused_positive.ok && a.fused_negative.ok;
-  if (a.relu) {
-    const QI32Vec positive = q_vec_max(mid, QI32Vec{});
-    return q_vec_saturate<TOut>(fused ? q_vec_multiply_fused(positive, a.fused_positive)
-                                      : q_vec_multiply(positive, a.positive));
-  }
   const QI32Vec r =
       fused ? (mid >= 0 ? q_vec_multiply_fused(mid, a.fused_positive)
                         : q_vec_multiply_fused(mid, a.fused_negative))
