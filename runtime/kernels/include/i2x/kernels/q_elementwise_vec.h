@@ -331,6 +331,20 @@ void q_concat_part_vec(int64_t outer, int64_t part, int64_t row, int64_t column,
     }
     if (part <= 0) return;
     const QLanePlan plan = q_lane_plan_small(m);
+    if (part == 1) {  // a column of [outer, 1]: each lane to its own row, through a buffer
+      const int64_t bulk = outer - outer % kQLanes;
+      TOut* column_0 = y + column;
+      for (int64_t o = 0; o < bulk; o += kQLanes) {
+        TOut lanes[kQLanes];
+        q_vec_store(lanes, q_vec_saturate<TOut>(q_vec_multiply(q_vec_load(x + o), plan)));
+        for (int l = 0; l < kQLanes; ++l) column_0[(o + l) * row] = lanes[l];
+      }
+      for (int64_t o = bulk; o < outer; ++o) {
+        column_0[o * row] =
+            saturate_symmetric<TOut>(multiply_small_by_quantized_multiplier(int32_t{x[o]}, m));
+      }
+      return;
+    }
     const int64_t count = outer * part;
     // The bulk's end computed once (as q_leaky_relu_vec: with `e + kQLanes <= count` GCC 12
     // warns, -Werror, that the int16 -> int16 tail loop overflows e at a size with no tail).
