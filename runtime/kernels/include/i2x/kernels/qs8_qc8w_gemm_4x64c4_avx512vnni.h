@@ -202,10 +202,12 @@ inline void make_fast_epilogue(const QGemmColumns& p, int blocks, bool correctio
 }
 
 // The fast epilogue of 16 sums (VPDPBUSD's offset not yet taken off), at
-// least -kQMax<TC> (store_row16 saturates above).
-template <bool kHigh, class TC>
+// least -kQMax<TC> (store_row16 saturates above). kBiasInSums: the tile
+// started its sums at f.bias (the same int32 sums: additions mod 2^32
+// commute, and bias_exact says the total does not overflow).
+template <bool kHigh, bool kBiasInSums, class TC>
 inline __m512i fast_epilogue16(__m512i acc, const FastEpilogue16& f, bool relu) {
-  const __m512i y = _mm512_add_epi32(acc, f.bias);
+  const __m512i y = kBiasInSums ? acc : _mm512_add_epi32(acc, f.bias);
   const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(y, f.multiplier_even), f.add_even);
   const __m512i odd =
       _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(y, 32), f.multiplier_odd), f.add_odd);
@@ -222,7 +224,7 @@ inline __m512i fast_epilogue16(__m512i acc, const FastEpilogue16& f, bool relu) 
 
 // The tiles of MR rows of one chunk through the fast epilogue: tile(i0,
 // rows, acc) leaves each row's exact (or VPDPBUSD-offset) sums in acc.
-template <int MR, int blocks, bool kHigh, class TA, class TC, class Tile>
+template <int MR, int blocks, bool kHigh, bool kBiasInSums, class TA, class TC, class Tile>
 inline void fast_chunk(int64_t m, const TA* a, int64_t lda, const FastEpilogue16* f, bool relu,
                        int64_t cols, TC* c, int64_t ldc, Tile tile) {
   for (int64_t i0 = 0; i0 < m; i0 += MR) {
@@ -233,8 +235,9 @@ inline void fast_chunk(int64_t m, const TA* a, int64_t lda, const FastEpilogue16
 #pragma GCC unroll 4
     for (int r = 0; r < MR; ++r) {
       if (i0 + r >= m) break;
-      store_row16(blocks, cols, c + (i0 + r) * ldc,
-                  [&](int jb) { return fast_epilogue16<kHigh, TC>(acc[r][jb], f[jb], relu); });
+      store_row16(blocks, cols, c + (i0 + r) * ldc, [&](int jb) {
+        return fast_epilogue16<kHigh, kBiasInSums, TC>(acc[r][jb], f[jb], relu);
+      });
     }
   }
 }
@@ -269,11 +272,12 @@ inline void qs8_vnni_group(__m512i (&acc)[4][4], const int32_t (&words)[4], cons
 }
 
 // 4 rows x NB (up to 4) blocks of 16 columns: 16 accumulators, 4 of B;
-// the sums of (a + 128) . B left in acc.
+// the sums of (a + 128) . B, each started at start[jb] (or 0 without), left in acc.
 template <int blocks>
 __attribute__((noinline)) void qs8_qc8w_gemm_4x64c4_avx512vnni_tile(int64_t k,
                                                                     const int8_t* const* rows,
                                                                     const int8_t* packed,
+                                                                    const __m512i* start,
                                                                     __m512i (&out)[4][4]) {
   constexpr int MR = 4;
   const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
@@ -281,7 +285,9 @@ __attribute__((noinline)) void qs8_qc8w_gemm_4x64c4_avx512vnni_tile(int64_t k,
 #pragma GCC unroll 4
   for (int r = 0; r < MR; ++r) {
 #pragma GCC unroll 4
-    for (int jb = 0; jb < 4; ++jb) acc[r][jb] = _mm512_setzero_si512();
+    for (int jb = 0; jb < 4; ++jb) {
+      acc[r][jb] = start != nullptr && jb < blocks ? start[jb] : _mm512_setzero_si512();
+    }
   }
   const int64_t full = k / 4;
   const int8_t* r0 = rows[0];
@@ -296,12 +302,12 @@ __attribute__((noinline)) void qs8_qc8w_gemm_4x64c4_avx512vnni_tile(int64_t k,
     std::memcpy(&words[3], r3 + g * 4, 4);
     qs8_vnni_group<blocks>(acc, words, packed + g * 64, block_bytes);
   }
-  if (full * 4 < k) {  // the K tail: zeros past k (times B's zero rows)
+  if (full * 4 < k) {  // the K tail: zeros past k (times B's zero rows), by masked loads
+    const auto tail = static_cast<__mmask64>((uint64_t{1} << (k - full * 4)) - 1);
     int32_t words[MR];
     for (int r = 0; r < MR; ++r) {
-      int8_t w[4];
-      q_gemm_load_group(rows[r], full * 4, k, w);
-      std::memcpy(&words[r], w, 4);
+      words[r] = _mm_cvtsi128_si32(
+          _mm512_castsi512_si128(_mm512_maskz_loadu_epi8(tail, rows[r] + full * 4)));
     }
     qs8_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
   }
@@ -319,7 +325,7 @@ void qs8_qc8w_gemm_4x64c4_avx512vnni_ukernel(int64_t k, const int8_t* const* row
                                              const int32_t* correction) {
   constexpr int MR = 4;
   __m512i acc[MR][4];
-  qs8_qc8w_gemm_4x64c4_avx512vnni_tile<blocks>(k, rows, packed, acc);
+  qs8_qc8w_gemm_4x64c4_avx512vnni_tile<blocks>(k, rows, packed, nullptr, acc);
 #pragma GCC unroll 4
   for (int jb = 0; jb < blocks; ++jb) {
     const __m512i corr = _mm512_load_si512(correction + jb * 16);
@@ -346,15 +352,17 @@ bool qs8_qc8w_gemm_4x64c4_avx512vnni_fast(int64_t m, int64_t j0, int64_t cols, i
   const bool relu = e.activation == Activation::kRelu;
   const int8_t* block = packed + j0 / 16 * q_gemm_packed_groups(k) * 64;
   const bool high = x86::fast_epilogue_high(*columns, cols);
+  __m512i start[4];  // the sums start at the bias less VPDPBUSD's offset
+  for (int jb = 0; jb < blocks; ++jb) start[jb] = f[jb].bias;
   auto run = [&](auto nb) {
     constexpr int NB = decltype(nb)::value;
     auto tile = [&](const int8_t* const* rows, __m512i(&acc)[4][4]) {
-      qs8_qc8w_gemm_4x64c4_avx512vnni_tile<NB>(k, rows, block, acc);
+      qs8_qc8w_gemm_4x64c4_avx512vnni_tile<NB>(k, rows, block, start, acc);
     };
     if (high) {
-      x86::fast_chunk<4, NB, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+      x86::fast_chunk<4, NB, true, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
     } else {
-      x86::fast_chunk<4, NB, false>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+      x86::fast_chunk<4, NB, false, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
     }
   };
   switch (blocks) {
@@ -429,12 +437,14 @@ inline void qs16_vnni_group(__m512i (&acc)[4][4], const int64_t (&words)[4], con
 }
 
 // 4 rows x up to 2 blocks of 16 columns: 2 accumulators per block, lanes
-// (column, k pair) as VPDPWSSD leaves them, 16 in all.
+// (column, k pair) as VPDPWSSD leaves them, 16 in all, each started at
+// start[h] (or 0 without: qs16_bias_start lays a bias out for it).
 // The column sums land in sums[r][jb] (jb < blocks).
 template <int blocks>
 __attribute__((noinline)) void qs16_qc8w_gemm_4x32c4_avx512vnni_tile(int64_t k,
                                                                      const int16_t* const* rows,
                                                                      const int8_t* packed,
+                                                                     const __m512i* start,
                                                                      __m512i (&sums)[4][4]) {
   constexpr int MR = 4;
   const int64_t block_bytes = q_gemm_packed_groups(k) * 64;
@@ -442,7 +452,9 @@ __attribute__((noinline)) void qs16_qc8w_gemm_4x32c4_avx512vnni_tile(int64_t k,
 #pragma GCC unroll 4
   for (int r = 0; r < MR; ++r) {
 #pragma GCC unroll 4
-    for (int h = 0; h < 4; ++h) acc[r][h] = _mm512_setzero_si512();
+    for (int h = 0; h < 4; ++h) {
+      acc[r][h] = start != nullptr && h < 2 * blocks ? start[h] : _mm512_setzero_si512();
+    }
   }
   const int64_t full = k / 4;
   const int16_t* r0 = rows[0];
@@ -457,12 +469,12 @@ __attribute__((noinline)) void qs16_qc8w_gemm_4x32c4_avx512vnni_tile(int64_t k,
     std::memcpy(&words[3], r3 + g * 4, 8);
     qs16_vnni_group<blocks>(acc, words, packed + g * 64, block_bytes);
   }
-  if (full * 4 < k) {  // the K tail: zeros past k
+  if (full * 4 < k) {  // the K tail: zeros past k, by masked loads
+    const auto tail = static_cast<__mmask32>((1u << (k - full * 4)) - 1);
     int64_t words[MR];
     for (int r = 0; r < MR; ++r) {
-      int16_t w[4];
-      q_gemm_load_group(rows[r], full * 4, k, w);
-      std::memcpy(&words[r], w, 8);
+      words[r] = _mm_cvtsi128_si64(
+          _mm512_castsi512_si128(_mm512_maskz_loadu_epi16(tail, rows[r] + full * 4)));
     }
     qs16_vnni_group<blocks>(acc, words, packed + full * 64, block_bytes);
   }
@@ -485,10 +497,20 @@ template <int blocks>
 void qs16_qc8w_gemm_4x32c4_avx512vnni_ukernel(int64_t k, const int16_t* const* rows,
                                               const int8_t* packed, int32_t* sums) {
   __m512i v[4][4];
-  qs16_qc8w_gemm_4x32c4_avx512vnni_tile<blocks>(k, rows, packed, v);
+  qs16_qc8w_gemm_4x32c4_avx512vnni_tile<blocks>(k, rows, packed, nullptr, v);
   for (int jb = 0; jb < blocks; ++jb) {
     for (int r = 0; r < 4; ++r) _mm512_store_si512(sums + r * kQGemmChunk + jb * 16, v[r][jb]);
   }
+}
+
+// The two accumulator starts of a block whose column sums (the tile's final
+// even + odd lane fold) are then bias[0, 16): columns 0-7 on the even lanes
+// of the first, 8-15 on the even lanes of the second, odd lanes 0.
+inline void qs16_bias_start(__m512i bias, __m512i* start) {
+  const __m512i low = _mm512_set_epi32(0, 7, 0, 6, 0, 5, 0, 4, 0, 3, 0, 2, 0, 1, 0, 0);
+  const __m512i high = _mm512_add_epi32(low, _mm512_set1_epi32(8));
+  start[0] = _mm512_maskz_permutexvar_epi32(0x5555, low, bias);
+  start[1] = _mm512_maskz_permutexvar_epi32(0x5555, high, bias);
 }
 
 // As qs8_qc8w_gemm_4x64c4_avx512vnni_fast, 32 columns to a chunk.
@@ -506,15 +528,17 @@ bool qs16_qc8w_gemm_4x32c4_avx512vnni_fast(int64_t m, int64_t j0, int64_t cols, 
   const bool relu = e.activation == Activation::kRelu;
   const int8_t* block = packed + j0 / 16 * q_gemm_packed_groups(k) * 64;
   const bool high = x86::fast_epilogue_high(*columns, cols);
+  __m512i start[4];  // the sums start at the bias
+  for (int jb = 0; jb < blocks; ++jb) qs16_bias_start(f[jb].bias, start + 2 * jb);
   auto run = [&](auto nb) {
     constexpr int NB = decltype(nb)::value;
     auto tile = [&](const int16_t* const* rows, __m512i(&acc)[4][4]) {
-      qs16_qc8w_gemm_4x32c4_avx512vnni_tile<NB>(k, rows, block, acc);
+      qs16_qc8w_gemm_4x32c4_avx512vnni_tile<NB>(k, rows, block, start, acc);
     };
     if (high) {
-      x86::fast_chunk<4, NB, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+      x86::fast_chunk<4, NB, true, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
     } else {
-      x86::fast_chunk<4, NB, false>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
+      x86::fast_chunk<4, NB, false, true>(m, a, lda, f, relu, cols, c + j0, ldc, tile);
     }
   };
   if (blocks == 1) {
