@@ -88,6 +88,16 @@ inline QI32Vec q_layer_norm_scale(QI32Vec d, int64_t inv, int shift) {
 #endif
 }
 
+// The lanes' sum (|sum| <= 2^23 here, so no wrap): on AVX-512 a shuffle
+// tree (GCC 12 extracts q_vec_sum's lanes one by one there).
+inline int64_t q_layer_norm_lane_sum(QI32Vec v) {
+#if defined(__AVX512F__)
+  return _mm512_reduce_add_epi32(reinterpret_cast<__m512i>(v));
+#else
+  return q_vec_sum(v);
+#endif
+}
+
 // The sum of the squares of int32 lanes with |v| <= 2^15, exact in 64 bits:
 // VPMULDQ on the even and odd lanes (x86), VMLAL.S32 (NEON), else lane by lane.
 class QSquareSum {
@@ -112,7 +122,9 @@ class QSquareSum {
 #endif
   }
   uint64_t total() const {
-#if defined(__AVX512F__) || defined(__AVX2__) || defined(__ARM_NEON)
+#if defined(__AVX512F__)
+    return static_cast<uint64_t>(_mm512_reduce_add_epi64(acc_));  // a shuffle tree
+#elif defined(__AVX2__) || defined(__ARM_NEON)
     uint64_t lanes[sizeof(acc_) / sizeof(uint64_t)];
     std::memcpy(lanes, &acc_, sizeof(acc_));
     uint64_t t = 0;
@@ -216,7 +228,7 @@ void q_layer_norm_rows(int rows, int64_t n, const TIn* x, int64_t epsilon, QLaye
       lane_sum += e;  // |sum| <= 2^15 * 256
       squares_of_x.add(e);
     }
-    int64_t sum = q_vec_sum(lane_sum);
+    int64_t sum = q_layer_norm_lane_sum(lane_sum);
     uint64_t sum_x2 = squares_of_x.total();
     for (int64_t i = chunks * kQLanes; i < n; ++i) {
       sum += row[i];
