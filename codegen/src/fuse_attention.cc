@@ -418,6 +418,60 @@ std::string qm_literal(const kernels::QuantizedMultiplier& m) {
   return fmt::format("{{{}, {}}}", m.multiplier, m.shift);
 }
 
+// A gathered key source whose row depends on the query (the spatial attention's neighbour rows
+// per mode) is read for every (query, key) pair that selects it, about E times per row: its wide
+// terms M_k(x) once per element, an int32 tensor (scale s_z / 256) the planner places, which the
+// kernel reads through QGatv2Rows::wide. Returns the tensor, or -1 where nothing is reused.
+int widen_keys_once(Graph& g, const Node& n, const SpaceView& v, int source, int64_t pairs,
+                    double scale, const kernels::QuantizedMultiplier& m) {
+  const Tensor& src = g.at(source);
+  const bool per_query = v.stride[1] != 0 || v.index_stride[1] != 0;
+  if (v.view.index < 0 || !per_query || src.is_constant() || src.elements() * 2 > pairs) return -1;
+  Tensor wide = src;
+  std::string base = src.name;
+  if (base.size() > 6 && base.compare(base.size() - 6, 6, "/int16") == 0)
+    base.resize(base.size() - 6);
+  wide.name = base + "/int32";  // the layer report's suffix for the same values, widened
+  wide.kind = TensorKind::kIntermediate;
+  wide.data.clear();
+  wide.dtype = DType::kInt32;
+  wide.quant.storage = DType::kInt32;
+  wide.quant.scale = {static_cast<float>(scale)};
+  const int64_t elements = src.elements();
+  const DType t = src.dtype;
+  const int wid = g.add_tensor(std::move(wide));
+  Node c;
+  c.name = n.name + "/wide_keys";
+  c.op = "I2xGatv2WideKeys";
+  c.inputs = {source};
+  c.outputs = {wid};
+  c.in_init = n.in_init;
+  c.call.headers = {"q_gatv2_attention_vec"};
+  c.call.emit = [=](const std::vector<std::string>& in, const std::vector<std::string>& out) {
+    return fmt::format(
+        "i2x::kernels::q_gatv2_widen_keys_vec({}, {}, {}, {});", elements, in[0],
+        fmt::format("i2x::kernels::QuantizedMultiplier{{{}, {}}}", m.multiplier, m.shift), out[0]);
+  };
+  c.call.host = [=](const std::vector<const void*>& in, const std::vector<void*>& out) {
+    auto* y = static_cast<int32_t*>(out[0]);
+    for (int64_t i = 0; i < elements; ++i) {
+      const int32_t x = t == DType::kInt8 ? static_cast<const int8_t*>(in[0])[i]
+                                          : static_cast<const int16_t*>(in[0])[i];
+      y[i] = kernels::multiply_by_quantized_multiplier(x, m);
+    }
+  };
+  g.nodes.push_back(std::move(c));
+  return wid;
+}
+
+// rows_literal with the key source's wide terms (QGatv2Rows::wide) where it has them.
+std::string q_rows_literal(const SpaceView& s, const std::string& data, const std::string& index,
+                           const std::string& wide) {
+  std::string r = rows_literal(s, data, index);
+  if (!wide.empty()) r.insert(r.size() - 1, ", " + wide);
+  return r;
+}
+
 // The fixed-point lowering: q_gatv2_attention_vec (the reference's bits at
 // the build's SIMD width, q_gatv2_attention_vec.h) with the multipliers of the
 // operands' scales, the score weight int8 per head, the mask from the bias.
@@ -512,6 +566,12 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
     if (n.inputs[7 + 2 * i] >= 0)
       v_to_wide[i] = k::quantize_multiplier(scale(n.inputs[7 + 2 * i]) * 256.0 / (32767.0 * so));
   }
+  // inputs 11, 12: the key sources' wide terms where they are made once (widen_keys_once).
+  n.inputs.resize(13, -1);
+  for (size_t i = 0; i < r.keys.size() && i < 2; ++i) {
+    n.inputs[11 + i] = widen_keys_once(g, n, r.keys[i], n.inputs[3 + 2 * i], b * q * e * d,
+                                       sz / 256.0, k_to_wide[i]);
+  }
   std::string score_requant;
   for (int64_t h = 0; h < r.heads; ++h) {
     const auto m = k::quantize_multiplier(sz * static_cast<double>(w.quant.scale.at(h)) / ss);
@@ -531,7 +591,8 @@ void lower_gatv2_fixed(Graph& g, Node& n, const Match& r, int64_t b, int64_t q, 
   n.call.emit = [=](const std::vector<std::string>& in, const std::vector<std::string>& out_ptr) {
     std::string ops = fmt::format("i2x::kernels::QGatv2Operands<{}, {}>{{{{", ck, cv);
     for (size_t i = 0; i < 2; ++i) {
-      ops += i < r.keys.size() ? rows_literal(r.keys[i], in[3 + 2 * i], in[4 + 2 * i]) : "{}";
+      ops += i < r.keys.size() ? q_rows_literal(r.keys[i], in[3 + 2 * i], in[4 + 2 * i], in[11 + i])
+                               : "{}";
       ops += i == 0 ? ", " : "";
     }
     ops += fmt::format("}}, {}, {{", r.keys.size());

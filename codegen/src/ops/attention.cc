@@ -12,6 +12,10 @@ std::vector<OpRecord> attention_ops() {
        // query, bias, weight, then (rows, index) per key and value source
        .runtime_inputs = reads_all_inputs(),
        .listing = OpListing::kInternal},
+      {.name = "I2xGatv2WideKeys",  // fuse_attention.cc: a key source's wide terms, once
+       .headers = {"q_gatv2_attention_vec"},
+       .runtime_inputs = reads_all_inputs(),
+       .listing = OpListing::kInternal},
       {.name = "I2xSdpa",  // fuse_dot_product_attention.cc
        .headers = {"sdpa"},
        .runtime_inputs = reads_all_inputs(),  // q, kT, v, bias

@@ -141,6 +141,23 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   p.value_to_wide[0] = random_multiplier(rng, wild);
   p.value_to_wide[1] = random_multiplier(rng, wild);
 
+  // The key sources' wide terms precomputed (QGatv2Rows::wide, which the reference ignores):
+  // none, source 0's (the spatial attention's neighbour rows per mode) or both.
+  const uint32_t wide_kind = (*rng)() % 3;
+  std::vector<int32_t> wide0(per_mode ? key_modes.size() : key_table.size());
+  std::vector<int32_t> wide1(key_edge.size());
+  if (wide_kind >= 1) {
+    const std::vector<TK>& k0 = per_mode ? key_modes : key_table;
+    q_gatv2_widen_keys_vec(static_cast<int64_t>(k0.size()), k0.data(), p.key_to_wide[0],
+                           wide0.data());
+    ops.key[0].wide = wide0.data();
+  }
+  if (wide_kind == 2) {
+    q_gatv2_widen_keys_vec(static_cast<int64_t>(key_edge.size()), key_edge.data(), p.key_to_wide[1],
+                           wide1.data());
+    ops.key[1].wide = wide1.data();
+  }
+
   const int64_t n = batch * queries * D;
   std::vector<TO> want(static_cast<size_t>(n), TO{1}), got(static_cast<size_t>(n), TO{2});
   const uint8_t* m = with_mask ? mask.data() : nullptr;
@@ -152,8 +169,8 @@ void check_random_case(std::mt19937* rng, int64_t keys, bool wild) {
   ASSERT_EQ(bad_got, bad_want);
   ASSERT_EQ(got, want) << "D " << D << " H " << H << " keys " << keys << " batch " << batch
                        << " queries " << queries << " wild " << wild << " per query " << per_query
-                       << " per mode " << per_mode << " mask " << mask_kind << " values "
-                       << value_kind << " bias heads " << s.bias_stride[3];
+                       << " per mode " << per_mode << " wide " << wide_kind << " mask " << mask_kind
+                       << " values " << value_kind << " bias heads " << s.bias_stride[3];
 }
 
 template <int D, int H, class TQ, class TK, class TV, class TO>
@@ -202,6 +219,25 @@ TEST(I2X_SUITE(QGatv2AttentionVec), FusedLeakyNarrowingMatchesTheSteps) {
 #else
   GTEST_SKIP() << "the fused form is AVX-512's";
 #endif
+}
+
+// The precomputed wide terms are the scalar multiply of every element, extremes and tails too.
+TEST(I2X_SUITE(QGatv2AttentionVec), WidenedKeysAreTheScalarMultiply) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
+  std::mt19937 rng(12);
+  for (int i = 0; i < 200; ++i) {
+    const QuantizedMultiplier m = random_multiplier(&rng, i % 2 == 0);
+    const int64_t n = static_cast<int64_t>(rng() % 100);
+    const std::vector<int8_t> x8 = random_values<int8_t>(&rng, n);
+    const std::vector<int16_t> x16 = random_values<int16_t>(&rng, n);
+    std::vector<int32_t> got8(static_cast<size_t>(n)), got16(static_cast<size_t>(n));
+    q_gatv2_widen_keys_vec(n, x8.data(), m, got8.data());
+    q_gatv2_widen_keys_vec(n, x16.data(), m, got16.data());
+    for (size_t j = 0; j < static_cast<size_t>(n); ++j) {
+      ASSERT_EQ(got8[j], multiply_by_quantized_multiplier(x8[j], m)) << x8[j];
+      ASSERT_EQ(got16[j], multiply_by_quantized_multiplier(x16[j], m)) << x16[j];
+    }
+  }
 }
 
 TEST(I2X_SUITE(QGatv2AttentionVec), MatchesTheReferenceInt8) {

@@ -37,6 +37,10 @@ struct QGatv2Rows {
   int64_t index_step = 0;          // elements between two selectable rows
   int64_t stride[3] = {0, 0, 0};   // elements per step of b, q, e
   int64_t index_stride[3] = {0, 0, 0};
+  // Optional, key sources only: M_k(data[i]) for every element i of the source, made once per
+  // call by q_gatv2_widen_keys_vec where a row is read for many (query, key) pairs (the spatial
+  // attention's neighbour rows per mode). The reference ignores it; the vec kernel reads it.
+  const int32_t* wide = nullptr;
 };
 
 template <class TK, class TV>

@@ -175,6 +175,21 @@ bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
 // The keys whose key terms one batch row caches when they do not depend on the query.
 inline constexpr int64_t kQGatv2VecCachedKeys = 32;
 
+// wide[i] = multiply_by_quantized_multiplier(x[i], m) for i < n (exactly: the lanes' plan is the
+// scalar's): a key source's wide terms once per element (QGatv2Rows::wide), where the attention
+// would make them once per (query, key) pair that reads the row.
+template <class T>
+void q_gatv2_widen_keys_vec(int64_t n, const T* x, QuantizedMultiplier m, int32_t* wide) {
+  const detail::QGatv2Lane lane = detail::q_gatv2_lane<T>(m);
+  const int64_t vectors = n / kQLanes;
+  for (int64_t v = 0; v < vectors; ++v) {
+    q_vec_store(wide + v * kQLanes, lane(q_vec_load(x + v * kQLanes)));
+  }
+  for (int64_t i = vectors * kQLanes; i < n; ++i) {
+    wide[i] = multiply_by_quantized_multiplier(x[i], m);
+  }
+}
+
 template <int D, int H, class TQ, class TK, class TV, class TO>
 int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                               const QGatv2Operands<TK, TV>& ops, const int8_t* score_weight,
@@ -212,17 +227,28 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       }
     }
     QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
+    // wide (+)= M_ki(row) of key source i (precomputed where the source has its wide terms).
+    auto add_term = [&](int i, const TK* row, bool add, QI32Vec* wide) {
+      const QGatv2Rows<TK>& r = ops.key[i];
+      const detail::QGatv2Lane& lane = i == 0 ? lane_k0 : lane_k1;
+      for (int c = 0; c < kChunks; ++c) {
+        const QI32Vec t = r.wide != nullptr ? q_vec_load(r.wide + (row - r.data) + c * kQLanes)
+                                            : lane(q_vec_load(row + c * kQLanes));
+        wide[c] = add ? wide[c] + t : t;
+      }
+    };
     // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
     // out-of-range row, which is counted); the sum fits int32 (sum_bound).
     auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
       const TK* k0 = detail::q_gatv2_row(ops.key[0], b, q, e);
       const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
       const int64_t bad = (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
-      k0 = k0 != nullptr ? k0 : kKeyZeros;
-      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
-      if (ops.key_count > 1 && k1 != nullptr) {
-        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
+      if (k0 != nullptr) {
+        add_term(0, k0, false, wide);
+      } else {
+        for (int c = 0; c < kChunks; ++c) wide[c] = QI32Vec{};
       }
+      if (ops.key_count > 1 && k1 != nullptr) add_term(1, k1, true, wide);
       return bad;
     };
     // The out-of-range key indices of (b, q, e) (key_term's count alone).
@@ -246,7 +272,6 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       }
     }
     const detail::QGatv2Lane& lane_shared = shared == 0 ? lane_k0 : lane_k1;
-    const detail::QGatv2Lane& lane_own = shared == 0 ? lane_k1 : lane_k0;
     // The shared source's term of (b, e) (M(0) = 0 for an absent or out-of-range row).
     auto shared_term = [&](int64_t b, int64_t e, QI32Vec* wide) {
       const TK* k = detail::q_gatv2_row(ops.key[shared], b, 0, e);
@@ -259,12 +284,8 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       const TK* own = detail::q_gatv2_row(ops.key[1 - shared], b, q, e);
       const int64_t bad = (own == nullptr ? 1 : 0) +
                           (detail::q_gatv2_row(ops.key[shared], b, q, e) == nullptr ? 1 : 0);
-      if (own == nullptr) {
-        for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
-      } else {
-        for (int c = 0; c < kChunks; ++c)
-          wide[c] = cache[e][c] + lane_own(q_vec_load(own + c * kQLanes));
-      }
+      for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
+      if (own != nullptr) add_term(1 - shared, own, true, wide);
       return bad;
     };
     // All H scores of a key in one vector where H is a power of two that fits.
