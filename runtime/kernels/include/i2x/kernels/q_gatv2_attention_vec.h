@@ -30,6 +30,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_gatv2.h"
@@ -169,6 +170,55 @@ template <class T>
 bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
   return r.stride[2] == 0 && (r.index == nullptr || r.index_stride[2] == 0);
 }
+
+// The value sums of int16 rows two keys per VPDPWSSD (VPMADDWD) on AVX-512: the two rows
+// interleaved by VPUNPCKLWD / VPUNPCKHWD (within 128-bit blocks of 8 values, each within one
+// head), against the pair of the keys' weights for the block's head. a0 v0 + a1 v1 is exact
+// (weights in [0, 32767]), and so is every partial sum (within the reference's bound), so the
+// pairing changes no bit. acc[2 j], acc[2 j + 1]: the low / high unpacked halves of values
+// [32 j, 32 j + 32), lane 4 L + t standing for value 32 j + 8 L + t (+ 4 in the high half).
+#if defined(__AVX512BW__)
+template <int D, int H>
+inline constexpr bool kQGatv2PairedValues = D % 32 == 0 && (D / H) % 8 == 0 && H <= 4;
+
+template <int D, int H>
+inline void q_gatv2_values_pair(QI32Vec* acc, const int16_t* r0, const int16_t* r1,
+                                const int16_t* a0, const int16_t* a1) {
+  // Lane i of the pairs: (a0[h], a1[h]) for h = i < H (H <= 4 weights read; the caller's
+  // weights have padding past the last key).
+  const __m512i pairs = _mm512_castsi128_si512(
+      _mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(a0)),
+                         _mm_loadl_epi64(reinterpret_cast<const __m128i*>(a1))));
+  for (int j = 0; j < D / 32; ++j) {
+    const QI32Vec head = q_lane_iota([j](int i) { return (32 * j + 8 * (i / 4)) / (D / H); });
+    const QI32Vec w =
+        reinterpret_cast<QI32Vec>(_mm512_permutexvar_epi32(reinterpret_cast<__m512i>(head), pairs));
+    const __m512i x0 = _mm512_loadu_si512(r0 + 32 * j), x1 = _mm512_loadu_si512(r1 + 32 * j);
+    acc[2 * j] =
+        q_gatv2_dot16(acc[2 * j], reinterpret_cast<QI32Vec>(_mm512_unpacklo_epi16(x0, x1)), w);
+    acc[2 * j + 1] =
+        q_gatv2_dot16(acc[2 * j + 1], reinterpret_cast<QI32Vec>(_mm512_unpackhi_epi16(x0, x1)), w);
+  }
+}
+
+// The unpacked sums back in value order: u[c] holds values [16 c, 16 c + 16).
+template <int D>
+inline void q_gatv2_values_unpack(const QI32Vec* acc, QI32Vec* u) {
+  for (int c = 0; c < D / 16; ++c) {
+    // Value 16 c + m: block L = 2 (c % 2) + m / 8, t = m % 8, in the low (t < 4) or high half.
+    const QI32Vec from = q_lane_iota([c](int m) {
+      const int t = m % 8;
+      return (t < 4 ? 0 : 16) + 4 * (2 * (c % 2) + m / 8) + t % 4;
+    });
+    u[c] = reinterpret_cast<QI32Vec>(_mm512_permutex2var_epi32(
+        reinterpret_cast<__m512i>(acc[2 * (c / 2)]), reinterpret_cast<__m512i>(from),
+        reinterpret_cast<__m512i>(acc[2 * (c / 2) + 1])));
+  }
+}
+#else
+template <int D, int H>
+inline constexpr bool kQGatv2PairedValues = false;
+#endif
 
 }  // namespace detail
 
@@ -326,6 +376,39 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       }
       store_out(u, o);
     };
+    // The value sums of source v, two keys at a time (detail::q_gatv2_values_pair), over the keys
+    // with a weight and a row (a weightless key, every masked one, and an absent or out-of-range
+    // row add nothing); an odd last key pairs with itself at weight 0.
+    auto paired_values = [&](int v, int64_t b, int64_t q, QI32Vec* u) {
+#if defined(__AVX512BW__)
+      if constexpr (detail::kQGatv2PairedValues<D, H> && std::is_same_v<TV, int16_t>) {
+        static constexpr int16_t kNoWeights[8] = {};
+        const TV* rows[kQGatv2MaxKeys];
+        const int16_t* a[kQGatv2MaxKeys];
+        int64_t n = 0;
+        for (int64_t e = 0; e < keys; ++e) {
+          bool weightless = true;
+          for (int h = 0; h < H; ++h) weightless = weightless && weights[e * H + h] == 0;
+          const TV* row = weightless ? nullptr : detail::q_gatv2_row(ops.value[v], b, q, e);
+          rows[n] = row;
+          a[n] = weights + e * H;
+          n += row != nullptr ? 1 : 0;
+        }
+        QI32Vec acc[kChunks] = {};
+        for (int64_t i = 0; i < n; i += 2) {
+          const bool two = i + 1 < n;
+          detail::q_gatv2_values_pair<D, H>(acc, rows[i], two ? rows[i + 1] : rows[i], a[i],
+                                            two ? a[i + 1] : kNoWeights);
+        }
+        detail::q_gatv2_values_unpack<D>(acc, u);
+      }
+#else
+      static_cast<void>(v);
+      static_cast<void>(b);
+      static_cast<void>(q);
+      static_cast<void>(u);
+#endif
+    };
     // A query with every key masked weighs every key the same (uniform):
     // its output depends on the value rows alone, the same for every such
     // query of a batch row when no value row depends on the query.
@@ -476,6 +559,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
                 }
                 u[v][c] = a * q_vec_load(row + c * kQLanes);
               }
+              continue;
+            }
+            if constexpr (detail::kQGatv2PairedValues<D, H> && std::is_same_v<TV, int16_t>) {
+              paired_values(v, b, q, u[v]);
               continue;
             }
             for (int64_t e = 0; e < keys; ++e) {

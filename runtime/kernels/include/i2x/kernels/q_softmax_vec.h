@@ -242,16 +242,17 @@ void q_softmax_rows_interleaved(int64_t keys, int16_t* w, const uint8_t* keep, c
   auto add = [](QI32Vec a, QI32Vec b) { return a + b; };
   sum_high = detail::q_vec_fold_heads<H>(sum_high, add);
   sum_low = detail::q_vec_fold_heads<H>(sum_low, add);
-  QI32Vec multiplier, shift;
+  // Each head's reciprocal and shift onto its lanes by selects (lane stores into a vector
+  // read back whole would stall its store forwarding, once per query).
+  constexpr QI32Vec kHead = detail::q_lane_iota([](int i) { return i % H; });
+  QI32Vec multiplier{}, shift{};
   for (int h = 0; h < H; ++h) {
     const int64_t sum = int64_t{sum_high[h]} * 65536 + sum_low[h];  // >= 2^30
     const int bits = 64 - __builtin_clzll(static_cast<uint64_t>(sum));
     const int32_t k = bits > 31 ? bits - 31 : 0;
     const int32_t r = detail::q_softmax_reciprocal(sum >> k);
-    for (int i = h; i < kQLanes; i += H) {
-      multiplier[i] = r;
-      shift[i] = 15 + k;
-    }
+    multiplier = kHead == h ? q_vec_splat(r) : multiplier;
+    shift = kHead == h ? q_vec_splat(15 + k) : shift;
   }
   // y = saturate(rounding_divide_by_pot(SRDHM(e, r), 15 + k)); r in (2^30, 2^31).
   for (int64_t base = 0; base < padded; base += kQLanes) {
