@@ -208,7 +208,7 @@ TEST(I2X_SUITE(QGatv2AttentionVec), FusedLeakyNarrowingMatchesTheSteps) {
       const int64_t v = l == 0 ? -bound : (l == 1 ? bound : (l == 2 ? -1 : any - bound));
       w[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
     }
-    const QI32Vec got = detail::q_gatv2_leaky_z(w, z);
+    const QI32Vec got = q_vec_saturate<int16_t>(detail::q_gatv2_leaky_z(w, z));
     for (int l = 0; l < kQLanes; ++l) {
       const int32_t a = w[l] < 0 ? multiply_by_quantized_multiplier(w[l], m) : w[l];
       const int16_t want = saturate_symmetric<int16_t>(rounding_divide_by_pot(a, 8));

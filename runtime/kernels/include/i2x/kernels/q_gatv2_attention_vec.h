@@ -103,6 +103,17 @@ inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) {
 }
 // acc + madd16(a, b): one VPDPWSSD where the build has AVX-512 VNNI (the
 // same exact sums: no product pair of int16 x int8 values can saturate).
+// saturate16 of the int32 lanes of a and b, packed as pack16 does: VPACKSSDW saturates to
+// [-32768, 32767], one VPMAXSW per two vectors makes it saturate_symmetric's [-32767, 32767].
+inline QI32Vec q_gatv2_saturate_pack16(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_max_epi16(reinterpret_cast<__m512i>(q_gatv2_pack16(a, b)), _mm512_set1_epi16(-32767)));
+#else
+  return reinterpret_cast<QI32Vec>(
+      _mm256_max_epi16(reinterpret_cast<__m256i>(q_gatv2_pack16(a, b)), _mm256_set1_epi16(-32767)));
+#endif
+}
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) {
 #if defined(__AVX512BW__) && defined(__AVX512VNNI__)
   return reinterpret_cast<QI32Vec>(_mm512_dpwssd_epi32(
@@ -114,14 +125,15 @@ inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) {
 #else
 inline constexpr bool kQGatv2PairedDot = false;
 inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec) { return a; }
+inline QI32Vec q_gatv2_saturate_pack16(QI32Vec a, QI32Vec) { return q_vec_saturate<int16_t>(a); }
 inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) { return acc + a * b; }
 #endif
 
-// z = saturate16(rounding_divide_by_pot(w < 0 ? M_alpha(w) : w, 8)) (the reference's LeakyReLU
-// and narrowing of the wide sum) where a negative lane's SRDHM, M_alpha's rounding shift and the
-// shift by 8 are one 64-bit product, addend and arithmetic shift (AVX-512's VPSRAQ): nested floor
-// divisions by powers of two compose, floor((floor(a / 2^i) + c) / 2^j) = floor((a + c 2^i) /
+// rounding_divide_by_pot(w < 0 ? M_alpha(w) : w, 8) (the reference's LeakyReLU and narrowing
+// of the wide sum; z is its saturate16) where a negative lane's SRDHM, M_alpha's rounding shift and
+// the shift by 8 are one 64-bit product, addend and arithmetic shift (AVX-512's VPSRAQ): nested
+// floor divisions by powers of two compose, floor((floor(a / 2^i) + c) / 2^j) = floor((a + c 2^i) /
 // 2^(i + j)), so with P = w m: floor((P + 2^(30-l) + [r > 0] 2^(30-l+r) + 2^(38-l+r)) /
 // 2^(39-l+r)). Only where the left shift l cannot saturate, m is not INT32_MIN and the shift is
 // in [32, 62] (|P| < 2^62 and the addend stay within int64); `fused` false elsewhere.
@@ -161,7 +173,7 @@ inline QI32Vec q_gatv2_leaky_z(QI32Vec w, const QGatv2LeakyZ& z) {
   const QI32Vec negative = reinterpret_cast<QI32Vec>(
       _mm512_mask_blend_epi32(0xAAAA, q_mm512_sra_epi64(even, _mm_cvtsi32_si128(z.shift)),
                               q_mm512_sra_epi64(odd, _mm_cvtsi32_si128(z.shift - 32))));
-  return q_vec_saturate<int16_t>(w < 0 ? negative : q_vec_rounding_shift_by<8>(w));
+  return w < 0 ? negative : q_vec_rounding_shift_by<8>(w);
 }
 #endif
 
@@ -495,14 +507,14 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               QI32Vec* key_acc = acc + g * H;
               if constexpr (kPaired) {
                 for (int c = 0; c < kChunks; c += 2) {
-                  const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
+                  const QI32Vec zz = detail::q_gatv2_saturate_pack16(z_of(c), z_of(c + 1));
                   for (int h = 0; h < H; ++h) {
                     key_acc[h] = detail::q_gatv2_dot16(key_acc[h], zz, weight16[h][c / 2]);
                   }
                 }
               } else {
                 for (int c = 0; c < kChunks; ++c) {
-                  const QI32Vec z = z_of(c);
+                  const QI32Vec z = q_vec_saturate<int16_t>(z_of(c));
                   for (int h = 0; h < H; ++h) key_acc[h] += z * weight[h][c];
                 }
               }
@@ -588,9 +600,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         }
       }
     };
-    // The wide sum w to z: LeakyReLU, then the rounding shift by 8 and saturation.
+    // The wide sum w to z before its saturation: LeakyReLU, then the rounding shift by 8 (z_of;
+    // the score loop saturates, on x86 as it packs two vectors to int16).
     const QLanePlan alpha_plan = lane_alpha.plan;
-    auto narrow = [](QI32Vec w) { return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w)); };
+    auto narrow = [](QI32Vec w) { return q_vec_rounding_shift_by<8>(w); };
 #if defined(__AVX512F__)
     const detail::QGatv2LeakyZ leaky_z =
         detail::q_gatv2_leaky_z_plan(alpha_plan, lane_alpha.unsaturated);
