@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -69,6 +70,20 @@ void check_interleaved(uint32_t seed) {
     q_softmax_rows_interleaved<H>(keys, got.data(), keep.data(), p);
     for (int64_t j = 0; j < keys * H; ++j)
       ASSERT_EQ(got[j], want[j]) << "case " << i << " at " << j;
+  }
+}
+
+// The lanes' exp (table lookups by permutes, gathers or lane loads) is the scalar one at every
+// argument, the ends of the range and past them included.
+TEST(I2X_SUITE(QSoftmaxVec), LaneExpIsTheScalarOneEverywhere) {
+  I2X_SKIP_WITHOUT_BUILD_ISA();
+  for (int32_t t0 = -64; t0 < 65536 + 64; t0 += kQLanes) {
+    QI32Vec t;
+    for (int i = 0; i < kQLanes; ++i) t[i] = t0 + i;
+    if (t0 == -64) t[1] = std::numeric_limits<int32_t>::min();
+    if (t0 == -64) t[2] = std::numeric_limits<int32_t>::max();
+    const QI32Vec got = q_vec_exp_neg_q4_12(t);
+    for (int i = 0; i < kQLanes; ++i) ASSERT_EQ(got[i], q_exp_neg_q4_12(t[i])) << t[i];
   }
 }
 

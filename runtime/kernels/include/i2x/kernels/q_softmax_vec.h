@@ -70,19 +70,37 @@ void q_softmax_row_once(int64_t n, const T* x, int64_t x_stride, const uint8_t* 
   }
 }
 
-// q_exp_neg_q4_12 lane-wise: the two table entries per lane (VPGATHERDD on
-// x86, lane loads elsewhere), their SRDHM on the lanes.
+#if defined(__AVX512F__)
+// table[i] for the lanes i of idx in [0, 256): eight two-source VPERMT2D over the table's 32-entry
+// blocks (they read index bits 0 to 4), the block chosen by bits 5, 6 and 7 in three rounds of
+// blends. It stands for a VPGATHERDD, about 30 cycles a zmm gather on this host (Zen 4), where
+// these are about 20 vector operations.
+inline __m512i q_mm512_lookup256(const int32_t* table, __m512i idx) {
+  __m512i part[8];
+  for (int b = 0; b < 8; ++b) {
+    part[b] = _mm512_permutex2var_epi32(_mm512_loadu_si512(table + 32 * b), idx,
+                                        _mm512_loadu_si512(table + 32 * b + 16));
+  }
+  for (int bit = 0, n = 8; n > 1; ++bit, n /= 2) {
+    const __mmask16 upper = _mm512_test_epi32_mask(idx, _mm512_set1_epi32(32 << bit));
+    for (int b = 0; b < n / 2; ++b) {
+      part[b] = _mm512_mask_blend_epi32(upper, part[2 * b], part[2 * b + 1]);
+    }
+  }
+  return part[0];
+}
+#endif
+
+// q_exp_neg_q4_12 lane-wise: the two table entries per lane (two-source permutes on AVX-512,
+// VPGATHERDD on AVX2, lane loads elsewhere), their SRDHM on the lanes.
 inline QI32Vec q_vec_exp_neg_q4_12(QI32Vec t) {
   const QI32Vec clamped = q_vec_min(q_vec_max(t, QI32Vec{}), q_vec_splat(65535));
   const QI32Vec hi_index = clamped >> 8, lo_index = clamped & 255;
   QI32Vec high, low;
 #if defined(__AVX512F__)
-  // The merge-masked forms with every lane selected: the unmasked ones pass an "undefined"
-  // vector that -Wuninitialized reports where they are inlined (GCC PR 105593, as kQAll32).
-  high = reinterpret_cast<QI32Vec>(_mm512_mask_i32gather_epi32(
-      _mm512_setzero_si512(), kQAll32, reinterpret_cast<__m512i>(hi_index), kQExpHigh, 4));
-  low = reinterpret_cast<QI32Vec>(_mm512_mask_i32gather_epi32(
-      _mm512_setzero_si512(), kQAll32, reinterpret_cast<__m512i>(lo_index), kQExpLow, 4));
+  high =
+      reinterpret_cast<QI32Vec>(q_mm512_lookup256(kQExpHigh, reinterpret_cast<__m512i>(hi_index)));
+  low = reinterpret_cast<QI32Vec>(q_mm512_lookup256(kQExpLow, reinterpret_cast<__m512i>(lo_index)));
 #elif defined(__AVX2__)
   high = reinterpret_cast<QI32Vec>(
       _mm256_i32gather_epi32(kQExpHigh, reinterpret_cast<__m256i>(hi_index), 4));
