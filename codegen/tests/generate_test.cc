@@ -382,6 +382,20 @@ TEST(Generate, FixedPointFusesEveryLayerNormRelu) {
   EXPECT_NE(m.code.source.find("q_layer_norm_leaky_relu_vec<"), std::string::npos);
 }
 
+// The two spatial attentions (the neighbour's key row per mode, gathered per (query, key)) get
+// their key rows rescaled once (I2xGatv2WideKeys, read through QGatv2Rows::wide); no other
+// attention does (their key rows do not depend on the query: the kernel caches their terms).
+TEST(Generate, FixedPointWidensTheSpatialKeysOnce) {
+  const Generated m = fixed_model(kRealParams);
+  std::vector<std::string> widened;
+  for (const Node& n : m.graph.nodes) {
+    if (n.op == "I2xGatv2WideKeys") widened.push_back(n.name);
+  }
+  EXPECT_EQ(widened, (std::vector<std::string>{"/net/spatial.0/ReduceSum/gatv2/wide_keys",
+                                               "/net/spatial.1/ReduceSum/gatv2/wide_keys"}));
+  EXPECT_NE(m.code.source.find("q_gatv2_widen_keys_vec("), std::string::npos);
+}
+
 TEST(Generate, ResizesTheAgentDimension) {
   ImportOptions import;
   import.dims["N_max"] = 64;

@@ -20,9 +20,13 @@
 //   sum exact, so the order does not matter; VPMADDWD / VPDPWSSD on x86);
 // - where only one of two key sources depends on the query (the spatial attention: the
 //   neighbour's row per mode, the edge per batch row), the other's term once per batch row;
+//   the query-dependent one, where the generator made its wide terms once per element
+//   (QGatv2Rows::wide, q_gatv2_widen_keys_vec), read from there;
 // - the scores of kQLanes / H keys reduced into one vector, requantized and stored at once
 //   (one per-lane multiply for 4 keys on AVX-512, not one per key with 12 of 16 lanes idle);
 // - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved);
+// - on x86 z saturated as two vectors are packed to int16, and on AVX-512 the int16 value
+//   rows summed two keys per VPDPWSSD (q_gatv2_values_pair);
 // - a query with every key masked (a padding agent's) weighs every key the
 //   same: no score, one sum of its value rows times that weight, shared by
 //   the batch row's other such queries when the value rows are too.
@@ -335,8 +339,11 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     }
     const detail::QGatv2Lane& lane_shared = shared == 0 ? lane_k0 : lane_k1;
     // The shared source's term of (b, e) (M(0) = 0 for an absent or out-of-range row).
+    // Whether the shared source's gather index of (b, e) is out of range (the same for every q).
+    uint8_t shared_bad[kQGatv2VecCachedKeys];
     auto shared_term = [&](int64_t b, int64_t e, QI32Vec* wide) {
       const TK* k = detail::q_gatv2_row(ops.key[shared], b, 0, e);
+      shared_bad[e] = k == nullptr ? 1 : 0;
       for (int c = 0; c < kChunks; ++c) {
         wide[c] = k != nullptr ? lane_shared(q_vec_load(k + c * kQLanes)) : QI32Vec{};
       }
@@ -344,8 +351,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     // key_term of (b, q, e) from the cached shared term (the same sum, integers in any order).
     auto key_term_partial = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
       const TK* own = detail::q_gatv2_row(ops.key[1 - shared], b, q, e);
-      const int64_t bad = (own == nullptr ? 1 : 0) +
-                          (detail::q_gatv2_row(ops.key[shared], b, q, e) == nullptr ? 1 : 0);
+      const int64_t bad = (own == nullptr ? 1 : 0) + shared_bad[e];
       for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
       if (own != nullptr) add_term(1 - shared, own, true, wide);
       return bad;
