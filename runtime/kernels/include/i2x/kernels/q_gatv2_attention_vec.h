@@ -25,7 +25,7 @@
 // - the scores of kQLanes / H keys reduced into one vector, requantized and stored at once
 //   (one per-lane multiply for 4 keys on AVX-512, not one per key with 12 of 16 lanes idle);
 // - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved);
-// - on x86 z saturated as two vectors are packed to int16, and on AVX-512 the int16 value
+// - on x86 z saturated as two vectors are packed to int16, and on AVX-512 the int8 / int16 value
 //   rows summed two keys per VPDPWSSD (q_gatv2_values_pair);
 // - a query with every key masked (a padding agent's) weighs every key the
 //   same: no score, one sum of its value rows times that weight, shared by
@@ -187,7 +187,7 @@ bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
   return r.stride[2] == 0 && (r.index == nullptr || r.index_stride[2] == 0);
 }
 
-// The value sums of int16 rows two keys per VPDPWSSD (VPMADDWD) on AVX-512: the two rows
+// The value sums of int8 / int16 rows two keys per VPDPWSSD (VPMADDWD) on AVX-512: the two rows
 // interleaved by VPUNPCKLWD / VPUNPCKHWD (within 128-bit blocks of 8 values, each within one
 // head), against the pair of the keys' weights for the block's head. a0 v0 + a1 v1 is exact
 // (weights in [0, 32767]), and so is every partial sum (within the reference's bound), so the
@@ -197,9 +197,19 @@ bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
 template <int D, int H>
 inline constexpr bool kQGatv2PairedValues = D % 32 == 0 && (D / H) % 8 == 0 && H <= 4;
 
-template <int D, int H>
-inline void q_gatv2_values_pair(QI32Vec* acc, const int16_t* r0, const int16_t* r1,
-                                const int16_t* a0, const int16_t* a1) {
+// 32 values of an int8 / int16 row as int16 lanes (int8 widened by VPMOVSXBW).
+template <class T>
+inline __m512i q_gatv2_load32x16(const T* p) {
+  if constexpr (std::is_same_v<T, int8_t>) {
+    return _mm512_cvtepi8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+  } else {
+    return _mm512_loadu_si512(p);
+  }
+}
+
+template <int D, int H, class T>
+inline void q_gatv2_values_pair(QI32Vec* acc, const T* r0, const T* r1, const int16_t* a0,
+                                const int16_t* a1) {
   // Lane i of the pairs: (a0[h], a1[h]) for h = i < H (H <= 4 weights read; the caller's
   // weights have padding past the last key).
   const __m512i pairs = _mm512_castsi128_si512(
@@ -209,7 +219,7 @@ inline void q_gatv2_values_pair(QI32Vec* acc, const int16_t* r0, const int16_t* 
     const QI32Vec head = q_lane_iota([j](int i) { return (32 * j + 8 * (i / 4)) / (D / H); });
     const QI32Vec w =
         reinterpret_cast<QI32Vec>(_mm512_permutexvar_epi32(reinterpret_cast<__m512i>(head), pairs));
-    const __m512i x0 = _mm512_loadu_si512(r0 + 32 * j), x1 = _mm512_loadu_si512(r1 + 32 * j);
+    const __m512i x0 = q_gatv2_load32x16(r0 + 32 * j), x1 = q_gatv2_load32x16(r1 + 32 * j);
     acc[2 * j] =
         q_gatv2_dot16(acc[2 * j], reinterpret_cast<QI32Vec>(_mm512_unpacklo_epi16(x0, x1)), w);
     acc[2 * j + 1] =
@@ -399,7 +409,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     // row add nothing); an odd last key pairs with itself at weight 0.
     auto paired_values = [&](int v, int64_t b, int64_t q, QI32Vec* u) {
 #if defined(__AVX512BW__)
-      if constexpr (detail::kQGatv2PairedValues<D, H> && std::is_same_v<TV, int16_t>) {
+      if constexpr (detail::kQGatv2PairedValues<D, H> && sizeof(TV) <= 2) {
         static constexpr int16_t kNoWeights[8] = {};
         const TV* rows[kQGatv2MaxKeys];
         const int16_t* a[kQGatv2MaxKeys];
@@ -579,7 +589,7 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               }
               continue;
             }
-            if constexpr (detail::kQGatv2PairedValues<D, H> && std::is_same_v<TV, int16_t>) {
+            if constexpr (detail::kQGatv2PairedValues<D, H> && sizeof(TV) <= 2) {
               paired_values(v, b, q, u[v]);
               continue;
             }
