@@ -20,9 +20,13 @@
 //   sum exact, so the order does not matter; VPMADDWD / VPDPWSSD on x86);
 // - where only one of two key sources depends on the query (the spatial attention: the
 //   neighbour's row per mode, the edge per batch row), the other's term once per batch row;
+//   the query-dependent one, where the generator made its wide terms once per element
+//   (QGatv2Rows::wide, q_gatv2_widen_keys_vec), read from there;
 // - the scores of kQLanes / H keys reduced into one vector, requantized and stored at once
 //   (one per-lane multiply for 4 keys on AVX-512, not one per key with 12 of 16 lanes idle);
 // - the softmax: the H rows of a query at once on lanes (q_softmax_rows_interleaved);
+// - on x86 z saturated as two vectors are packed to int16, and on AVX-512 the int8 / int16 value
+//   rows summed two keys per VPDPWSSD (q_gatv2_values_pair);
 // - a query with every key masked (a padding agent's) weighs every key the
 //   same: no score, one sum of its value rows times that weight, shared by
 //   the batch row's other such queries when the value rows are too.
@@ -30,6 +34,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 
 #include "i2x/kernels/q_fixedpoint_lanes.h"
 #include "i2x/kernels/q_gatv2.h"
@@ -102,6 +107,17 @@ inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) {
 }
 // acc + madd16(a, b): one VPDPWSSD where the build has AVX-512 VNNI (the
 // same exact sums: no product pair of int16 x int8 values can saturate).
+// saturate16 of the int32 lanes of a and b, packed as pack16 does: VPACKSSDW saturates to
+// [-32768, 32767], one VPMAXSW per two vectors makes it saturate_symmetric's [-32767, 32767].
+inline QI32Vec q_gatv2_saturate_pack16(QI32Vec a, QI32Vec b) {
+#if defined(__AVX512BW__)
+  return reinterpret_cast<QI32Vec>(
+      _mm512_max_epi16(reinterpret_cast<__m512i>(q_gatv2_pack16(a, b)), _mm512_set1_epi16(-32767)));
+#else
+  return reinterpret_cast<QI32Vec>(
+      _mm256_max_epi16(reinterpret_cast<__m256i>(q_gatv2_pack16(a, b)), _mm256_set1_epi16(-32767)));
+#endif
+}
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) {
 #if defined(__AVX512BW__) && defined(__AVX512VNNI__)
   return reinterpret_cast<QI32Vec>(_mm512_dpwssd_epi32(
@@ -113,14 +129,15 @@ inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) {
 #else
 inline constexpr bool kQGatv2PairedDot = false;
 inline QI32Vec q_gatv2_pack16(QI32Vec a, QI32Vec) { return a; }
+inline QI32Vec q_gatv2_saturate_pack16(QI32Vec a, QI32Vec) { return q_vec_saturate<int16_t>(a); }
 inline QI32Vec q_gatv2_madd16(QI32Vec a, QI32Vec b) { return a * b; }
 inline QI32Vec q_gatv2_dot16(QI32Vec acc, QI32Vec a, QI32Vec b) { return acc + a * b; }
 #endif
 
-// z = saturate16(rounding_divide_by_pot(w < 0 ? M_alpha(w) : w, 8)) (the reference's LeakyReLU
-// and narrowing of the wide sum) where a negative lane's SRDHM, M_alpha's rounding shift and the
-// shift by 8 are one 64-bit product, addend and arithmetic shift (AVX-512's VPSRAQ): nested floor
-// divisions by powers of two compose, floor((floor(a / 2^i) + c) / 2^j) = floor((a + c 2^i) /
+// rounding_divide_by_pot(w < 0 ? M_alpha(w) : w, 8) (the reference's LeakyReLU and narrowing
+// of the wide sum; z is its saturate16) where a negative lane's SRDHM, M_alpha's rounding shift and
+// the shift by 8 are one 64-bit product, addend and arithmetic shift (AVX-512's VPSRAQ): nested
+// floor divisions by powers of two compose, floor((floor(a / 2^i) + c) / 2^j) = floor((a + c 2^i) /
 // 2^(i + j)), so with P = w m: floor((P + 2^(30-l) + [r > 0] 2^(30-l+r) + 2^(38-l+r)) /
 // 2^(39-l+r)). Only where the left shift l cannot saturate, m is not INT32_MIN and the shift is
 // in [32, 62] (|P| < 2^62 and the addend stay within int64); `fused` false elsewhere.
@@ -160,7 +177,7 @@ inline QI32Vec q_gatv2_leaky_z(QI32Vec w, const QGatv2LeakyZ& z) {
   const QI32Vec negative = reinterpret_cast<QI32Vec>(
       _mm512_mask_blend_epi32(0xAAAA, q_mm512_sra_epi64(even, _mm_cvtsi32_si128(z.shift)),
                               q_mm512_sra_epi64(odd, _mm_cvtsi32_si128(z.shift - 32))));
-  return q_vec_saturate<int16_t>(w < 0 ? negative : q_vec_rounding_shift_by<8>(w));
+  return w < 0 ? negative : q_vec_rounding_shift_by<8>(w);
 }
 #endif
 
@@ -170,10 +187,84 @@ bool q_gatv2_same_for_every_key(const QGatv2Rows<T>& r) {
   return r.stride[2] == 0 && (r.index == nullptr || r.index_stride[2] == 0);
 }
 
+// The value sums of int8 / int16 rows two keys per VPDPWSSD (VPMADDWD) on AVX-512: the two rows
+// interleaved by VPUNPCKLWD / VPUNPCKHWD (within 128-bit blocks of 8 values, each within one
+// head), against the pair of the keys' weights for the block's head. a0 v0 + a1 v1 is exact
+// (weights in [0, 32767]), and so is every partial sum (within the reference's bound), so the
+// pairing changes no bit. acc[2 j], acc[2 j + 1]: the low / high unpacked halves of values
+// [32 j, 32 j + 32), lane 4 L + t standing for value 32 j + 8 L + t (+ 4 in the high half).
+#if defined(__AVX512BW__)
+template <int D, int H>
+inline constexpr bool kQGatv2PairedValues = D % 32 == 0 && (D / H) % 8 == 0 && H <= 4;
+
+// 32 values of an int8 / int16 row as int16 lanes (int8 widened by VPMOVSXBW).
+template <class T>
+inline __m512i q_gatv2_load32x16(const T* p) {
+  if constexpr (std::is_same_v<T, int8_t>) {
+    return _mm512_cvtepi8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+  } else {
+    return _mm512_loadu_si512(p);
+  }
+}
+
+template <int D, int H, class T>
+inline void q_gatv2_values_pair(QI32Vec* acc, const T* r0, const T* r1, const int16_t* a0,
+                                const int16_t* a1) {
+  // Lane i of the pairs: (a0[h], a1[h]) for h = i < H (H <= 4 weights read; the caller's
+  // weights have padding past the last key).
+  const __m512i pairs = _mm512_castsi128_si512(
+      _mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(a0)),
+                         _mm_loadl_epi64(reinterpret_cast<const __m128i*>(a1))));
+  for (int j = 0; j < D / 32; ++j) {
+    const QI32Vec head = q_lane_iota([j](int i) { return (32 * j + 8 * (i / 4)) / (D / H); });
+    const QI32Vec w =
+        reinterpret_cast<QI32Vec>(_mm512_permutexvar_epi32(reinterpret_cast<__m512i>(head), pairs));
+    const __m512i x0 = q_gatv2_load32x16(r0 + 32 * j), x1 = q_gatv2_load32x16(r1 + 32 * j);
+    acc[2 * j] =
+        q_gatv2_dot16(acc[2 * j], reinterpret_cast<QI32Vec>(_mm512_unpacklo_epi16(x0, x1)), w);
+    acc[2 * j + 1] =
+        q_gatv2_dot16(acc[2 * j + 1], reinterpret_cast<QI32Vec>(_mm512_unpackhi_epi16(x0, x1)), w);
+  }
+}
+
+// The unpacked sums back in value order: u[c] holds values [16 c, 16 c + 16).
+template <int D>
+inline void q_gatv2_values_unpack(const QI32Vec* acc, QI32Vec* u) {
+  for (int c = 0; c < D / 16; ++c) {
+    // Value 16 c + m: block L = 2 (c % 2) + m / 8, t = m % 8, in the low (t < 4) or high half.
+    const QI32Vec from = q_lane_iota([c](int m) {
+      const int t = m % 8;
+      return (t < 4 ? 0 : 16) + 4 * (2 * (c % 2) + m / 8) + t % 4;
+    });
+    u[c] = reinterpret_cast<QI32Vec>(_mm512_permutex2var_epi32(
+        reinterpret_cast<__m512i>(acc[2 * (c / 2)]), reinterpret_cast<__m512i>(from),
+        reinterpret_cast<__m512i>(acc[2 * (c / 2) + 1])));
+  }
+}
+#else
+template <int D, int H>
+inline constexpr bool kQGatv2PairedValues = false;
+#endif
+
 }  // namespace detail
 
 // The keys whose key terms one batch row caches when they do not depend on the query.
 inline constexpr int64_t kQGatv2VecCachedKeys = 32;
+
+// wide[i] = multiply_by_quantized_multiplier(x[i], m) for i < n (exactly: the lanes' plan is the
+// scalar's): a key source's wide terms once per element (QGatv2Rows::wide), where the attention
+// would make them once per (query, key) pair that reads the row.
+template <class T>
+void q_gatv2_widen_keys_vec(int64_t n, const T* x, QuantizedMultiplier m, int32_t* wide) {
+  const detail::QGatv2Lane lane = detail::q_gatv2_lane<T>(m);
+  const int64_t vectors = n / kQLanes;
+  for (int64_t v = 0; v < vectors; ++v) {
+    q_vec_store(wide + v * kQLanes, lane(q_vec_load(x + v * kQLanes)));
+  }
+  for (int64_t i = vectors * kQLanes; i < n; ++i) {
+    wide[i] = multiply_by_quantized_multiplier(x[i], m);
+  }
+}
 
 template <int D, int H, class TQ, class TK, class TV, class TO>
 int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
@@ -212,17 +303,28 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       }
     }
     QI32Vec cache[kQGatv2VecCachedKeys][kChunks];
+    // wide (+)= M_ki(row) of key source i (precomputed where the source has its wide terms).
+    auto add_term = [&](int i, const TK* row, bool add, QI32Vec* wide) {
+      const QGatv2Rows<TK>& r = ops.key[i];
+      const detail::QGatv2Lane& lane = i == 0 ? lane_k0 : lane_k1;
+      for (int c = 0; c < kChunks; ++c) {
+        const QI32Vec t = r.wide != nullptr ? q_vec_load(r.wide + (row - r.data) + c * kQLanes)
+                                            : lane(q_vec_load(row + c * kQLanes));
+        wide[c] = add ? wide[c] + t : t;
+      }
+    };
     // M_k0(k0) + M_k1(k1) for (b, q, e) (M(0) = 0 for an absent or
     // out-of-range row, which is counted); the sum fits int32 (sum_bound).
     auto key_term = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
       const TK* k0 = detail::q_gatv2_row(ops.key[0], b, q, e);
       const TK* k1 = ops.key_count > 1 ? detail::q_gatv2_row(ops.key[1], b, q, e) : kKeyZeros;
       const int64_t bad = (k0 == nullptr ? 1 : 0) + (k1 == nullptr ? 1 : 0);
-      k0 = k0 != nullptr ? k0 : kKeyZeros;
-      for (int c = 0; c < kChunks; ++c) wide[c] = lane_k0(q_vec_load(k0 + c * kQLanes));
-      if (ops.key_count > 1 && k1 != nullptr) {
-        for (int c = 0; c < kChunks; ++c) wide[c] += lane_k1(q_vec_load(k1 + c * kQLanes));
+      if (k0 != nullptr) {
+        add_term(0, k0, false, wide);
+      } else {
+        for (int c = 0; c < kChunks; ++c) wide[c] = QI32Vec{};
       }
+      if (ops.key_count > 1 && k1 != nullptr) add_term(1, k1, true, wide);
       return bad;
     };
     // The out-of-range key indices of (b, q, e) (key_term's count alone).
@@ -246,10 +348,12 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
       }
     }
     const detail::QGatv2Lane& lane_shared = shared == 0 ? lane_k0 : lane_k1;
-    const detail::QGatv2Lane& lane_own = shared == 0 ? lane_k1 : lane_k0;
     // The shared source's term of (b, e) (M(0) = 0 for an absent or out-of-range row).
+    // Whether the shared source's gather index of (b, e) is out of range (the same for every q).
+    uint8_t shared_bad[kQGatv2VecCachedKeys];
     auto shared_term = [&](int64_t b, int64_t e, QI32Vec* wide) {
       const TK* k = detail::q_gatv2_row(ops.key[shared], b, 0, e);
+      shared_bad[e] = k == nullptr ? 1 : 0;
       for (int c = 0; c < kChunks; ++c) {
         wide[c] = k != nullptr ? lane_shared(q_vec_load(k + c * kQLanes)) : QI32Vec{};
       }
@@ -257,14 +361,9 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
     // key_term of (b, q, e) from the cached shared term (the same sum, integers in any order).
     auto key_term_partial = [&](int64_t b, int64_t q, int64_t e, QI32Vec* wide) -> int64_t {
       const TK* own = detail::q_gatv2_row(ops.key[1 - shared], b, q, e);
-      const int64_t bad = (own == nullptr ? 1 : 0) +
-                          (detail::q_gatv2_row(ops.key[shared], b, q, e) == nullptr ? 1 : 0);
-      if (own == nullptr) {
-        for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
-      } else {
-        for (int c = 0; c < kChunks; ++c)
-          wide[c] = cache[e][c] + lane_own(q_vec_load(own + c * kQLanes));
-      }
+      const int64_t bad = (own == nullptr ? 1 : 0) + shared_bad[e];
+      for (int c = 0; c < kChunks; ++c) wide[c] = cache[e][c];
+      if (own != nullptr) add_term(1 - shared, own, true, wide);
       return bad;
     };
     // All H scores of a key in one vector where H is a power of two that fits.
@@ -304,6 +403,39 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         for (int c = 0; c < kChunks; ++c) u[v][c] = sum[c] * weight;
       }
       store_out(u, o);
+    };
+    // The value sums of source v, two keys at a time (detail::q_gatv2_values_pair), over the keys
+    // with a weight and a row (a weightless key, every masked one, and an absent or out-of-range
+    // row add nothing); an odd last key pairs with itself at weight 0.
+    auto paired_values = [&](int v, int64_t b, int64_t q, QI32Vec* u) {
+#if defined(__AVX512BW__)
+      if constexpr (detail::kQGatv2PairedValues<D, H> && sizeof(TV) <= 2) {
+        static constexpr int16_t kNoWeights[8] = {};
+        const TV* rows[kQGatv2MaxKeys];
+        const int16_t* a[kQGatv2MaxKeys];
+        int64_t n = 0;
+        for (int64_t e = 0; e < keys; ++e) {
+          bool weightless = true;
+          for (int h = 0; h < H; ++h) weightless = weightless && weights[e * H + h] == 0;
+          const TV* row = weightless ? nullptr : detail::q_gatv2_row(ops.value[v], b, q, e);
+          rows[n] = row;
+          a[n] = weights + e * H;
+          n += row != nullptr ? 1 : 0;
+        }
+        QI32Vec acc[kChunks] = {};
+        for (int64_t i = 0; i < n; i += 2) {
+          const bool two = i + 1 < n;
+          detail::q_gatv2_values_pair<D, H>(acc, rows[i], two ? rows[i + 1] : rows[i], a[i],
+                                            two ? a[i + 1] : kNoWeights);
+        }
+        detail::q_gatv2_values_unpack<D>(acc, u);
+      }
+#else
+      static_cast<void>(v);
+      static_cast<void>(b);
+      static_cast<void>(q);
+      static_cast<void>(u);
+#endif
     };
     // A query with every key masked weighs every key the same (uniform):
     // its output depends on the value rows alone, the same for every such
@@ -391,14 +523,14 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               QI32Vec* key_acc = acc + g * H;
               if constexpr (kPaired) {
                 for (int c = 0; c < kChunks; c += 2) {
-                  const QI32Vec zz = detail::q_gatv2_pack16(z_of(c), z_of(c + 1));
+                  const QI32Vec zz = detail::q_gatv2_saturate_pack16(z_of(c), z_of(c + 1));
                   for (int h = 0; h < H; ++h) {
                     key_acc[h] = detail::q_gatv2_dot16(key_acc[h], zz, weight16[h][c / 2]);
                   }
                 }
               } else {
                 for (int c = 0; c < kChunks; ++c) {
-                  const QI32Vec z = z_of(c);
+                  const QI32Vec z = q_vec_saturate<int16_t>(z_of(c));
                   for (int h = 0; h < H; ++h) key_acc[h] += z * weight[h][c];
                 }
               }
@@ -457,6 +589,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
               }
               continue;
             }
+            if constexpr (detail::kQGatv2PairedValues<D, H> && sizeof(TV) <= 2) {
+              paired_values(v, b, q, u[v]);
+              continue;
+            }
             for (int64_t e = 0; e < keys; ++e) {
               // A key all of whose weights are 0 (every masked one) adds nothing.
               bool weightless = true;
@@ -480,9 +616,10 @@ int64_t q_gatv2_attention_vec(const QGatv2Shape& s, const TQ* query,
         }
       }
     };
-    // The wide sum w to z: LeakyReLU, then the rounding shift by 8 and saturation.
+    // The wide sum w to z before its saturation: LeakyReLU, then the rounding shift by 8 (z_of;
+    // the score loop saturates, on x86 as it packs two vectors to int16).
     const QLanePlan alpha_plan = lane_alpha.plan;
-    auto narrow = [](QI32Vec w) { return q_vec_saturate<int16_t>(q_vec_rounding_shift_by<8>(w)); };
+    auto narrow = [](QI32Vec w) { return q_vec_rounding_shift_by<8>(w); };
 #if defined(__AVX512F__)
     const detail::QGatv2LeakyZ leaky_z =
         detail::q_gatv2_leaky_z_plan(alpha_plan, lane_alpha.unsaturated);
