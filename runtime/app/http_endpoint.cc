@@ -80,6 +80,7 @@ void HttpEndpoint::route() {
     res.set_content(view->snapshot(), kJsonUncompressed);
     res.set_header("Cache-Control", "no-store");
   });
+  route_events();
   server_->Get("/map", [view](const httplib::Request&, httplib::Response& res) {
     res.set_content(view->site().map_json, kJsonUncompressed);
   });
@@ -87,6 +88,47 @@ void HttpEndpoint::route() {
     const std::string_view page = live_view_page();
     res.set_content(page.data(), page.size(), "text/html; charset=utf-8");
   });
+}
+
+// /events: /snapshot as Server-Sent Events, one event per published frame.
+// One long response instead of a request every cycle: in headless Chromium
+// each request cost about 6 % of a core at 10 Hz whatever its size, the
+// stream a quarter of that. Each stream holds a worker, so at most
+// kMaxStreams at once; beyond that 503, and the page polls /snapshot.
+void HttpEndpoint::route_events() {
+  server_->Get("/events", [this](const httplib::Request&, httplib::Response& res) {
+    if (streams_.fetch_add(1) >= kMaxStreams) {
+      streams_.fetch_sub(1);
+      res.status = 503;
+      res.set_content("too many live views streaming; poll /snapshot\n",
+                      "text/plain; charset=utf-8");
+      return;
+    }
+    res.set_header("Cache-Control", "no-store");
+    auto last = std::make_shared<int64_t>(-1);
+    res.set_chunked_content_provider(
+        "text/event-stream",
+        [this, last](size_t, httplib::DataSink& sink) { return next_event(last.get(), sink); },
+        [this](bool) { streams_.fetch_sub(1); });
+  });
+}
+
+bool HttpEndpoint::next_event(int64_t* last_published_ns, httplib::DataSink& sink) {
+  // A new frame is looked for every 20 ms (the cycle thread signals nothing:
+  // it never waits and never wakes anyone); after 2 s without one a comment
+  // goes out, so a closed page is noticed by its failed write.
+  constexpr auto kLook = std::chrono::milliseconds(20);
+  constexpr int kLooksBeforeKeepAlive = 100;
+  std::string json;
+  for (int look = 0; server_->is_running(); ++look) {
+    if (view_->snapshot_after(last_published_ns, &json)) {
+      return sink.write("data: ", 6) && sink.write(json.data(), json.size()) &&
+             sink.write("\n\n", 2);
+    }
+    if (look == kLooksBeforeKeepAlive) return sink.write(": keep-alive\n\n", 14);
+    std::this_thread::sleep_for(kLook);
+  }
+  return false;
 }
 
 bool HttpEndpoint::start(const std::string& host, uint16_t port, std::string* error) {

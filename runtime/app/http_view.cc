@@ -412,12 +412,25 @@ HttpView::~HttpView() = default;
 
 std::string HttpView::snapshot() {
   std::lock_guard<std::mutex> lock(read_mutex_);
+  render_newest();
+  return snapshot_;
+}
+
+bool HttpView::snapshot_after(int64_t* published_ns, std::string* out) {
+  std::lock_guard<std::mutex> lock(read_mutex_);
+  render_newest();
+  if (snapshot_ns_ == *published_ns) return false;
+  *published_ns = snapshot_ns_;
+  *out = snapshot_;
+  return true;
+}
+
+void HttpView::render_newest() {
   const ViewFrame& f = buffer_.read();
   if (f.published_ns != snapshot_ns_) {
     snapshot_ = render_snapshot(f, site_);
     snapshot_ns_ = f.published_ns;
   }
-  return snapshot_;
 }
 
 void HttpView::record_latency(const runtime::CycleResult& r) {

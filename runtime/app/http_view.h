@@ -204,10 +204,15 @@ class HttpView {
   // published frame however many clients ask for it (the page and a second
   // client each ask every cycle).
   std::string snapshot();
+  // The same for a stream: false (nothing written) while the newest frame is
+  // the one published at *published_ns; else its text and its time.
+  bool snapshot_after(int64_t* published_ns, std::string* out);
   const ViewStatic& site() const { return site_; }
   bool finished() const { return finished_.load(std::memory_order_acquire); }
 
  private:
+  void render_newest();  // under read_mutex_
+
   TripleBuffer buffer_;
   ViewStatic site_;
   std::array<StageHistogram, kStages> latency_{};

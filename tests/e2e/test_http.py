@@ -6,6 +6,9 @@
 - /snapshot and /map go uncompressed even to a client that accepts Brotli
   and gzip, as every browser does (the library's Brotli runs at quality 11:
   tens of milliseconds of a core per snapshot, ten times a second).
+- /events streams one snapshot per published cycle (Server-Sent Events), at
+  most two streams at once: a third is refused with 503 and still gets
+  /snapshot.
 - /healthz is 200 while the controller talks and the cycle keeps its period,
   503 (saying why) when the controller goes silent, and 503 once no cycle
   runs any more (the missed-period rules: http_view_test.cc).
@@ -288,5 +291,51 @@ def test_json_goes_uncompressed_to_a_browser(tmp_path):
             assert body, path
         assert body["lanes"]
     finally:
+        code, _ = rsu.stop()
+    assert code == 0, rsu.err_path.read_text()
+
+
+def read_event(stream):
+    """The next `data:` event of a text/event-stream, parsed (comments skipped)."""
+    data = None
+    for raw in stream:
+        line = raw.decode().rstrip("\n")
+        if line.startswith("data: "):
+            data = line[len("data: "):]
+        elif line == "" and data is not None:
+            return json.loads(data)
+
+
+def test_events_stream_each_cycle_and_refuse_a_third_stream(tmp_path):
+    rsu = Rsu(["replay", "--recording", DEMO, "--realtime", "--max-cycles", "60", "--http-hold"],
+              tmp_path)
+    streams = []
+    try:
+        for _ in range(2):
+            streams.append(urllib.request.urlopen(rsu.base + "/events", timeout=5))
+            assert streams[-1].headers["Content-Type"].startswith("text/event-stream")
+        cycles = [read_event(streams[0])["cycle"] for _ in range(5)]
+        assert cycles == sorted(set(cycles)), cycles  # each event a newer cycle
+        assert read_event(streams[1])["published"]
+        try:
+            urllib.request.urlopen(rsu.base + "/events", timeout=5)
+            raise AssertionError("a third stream was accepted")
+        except urllib.error.HTTPError as e:
+            assert e.code == 503 and "poll /snapshot" in e.read().decode()
+        status, body = rsu.get("/snapshot")
+        assert status == 200 and json.loads(body)["published"]
+        streams.pop().close()  # a closed view frees its place (noticed at its next write)
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                streams.append(urllib.request.urlopen(rsu.base + "/events", timeout=5))
+                break
+            except urllib.error.HTTPError as e:
+                assert e.code == 503 and time.monotonic() < deadline
+                time.sleep(0.2)
+        assert read_event(streams[-1])["published"]
+    finally:
+        for s in streams:
+            s.close()
         code, _ = rsu.stop()
     assert code == 0, rsu.err_path.read_text()
