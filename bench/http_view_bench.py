@@ -35,9 +35,10 @@ DEMO = SOURCE / "sim/sample/recordings/demo_medium_0_sparse_r0"
 
 
 def tree_cpu_seconds(root_pid):
-    """User + system CPU of a process and its live descendants (their reaped
-    children included): what Chromium's browser, renderer and GPU processes
-    cost the host's cores."""
+    """User + system CPU of a process and its live descendants: what Chromium's
+    browser, renderer and GPU processes cost the host's cores. Reaped
+    children's time is left out: a renderer of an earlier page, reaped during
+    a run, would bring its whole life's CPU into that run."""
     ticks = os.sysconf("SC_CLK_TCK")
     children = {}
     stats = {}
@@ -50,7 +51,7 @@ def tree_cpu_seconds(root_pid):
             continue
         pid, ppid = int(entry.name), int(fields[1])
         children.setdefault(ppid, []).append(pid)
-        stats[pid] = sum(int(f) for f in fields[11:15])  # utime stime cutime cstime
+        stats[pid] = int(fields[11]) + int(fields[12])  # utime stime
     total, todo = 0, [root_pid]
     while todo:
         pid = todo.pop()
