@@ -29,6 +29,18 @@ QI32Vec random_lanes(std::mt19937* rng) {
   return v;
 }
 
+// Lanes in [-x_max, x_max] (clamped to int32), a quarter each at the two
+// bounds: the inputs a fused plan promises to handle exactly.
+QI32Vec random_bounded_lanes(std::mt19937* rng, int64_t x_max) {
+  QI32Vec x;
+  for (int l = 0; l < kQLanes; ++l) {
+    const uint32_t kind = (*rng)() % 4;
+    const int64_t v = kind == 0 ? x_max : (kind == 1 ? -x_max : int64_t((*rng)()) % (x_max + 1));
+    x[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
+  }
+  return x;
+}
+
 QuantizedMultiplier random_multiplier(std::mt19937* rng, int i) {
   QuantizedMultiplier m{static_cast<int32_t>((*rng)()), static_cast<int32_t>((*rng)() % 72) - 38};
   if (i % 7 == 0) m.multiplier = INT32_MIN;
@@ -115,12 +127,7 @@ TEST(I2X_SUITE(QFixedpointLanes), FusedMultiplyMatchesWhereItApplies) {
     const QLaneFusedPlan f = q_lane_fused_plan(m, 1, small, x_max);
     if (!f.ok) continue;
     ++taken;
-    QI32Vec x;
-    for (int l = 0; l < kQLanes; ++l) {
-      const uint32_t kind = rng() % 4;
-      const int64_t v = kind == 0 ? x_max : (kind == 1 ? -x_max : int64_t(rng()) % (x_max + 1));
-      x[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
-    }
+    const QI32Vec x = random_bounded_lanes(&rng, x_max);
     const QI32Vec y = q_vec_multiply_fused(x, f);
     for (int l = 0; l < kQLanes; ++l) {
       const int32_t want = small ? multiply_small_by_quantized_multiplier(x[l], m[l])
@@ -154,12 +161,7 @@ TEST(I2X_SUITE(QFixedpointLanes), FusedPowerOfTwoMultiplierIsExact) {
     const QLaneFusedPlan f = q_lane_fused_plan(m, small, x_max);
     if (!f.ok) continue;
     shifted += f.exact_shift >= 0 ? 1 : 0;
-    QI32Vec x;
-    for (int l = 0; l < kQLanes; ++l) {
-      const uint32_t kind = rng() % 4;
-      const int64_t v = kind == 0 ? x_max : (kind == 1 ? -x_max : int64_t(rng()) % (x_max + 1));
-      x[l] = static_cast<int32_t>(v > INT32_MAX ? INT32_MAX : v);
-    }
+    const QI32Vec x = random_bounded_lanes(&rng, x_max);
     const QI32Vec y = q_vec_multiply_fused(x, f);
     const QI32Vec shifted_x = f.exact_shift >= 0 ? x << f.exact_shift : y;
     for (int l = 0; l < kQLanes; ++l) {
