@@ -123,7 +123,8 @@ class JsonText {
   }
 
   std::string text_;
-  std::array<bool, 16> first_{true};  // per nesting depth: no member written yet
+  // Per nesting depth (at most 15: the snapshot uses 6): no member written yet.
+  std::array<bool, 16> first_{true};
   int depth_ = 0;
   bool after_key_ = false;
 };
