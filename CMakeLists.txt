@@ -31,6 +31,11 @@ set(I2X_HOST_CODEGEN "" CACHE FILEPATH "Host-built i2x-codegen for cross builds"
 set(I2X_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with torch, onnx and numpy")
 # Real recordings no one here wrote, beside the checkout.
 set(I2X_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real recordings")
+if(NOT IS_DIRECTORY "${I2X_SHARED_DATA}/tscbm")
+  message(WARNING "I2X_SHARED_DATA (${I2X_SHARED_DATA}) has no real recordings: the tests "
+                  "that read them will fail. Check the repository out beside shared/ or "
+                  "configure with -DI2X_SHARED_DATA=/path/to/shared/data/real.")
+endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
 include(I2xTargets)
