@@ -49,7 +49,9 @@ class InputWait {
         continue;
       }
       const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(tick - now).count();
-      const timespec timeout{.tv_sec = left / 1'000'000'000, .tv_nsec = left % 1'000'000'000};
+      // (time_t and long are 32-bit on armv7)
+      const timespec timeout{.tv_sec = static_cast<time_t>(left / 1'000'000'000),
+                             .tv_nsec = static_cast<long>(left % 1'000'000'000)};
       // EINTR (a stop signal) and errors end the wait like a timeout: the
       // tick's own poll of each input counts what failed.
       if (::ppoll(fds_.data(), count_, &timeout, nullptr) > 0) {
