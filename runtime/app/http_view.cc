@@ -419,7 +419,8 @@ std::string HttpView::snapshot() {
 bool HttpView::snapshot_after(int64_t* published_ns, std::string* out) {
   std::lock_guard<std::mutex> lock(read_mutex_);
   render_newest();
-  if (snapshot_ns_ == *published_ns) return false;
+  // Nothing to stream before the first cycle (that frame says published: false).
+  if (!buffer_.read().any || snapshot_ns_ == *published_ns) return false;
   *published_ns = snapshot_ns_;
   *out = snapshot_;
   return true;
